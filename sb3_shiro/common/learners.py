@@ -1,0 +1,329 @@
+"""One update rule per learner kind (SAC, TD3), applied to either level of the hierarchy.
+
+A learner owns its actor, twin critics, targets, optimisers and (SAC) temperature, and works in its
+level's *scaled* action box [-1, 1]^d: the algorithm maps subgoals and env actions in and out.
+Losses are returned as detached tensors so a caller can average them without a device sync per step.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import torch as th
+from torch import nn
+from torch.nn import functional as F
+
+from sb3_shiro.common.networks import (
+    DeterministicActor,
+    EnsembleCritic,
+    SquashedGaussianActor,
+    gaussian_log_likelihood,
+    polyak_update_,
+)
+
+LEARNER_KINDS = ("sac", "td3")
+CRITIC_LOSSES = ("huber", "mse")
+# stored actions are clamped this far inside the box before atanh, so edge actions stay finite
+ATANH_EPS = 1e-6
+
+
+class LevelBatch(NamedTuple):
+    """One level's transitions: inputs, scaled actions, rewards, next inputs, terminal flags."""
+
+    obs: th.Tensor
+    actions: th.Tensor
+    rewards: th.Tensor
+    next_obs: th.Tensor
+    dones: th.Tensor
+
+
+def make_adam(params, lr: float) -> th.optim.Adam:
+    """Adam with the fused kernel where this torch build has it (one kernel for all tensors)."""
+    params = list(params)
+    try:
+        return th.optim.Adam(params, lr=lr, fused=True)
+    except (RuntimeError, TypeError):  # pragma: no cover - depends on the torch build
+        return th.optim.Adam(params, lr=lr, foreach=True)
+
+
+def parse_ent_coef(ent_coef: float | str) -> tuple[float, bool]:
+    """``0.1`` -> (0.1, constant); ``"auto"`` -> (1.0, learned); ``"auto_0.1"`` -> (0.1, learned)."""
+    if isinstance(ent_coef, str):
+        if ent_coef == "auto":
+            return 1.0, True
+        if ent_coef.startswith("auto_"):
+            try:
+                init = float(ent_coef[len("auto_"):])
+            except ValueError:
+                raise ValueError(f"ent_coef {ent_coef!r}: expected 'auto', 'auto_<float>' or a float") from None
+            learned = True
+        else:
+            try:
+                init = float(ent_coef)
+            except ValueError:
+                raise ValueError(f"ent_coef {ent_coef!r}: expected 'auto', 'auto_<float>' or a float") from None
+            learned = False
+    else:
+        init, learned = float(ent_coef), False
+    if not math.isfinite(init) or init <= 0:
+        raise ValueError(f"ent_coef must be a positive finite number, got {ent_coef!r}")
+    return init, learned
+
+
+class LevelLearner(nn.Module):
+    """What the algorithm needs from a level: act, update, and policy statistics for the KL."""
+
+    kind: str = ""
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        net_arch: Sequence[int],
+        gamma: float,
+        tau: float,
+        actor_lr: float,
+        critic_lr: float,
+        n_critics: int = 2,
+        critic_loss: str = "huber",
+        activation_fn: type[nn.Module] = nn.ReLU,
+    ) -> None:
+        super().__init__()
+        if critic_loss not in CRITIC_LOSSES:
+            raise ValueError(f"critic_loss {critic_loss!r} unknown; choose one of {CRITIC_LOSSES}")
+        self.obs_dim, self.action_dim = obs_dim, action_dim
+        self.gamma, self.tau, self.critic_loss_kind = gamma, tau, critic_loss
+        self.critic = EnsembleCritic(obs_dim, action_dim, net_arch, n_critics, activation_fn)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.critic_optimizer = make_adam(self.critic.parameters(), critic_lr)
+        self.n_updates = 0
+
+    # -- the common critic step -------------------------------------------------------------
+    def _critic_step(self, batch: LevelBatch, next_q: th.Tensor) -> th.Tensor:
+        target = batch.rewards + (1.0 - batch.dones) * self.gamma * next_q
+        q = self.critic(batch.obs, batch.actions)
+        target = target.unsqueeze(0).expand_as(q)
+        if self.critic_loss_kind == "huber":
+            loss = F.smooth_l1_loss(q, target, reduction="none").mean(-1).sum()
+        else:
+            loss = 0.5 * F.mse_loss(q, target, reduction="none").mean(-1).sum()
+        self.critic_optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.critic_optimizer.step()
+        return loss.detach()
+
+    def _actor_step(self, loss: th.Tensor) -> None:
+        self.actor_optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.actor_optimizer.step()
+
+    def optimizers(self) -> dict[str, th.optim.Optimizer]:
+        """Named optimisers (for saving and learning-rate schedules)."""
+        return {"actor_optimizer": self.actor_optimizer, "critic_optimizer": self.critic_optimizer}
+
+    def set_learning_rates(self, actor_lr: float, critic_lr: float) -> None:
+        for group in self.actor_optimizer.param_groups:
+            group["lr"] = actor_lr
+        for group in self.critic_optimizer.param_groups:
+            group["lr"] = critic_lr
+
+    def forward(self, obs: th.Tensor) -> th.Tensor:  # nn.Module protocol: the deterministic action
+        return self.actor(obs)
+
+    # -- to be provided by the kinds ---------------------------------------------------------
+    def act(self, obs: th.Tensor, deterministic: bool) -> th.Tensor:
+        raise NotImplementedError
+
+    def update(self, batch: LevelBatch) -> dict[str, th.Tensor]:
+        raise NotImplementedError
+
+    def policy_stats(self, obs: th.Tensor) -> tuple[th.Tensor, ...]:
+        """The parameters of the action distribution at ``obs``, for the KL between snapshots."""
+        raise NotImplementedError
+
+    def kl(self, old: tuple[th.Tensor, ...], new: tuple[th.Tensor, ...]) -> th.Tensor:
+        """Mean KL(old || new) over the probe batch."""
+        raise NotImplementedError
+
+    @property
+    def temperature(self) -> float | None:
+        return None
+
+
+class SACLearner(LevelLearner):
+    """Soft actor-critic: tanh-Gaussian actor, twin critics, constant or learned temperature."""
+
+    kind = "sac"
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        net_arch: Sequence[int],
+        gamma: float,
+        tau: float,
+        actor_lr: float,
+        critic_lr: float,
+        ent_coef: float | str = "auto",
+        target_entropy: float | str = "auto",
+        ent_coef_lr: float = 3e-5,
+        n_critics: int = 2,
+        critic_loss: str = "huber",
+        activation_fn: type[nn.Module] = nn.ReLU,
+    ) -> None:
+        super().__init__(obs_dim, action_dim, net_arch, gamma, tau, actor_lr, critic_lr, n_critics, critic_loss, activation_fn)
+        self.actor = SquashedGaussianActor(obs_dim, action_dim, net_arch, activation_fn)
+        self.actor_optimizer = make_adam(self.actor.parameters(), actor_lr)
+        init, self.learn_ent_coef = parse_ent_coef(ent_coef)
+        self.target_entropy = -float(action_dim) if target_entropy == "auto" else float(target_entropy)
+        if not math.isfinite(self.target_entropy):
+            raise ValueError(f"target_entropy must be finite or 'auto', got {target_entropy!r}")
+        self.log_ent_coef = nn.Parameter(th.tensor(math.log(init)), requires_grad=self.learn_ent_coef)
+        self.ent_coef_optimizer = make_adam([self.log_ent_coef], ent_coef_lr) if self.learn_ent_coef else None
+        self.ent_coef_lr = ent_coef_lr
+
+    def optimizers(self) -> dict[str, th.optim.Optimizer]:
+        opts = super().optimizers()
+        if self.ent_coef_optimizer is not None:
+            opts["ent_coef_optimizer"] = self.ent_coef_optimizer
+        return opts
+
+    @property
+    def temperature(self) -> float:
+        return float(self.log_ent_coef.detach().exp())
+
+    def act(self, obs: th.Tensor, deterministic: bool) -> th.Tensor:
+        if deterministic:
+            return self.actor(obs)
+        return self.actor.sample(obs)[0]
+
+    def log_likelihood(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """Log-density of stored scaled actions under the pre-tanh Gaussian (the tanh Jacobian term is
+        dropped: it depends on the actions only, so it never changes an argmax over goals)."""
+        mean, log_std = self.actor.dist_params(obs)
+        pre_tanh = th.atanh(actions.clamp(-1.0 + ATANH_EPS, 1.0 - ATANH_EPS))
+        return gaussian_log_likelihood(mean, log_std, pre_tanh)
+
+    def update(self, batch: LevelBatch) -> dict[str, th.Tensor]:
+        actions_pi, log_prob = self.actor.sample(batch.obs)
+        out: dict[str, th.Tensor] = {}
+        if self.learn_ent_coef:
+            ent_coef = self.log_ent_coef.detach().exp()
+            ent_loss = -(self.log_ent_coef * (log_prob.detach() + self.target_entropy)).mean()
+            self.ent_coef_optimizer.zero_grad(set_to_none=True)
+            ent_loss.backward()
+            self.ent_coef_optimizer.step()
+            out["ent_coef_loss"] = ent_loss.detach()
+        else:
+            ent_coef = self.log_ent_coef.detach().exp()
+        out["ent_coef"] = ent_coef
+
+        with th.no_grad():
+            next_actions, next_log_prob = self.actor.sample(batch.next_obs)
+            next_q = self.critic_target(batch.next_obs, next_actions).min(0).values - ent_coef * next_log_prob
+        out["critic_loss"] = self._critic_step(batch, next_q)
+
+        q_pi = self.critic(batch.obs, actions_pi).min(0).values
+        actor_loss = (ent_coef * log_prob - q_pi).mean()
+        self._actor_step(actor_loss)
+        out["actor_loss"] = actor_loss.detach()
+        out["entropy"] = -log_prob.detach().mean()
+        polyak_update_(self.critic_target, self.critic, self.tau)
+        self.n_updates += 1
+        return out
+
+    def policy_stats(self, obs: th.Tensor) -> tuple[th.Tensor, ...]:
+        return self.actor.dist_params(obs)
+
+    def kl(self, old: tuple[th.Tensor, ...], new: tuple[th.Tensor, ...]) -> th.Tensor:
+        return gaussian_kl(old[0], old[1], new[0], new[1]).mean()
+
+
+class TD3Learner(LevelLearner):
+    """TD3: deterministic actor, Gaussian exploration, target smoothing, delayed policy updates.
+
+    ``noise_std``, ``target_noise`` and ``target_noise_clip`` are in the level's own units (as in
+    HIRO's code) and converted to the scaled box with ``half_range``.
+    """
+
+    kind = "td3"
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        net_arch: Sequence[int],
+        gamma: float,
+        tau: float,
+        actor_lr: float,
+        critic_lr: float,
+        half_range: th.Tensor,
+        noise_std: float = 1.0,
+        target_noise: float = 0.2,
+        target_noise_clip: float = 0.5,
+        policy_delay: int = 2,
+        n_critics: int = 2,
+        critic_loss: str = "huber",
+        activation_fn: type[nn.Module] = nn.ReLU,
+    ) -> None:
+        super().__init__(obs_dim, action_dim, net_arch, gamma, tau, actor_lr, critic_lr, n_critics, critic_loss, activation_fn)
+        for name, value in (("noise_std", noise_std), ("target_noise", target_noise), ("target_noise_clip", target_noise_clip)):
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f"{name} must be a non-negative finite number, got {value!r}")
+        if int(policy_delay) < 1:
+            raise ValueError(f"policy_delay must be >= 1, got {policy_delay!r}")
+        self.actor = DeterministicActor(obs_dim, action_dim, net_arch, activation_fn)
+        self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
+        self.actor_optimizer = make_adam(self.actor.parameters(), actor_lr)
+        half_range = th.as_tensor(half_range, dtype=th.float32)
+        self.register_buffer("noise_scaled", noise_std / half_range)
+        self.register_buffer("target_noise_scaled", target_noise / half_range)
+        self.register_buffer("target_clip_scaled", target_noise_clip / half_range)
+        self.policy_delay = int(policy_delay)
+
+    def act(self, obs: th.Tensor, deterministic: bool) -> th.Tensor:
+        mu = self.actor(obs)
+        if deterministic:
+            return mu
+        return (mu + th.randn_like(mu) * self.noise_scaled).clamp(-1.0, 1.0)
+
+    def update(self, batch: LevelBatch) -> dict[str, th.Tensor]:
+        with th.no_grad():
+            mu_next = self.actor_target(batch.next_obs)
+            noise = th.randn_like(mu_next) * self.target_noise_scaled
+            noise = th.maximum(th.minimum(noise, self.target_clip_scaled), -self.target_clip_scaled)
+            next_actions = (mu_next + noise).clamp(-1.0, 1.0)
+            next_q = self.critic_target(batch.next_obs, next_actions).min(0).values
+        out = {"critic_loss": self._critic_step(batch, next_q)}
+        self.n_updates += 1
+        if self.n_updates % self.policy_delay == 0:
+            actor_loss = -self.critic(batch.obs, self.actor(batch.obs))[0].mean()
+            self._actor_step(actor_loss)
+            out["actor_loss"] = actor_loss.detach()
+            polyak_update_(self.critic_target, self.critic, self.tau)
+            polyak_update_(self.actor_target, self.actor, self.tau)
+        return out
+
+    def policy_stats(self, obs: th.Tensor) -> tuple[th.Tensor, ...]:
+        return (self.actor(obs),)
+
+    def kl(self, old: tuple[th.Tensor, ...], new: tuple[th.Tensor, ...]) -> th.Tensor:
+        # two Gaussians with the exploration covariance and means mu, mu'
+        return (0.5 * ((new[0] - old[0]) / self.noise_scaled.clamp_min(1e-8)).pow(2).sum(-1)).mean()
+
+
+def gaussian_kl(mean0: th.Tensor, log_std0: th.Tensor, mean1: th.Tensor, log_std1: th.Tensor) -> th.Tensor:
+    """KL(N0 || N1) of diagonal Gaussians, summed over the last dimension."""
+    var0, var1 = (2 * log_std0).exp(), (2 * log_std1).exp()
+    return (log_std1 - log_std0 + (var0 + (mean0 - mean1).pow(2)) / (2 * var1) - 0.5).sum(-1)
+
+
+def make_learner(kind: str, **kwargs) -> LevelLearner:
+    """Build a learner by kind name; options of the other kind are rejected by name."""
+    classes = {"sac": SACLearner, "td3": TD3Learner}
+    if kind not in classes:
+        raise ValueError(f"learner kind {kind!r} unknown; choose one of {LEARNER_KINDS}")
+    return classes[kind](**kwargs)

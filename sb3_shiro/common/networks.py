@@ -1,0 +1,133 @@
+"""Actor and critic networks shared by both levels of the hierarchy.
+
+The twin critics are one module with stacked weights (an "ensemble" of MLPs evaluated with batched
+matrix products), so both Q-functions cost one forward and one backward instead of two.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch as th
+from torch import nn
+from torch.nn import functional as F
+
+LOG_STD_MIN = -20.0
+LOG_STD_MAX = 2.0
+
+
+def mlp(in_dim: int, net_arch: Sequence[int], activation_fn: type[nn.Module] = nn.ReLU) -> nn.Sequential:
+    """A plain MLP trunk: Linear-activation pairs, no output layer."""
+    layers: list[nn.Module] = []
+    last = in_dim
+    for width in net_arch:
+        layers += [nn.Linear(last, width), activation_fn()]
+        last = width
+    return nn.Sequential(*layers)
+
+
+class EnsembleLinear(nn.Module):
+    """``n`` independent linear layers applied in one batched matmul.
+
+    Input ``(n, batch, in)`` (or ``(batch, in)``, shared by all members), output ``(n, batch, out)``.
+    Initialised like ``nn.Linear`` member by member.
+    """
+
+    def __init__(self, n: int, in_features: int, out_features: int) -> None:
+        super().__init__()
+        self.n, self.in_features, self.out_features = n, in_features, out_features
+        self.weight = nn.Parameter(th.empty(n, in_features, out_features))
+        self.bias = nn.Parameter(th.empty(n, 1, out_features))
+        bound = 1.0 / math.sqrt(in_features)
+        nn.init.uniform_(self.weight, -bound, bound)
+        nn.init.uniform_(self.bias, -bound, bound)
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        if x.dim() == 2:
+            # (B, in) @ (n, in, out) broadcasts to (n, B, out)
+            return th.baddbmm(self.bias, x.unsqueeze(0).expand(self.n, -1, -1), self.weight)
+        return th.baddbmm(self.bias, x, self.weight)
+
+
+class EnsembleCritic(nn.Module):
+    """``n_critics`` Q-networks Q(s, a) evaluated together; ``forward`` returns ``(n_critics, batch)``."""
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        net_arch: Sequence[int],
+        n_critics: int = 2,
+        activation_fn: type[nn.Module] = nn.ReLU,
+    ) -> None:
+        super().__init__()
+        self.n_critics = n_critics
+        dims = [obs_dim + action_dim, *net_arch, 1]
+        self.layers = nn.ModuleList(EnsembleLinear(n_critics, i, o) for i, o in zip(dims[:-1], dims[1:]))
+        self.activation = activation_fn()
+
+    def forward(self, obs: th.Tensor, action: th.Tensor) -> th.Tensor:
+        x = th.cat([obs, action], dim=-1)
+        for layer in self.layers[:-1]:
+            x = self.activation(layer(x))
+        return self.layers[-1](x).squeeze(-1)
+
+
+class DeterministicActor(nn.Module):
+    """TD3 actor: ``tanh`` of an MLP, i.e. an action in the level's scaled box [-1, 1]."""
+
+    def __init__(self, obs_dim: int, action_dim: int, net_arch: Sequence[int], activation_fn: type[nn.Module] = nn.ReLU):
+        super().__init__()
+        self.trunk = mlp(obs_dim, net_arch, activation_fn)
+        self.mu = nn.Linear(net_arch[-1] if net_arch else obs_dim, action_dim)
+
+    def forward(self, obs: th.Tensor) -> th.Tensor:
+        return th.tanh(self.mu(self.trunk(obs)))
+
+
+class SquashedGaussianActor(nn.Module):
+    """SAC actor: a diagonal Gaussian over pre-tanh actions; actions are ``tanh(u)`` in [-1, 1]."""
+
+    def __init__(self, obs_dim: int, action_dim: int, net_arch: Sequence[int], activation_fn: type[nn.Module] = nn.ReLU):
+        super().__init__()
+        self.trunk = mlp(obs_dim, net_arch, activation_fn)
+        last = net_arch[-1] if net_arch else obs_dim
+        # mean and log-std from one layer: one matmul instead of two
+        self.head = nn.Linear(last, 2 * action_dim)
+        self.action_dim = action_dim
+
+    def dist_params(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Mean and (clamped) log-std of the pre-tanh Gaussian."""
+        mean, log_std = self.head(self.trunk(obs)).chunk(2, dim=-1)
+        return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
+
+    def forward(self, obs: th.Tensor) -> th.Tensor:
+        """The deterministic (mode) action ``tanh(mean)``."""
+        mean, _ = self.dist_params(obs)
+        return th.tanh(mean)
+
+    def sample(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """A reparameterised sample and its log-probability (with the tanh change of variables)."""
+        mean, log_std = self.dist_params(obs)
+        std = log_std.exp()
+        noise = th.randn_like(mean)
+        u = mean + std * noise
+        log_prob = (-0.5 * noise.pow(2) - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+        # log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2u)), stable for large |u|
+        log_prob = log_prob - (2.0 * (math.log(2.0) - u - F.softplus(-2.0 * u))).sum(-1)
+        return th.tanh(u), log_prob
+
+
+def gaussian_log_likelihood(mean: th.Tensor, log_std: th.Tensor, pre_tanh: th.Tensor) -> th.Tensor:
+    """Log density of ``pre_tanh`` under N(mean, exp(log_std)^2), summed over the last dimension."""
+    z = (pre_tanh - mean) * th.exp(-log_std)
+    return (-0.5 * z.pow(2) - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+
+
+def polyak_update_(target: nn.Module, source: nn.Module, tau: float) -> None:
+    """In-place soft update ``target <- (1 - tau) target + tau source`` with foreach kernels."""
+    with th.no_grad():
+        t_params = list(target.parameters())
+        s_params = list(source.parameters())
+        th._foreach_lerp_(t_params, s_params, tau)

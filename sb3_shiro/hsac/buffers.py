@@ -1,0 +1,178 @@
+"""HIRO's two replay buffers, stored as preallocated float32 tensors on the training device.
+
+* ``LowLevelBuffer``: one row per env step, holding the low level's input (observation and the
+  subgoal it was given) before and after the step, the scaled action, the intrinsic reward and
+  whether the env terminated (a time-limit end is not terminal, so it bootstraps).
+* ``HighLevelBuffer``: one row per c-step segment: start observation and goal, the subgoal, the
+  scaled sum of env rewards, end observation and goal, whether it ended in a terminal state, and
+  the c low-level (observation, action) pairs the off-policy correction needs. Segments cut short
+  by an episode end keep their true length in ``seg_len``; rows past it are padding.
+
+Rows are sampled uniformly with replacement, like SB3's buffers.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import torch as th
+
+from sb3_shiro.common.learners import LevelBatch
+
+
+def _check_finite(name: str, **arrays: np.ndarray) -> None:
+    for key, value in arrays.items():
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f"{name}: non-finite values (NaN or inf) in {key!r} reached the replay buffer")
+
+
+class HighLevelSamples(NamedTuple):
+    """A batch of high-level segments (subgoals in absolute units, actions scaled)."""
+
+    obs: th.Tensor
+    goals: th.Tensor
+    subgoals: th.Tensor
+    rewards: th.Tensor
+    next_obs: th.Tensor
+    next_goals: th.Tensor
+    dones: th.Tensor
+    seg_len: th.Tensor
+    seg_obs: th.Tensor
+    seg_actions: th.Tensor
+
+
+class _RingBuffer:
+    """Shared bookkeeping: fixed capacity, write position, fill level, uniform sampling."""
+
+    def __init__(self, buffer_size: int, device: th.device | str) -> None:
+        if int(buffer_size) < 1:
+            raise ValueError(f"buffer_size must be >= 1, got {buffer_size!r}")
+        self.buffer_size = int(buffer_size)
+        self.device = th.device(device)
+        self.pos = 0
+        self.full = False
+
+    def size(self) -> int:
+        return self.buffer_size if self.full else self.pos
+
+    def _rows(self, n: int) -> th.Tensor:
+        if n > self.buffer_size:
+            raise ValueError(f"cannot add {n} rows at once to a buffer of size {self.buffer_size}")
+        rows = (th.arange(n) + self.pos) % self.buffer_size
+        end = self.pos + n
+        self.full = self.full or end >= self.buffer_size
+        self.pos = end % self.buffer_size
+        return rows.to(self.device)
+
+    def _sample_indices(self, batch_size: int) -> th.Tensor:
+        if self.size() == 0:
+            raise RuntimeError(f"{type(self).__name__} is empty: nothing to sample")
+        return th.randint(0, self.size(), (batch_size,), device=self.device)
+
+    def _tensor(self, array: np.ndarray) -> th.Tensor:
+        return th.as_tensor(np.asarray(array, dtype=np.float32), device=self.device)
+
+    def to(self, device: th.device | str) -> None:
+        """Move every stored tensor to ``device`` (after loading a buffer saved elsewhere)."""
+        self.device = th.device(device)
+        for key, value in vars(self).items():
+            if isinstance(value, th.Tensor):
+                setattr(self, key, value.to(self.device))
+
+
+class LowLevelBuffer(_RingBuffer):
+    """Low-level transitions; ``obs`` rows are the low level's input ``[observation, subgoal]``."""
+
+    def __init__(self, buffer_size: int, input_dim: int, action_dim: int, device: th.device | str = "cpu") -> None:
+        super().__init__(buffer_size, device)
+        self.input_dim, self.action_dim = input_dim, action_dim
+        n = self.buffer_size
+        self.obs = th.zeros(n, input_dim, device=self.device)
+        self.next_obs = th.zeros(n, input_dim, device=self.device)
+        self.actions = th.zeros(n, action_dim, device=self.device)
+        self.rewards = th.zeros(n, device=self.device)
+        self.dones = th.zeros(n, device=self.device)
+
+    def add(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, next_obs: np.ndarray, dones: np.ndarray) -> None:
+        """Store one row per env: ``obs`` (n, input_dim), ``actions`` (n, action_dim) scaled, ..."""
+        _check_finite("low-level transition", obs=obs, actions=actions, rewards=rewards, next_obs=next_obs)
+        rows = self._rows(len(obs))
+        self.obs[rows] = self._tensor(obs)
+        self.next_obs[rows] = self._tensor(next_obs)
+        self.actions[rows] = self._tensor(actions)
+        self.rewards[rows] = self._tensor(rewards).reshape(-1)
+        self.dones[rows] = self._tensor(dones).reshape(-1)
+
+    def sample(self, batch_size: int) -> LevelBatch:
+        idx = self._sample_indices(batch_size)
+        return LevelBatch(self.obs[idx], self.actions[idx], self.rewards[idx], self.next_obs[idx], self.dones[idx])
+
+
+class HighLevelBuffer(_RingBuffer):
+    """High-level c-step segments with the low-level steps inside them."""
+
+    def __init__(
+        self,
+        buffer_size: int,
+        obs_dim: int,
+        goal_dim: int,
+        subgoal_dim: int,
+        action_dim: int,
+        segment_len: int,
+        device: th.device | str = "cpu",
+    ) -> None:
+        super().__init__(buffer_size, device)
+        self.obs_dim, self.goal_dim, self.subgoal_dim = obs_dim, goal_dim, subgoal_dim
+        self.action_dim, self.segment_len = action_dim, segment_len
+        n, d = self.buffer_size, self.device
+        self.obs = th.zeros(n, obs_dim, device=d)
+        self.goals = th.zeros(n, goal_dim, device=d)
+        self.subgoals = th.zeros(n, subgoal_dim, device=d)
+        self.rewards = th.zeros(n, device=d)
+        self.next_obs = th.zeros(n, obs_dim, device=d)
+        self.next_goals = th.zeros(n, goal_dim, device=d)
+        self.dones = th.zeros(n, device=d)
+        self.seg_len = th.zeros(n, dtype=th.long, device=d)
+        self.seg_obs = th.zeros(n, segment_len, obs_dim, device=d)
+        self.seg_actions = th.zeros(n, segment_len, action_dim, device=d)
+
+    def add(
+        self,
+        obs: np.ndarray,
+        goals: np.ndarray,
+        subgoals: np.ndarray,
+        rewards: np.ndarray,
+        next_obs: np.ndarray,
+        next_goals: np.ndarray,
+        dones: np.ndarray,
+        seg_len: np.ndarray,
+        seg_obs: np.ndarray,
+        seg_actions: np.ndarray,
+    ) -> None:
+        """Store ``n`` finished segments (leading dimension n on every argument)."""
+        seg_len = np.asarray(seg_len).reshape(-1)
+        if np.any(seg_len < 1) or np.any(seg_len > self.segment_len):
+            raise ValueError(f"segment lengths must lie in [1, {self.segment_len}], got {seg_len.tolist()}")
+        _check_finite(
+            "high-level segment", obs=obs, goals=goals, subgoals=subgoals, rewards=rewards, next_obs=next_obs,
+            seg_obs=seg_obs, seg_actions=seg_actions,
+        )
+        rows = self._rows(len(obs))
+        self.obs[rows] = self._tensor(obs)
+        self.goals[rows] = self._tensor(goals)
+        self.subgoals[rows] = self._tensor(subgoals)
+        self.rewards[rows] = self._tensor(rewards).reshape(-1)
+        self.next_obs[rows] = self._tensor(next_obs)
+        self.next_goals[rows] = self._tensor(next_goals)
+        self.dones[rows] = self._tensor(dones).reshape(-1)
+        self.seg_len[rows] = th.as_tensor(seg_len, dtype=th.long, device=self.device)
+        self.seg_obs[rows] = self._tensor(seg_obs)
+        self.seg_actions[rows] = self._tensor(seg_actions)
+
+    def sample(self, batch_size: int) -> HighLevelSamples:
+        idx = self._sample_indices(batch_size)
+        return HighLevelSamples(
+            self.obs[idx], self.goals[idx], self.subgoals[idx], self.rewards[idx], self.next_obs[idx],
+            self.next_goals[idx], self.dones[idx], self.seg_len[idx], self.seg_obs[idx], self.seg_actions[idx],
+        )

@@ -1,0 +1,653 @@
+"""HierarchicalSAC: HIRO (Nachum et al. 2018) and SHIRO (Watanabe et al. 2021) as one SB3 algorithm.
+
+Every ``subgoal_freq`` env steps the high level reads (observation, desired_goal) and emits a subgoal
+in the (relative) subgoal space; between decisions the subgoal follows h(s, g, s') = s + g - s' on the
+subgoal dimensions. The low level reads (observation, subgoal), acts, and is rewarded
+``-low_reward_scale * ||s + g - s'||``; the high level is rewarded with ``high_reward_scale`` times the
+sum of the env rewards over its segment. Each level is a SAC or a TD3 learner (``variant`` presets).
+
+SB3's rollout loop is kept: ``_sample_action`` chooses subgoals and low-level actions with per-env
+state, ``_store_transition`` writes low-level transitions and closes high-level segments, ``train``
+updates the low level every call and the high level (with the off-policy correction) once per
+``high_train_freq`` low-level updates.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import pathlib
+from collections import defaultdict
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import FloatSchedule
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+
+from sb3_shiro.common.learners import LEARNER_KINDS, LevelBatch
+from sb3_shiro.hsac.buffers import HighLevelBuffer, LowLevelBuffer
+from sb3_shiro.hsac.correction import relabel_subgoals, resolve_fitness
+from sb3_shiro.hsac.policies import GoalMlpPolicy
+
+SelfHierarchicalSAC = TypeVar("SelfHierarchicalSAC", bound="HierarchicalSAC")
+
+#: The paper's variants: learner kind per level and the temperatures of the SAC levels.
+VARIANTS: dict[str, dict[str, Any]] = {
+    "hiro": dict(high_learner="td3", low_learner="td3"),
+    "shiro-hl": dict(high_learner="sac", high_ent_coef=1.0, low_learner="td3"),
+    "shiro-hl-learned": dict(high_learner="sac", high_ent_coef="auto_1.0", low_learner="td3"),
+    "shiro-ll": dict(high_learner="td3", low_learner="sac", low_ent_coef=0.1),
+    "shiro-ll-learned": dict(high_learner="td3", low_learner="sac", low_ent_coef="auto_0.1"),
+    "shiro-bl": dict(high_learner="sac", high_ent_coef=1.0, low_learner="sac", low_ent_coef=0.1),
+    "shiro-bl-learned": dict(high_learner="sac", high_ent_coef="auto_1.0", low_learner="sac", low_ent_coef="auto_0.1"),
+}
+DEFAULT_VARIANT = "shiro-hl-learned"
+_SAC_ONLY = ("ent_coef", "target_entropy")
+_TD3_ONLY = ("noise_std",)
+_TD3_DEFAULTS = dict(noise_std=1.0)
+_SAC_DEFAULTS = dict(ent_coef="auto", target_entropy="auto")
+
+HierarchyState = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+class HierarchicalSAC(OffPolicyAlgorithm):
+    """Goal-conditioned two-level off-policy RL (HIRO / SHIRO).
+
+    :param policy: ``"GoalMlp"`` (or the policy class)
+    :param env: a Gymnasium env (or id) with a Dict observation holding ``observation`` and ``desired_goal``
+    :param variant: preset of learner kinds and temperatures, one of ``VARIANTS`` (explicit keywords override it)
+    :param learning_rate: critic learning rate of both levels (float or schedule)
+    :param actor_learning_rate: actor learning rate of both levels (float or schedule)
+    :param ent_coef_learning_rate: learning rate of learned temperatures (on log alpha)
+    :param buffer_size: capacity of the low-level buffer (transitions)
+    :param high_buffer_size: capacity of the high-level buffer (segments); default ``buffer_size``
+    :param learning_starts: warm-up steps with uniform random actions and subgoals (one per period)
+    :param batch_size: low-level minibatch size
+    :param high_batch_size: high-level minibatch size; default ``batch_size``
+    :param tau: soft target update coefficient
+    :param gamma: discount of both levels (the high level discounts once per decision)
+    :param train_freq: low-level training frequency (SB3 semantics)
+    :param gradient_steps: low-level gradient steps per training call
+    :param subgoal_freq: the high level's decision period c
+    :param high_train_freq: low-level updates per high-level update; default ``subgoal_freq``
+    :param high_gradient_steps: gradient steps per high-level update
+    :param high_learner: ``"sac"`` or ``"td3"`` for the high level (default from ``variant``)
+    :param low_learner: the same for the low level
+    :param high_ent_coef: SAC temperature of the high level: a float (constant), ``"auto"`` or ``"auto_<init>"``
+    :param low_ent_coef: the same for the low level
+    :param high_target_entropy: SAC target entropy of the high level; ``"auto"`` = -dim(subgoal)
+    :param low_target_entropy: the same for the low level; ``"auto"`` = -dim(action)
+    :param high_noise_std: TD3 exploration std of the high level, in subgoal units
+    :param low_noise_std: TD3 exploration std of the low level, in action units
+    :param target_policy_noise: TD3 target smoothing std, in the level's own units
+    :param target_noise_clip: TD3 target smoothing clip, in the level's own units
+    :param policy_delay: TD3 critic updates per actor (and target) update
+    :param critic_loss: ``"huber"`` (HIRO's and SHIRO's code) or ``"mse"`` (SB3's)
+    :param high_reward_scale: factor on the high level's summed env reward
+    :param low_reward_scale: factor on the low level's intrinsic reward
+    :param off_policy_correction: relabel sampled high-level subgoals (HIRO's correction)
+    :param n_candidates: candidates per relabelling (stored, s_{t+c} - s_t, and random draws)
+    :param correction_fitness: ``"auto"`` (log-likelihood for a SAC low level, mean-action error for TD3),
+        ``"mean"`` or ``"log_prob"``
+    :param subgoal_indices: observation dimensions of the subgoal space (default: the env's ``subgoal_indices``)
+    :param subgoal_limits: symmetric half-ranges of the subgoal box (default: the env's ``subgoal_space``)
+    :param kl_interval: measure the low-level KL across one update every this many low-level updates (0: never)
+    :param kl_probe_size: size of the fixed probe batch for the KL
+    :param policy_kwargs: ``net_arch``, ``high_net_arch``, ``low_net_arch``, ``activation_fn``, ``n_critics``
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"GoalMlp": GoalMlpPolicy, "MultiInputPolicy": GoalMlpPolicy}
+    policy: GoalMlpPolicy
+    replay_buffer: LowLevelBuffer
+
+    def __init__(
+        self,
+        policy: str | type[GoalMlpPolicy],
+        env: GymEnv | str,
+        variant: str = DEFAULT_VARIANT,
+        learning_rate: float | Schedule = 1e-3,
+        actor_learning_rate: float | Schedule = 1e-4,
+        ent_coef_learning_rate: float = 3e-5,
+        buffer_size: int = 200_000,
+        high_buffer_size: int | None = None,
+        learning_starts: int = 2500,
+        batch_size: int = 100,
+        high_batch_size: int | None = None,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        subgoal_freq: int = 10,
+        high_train_freq: int | None = None,
+        high_gradient_steps: int = 1,
+        high_learner: str | None = None,
+        low_learner: str | None = None,
+        high_ent_coef: float | str | None = None,
+        low_ent_coef: float | str | None = None,
+        high_target_entropy: float | str | None = None,
+        low_target_entropy: float | str | None = None,
+        high_noise_std: float | None = None,
+        low_noise_std: float | None = None,
+        target_policy_noise: float = 0.2,
+        target_noise_clip: float = 0.5,
+        policy_delay: int = 2,
+        critic_loss: str = "huber",
+        high_reward_scale: float = 0.1,
+        low_reward_scale: float = 1.0,
+        off_policy_correction: bool = True,
+        n_candidates: int = 10,
+        correction_fitness: str = "auto",
+        subgoal_indices: list[int] | None = None,
+        subgoal_limits: list[float] | None = None,
+        kl_interval: int = 10,
+        kl_probe_size: int = 256,
+        policy_kwargs: dict[str, Any] | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        super().__init__(
+            policy,
+            env,
+            learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            action_noise=None,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            sde_support=False,
+            support_multi_env=True,
+            supported_action_spaces=(spaces.Box,),
+        )
+        if variant not in VARIANTS:
+            raise ValueError(f"variant {variant!r} unknown; choose one of {sorted(VARIANTS)}")
+        self.variant = variant
+        self.actor_learning_rate = actor_learning_rate
+        self.ent_coef_learning_rate = ent_coef_learning_rate
+        self.high_buffer_size = int(high_buffer_size or buffer_size)
+        self.high_batch_size = int(high_batch_size or batch_size)
+        self.subgoal_freq = int(subgoal_freq)
+        self.high_train_freq = int(high_train_freq or subgoal_freq)
+        self.high_gradient_steps = int(high_gradient_steps)
+        self.target_policy_noise, self.target_noise_clip = float(target_policy_noise), float(target_noise_clip)
+        self.policy_delay, self.critic_loss = int(policy_delay), critic_loss
+        self.high_reward_scale, self.low_reward_scale = float(high_reward_scale), float(low_reward_scale)
+        self.off_policy_correction, self.n_candidates = bool(off_policy_correction), int(n_candidates)
+        self.correction_fitness = correction_fitness
+        self.kl_interval, self.kl_probe_size = int(kl_interval), int(kl_probe_size)
+        for name in ("subgoal_freq", "high_train_freq", "high_gradient_steps", "n_candidates", "kl_probe_size", "batch_size"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.n_candidates < 2:
+            raise ValueError(f"n_candidates must be >= 2 (the stored subgoal and s_(t+c) - s_t), got {self.n_candidates}")
+        if self.kl_interval < 0:
+            raise ValueError(f"kl_interval must be >= 0, got {self.kl_interval}")
+        self.level_options = self._resolve_levels(
+            VARIANTS[variant],
+            dict(
+                high_learner=high_learner, low_learner=low_learner, high_ent_coef=high_ent_coef, low_ent_coef=low_ent_coef,
+                high_target_entropy=high_target_entropy, low_target_entropy=low_target_entropy,
+                high_noise_std=high_noise_std, low_noise_std=low_noise_std,
+            ),
+        )
+        self._check_observation_space(self.observation_space)
+        if isinstance(self.env, VecNormalize) or self._vec_normalize_env is not None:
+            raise ValueError(
+                "VecNormalize is not supported: the subgoal transition and intrinsic reward need raw observations"
+            )
+        self.subgoal_indices, self.subgoal_low, self.subgoal_high = self._resolve_subgoal_space(subgoal_indices, subgoal_limits)
+        if _init_setup_model:
+            self._setup_model()
+
+    # ------------------------------------------------------------------------------------------
+    # configuration
+    @staticmethod
+    def _resolve_levels(preset: dict[str, Any], explicit: dict[str, Any]) -> dict[str, dict[str, Any]]:
+        """Per-level learner options: the preset, overridden by explicit keywords, checked for sense."""
+        merged = dict(preset)
+        merged.update({k: v for k, v in explicit.items() if v is not None})
+        levels: dict[str, dict[str, Any]] = {}
+        for level in ("high", "low"):
+            kind = merged[f"{level}_learner"]
+            if kind not in LEARNER_KINDS:
+                raise ValueError(f"{level}_learner {kind!r} unknown; choose one of {LEARNER_KINDS}")
+            wrong = _TD3_ONLY if kind == "sac" else _SAC_ONLY
+            for option in wrong:
+                if explicit.get(f"{level}_{option}") is not None:
+                    raise ValueError(f"{level}_{option} applies to a {'TD3' if kind == 'sac' else 'SAC'} level, "
+                                     f"but the {level} level is {kind.upper()}")
+            defaults = _SAC_DEFAULTS if kind == "sac" else _TD3_DEFAULTS
+            opts = {"kind": kind}
+            for option, default in defaults.items():
+                value = merged.get(f"{level}_{option}")
+                opts[option] = default if value is None else value
+            levels[level] = opts
+        return levels
+
+    @staticmethod
+    def _check_observation_space(space: spaces.Space) -> None:
+        if not isinstance(space, spaces.Dict):
+            raise ValueError(
+                f"HierarchicalSAC needs a Dict observation space with 'observation' and 'desired_goal' keys, got {space}"
+            )
+        for key in ("observation", "desired_goal"):
+            if key not in space.spaces:
+                raise ValueError(f"the observation space has no {key!r} key (keys: {list(space.spaces)})")
+            sub = space[key]
+            if not isinstance(sub, spaces.Box) or len(sub.shape) != 1:
+                raise ValueError(f"observation[{key!r}] must be a 1-D Box, got {sub}")
+
+    def _resolve_subgoal_space(
+        self, indices: list[int] | None, limits: list[float] | None
+    ) -> tuple[list[int], list[float], list[float]]:
+        """Subgoal dimensions and box: from the keywords, else declared by the env."""
+        env_box = None
+        if self.env is not None and (indices is None or limits is None):
+            try:
+                env_indices = self.env.get_attr("subgoal_indices", [0])[0]
+                env_box = self.env.get_attr("subgoal_space", [0])[0]
+            except AttributeError:
+                env_indices = None
+            if indices is None:
+                indices = env_indices
+        if indices is None:
+            raise ValueError(
+                "the env declares no subgoal space: pass subgoal_indices=[...] and subgoal_limits=[...] "
+                "(observation dimensions of the subgoal and their symmetric half-ranges)"
+            )
+        obs_dim = self.observation_space["observation"].shape[0]
+        indices = [int(i) for i in indices]
+        if not indices:
+            raise ValueError("subgoal_indices is empty")
+        bad = [i for i in indices if not 0 <= i < obs_dim]
+        if bad:
+            raise ValueError(f"subgoal_indices {bad} out of range for an observation of {obs_dim} dims")
+        if len(set(indices)) != len(indices):
+            raise ValueError(f"subgoal_indices has duplicates: {indices}")
+        if limits is not None:
+            high = np.asarray(limits, dtype=np.float64).reshape(-1)
+            low = -high
+        elif env_box is not None:
+            low, high = np.asarray(env_box.low, np.float64).reshape(-1), np.asarray(env_box.high, np.float64).reshape(-1)
+        else:
+            raise ValueError("subgoal_limits is missing: pass the half-range of each subgoal dimension")
+        if len(high) != len(indices):
+            raise ValueError(f"subgoal limits have {len(high)} entries but subgoal_indices has {len(indices)}")
+        if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(high > low)):
+            raise ValueError(f"subgoal limits must be finite with high > low, got low={low.tolist()} high={high.tolist()}")
+        return indices, low.tolist(), high.tolist()
+
+    def _level_spec(self, level: str) -> dict[str, Any]:
+        opts = dict(self.level_options[level])
+        spec: dict[str, Any] = dict(
+            kind=opts.pop("kind"), gamma=self.gamma, tau=self.tau, critic_loss=self.critic_loss,
+            actor_lr=self.actor_lr_schedule(1.0), critic_lr=self.lr_schedule(1.0),
+        )
+        if spec["kind"] == "sac":
+            spec.update(opts, ent_coef_lr=self.ent_coef_learning_rate)
+        else:
+            spec.update(
+                opts, target_noise=self.target_policy_noise, target_noise_clip=self.target_noise_clip,
+                policy_delay=self.policy_delay,
+            )
+        return spec
+
+    # ------------------------------------------------------------------------------------------
+    # model set-up (from attributes only, so that ``load`` can rebuild everything)
+    def _setup_model(self) -> None:
+        self._setup_lr_schedule()
+        self.actor_lr_schedule = FloatSchedule(self.actor_learning_rate)
+        self.set_random_seed(self.seed)
+        self.policy = self.policy_class(
+            self.observation_space,
+            self.action_space,
+            self.lr_schedule,
+            high_spec=self._level_spec("high"),
+            low_spec=self._level_spec("low"),
+            subgoal_indices=self.subgoal_indices,
+            subgoal_low=self.subgoal_low,
+            subgoal_high=self.subgoal_high,
+            **self.policy_kwargs,
+        ).to(self.device)
+        self._correction_fitness = resolve_fitness(self.correction_fitness, self.policy.low)
+        obs_dim = self.observation_space["observation"].shape[0]
+        goal_dim = self.observation_space["desired_goal"].shape[0]
+        k, act_dim = len(self.subgoal_indices), self.action_space.shape[0]
+        if self.replay_buffer is None:
+            self.replay_buffer = LowLevelBuffer(self.buffer_size, obs_dim + k, act_dim, self.device)
+        if getattr(self, "high_replay_buffer", None) is None:
+            self.high_replay_buffer = HighLevelBuffer(
+                self.high_buffer_size, obs_dim, goal_dim, k, act_dim, self.subgoal_freq, self.device
+            )
+        self._convert_train_freq()
+        self._sub_idx_np = np.asarray(self.subgoal_indices)
+        self._sub_low_np = np.asarray(self.subgoal_low, dtype=np.float32)
+        self._sub_high_np = np.asarray(self.subgoal_high, dtype=np.float32)
+        self._act_low_np = self.action_space.low.astype(np.float32)
+        self._act_high_np = self.action_space.high.astype(np.float32)
+        self._reset_rollout_state()
+        self._low_updates_since_high = 0
+        self._kl_probe: th.Tensor | None = None
+        self.last_low_kl: float | None = None
+        self._subgoal_dist_sum, self._subgoal_dist_n = 0.0, 0
+
+    def _reset_rollout_state(self) -> None:
+        """Per-env hierarchical state: current subgoal and the open high-level segment."""
+        n = self.n_envs
+        obs_dim = self.observation_space["observation"].shape[0]
+        goal_dim = self.observation_space["desired_goal"].shape[0]
+        k, act_dim, c = len(self.subgoal_indices), self.action_space.shape[0], self.subgoal_freq
+        self._subgoal = np.zeros((n, k), dtype=np.float32)
+        self._seg_len = np.zeros(n, dtype=np.int64)  # 0: a new subgoal is due
+        self._seg_goal = np.zeros((n, goal_dim), dtype=np.float32)
+        self._seg_subgoal = np.zeros((n, k), dtype=np.float32)
+        self._seg_reward = np.zeros(n, dtype=np.float64)
+        self._seg_obs = np.zeros((n, c, obs_dim), dtype=np.float32)
+        self._seg_actions = np.zeros((n, c, act_dim), dtype=np.float32)
+        self._last_low_input = np.zeros((n, obs_dim + k), dtype=np.float32)
+
+    def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
+        super().set_env(env, force_reset)
+        self._check_observation_space(self.observation_space)
+        self._reset_rollout_state()
+
+    # ------------------------------------------------------------------------------------------
+    # rollouts
+    def _scale_action(self, action: np.ndarray) -> np.ndarray:
+        return 2.0 * (action - self._act_low_np) / (self._act_high_np - self._act_low_np) - 1.0
+
+    def _unscale_action(self, scaled: np.ndarray) -> np.ndarray:
+        return self._act_low_np + (scaled + 1.0) * 0.5 * (self._act_high_np - self._act_low_np)
+
+    def _sample_action(
+        self, learning_starts: int, action_noise: Any = None, n_envs: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """New subgoals where a period starts, then the low level's action (random during warm-up)."""
+        obs = np.asarray(self._last_obs["observation"], dtype=np.float32)
+        goal = np.asarray(self._last_obs["desired_goal"], dtype=np.float32)
+        warm_up = self.num_timesteps < learning_starts
+        decide = self._seg_len == 0
+        if decide.any():
+            if warm_up:
+                new = self.np_random_subgoals(int(decide.sum()))
+            else:
+                with th.no_grad():
+                    o, g = self.policy.obs_to_arrays({"observation": obs[decide], "desired_goal": goal[decide]})
+                    new = self.policy.choose_subgoal(o, g, deterministic=False).cpu().numpy()
+            self._subgoal[decide] = new
+            self._seg_subgoal[decide] = new
+            self._seg_goal[decide] = goal[decide]
+            self._seg_reward[decide] = 0.0
+        low_input = np.concatenate([obs, self._subgoal], axis=1)
+        if warm_up:
+            scaled = np.random.uniform(-1.0, 1.0, size=(n_envs, self.action_space.shape[0])).astype(np.float32)
+        else:
+            with th.no_grad():
+                x = th.as_tensor(low_input, device=self.device)
+                scaled = self.policy.low.act(x, deterministic=False).cpu().numpy()
+        self._last_low_input = low_input
+        return self._unscale_action(scaled), scaled
+
+    def np_random_subgoals(self, n: int) -> np.ndarray:
+        """Uniform random subgoals in the subgoal box (warm-up exploration)."""
+        return np.random.uniform(self._sub_low_np, self._sub_high_np, size=(n, len(self._sub_low_np))).astype(np.float32)
+
+    def _store_transition(
+        self,
+        replay_buffer: LowLevelBuffer,
+        buffer_action: np.ndarray,
+        new_obs: dict[str, np.ndarray],
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        """Low-level transition for every env; close the high-level segments that end here."""
+        next_obs = np.array(new_obs["observation"], dtype=np.float32)
+        next_goal = np.array(new_obs["desired_goal"], dtype=np.float32)
+        terminated = np.zeros(len(dones), dtype=np.float32)
+        for i in np.flatnonzero(dones):
+            terminal = infos[i]["terminal_observation"]
+            next_obs[i] = terminal["observation"]
+            next_goal[i] = terminal["desired_goal"]
+            terminated[i] = 0.0 if infos[i].get("TimeLimit.truncated", False) else 1.0
+        obs = self._last_low_input[:, : next_obs.shape[1]]
+        idx = self._sub_idx_np
+        next_subgoal = obs[:, idx] + self._subgoal - next_obs[:, idx]
+        dist = np.linalg.norm(next_subgoal, axis=1)
+        self._subgoal_dist_sum += float(dist.sum())
+        self._subgoal_dist_n += len(dist)
+        replay_buffer.add(
+            self._last_low_input, buffer_action, -self.low_reward_scale * dist,
+            np.concatenate([next_obs, next_subgoal], axis=1), terminated,
+        )
+
+        rows = np.arange(len(dones))
+        self._seg_obs[rows, self._seg_len] = obs
+        self._seg_actions[rows, self._seg_len] = buffer_action
+        self._seg_reward += reward
+        self._seg_len += 1
+        close = (self._seg_len >= self.subgoal_freq) | np.asarray(dones, dtype=bool)
+        if close.any():
+            c = close
+            self.high_replay_buffer.add(
+                self._seg_obs[c, 0], self._seg_goal[c], self._seg_subgoal[c], self.high_reward_scale * self._seg_reward[c],
+                next_obs[c], next_goal[c], terminated[c], self._seg_len[c], self._seg_obs[c], self._seg_actions[c],
+            )
+            self._seg_len[c] = 0
+            self._seg_obs[c] = 0.0
+            self._seg_actions[c] = 0.0
+        self._subgoal = next_subgoal.astype(np.float32)
+        self._last_obs = new_obs
+        self._last_original_obs = new_obs
+
+    # ------------------------------------------------------------------------------------------
+    # training
+    def _update_learning_rates(self) -> None:
+        progress = self._current_progress_remaining
+        critic_lr, actor_lr = self.lr_schedule(progress), self.actor_lr_schedule(progress)
+        self.policy.high.set_learning_rates(actor_lr, critic_lr)
+        self.policy.low.set_learning_rates(actor_lr, critic_lr)
+        self.logger.record("train/learning_rate", critic_lr)
+        self.logger.record("train/actor_learning_rate", actor_lr)
+
+    def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        self.policy.set_training_mode(True)
+        self._update_learning_rates()
+        stats: dict[str, list[th.Tensor]] = defaultdict(list)
+        low = self.policy.low
+        for _ in range(gradient_steps):
+            batch = self.replay_buffer.sample(batch_size)
+            measure_kl = self.kl_interval > 0 and low.n_updates % self.kl_interval == 0
+            if measure_kl:
+                if self._kl_probe is None:
+                    self._kl_probe = self.replay_buffer.sample(self.kl_probe_size).obs.clone()
+                with th.no_grad():
+                    before = low.policy_stats(self._kl_probe)
+            for key, value in low.update(batch).items():
+                stats[f"low_{key}"].append(value)
+            if measure_kl:
+                with th.no_grad():
+                    kl = low.kl(before, low.policy_stats(self._kl_probe))
+                stats["low_kl"].append(kl)
+            self._low_updates_since_high += 1
+            if self._low_updates_since_high >= self.high_train_freq and self.high_replay_buffer.size() > 0:
+                self._low_updates_since_high -= self.high_train_freq
+                for _ in range(self.high_gradient_steps):
+                    self._train_high(stats)
+        self._n_updates += gradient_steps
+        self._record_stats(stats)
+
+    def _train_high(self, stats: dict[str, list[th.Tensor]]) -> None:
+        s = self.high_replay_buffer.sample(self.high_batch_size)
+        subgoals = s.subgoals
+        if self.off_policy_correction:
+            res = relabel_subgoals(
+                self.policy.low, s.subgoals, s.seg_obs, s.seg_actions, s.seg_len, s.next_obs,
+                self.policy.subgoal_indices, self.policy.subgoal_low, self.policy.subgoal_high,
+                self.n_candidates, self._correction_fitness,
+            )
+            subgoals = res.subgoals
+            stats["corr_orig_frac"].append((res.best_index == 0).float().mean())
+            stats["corr_loc_frac"].append((res.best_index == 1).float().mean())
+            stats["corr_rand_frac"].append((res.best_index >= 2).float().mean())
+        high = self.policy.high
+        batch = LevelBatch(
+            self.policy.high_input(s.obs, s.goals),
+            self.policy.subgoal_to_scaled(subgoals),
+            s.rewards,
+            self.policy.high_input(s.next_obs, s.next_goals),
+            s.dones,
+        )
+        for key, value in high.update(batch).items():
+            stats[f"high_{key}"].append(value)
+
+    def _record_stats(self, stats: dict[str, list[th.Tensor]]) -> None:
+        for key, values in stats.items():
+            value = float(th.stack(values).mean())
+            if not math.isfinite(value):
+                level, _, quantity = key.partition("_")
+                raise FloatingPointError(f"non-finite {quantity} ({value}) in the {level} level's update")
+            # record_mean: a dump shows the mean over every update since the previous dump
+            self.logger.record_mean(f"train/{key}", value)
+            if key == "low_kl":
+                self.last_low_kl = value
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        for level in ("high", "low"):
+            temperature = getattr(self.policy, level).temperature
+            if temperature is not None:
+                self.logger.record(f"train/{level}_temperature", temperature)
+
+    def dump_logs(self) -> None:
+        if self._subgoal_dist_n:
+            self.logger.record("rollout/subgoal_dist", self._subgoal_dist_sum / self._subgoal_dist_n)
+            self._subgoal_dist_sum, self._subgoal_dist_n = 0.0, 0
+        super().dump_logs()
+
+    def learn(
+        self: SelfHierarchicalSAC,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "HierarchicalSAC",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfHierarchicalSAC:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+    # ------------------------------------------------------------------------------------------
+    # evaluation
+    def predict(
+        self,
+        observation: dict[str, np.ndarray],
+        state: HierarchyState | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, HierarchyState]:
+        """Env action(s) for ``observation``, carrying the subgoal state between calls.
+
+        ``state`` is ``(subgoal, steps_since_decision, previous_subgoal_dims)`` per env, as returned by
+        the previous call (``None`` at the start); where ``episode_start`` is true a new subgoal is
+        chosen. SB3's ``evaluate_policy`` and ``EvalCallback`` feed both back automatically.
+        """
+        if not isinstance(observation, dict) or "observation" not in observation or "desired_goal" not in observation:
+            raise ValueError("predict needs a dict observation with 'observation' and 'desired_goal' keys")
+        obs = np.asarray(observation["observation"], dtype=np.float32)
+        goal = np.asarray(observation["desired_goal"], dtype=np.float32)
+        vectorized = obs.ndim == 2
+        obs, goal = obs.reshape(-1, obs.shape[-1]), goal.reshape(-1, goal.shape[-1])
+        n, k = obs.shape[0], len(self.subgoal_indices)
+        if state is None:
+            subgoal, count, prev = np.zeros((n, k), np.float32), np.zeros(n, np.int64), np.zeros((n, k), np.float32)
+        else:
+            subgoal, count, prev = (np.array(x) for x in state)
+            if subgoal.shape != (n, k):
+                raise ValueError(f"state subgoal has shape {subgoal.shape}, expected {(n, k)}")
+        if episode_start is not None:
+            count[np.asarray(episode_start, dtype=bool).reshape(-1)] = 0
+        current = obs[:, self._sub_idx_np]
+        decide = count % self.subgoal_freq == 0
+        subgoal = np.where(decide[:, None], subgoal, prev + subgoal - current).astype(np.float32)
+        self.policy.set_training_mode(False)
+        with th.no_grad():
+            o, g = self.policy.obs_to_arrays({"observation": obs, "desired_goal": goal})
+            if decide.any():
+                subgoal[decide] = self.policy.choose_subgoal(o[decide], g[decide], deterministic).cpu().numpy()
+            x = self.policy.low_input(o, th.as_tensor(subgoal, device=self.device))
+            scaled = self.policy.low.act(x, deterministic).cpu().numpy()
+        actions = np.clip(self._unscale_action(scaled), self._act_low_np, self._act_high_np)
+        if not vectorized:
+            actions = actions[0]
+        return actions, (subgoal, count + 1, current)
+
+    # ------------------------------------------------------------------------------------------
+    # persistence
+    def _excluded_save_params(self) -> list[str]:
+        return [
+            *super()._excluded_save_params(),
+            "high_replay_buffer", "actor_lr_schedule", "_kl_probe", "_subgoal", "_seg_len", "_seg_goal", "_seg_subgoal",
+            "_seg_reward", "_seg_obs", "_seg_actions", "_last_low_input",
+        ]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        names = ["policy"]
+        for level in ("high", "low"):
+            names += [f"policy.{level}.{name}" for name in getattr(self.policy, level).optimizers()]
+        return names, []
+
+    def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
+        """Pickle both levels' buffers to one file."""
+        save_to_pkl(path, {"low": self.replay_buffer, "high": self.high_replay_buffer}, self.verbose)
+
+    def load_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase, truncate_last_traj: bool = True) -> None:
+        """Load both buffers saved by ``save_replay_buffer``; they must match this model's spaces.
+
+        ``truncate_last_traj`` is accepted for SB3/rl-zoo compatibility: these buffers hold only
+        finished transitions and segments, so there is nothing to truncate.
+        """
+        data = load_from_pkl(path, self.verbose)
+        if not isinstance(data, dict) or set(data) != {"low", "high"}:
+            raise ValueError(f"{path!r} is not a HierarchicalSAC replay buffer file (expected 'low' and 'high' buffers)")
+        low, high = data["low"], data["high"]
+        if not isinstance(low, LowLevelBuffer) or not isinstance(high, HighLevelBuffer):
+            raise ValueError(f"{path!r} holds {type(low).__name__}/{type(high).__name__}, not HIRO buffers")
+        expect_low = (self.replay_buffer.input_dim, self.replay_buffer.action_dim)
+        expect_high = (self.high_replay_buffer.obs_dim, self.high_replay_buffer.goal_dim, self.high_replay_buffer.subgoal_dim,
+                       self.high_replay_buffer.action_dim, self.high_replay_buffer.segment_len)
+        got_low = (low.input_dim, low.action_dim)
+        got_high = (high.obs_dim, high.goal_dim, high.subgoal_dim, high.action_dim, high.segment_len)
+        if got_low != expect_low or got_high != expect_high:
+            raise ValueError(
+                f"replay buffer spaces do not match this model: low (input, action) dims {got_low} vs {expect_low}, "
+                f"high (obs, goal, subgoal, action, c) {got_high} vs {expect_high}"
+            )
+        low.to(self.device)
+        high.to(self.device)
+        self.replay_buffer, self.high_replay_buffer = low, high
+
+
+__all__ = ["DEFAULT_VARIANT", "VARIANTS", "HierarchicalSAC"]
