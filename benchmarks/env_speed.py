@@ -1,0 +1,53 @@
+"""Raw environment stepping speed of every sb3_shiro env id.
+
+Steps ``gym.make(id)`` (so through Gymnasium's TimeLimit / OrderEnforcing / PassiveEnvChecker
+wrappers) with pre-drawn random actions, resetting at the end of each episode; the reset time is
+included, action sampling is not. Also prints the unwrapped env's speed.
+
+    python benchmarks/env_speed.py [--steps N] [--ids ID ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import sb3_shiro.envs as shiro_envs
+
+
+def steps_per_second(env, n_steps: int, seed: int = 0) -> float:
+    rng = np.random.default_rng(seed)
+    space = env.action_space
+    actions = rng.uniform(space.low, space.high, (n_steps,) + space.shape).astype(space.dtype)
+    env.reset(seed=seed)
+    env.step(actions[0])  # the passive env checker's first-step checks are not part of the figure
+    t0 = time.perf_counter()
+    for a in actions:
+        _, _, terminated, truncated, _ = env.step(a)
+        if terminated or truncated:
+            env.reset()
+    return n_steps / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=None, help="steps per id (default: 5000 Ant, 100000 point)")
+    parser.add_argument("--ids", nargs="*", default=list(shiro_envs.ENV_IDS))
+    args = parser.parse_args()
+
+    print(f"{'env id':<24} {'gym.make steps/s':>17} {'unwrapped steps/s':>18}")
+    for env_id in args.ids:
+        n = args.steps or (100_000 if "Point" in env_id else 5_000)
+        env = gym.make(env_id)
+        wrapped = steps_per_second(env, n)
+        raw_env = env.unwrapped
+        raw = steps_per_second(raw_env, n)  # never truncates by itself; fine for a speed figure
+        print(f"{env_id:<24} {wrapped:>17,.0f} {raw:>18,.0f}")
+        env.close()
+
+
+if __name__ == "__main__":
+    main()
