@@ -28,7 +28,6 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import FloatSchedule
-from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from sb3_shiro.common.learners import LEARNER_KINDS, LevelBatch
 from sb3_shiro.hsac.buffers import HighLevelBuffer, LowLevelBuffer
@@ -208,13 +207,15 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 high_noise_std=high_noise_std, low_noise_std=low_noise_std,
             ),
         )
-        self._check_observation_space(self.observation_space)
-        if isinstance(self.env, VecNormalize) or self._vec_normalize_env is not None:
+        if self._vec_normalize_env is not None:
             raise ValueError(
                 "VecNormalize is not supported: the subgoal transition and intrinsic reward need raw observations"
             )
-        self.subgoal_indices, self.subgoal_low, self.subgoal_high = self._resolve_subgoal_space(subgoal_indices, subgoal_limits)
-        if _init_setup_model:
+        if _init_setup_model:  # ``load`` restores the subgoal space from the saved data instead
+            self._check_observation_space(self.observation_space)
+            self.subgoal_indices, self.subgoal_low, self.subgoal_high = self._resolve_subgoal_space(
+                subgoal_indices, subgoal_limits
+            )
             self._setup_model()
 
     # ------------------------------------------------------------------------------------------
@@ -610,7 +611,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         return [
             *super()._excluded_save_params(),
             "high_replay_buffer", "actor_lr_schedule", "_kl_probe", "_subgoal", "_seg_len", "_seg_goal", "_seg_subgoal",
-            "_seg_reward", "_seg_obs", "_seg_actions", "_last_low_input",
+            "_seg_reward", "_seg_obs", "_seg_actions", "_last_low_input", "_sub_idx_np", "_sub_low_np", "_sub_high_np",
+            "_act_low_np", "_act_high_np",
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:

@@ -1,0 +1,34 @@
+# Two entry points on a fresh machine (see README.md):
+#   make demo   set up .venv, train the default variant on the point maze for a few minutes, plot it
+#   make test   set up .venv and run the test suite
+VENV ?= .venv
+PYTHON ?= python3
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+# Headless MuJoCo rendering (see README: Rendering)
+export MUJOCO_GL ?= egl
+DEMO_DIR ?= runs/demo
+DEMO_STEPS ?= 30000
+
+.PHONY: demo test setup clean
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml constraints.txt scripts/system-deps.sh
+	bash scripts/system-deps.sh
+	$(PYTHON) -m venv $(VENV)
+	# the CPU torch wheel first: an unpinned torch would pull a CUDA build of several GB
+	$(PY) -m pip install -q -c constraints.txt torch==2.13.0
+	$(PY) -m pip install -q -c constraints.txt -e ".[dev]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/sb3-shiro train --env ShiroPointMaze-v0 --timesteps $(DEMO_STEPS) --net-arch 64 64 \
+		--eval-freq 2000 --log-dir $(DEMO_DIR)
+	$(VENV)/bin/sb3-shiro plot $(DEMO_DIR)
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+clean:
+	rm -rf $(VENV) runs

@@ -1,0 +1,3 @@
+from sb3_shiro.cli import main
+
+raise SystemExit(main())

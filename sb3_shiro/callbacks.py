@@ -1,0 +1,131 @@
+"""Callbacks for hierarchical runs: the paper's success evaluation (with final positions and subgoals).
+
+Constructors never need the model (rl-zoo builds callbacks before the model exists).
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+
+
+class HierarchyEvalCallback(BaseCallback):
+    """Every ``eval_freq`` calls, run ``n_eval_episodes`` deterministic episodes on ``eval_env`` and log
+    the paper's criterion: success = ``info["is_success"]`` on the last step (distance < 5 for our envs).
+
+    Logs ``eval/success_rate``, ``eval/mean_final_distance``, ``eval/mean_reward`` and writes
+    ``evaluations.npz`` under ``log_path`` with, per evaluation: ``timesteps``, ``successes`` and
+    ``final_distance`` (per episode), ``final_xy`` (episode's final achieved goal, first two dims) and
+    ``subgoals_xy`` (absolute x, y of every high-level subgoal: state + subgoal on the first two
+    subgoal dimensions; NaN-padded to the longest episode).
+
+    :param eval_env: an env, env id, or a single-env VecEnv
+    :param eval_freq: evaluate every this many callback calls (vec-env steps)
+    :param n_eval_episodes: episodes per evaluation
+    :param log_path: folder for ``evaluations.npz`` (no file if None)
+    :param deterministic: use the mean action at both levels
+    """
+
+    def __init__(
+        self,
+        eval_env: gym.Env | VecEnv | str,
+        eval_freq: int = 10_000,
+        n_eval_episodes: int = 10,
+        log_path: str | None = None,
+        deterministic: bool = True,
+        verbose: int = 1,
+    ) -> None:
+        super().__init__(verbose)
+        if eval_freq < 1 or n_eval_episodes < 1:
+            raise ValueError(f"eval_freq and n_eval_episodes must be >= 1, got {eval_freq}, {n_eval_episodes}")
+        self._eval_env_arg = eval_env
+        self.eval_freq, self.n_eval_episodes = int(eval_freq), int(n_eval_episodes)
+        self.log_path, self.deterministic = log_path, deterministic
+        self.results: dict[str, list[Any]] = {k: [] for k in ("timesteps", "successes", "final_distance", "final_xy", "subgoals_xy", "returns")}
+        self.eval_env: VecEnv | None = None
+
+    def _init_callback(self) -> None:
+        env = self._eval_env_arg
+        if isinstance(env, str):
+            env_id = env
+            env = DummyVecEnv([lambda: gym.make(env_id)])
+        elif not isinstance(env, VecEnv):
+            single = env
+            env = DummyVecEnv([lambda: single])
+        if env.num_envs != 1:
+            raise ValueError(f"HierarchyEvalCallback needs a single eval env, got {env.num_envs}")
+        self.eval_env = env
+        if self.log_path is not None:
+            os.makedirs(self.log_path, exist_ok=True)
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.eval_freq == 0:
+            self.evaluate()
+        return True
+
+    def _run_episode(self) -> tuple[bool, float, np.ndarray, np.ndarray, float]:
+        env = self.eval_env
+        obs = env.reset()
+        model = self.model
+        idx = np.asarray(model.subgoal_indices[:2])
+        state, start, ret, subgoals = None, np.ones(1, dtype=bool), 0.0, []
+        while True:
+            action, new_state = model.predict(obs, state=state, episode_start=start, deterministic=self.deterministic)
+            if (new_state[1][0] - 1) % model.subgoal_freq == 0:  # the high level decided this step
+                subgoals.append(obs["observation"][0, idx] + new_state[0][0, : len(idx)])
+            state = new_state
+            obs, reward, done, info = env.step(action)
+            ret += float(reward[0])
+            start = done
+            if done[0]:
+                last = info[0]
+                final_obs = last["terminal_observation"]
+                dist = float(last.get("distance", np.nan))
+                return bool(last.get("is_success", False)), dist, np.asarray(final_obs["achieved_goal"][:2]), np.asarray(subgoals), ret
+
+    def evaluate(self) -> float:
+        """Run the evaluation now; returns the success rate."""
+        runs = [self._run_episode() for _ in range(self.n_eval_episodes)]
+        successes = np.array([r[0] for r in runs], dtype=bool)
+        distances = np.array([r[1] for r in runs])
+        longest = max(len(r[3]) for r in runs)
+        subgoals = np.full((len(runs), longest, 2), np.nan)
+        for i, r in enumerate(runs):
+            subgoals[i, : len(r[3])] = r[3]
+        rate = float(successes.mean())
+        for key, value in (("timesteps", self.num_timesteps), ("successes", successes), ("final_distance", distances),
+                           ("final_xy", np.stack([r[2] for r in runs])), ("subgoals_xy", subgoals),
+                           ("returns", np.array([r[4] for r in runs]))):
+            self.results[key].append(value)
+        self.logger.record("eval/success_rate", rate)
+        self.logger.record("eval/mean_final_distance", float(np.nanmean(distances)))
+        self.logger.record("eval/mean_reward", float(np.mean([r[4] for r in runs])))
+        self.logger.dump(self.num_timesteps)
+        if self.verbose:
+            print(f"eval at {self.num_timesteps} steps: success {rate:.2f}, final distance {np.nanmean(distances):.2f}")
+        if self.log_path is not None:
+            self._save()
+        return rate
+
+    def _save(self) -> None:
+        longest = max(a.shape[1] for a in self.results["subgoals_xy"])
+        subgoals = np.full((len(self.results["subgoals_xy"]), self.n_eval_episodes, longest, 2), np.nan)
+        for i, a in enumerate(self.results["subgoals_xy"]):
+            subgoals[i, :, : a.shape[1]] = a
+        path = os.path.join(self.log_path, "evaluations.npz")
+        tmp = path + ".tmp.npz"
+        np.savez(
+            tmp,
+            timesteps=np.array(self.results["timesteps"]),
+            successes=np.array(self.results["successes"]),
+            final_distance=np.array(self.results["final_distance"]),
+            final_xy=np.array(self.results["final_xy"]),
+            subgoals_xy=subgoals,
+            returns=np.array(self.results["returns"]),
+        )
+        os.replace(tmp, path)
