@@ -129,3 +129,68 @@ class HierarchyEvalCallback(BaseCallback):
             returns=np.array(self.results["returns"]),
         )
         os.replace(tmp, path)
+
+
+class KLDivergenceCallback(BaseCallback):
+    """Records the low-level KL between consecutive policy snapshots (the quantity SHIRO's theory needs
+    small): ``kl/low`` (latest), ``kl/low_mean`` (running mean over the run) and ``kl/low_max``.
+
+    The model measures the KL across one update on a fixed probe batch every ``interval`` low-level
+    updates; ``interval`` and ``probe_size`` (None: keep the model's settings) are applied to it here.
+    """
+
+    def __init__(self, interval: int | None = None, probe_size: int | None = None, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        if interval is not None and interval < 1:
+            raise ValueError(f"interval must be >= 1, got {interval}")
+        if probe_size is not None and probe_size < 1:
+            raise ValueError(f"probe_size must be >= 1, got {probe_size}")
+        self.interval, self.probe_size = interval, probe_size
+        self._seen, self._sum, self._count, self.max_kl = 0, 0.0, 0, 0.0
+
+    def _init_callback(self) -> None:
+        if not hasattr(self.model, "n_kl_measurements"):
+            raise TypeError(f"KLDivergenceCallback needs a HierarchicalSAC model, got {type(self.model).__name__}")
+        if self.interval is not None:
+            self.model.kl_interval = self.interval
+        if self.probe_size is not None:
+            self.model.kl_probe_size = self.probe_size
+            self.model._kl_probe = None
+        self._seen = self.model.n_kl_measurements
+
+    def _on_step(self) -> bool:
+        if self.model.n_kl_measurements != self._seen:
+            kl = float(self.model.last_low_kl)
+            self._seen = self.model.n_kl_measurements
+            self._sum, self._count = self._sum + kl, self._count + 1
+            self.max_kl = max(self.max_kl, kl)
+            self.logger.record("kl/low", kl)
+            self.logger.record("kl/low_mean", self._sum / self._count)
+            self.logger.record("kl/low_max", self.max_kl)
+        return True
+
+    @property
+    def mean_kl(self) -> float:
+        return self._sum / self._count if self._count else float("nan")
+
+
+class TemperatureCallback(BaseCallback):
+    """Records each SAC level's temperature, target entropy and the policy's measured entropy (the
+    mean of -log pi over the last update's batch): ``temperature/{high,low}``,
+    ``temperature/{level}_target_entropy``, ``temperature/{level}_entropy``."""
+
+    def _init_callback(self) -> None:
+        if not hasattr(self.model, "last_train_stats"):
+            raise TypeError(f"TemperatureCallback needs a HierarchicalSAC model, got {type(self.model).__name__}")
+
+    def _on_step(self) -> bool:
+        for level in ("high", "low"):
+            learner = getattr(self.model.policy, level)
+            if learner.temperature is None:
+                continue
+            self.logger.record(f"temperature/{level}", learner.temperature)
+            self.logger.record(f"temperature/{level}_target_entropy", learner.target_entropy)
+            entropy = self.model.last_train_stats.get(f"{level}_entropy")
+            if entropy is not None:
+                self.logger.record(f"temperature/{level}_entropy", entropy)
+        return True

@@ -115,6 +115,13 @@ class LevelLearner(nn.Module):
         self.critic_optimizer.step()
         return loss.detach()
 
+    def get_extra_state(self) -> dict[str, int]:
+        """The update counter is saved with the weights (TD3's policy delay and the KL schedule use it)."""
+        return {"n_updates": self.n_updates}
+
+    def set_extra_state(self, state: dict[str, int]) -> None:
+        self.n_updates = int(state["n_updates"])
+
     def _actor_step(self, loss: th.Tensor) -> None:
         self.actor_optimizer.zero_grad(set_to_none=True)
         loss.backward()
@@ -226,7 +233,8 @@ class SACLearner(LevelLearner):
             next_q = self.critic_target(batch.next_obs, next_actions).min(0).values - ent_coef * next_log_prob
         out["critic_loss"] = self._critic_step(batch, next_q)
 
-        q_pi = self.critic(batch.obs, actions_pi).min(0).values
+        # the actor's loss needs gradients through the critic to the actions, not to its weights
+        q_pi = self.critic(batch.obs, actions_pi, detach_params=True).min(0).values
         actor_loss = (ent_coef * log_prob - q_pi).mean()
         self._actor_step(actor_loss)
         out["actor_loss"] = actor_loss.detach()
@@ -300,7 +308,8 @@ class TD3Learner(LevelLearner):
         out = {"critic_loss": self._critic_step(batch, next_q)}
         self.n_updates += 1
         if self.n_updates % self.policy_delay == 0:
-            actor_loss = -self.critic(batch.obs, self.actor(batch.obs))[0].mean()
+            # Q1 only (TD3), and no gradient to the critic's weights
+            actor_loss = -self.critic(batch.obs, self.actor(batch.obs), members=1, detach_params=True)[0].mean()
             self._actor_step(actor_loss)
             out["actor_loss"] = actor_loss.detach()
             polyak_update_(self.critic_target, self.critic, self.tau)

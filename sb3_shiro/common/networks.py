@@ -43,11 +43,18 @@ class EnsembleLinear(nn.Module):
         nn.init.uniform_(self.weight, -bound, bound)
         nn.init.uniform_(self.bias, -bound, bound)
 
-    def forward(self, x: th.Tensor) -> th.Tensor:
+    def forward(self, x: th.Tensor, members: int | None = None, detach_params: bool = False) -> th.Tensor:
+        """``members``: use only the first that many members; ``detach_params``: no gradient to the
+        weights (gradients still flow to ``x``, e.g. an actor loss through a critic)."""
+        weight, bias = self.weight, self.bias
+        if members is not None:
+            weight, bias = weight[:members], bias[:members]
+        if detach_params:
+            weight, bias = weight.detach(), bias.detach()
         if x.dim() == 2:
             # (B, in) @ (n, in, out) broadcasts to (n, B, out)
-            return th.baddbmm(self.bias, x.unsqueeze(0).expand(self.n, -1, -1), self.weight)
-        return th.baddbmm(self.bias, x, self.weight)
+            return th.baddbmm(bias, x.unsqueeze(0).expand(weight.shape[0], -1, -1), weight)
+        return th.baddbmm(bias, x, weight)
 
 
 class EnsembleCritic(nn.Module):
@@ -67,11 +74,12 @@ class EnsembleCritic(nn.Module):
         self.layers = nn.ModuleList(EnsembleLinear(n_critics, i, o) for i, o in zip(dims[:-1], dims[1:]))
         self.activation = activation_fn()
 
-    def forward(self, obs: th.Tensor, action: th.Tensor) -> th.Tensor:
+    def forward(self, obs: th.Tensor, action: th.Tensor, members: int | None = None, detach_params: bool = False) -> th.Tensor:
+        """Q-values ``(members or n_critics, batch)``; see ``EnsembleLinear.forward`` for the options."""
         x = th.cat([obs, action], dim=-1)
         for layer in self.layers[:-1]:
-            x = self.activation(layer(x))
-        return self.layers[-1](x).squeeze(-1)
+            x = self.activation(layer(x, members, detach_params))
+        return self.layers[-1](x, members, detach_params).squeeze(-1)
 
 
 class DeterministicActor(nn.Module):

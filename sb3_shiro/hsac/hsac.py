@@ -345,9 +345,12 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self._act_low_np = self.action_space.low.astype(np.float32)
         self._act_high_np = self.action_space.high.astype(np.float32)
         self._reset_rollout_state()
-        self._low_updates_since_high = 0
         self._kl_probe: th.Tensor | None = None
-        self.last_low_kl: float | None = None
+        # counters survive ``load`` (restored into __dict__ before this runs)
+        self._low_updates_since_high = getattr(self, "_low_updates_since_high", 0)
+        self.last_low_kl: float | None = getattr(self, "last_low_kl", None)
+        self.n_kl_measurements = getattr(self, "n_kl_measurements", 0)
+        self.last_train_stats: dict[str, float] = {}
         self._subgoal_dist_sum, self._subgoal_dist_n = 0.0, 0
 
     def _reset_rollout_state(self) -> None:
@@ -364,6 +367,20 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self._seg_obs = np.zeros((n, c, obs_dim), dtype=np.float32)
         self._seg_actions = np.zeros((n, c, act_dim), dtype=np.float32)
         self._last_low_input = np.zeros((n, obs_dim + k), dtype=np.float32)
+
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ):
+        env_reset = reset_num_timesteps or self._last_obs is None
+        result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+        if env_reset:  # SB3 reset the env: drop the open segments, they belong to the old episodes
+            self._reset_rollout_state()
+        return result
 
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
         super().set_env(env, force_reset)
@@ -528,8 +545,10 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 raise FloatingPointError(f"non-finite {quantity} ({value}) in the {level} level's update")
             # record_mean: a dump shows the mean over every update since the previous dump
             self.logger.record_mean(f"train/{key}", value)
+            self.last_train_stats[key] = value
             if key == "low_kl":
                 self.last_low_kl = value
+                self.n_kl_measurements += len(values)
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         for level in ("high", "low"):
             temperature = getattr(self.policy, level).temperature
@@ -611,7 +630,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         return [
             *super()._excluded_save_params(),
             "high_replay_buffer", "actor_lr_schedule", "_kl_probe", "_subgoal", "_seg_len", "_seg_goal", "_seg_subgoal",
-            "_seg_reward", "_seg_obs", "_seg_actions", "_last_low_input", "_sub_idx_np", "_sub_low_np", "_sub_high_np",
+            "_seg_reward", "_seg_obs", "_seg_actions", "_last_low_input", "last_train_stats", "_sub_idx_np", "_sub_low_np", "_sub_high_np",
             "_act_low_np", "_act_high_np",
         ]
 

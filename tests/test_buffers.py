@@ -1,0 +1,217 @@
+"""HIRO's replay buffers: ring behaviour, sampling, validation, and save/load through the algorithm."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.vec_env import DummyVecEnv
+from toy_env import OpenPlaneGoalEnv
+
+from sb3_shiro.hsac import HierarchicalSAC
+from sb3_shiro.hsac.buffers import HighLevelBuffer, LowLevelBuffer
+
+th.set_num_threads(1)
+
+IN_DIM, ACT_DIM = 4, 2
+OBS, GOAL, SUB, SEG = 3, 2, 2, 3
+
+
+def _low_rows(start: int, n: int):
+    """n rows whose every entry encodes the row number (so rows can be identified after sampling)."""
+    ids = np.arange(start, start + n, dtype=np.float32)
+    return (
+        np.repeat(ids[:, None], IN_DIM, 1),
+        np.repeat(ids[:, None], ACT_DIM, 1) / 100,
+        ids,
+        np.repeat(ids[:, None], IN_DIM, 1) + 0.5,
+        (ids % 2).astype(np.float32),
+    )
+
+
+def _high_rows(start: int, n: int, seg_len=None):
+    ids = np.arange(start, start + n, dtype=np.float32)
+    col = ids[:, None]
+    return dict(
+        obs=np.repeat(col, OBS, 1), goals=np.repeat(col, GOAL, 1), subgoals=np.repeat(col, SUB, 1), rewards=ids,
+        next_obs=np.repeat(col, OBS, 1) + 0.5, next_goals=np.repeat(col, GOAL, 1), dones=np.zeros(n, np.float32),
+        seg_len=np.full(n, SEG) if seg_len is None else np.asarray(seg_len),
+        seg_obs=np.repeat(col[:, :, None], SEG, 1).repeat(OBS, 2), seg_actions=np.zeros((n, SEG, ACT_DIM), np.float32),
+    )
+
+
+def test_low_buffer_add_and_contents():
+    buf = LowLevelBuffer(10, IN_DIM, ACT_DIM)
+    assert buf.size() == 0
+    obs, act, rew, nxt, done = _low_rows(0, 3)
+    buf.add(obs, act, rew, nxt, done)
+    assert buf.size() == 3 and buf.pos == 3 and not buf.full
+    assert th.equal(buf.obs[:3], th.as_tensor(obs))
+    assert th.equal(buf.actions[:3], th.as_tensor(act))
+    assert th.equal(buf.rewards[:3], th.as_tensor(rew))
+    assert th.equal(buf.next_obs[:3], th.as_tensor(nxt))
+    assert th.equal(buf.dones[:3], th.as_tensor(done))
+    assert buf.obs.dtype == th.float32
+
+
+def test_low_buffer_wraps_around():
+    buf = LowLevelBuffer(5, IN_DIM, ACT_DIM)
+    for start in range(0, 12, 3):  # rows 0..11 in chunks of 3 (the last chunk straddles the end)
+        buf.add(*_low_rows(start, 3))
+        assert buf.size() == min(start + 3, 5)
+    assert buf.full and buf.size() == 5
+    # 12 rows written: positions hold rows 10, 11, 7, 8, 9 (the oldest, 0..6, overwritten)
+    assert buf.pos == 12 % 5
+    assert buf.rewards.tolist() == [10.0, 11.0, 7.0, 8.0, 9.0]
+    assert buf.obs[:, 0].tolist() == [10.0, 11.0, 7.0, 8.0, 9.0]
+    assert buf.next_obs[:, 0].tolist() == [10.5, 11.5, 7.5, 8.5, 9.5]
+    # exactly filling the buffer from pos 0
+    buf2 = LowLevelBuffer(4, IN_DIM, ACT_DIM)
+    buf2.add(*_low_rows(0, 4))
+    assert buf2.full and buf2.pos == 0 and buf2.size() == 4
+
+
+def test_low_buffer_samples_only_filled_rows():
+    th.manual_seed(0)
+    buf = LowLevelBuffer(100, IN_DIM, ACT_DIM)
+    buf.add(*_low_rows(1, 3))  # rows 1, 2, 3; the other 97 are zeros
+    batch = buf.sample(2000)
+    assert batch.obs.shape == (2000, IN_DIM) and batch.actions.shape == (2000, ACT_DIM)
+    assert batch.rewards.shape == (2000,) and batch.dones.shape == (2000,)
+    assert set(batch.rewards.tolist()) == {1.0, 2.0, 3.0}
+    # fields of one sample come from the same row
+    assert th.equal(batch.obs[:, 0], batch.rewards)
+    assert th.equal(batch.next_obs[:, 0], batch.rewards + 0.5)
+    assert th.allclose(batch.actions[:, 0] * 100, batch.rewards)
+
+
+def test_buffer_sampling_after_wrap_uses_all_rows():
+    th.manual_seed(0)
+    buf = LowLevelBuffer(4, IN_DIM, ACT_DIM)
+    buf.add(*_low_rows(0, 3))
+    buf.add(*_low_rows(3, 3))
+    assert set(buf.sample(1000).rewards.tolist()) == {2.0, 3.0, 4.0, 5.0}
+
+
+def test_buffer_errors():
+    buf = LowLevelBuffer(4, IN_DIM, ACT_DIM)
+    with pytest.raises(RuntimeError, match="empty"):
+        buf.sample(1)
+    with pytest.raises(ValueError, match="cannot add 5 rows"):
+        buf.add(*_low_rows(0, 5))
+    assert buf.size() == 0 and buf.pos == 0, "a rejected add must not move the write position"
+    with pytest.raises(ValueError, match="buffer_size"):
+        LowLevelBuffer(0, IN_DIM, ACT_DIM)
+    with pytest.raises(ValueError, match="buffer_size"):
+        HighLevelBuffer(0, OBS, GOAL, SUB, ACT_DIM, SEG)
+
+
+@pytest.mark.parametrize("field", [0, 1, 2, 3])
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_low_buffer_rejects_non_finite(field, bad):
+    buf = LowLevelBuffer(4, IN_DIM, ACT_DIM)
+    rows = list(_low_rows(0, 2))
+    rows[field] = rows[field].copy()
+    rows[field].reshape(-1)[1] = bad
+    with pytest.raises(ValueError, match="non-finite"):
+        buf.add(*rows)
+    assert buf.size() == 0
+
+
+def test_high_buffer_add_wrap_sample():
+    th.manual_seed(0)
+    buf = HighLevelBuffer(4, OBS, GOAL, SUB, ACT_DIM, SEG)
+    buf.add(**_high_rows(0, 3, seg_len=[3, 1, 2]))
+    assert buf.size() == 3
+    assert buf.seg_len[:3].tolist() == [3, 1, 2] and buf.seg_len.dtype == th.long
+    s = buf.sample(500)
+    assert set(s.rewards.tolist()) == {0.0, 1.0, 2.0}
+    assert th.equal(s.obs[:, 0], s.rewards) and th.equal(s.subgoals[:, 0], s.rewards)
+    assert th.equal(s.seg_obs[:, 1, 2], s.rewards) and th.equal(s.next_obs[:, 0], s.rewards + 0.5)
+    assert s.seg_obs.shape == (500, SEG, OBS) and s.seg_actions.shape == (500, SEG, ACT_DIM)
+    buf.add(**_high_rows(3, 3))
+    assert buf.full and buf.size() == 4
+    assert buf.rewards.tolist() == [4.0, 5.0, 2.0, 3.0]
+    assert set(buf.sample(500).rewards.tolist()) == {2.0, 3.0, 4.0, 5.0}
+    with pytest.raises(ValueError, match="cannot add 5 rows"):
+        buf.add(**_high_rows(0, 5))
+
+
+@pytest.mark.parametrize("seg_len", [[0, 1], [1, SEG + 1]])
+def test_high_buffer_rejects_bad_seg_len(seg_len):
+    buf = HighLevelBuffer(4, OBS, GOAL, SUB, ACT_DIM, SEG)
+    with pytest.raises(ValueError, match="segment lengths"):
+        buf.add(**_high_rows(0, 2, seg_len=seg_len))
+
+
+@pytest.mark.parametrize("field", ["obs", "subgoals", "rewards", "next_obs", "seg_obs", "seg_actions"])
+def test_high_buffer_rejects_non_finite(field):
+    buf = HighLevelBuffer(4, OBS, GOAL, SUB, ACT_DIM, SEG)
+    rows = _high_rows(0, 2)
+    rows[field] = np.array(rows[field], dtype=np.float32)
+    rows[field].reshape(-1)[-1] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        buf.add(**rows)
+
+
+# ------------------------------------------------------------------------------------------------
+# save_replay_buffer / load_replay_buffer through the algorithm
+def _model(seed=0, **kw):
+    env = DummyVecEnv([lambda: OpenPlaneGoalEnv(max_steps=20)])
+    env.seed(seed)
+    opts = dict(
+        subgoal_indices=[0, 1], subgoal_limits=[5, 5], learning_starts=30, batch_size=16, buffer_size=200,
+        subgoal_freq=4, kl_probe_size=16, policy_kwargs=dict(net_arch=[16]), seed=seed,
+    )
+    opts.update(kw)
+    return HierarchicalSAC("GoalMlp", env, **opts)
+
+
+_LOW_FIELDS = ("obs", "next_obs", "actions", "rewards", "dones")
+_HIGH_FIELDS = ("obs", "goals", "subgoals", "rewards", "next_obs", "next_goals", "dones", "seg_len", "seg_obs", "seg_actions")
+
+
+def test_replay_buffer_round_trip(tmp_path):
+    model = _model().learn(60)
+    path = tmp_path / "buffers.pkl"
+    model.save_replay_buffer(path)
+    other = _model(seed=1)
+    assert other.replay_buffer.size() == 0
+    other.load_replay_buffer(path)
+    for name, fields in (("replay_buffer", _LOW_FIELDS), ("high_replay_buffer", _HIGH_FIELDS)):
+        src, dst = getattr(model, name), getattr(other, name)
+        assert dst.size() == src.size() > 0
+        assert (dst.pos, dst.full) == (src.pos, src.full)
+        for f in fields:
+            assert th.equal(getattr(dst, f), getattr(src, f)), f"{name}.{f} differs after load"
+    assert other.replay_buffer.size() == 60 and other.high_replay_buffer.size() == 15
+    # the loaded buffers are usable: training continues on them
+    other.learn(10, reset_num_timesteps=False)
+    assert other.replay_buffer.size() == 70
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [dict(subgoal_indices=[0], subgoal_limits=[5]), dict(subgoal_freq=5)],
+    ids=["subgoal_dim", "subgoal_freq"],
+)
+def test_replay_buffer_from_other_spaces_raises(tmp_path, kw):
+    source = _model(**kw).learn(10)
+    path = tmp_path / "other.pkl"
+    source.save_replay_buffer(path)
+    target = _model()
+    with pytest.raises(ValueError, match="do not match"):
+        target.load_replay_buffer(path)
+    assert target.replay_buffer.size() == 0
+
+
+def test_load_replay_buffer_rejects_foreign_file(tmp_path):
+    from stable_baselines3.common.save_util import save_to_pkl
+
+    path = tmp_path / "junk.pkl"
+    save_to_pkl(path, {"low": 1})
+    with pytest.raises(ValueError, match="not a HierarchicalSAC replay buffer"):
+        _model().load_replay_buffer(path)
+    save_to_pkl(path, {"low": 1, "high": 2})
+    with pytest.raises(ValueError, match="not HIRO buffers"):
+        _model().load_replay_buffer(path)

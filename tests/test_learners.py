@@ -1,0 +1,311 @@
+"""Level learners (SAC, TD3): temperatures, policy delay, exploration noise and the policy KL."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch as th
+from torch.distributions import Normal, kl_divergence
+
+from sb3_shiro.common.learners import (
+    LevelBatch,
+    SACLearner,
+    TD3Learner,
+    gaussian_kl,
+    make_learner,
+    parse_ent_coef,
+)
+
+th.set_num_threads(1)  # tiny nets: threads only add overhead on a 2-core machine
+
+OBS_DIM, ACT_DIM = 5, 2
+
+
+def _sac(**kw) -> SACLearner:
+    opts = dict(obs_dim=OBS_DIM, action_dim=ACT_DIM, net_arch=[16, 16], gamma=0.99, tau=0.005, actor_lr=1e-3, critic_lr=1e-3)
+    opts.update(kw)
+    return SACLearner(**opts)
+
+
+def _td3(half_range=(1.0, 1.0), **kw) -> TD3Learner:
+    opts = dict(
+        obs_dim=OBS_DIM, action_dim=ACT_DIM, net_arch=[16, 16], gamma=0.99, tau=0.005, actor_lr=1e-3, critic_lr=1e-3,
+        half_range=th.tensor(half_range),
+    )
+    opts.update(kw)
+    return TD3Learner(**opts)
+
+
+def _batch(n: int = 64, seed: int = 0) -> LevelBatch:
+    g = th.Generator().manual_seed(seed)
+    return LevelBatch(
+        th.randn(n, OBS_DIM, generator=g),
+        th.rand(n, ACT_DIM, generator=g) * 2 - 1,
+        th.randn(n, generator=g),
+        th.randn(n, OBS_DIM, generator=g),
+        (th.rand(n, generator=g) < 0.1).float(),
+    )
+
+
+def _params(module: th.nn.Module) -> list[th.Tensor]:
+    return [p.detach().clone() for p in module.parameters()]
+
+
+def _same(a: list[th.Tensor], b: list[th.Tensor]) -> bool:
+    return all(th.equal(x, y) for x, y in zip(a, b))
+
+
+# ------------------------------------------------------------------------------------------------
+# parse_ent_coef
+@pytest.mark.parametrize(
+    "value, expected",
+    [
+        ("auto", (1.0, True)),
+        ("auto_0.1", (0.1, True)),
+        ("auto_2.5", (2.5, True)),
+        (0.5, (0.5, False)),
+        (2, (2.0, False)),
+        ("0.3", (0.3, False)),
+    ],
+)
+def test_parse_ent_coef_valid(value, expected):
+    init, learned = parse_ent_coef(value)
+    assert init == pytest.approx(expected[0])
+    assert learned is expected[1]
+
+
+@pytest.mark.parametrize(
+    "value",
+    ["autox", "auto_", "auto_abc", "abc", "", 0, 0.0, -0.1, "-1", "auto_0", "auto_-0.5", float("nan"), float("inf"), "inf"],
+)
+def test_parse_ent_coef_invalid(value):
+    with pytest.raises(ValueError, match="ent_coef"):
+        parse_ent_coef(value)
+
+
+def test_sac_learner_temperature_options():
+    learned = _sac(ent_coef="auto_0.1")
+    assert learned.learn_ent_coef and learned.temperature == pytest.approx(0.1)
+    assert "ent_coef_optimizer" in learned.optimizers()
+    const = _sac(ent_coef=0.3)
+    assert not const.learn_ent_coef and const.temperature == pytest.approx(0.3)
+    assert const.ent_coef_optimizer is None and "ent_coef_optimizer" not in const.optimizers()
+    assert _sac().target_entropy == -ACT_DIM  # "auto" = -dim(action)
+    assert _sac(action_dim=3).target_entropy == -3.0
+    assert _sac(target_entropy=1.5).target_entropy == 1.5
+    with pytest.raises(ValueError, match="target_entropy"):
+        _sac(target_entropy=float("nan"))
+
+
+# ------------------------------------------------------------------------------------------------
+# temperature dynamics
+@pytest.mark.parametrize("target_entropy, direction", [(100.0, +1), (-100.0, -1)])
+def test_learned_temperature_moves_toward_target(target_entropy, direction):
+    """Entropy below the target -> alpha grows; entropy above the target -> alpha shrinks."""
+    th.manual_seed(0)
+    learner = _sac(ent_coef="auto_0.5", target_entropy=target_entropy, ent_coef_lr=1e-2)
+    start = learner.temperature
+    temps = [start]
+    for i in range(10):
+        out = learner.update(_batch(seed=i))
+        temps.append(learner.temperature)
+        assert "ent_coef_loss" in out
+    diffs = [direction * (b - a) for a, b in zip(temps[:-1], temps[1:])]
+    assert all(d > 0 for d in diffs), f"alpha should move monotonically {'up' if direction > 0 else 'down'}: {temps}"
+    # Adam moves log(alpha) by about lr per step: 10 steps at 1e-2 -> |log ratio| close to 0.1
+    assert direction * math.log(temps[-1] / start) > 0.05
+
+
+def test_constant_temperature_never_changes():
+    th.manual_seed(0)
+    learner = _sac(ent_coef=0.2, target_entropy=100.0, ent_coef_lr=1e-1)
+    before = learner.log_ent_coef.detach().clone()
+    actor_before = _params(learner.actor)
+    for i in range(5):
+        out = learner.update(_batch(seed=i))
+        assert "ent_coef_loss" not in out
+        assert float(out["ent_coef"]) == pytest.approx(0.2)
+    assert th.equal(learner.log_ent_coef.detach(), before)
+    assert learner.temperature == pytest.approx(0.2)
+    assert not _same(actor_before, _params(learner.actor)), "the actor itself should still train"
+
+
+def test_sac_update_outputs_finite_and_counts():
+    th.manual_seed(0)
+    learner = _sac()
+    critic_target = _params(learner.critic_target)
+    out = learner.update(_batch())
+    assert learner.n_updates == 1
+    assert {"critic_loss", "actor_loss", "entropy", "ent_coef"} <= set(out)
+    assert all(math.isfinite(float(v)) for v in out.values())
+    assert not _same(critic_target, _params(learner.critic_target)), "SAC soft-updates its target every update"
+
+
+# ------------------------------------------------------------------------------------------------
+# TD3
+@pytest.mark.parametrize("delay", [1, 2, 3])
+def test_td3_policy_delay(delay):
+    th.manual_seed(0)
+    learner = _td3(policy_delay=delay)
+    for step in range(1, 2 * delay + 2):
+        actor, actor_t = _params(learner.actor), _params(learner.actor_target)
+        critic, critic_t = _params(learner.critic), _params(learner.critic_target)
+        out = learner.update(_batch(seed=step))
+        assert learner.n_updates == step
+        delayed = step % delay == 0
+        assert not _same(critic, _params(learner.critic)), "the critic trains on every update"
+        assert (not _same(actor, _params(learner.actor))) == delayed, f"update {step}: actor moved={not delayed}"
+        assert (not _same(actor_t, _params(learner.actor_target))) == delayed, f"update {step}: actor target"
+        assert (not _same(critic_t, _params(learner.critic_target))) == delayed, f"update {step}: critic target"
+        assert ("actor_loss" in out) == delayed
+
+
+def test_td3_exploration_noise_clipped_to_box():
+    th.manual_seed(0)
+    learner = _td3(half_range=(0.5, 2.0), noise_std=5.0)
+    obs = th.randn(2000, OBS_DIM)
+    noisy = learner.act(obs, deterministic=False)
+    assert noisy.shape == (2000, ACT_DIM)
+    assert noisy.min() >= -1.0 and noisy.max() <= 1.0
+    assert (noisy.abs() == 1.0).float().mean() > 0.5, "with std 10 / 2.5 in scaled units most samples saturate"
+    det = learner.act(obs, deterministic=True)
+    assert th.equal(det, learner.actor(obs))
+    assert th.equal(det, learner.act(obs, deterministic=True))
+    assert not th.equal(noisy, det)
+    # the noise is in the level's units: noise_std / half_range per dimension
+    assert th.allclose(learner.noise_scaled, th.tensor([10.0, 2.5]))
+
+
+def test_td3_exploration_noise_scale():
+    th.manual_seed(0)
+    learner = _td3(half_range=(1.0, 1.0), noise_std=0.01)
+    obs = th.randn(5000, OBS_DIM)
+    with th.no_grad():
+        diff = learner.act(obs, deterministic=False) - learner.actor(obs)
+    assert diff.std().item() == pytest.approx(0.01, rel=0.1)
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        (dict(noise_std=-1.0), "noise_std"),
+        (dict(target_noise=float("nan")), "target_noise"),
+        (dict(target_noise_clip=-0.1), "target_noise_clip"),
+        (dict(policy_delay=0), "policy_delay"),
+    ],
+)
+def test_td3_bad_options(kw, match):
+    with pytest.raises(ValueError, match=match):
+        _td3(**kw)
+
+
+def test_make_learner_and_critic_loss_errors():
+    with pytest.raises(ValueError, match="unknown"):
+        make_learner("ppo", obs_dim=3, action_dim=1, net_arch=[8], gamma=0.9, tau=0.1, actor_lr=1e-3, critic_lr=1e-3)
+    with pytest.raises(ValueError, match="critic_loss"):
+        _sac(critic_loss="l1")
+    assert isinstance(make_learner("td3", **dict(obs_dim=3, action_dim=1, net_arch=[8], gamma=0.9, tau=0.1, actor_lr=1e-3,
+                                                critic_lr=1e-3, half_range=th.ones(1))), TD3Learner)
+
+
+@pytest.mark.parametrize("critic_loss", ["huber", "mse"])
+def test_critic_loss_value(critic_loss):
+    """The returned critic loss is the (huber | 0.5 mse) TD error at the pre-update critic, summed over critics."""
+    th.manual_seed(0)
+    learner = _td3(critic_loss=critic_loss, target_noise=0.0, policy_delay=1)
+    batch = _batch()
+    with th.no_grad():
+        next_q = learner.critic_target(batch.next_obs, learner.actor_target(batch.next_obs)).min(0).values
+        target = batch.rewards + (1 - batch.dones) * 0.99 * next_q
+        q = learner.critic(batch.obs, batch.actions)
+        err = q - target
+        if critic_loss == "huber":
+            per = th.where(err.abs() < 1, 0.5 * err**2, err.abs() - 0.5)
+        else:
+            per = 0.5 * err**2
+        expected = per.mean(-1).sum()
+    out = learner.update(batch)
+    assert float(out["critic_loss"]) == pytest.approx(float(expected), rel=1e-5)
+
+
+# ------------------------------------------------------------------------------------------------
+# KL between policy snapshots
+def test_gaussian_kl_closed_form():
+    g = th.Generator().manual_seed(0)
+    m0, m1 = th.randn(7, 3, generator=g), th.randn(7, 3, generator=g)
+    s0, s1 = th.randn(7, 3, generator=g) * 0.5, th.randn(7, 3, generator=g) * 0.5
+    ours = gaussian_kl(m0, s0, m1, s1)
+    ref = kl_divergence(Normal(m0, s0.exp()), Normal(m1, s1.exp())).sum(-1)
+    assert ours.shape == (7,)
+    assert th.allclose(ours, ref, atol=1e-5)
+    assert th.allclose(gaussian_kl(m0, s0, m0, s0), th.zeros(7), atol=1e-6)
+    # a hand-computed value: N(0, 1) || N(1, e^2): 1 + (1 + 1) / (2 e^2) - 0.5
+    one = gaussian_kl(th.zeros(1, 1), th.zeros(1, 1), th.ones(1, 1), th.ones(1, 1))
+    assert float(one) == pytest.approx(1 + 2 / (2 * math.e**2) - 0.5, rel=1e-6)
+
+
+def test_sac_kl_zero_for_identical_and_matches_closed_form():
+    th.manual_seed(0)
+    learner = _sac()
+    probe = th.randn(32, OBS_DIM)
+    with th.no_grad():
+        stats = learner.policy_stats(probe)
+        assert float(learner.kl(stats, learner.policy_stats(probe))) == 0.0
+        m0, s0 = stats
+        m1, s1 = m0 + 0.3, s0 - 0.2
+        ref = kl_divergence(Normal(m0, s0.exp()), Normal(m1, s1.exp())).sum(-1).mean()
+        assert float(learner.kl((m0, s0), (m1, s1))) == pytest.approx(float(ref), rel=1e-5)
+
+
+def test_td3_kl_closed_form():
+    th.manual_seed(0)
+    half_range = (0.5, 4.0)
+    noise_std = 0.8
+    learner = _td3(half_range=half_range, noise_std=noise_std)
+    probe = th.randn(16, OBS_DIM)
+    with th.no_grad():
+        (mu,) = learner.policy_stats(probe)
+        assert float(learner.kl((mu,), learner.policy_stats(probe))) == 0.0
+        mu2 = mu + th.tensor([0.1, -0.3])
+        sigma = (noise_std / th.tensor(half_range)) ** 2  # diagonal covariance in scaled units
+        d = mu2 - mu
+        expected = (0.5 * (d * d / sigma).sum(-1)).mean()
+        assert float(learner.kl((mu,), (mu2,))) == pytest.approx(float(expected), rel=1e-5)
+        # and the same through torch's Gaussian KL with equal covariances
+        ref = kl_divergence(Normal(mu, sigma.sqrt()), Normal(mu2, sigma.sqrt())).sum(-1).mean()
+        assert float(learner.kl((mu,), (mu2,))) == pytest.approx(float(ref), rel=1e-4)
+
+
+@pytest.mark.parametrize("kind", ["sac", "td3"])
+def test_kl_nonzero_after_real_update(kind):
+    th.manual_seed(0)
+    learner = _sac() if kind == "sac" else _td3(policy_delay=2)
+    probe = th.randn(64, OBS_DIM)
+    with th.no_grad():
+        before = learner.policy_stats(probe)
+    learner.update(_batch(seed=1))
+    with th.no_grad():
+        kl1 = float(learner.kl(before, learner.policy_stats(probe)))
+    if kind == "td3":
+        assert kl1 == 0.0, "TD3's actor does not move on the first update when policy_delay=2"
+        learner.update(_batch(seed=2))
+        with th.no_grad():
+            kl1 = float(learner.kl(before, learner.policy_stats(probe)))
+    assert kl1 > 0.0 and math.isfinite(kl1)
+
+
+def test_log_likelihood_matches_normal_and_is_finite_at_edges():
+    th.manual_seed(0)
+    learner = _sac()
+    obs = th.randn(6, OBS_DIM)
+    actions = th.tensor([[1.0, -1.0], [0.0, 0.5], [-1.0, -1.0], [1.0, 1.0], [0.3, -0.99], [-0.2, 0.1]])
+    with th.no_grad():
+        ll = learner.log_likelihood(obs, actions)
+        mean, log_std = learner.actor.dist_params(obs)
+        eps = 1e-6
+        pre = th.atanh(actions.clamp(-1 + eps, 1 - eps))
+        ref = Normal(mean, log_std.exp()).log_prob(pre).sum(-1)
+    assert th.isfinite(ll).all()
+    assert th.allclose(ll, ref, rtol=1e-4, atol=1e-4)
+
