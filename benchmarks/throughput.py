@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import os
 import time
 from collections import defaultdict
 
@@ -31,11 +32,14 @@ class Timers:
     def __init__(self) -> None:
         self.total: dict[str, float] = defaultdict(float)
 
-    def wrap(self, owner, name: str, label: str, module_level: bool = False) -> None:
+    def wrap(self, owner, name: str, label: str, only_if=None) -> None:
+        """Time ``owner.name``; ``only_if(*args)`` restricts the timing to some calls."""
         fn = getattr(owner, name)
 
         @functools.wraps(fn)
         def timed(*args, **kwargs):
+            if only_if is not None and not only_if(*args):
+                return fn(*args, **kwargs)
             start = time.perf_counter()
             try:
                 return fn(*args, **kwargs)
@@ -68,6 +72,8 @@ def main() -> None:
     parser.add_argument("--variants", nargs="+", default=["shiro-hl-learned", "hiro"])
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--agreement-batches", type=int, default=20)
+    parser.add_argument("--skip-memory", action="store_true")
     args = parser.parse_args()
     th.set_num_threads(args.threads)
 
@@ -87,7 +93,7 @@ def main() -> None:
     timers.wrap(m.policy.high, "update", "high update")
     timers.wrap(m.replay_buffer, "sample", "low buffer sample")
     timers.wrap(m.high_replay_buffer, "sample", "high buffer sample")
-    timers.wrap(correction, "relabel_subgoals", "correction")
+    timers.wrap(correction, "relabel_subgoals", "correction", only_if=lambda low, *rest: low is m.policy.low)
     import sb3_shiro.hsac.hsac as hsac_module
 
     hsac_module.relabel_subgoals = correction.relabel_subgoals
@@ -116,6 +122,69 @@ def main() -> None:
     high_ms = 1000 * (timers.total["high buffer sample"] + timers.total["correction"] + timers.total["high update"]) / n
     accounted += high_ms + 1000 * timers.total["low buffer sample"] / n
     print(f"  {'other (SB3 loop)':<20} {total_ms - accounted:7.3f} ms  {100 * (total_ms - accounted) / total_ms:5.1f}%")
+
+    agreement(m, batches=args.agreement_batches)
+    full_buffer_rate(m, args.steps, elapsed[args.variants[0]])
+    if not args.skip_memory:
+        memory_of_full_run(args.variants[0])
+
+
+def agreement(model: HierarchicalSAC, batches: int) -> None:
+    """How often the fast (bf16 + float32 re-check) correction picks the exact float32 winner."""
+    same = total = 0
+    times = {"float32": 0.0, "bfloat16": 0.0}
+    p = model.policy
+    for b in range(batches):
+        s = model.high_replay_buffer.sample(model.high_batch_size)
+        winners = {}
+        for precision in ("float32", "bfloat16"):
+            with th.random.fork_rng():
+                th.manual_seed(b)  # the same candidates for both
+                start = time.perf_counter()
+                res = correction.relabel_subgoals(
+                    p.low, s.subgoals, s.seg_obs, s.seg_actions, s.seg_len, s.next_obs, p.subgoal_indices, p.subgoal_low,
+                    p.subgoal_high, model.n_candidates, model._correction_fitness, precision,
+                )
+                times[precision] += time.perf_counter() - start
+            winners[precision] = res.best_index
+        same += int((winners["float32"] == winners["bfloat16"]).sum())
+        total += winners["float32"].numel()
+    print(f"\ncorrection: fast picks the exact winner in {same}/{total} segments ({100 * same / total:.2f}%); "
+          f"{1000 * times['float32'] / batches:.1f} ms exact vs {1000 * times['bfloat16'] / batches:.1f} ms fast per batch "
+          f"(x{times['float32'] / times['bfloat16']:.2f})")
+
+
+def fill_synthetic(model: HierarchicalSAC) -> None:
+    """Both buffers at capacity with random rows (sampling cost and memory do not depend on values)."""
+    for buf in (model.replay_buffer, model.high_replay_buffer):
+        for value in vars(buf).values():
+            if isinstance(value, th.Tensor) and value.is_floating_point():
+                value.uniform_(-1, 1)
+        buf.pos, buf.full = 0, True
+    model.high_replay_buffer.seg_len.fill_(model.subgoal_freq)
+
+
+def full_buffer_rate(model: HierarchicalSAC, steps: int, before: list[float]) -> None:
+    fill_synthetic(model)
+    t = timed_learn(model, steps)
+    print(f"full 200k buffers: {steps / t:.1f} steps/s vs {steps / np.median(before):.1f} with partly filled buffers")
+
+
+def memory_of_full_run(variant: str) -> None:
+    """Peak RSS of a fresh process holding one paper-size model with both buffers full, after training."""
+    import subprocess
+    import sys
+
+    code = (
+        "import resource, torch; torch.set_num_threads(1)\n"
+        "import sb3_shiro, benchmarks.throughput as tp\n"
+        f"m = tp.make_hsac({variant!r}, 100, 0); m.learn(200); tp.fill_synthetic(m); m.learn(300, reset_num_timesteps=False)\n"
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    peak_mb = float(out.stdout.strip().splitlines()[-1])
+    print(f"peak memory of a full-size {variant} run (both buffers at 200k): {peak_mb:.0f} MB")
 
 
 if __name__ == "__main__":

@@ -14,6 +14,16 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 
+def episode_outcome(last_info: dict[str, Any]) -> tuple[bool, float]:
+    """The paper's criterion from the info of an episode's **last** step: (success, final distance).
+
+    Success is the env's ``is_success`` on that step (our envs: distance < 5), not at any earlier step.
+    """
+    if "is_success" not in last_info:
+        raise KeyError("the eval env's info has no 'is_success': the success criterion needs it on the last step")
+    return bool(last_info["is_success"]), float(last_info.get("distance", np.nan))
+
+
 class HierarchyEvalCallback(BaseCallback):
     """Every ``eval_freq`` calls, run ``n_eval_episodes`` deterministic episodes on ``eval_env`` and log
     the paper's criterion: success = ``info["is_success"]`` on the last step (distance < 5 for our envs).
@@ -69,24 +79,24 @@ class HierarchyEvalCallback(BaseCallback):
         return True
 
     def _run_episode(self) -> tuple[bool, float, np.ndarray, np.ndarray, float]:
-        env = self.eval_env
+        """One deterministic episode: (success, final distance, final xy, subgoals xy, return)."""
+        env, model = self.eval_env, self.model
+        hierarchical = hasattr(model, "subgoal_indices")  # flat SB3 models are evaluated too
+        idx = np.asarray(model.subgoal_indices[:2]) if hierarchical else None
         obs = env.reset()
-        model = self.model
-        idx = np.asarray(model.subgoal_indices[:2])
         state, start, ret, subgoals = None, np.ones(1, dtype=bool), 0.0, []
         while True:
             action, new_state = model.predict(obs, state=state, episode_start=start, deterministic=self.deterministic)
-            if (new_state[1][0] - 1) % model.subgoal_freq == 0:  # the high level decided this step
+            if hierarchical and (new_state[1][0] - 1) % model.subgoal_freq == 0:  # the high level decided
                 subgoals.append(obs["observation"][0, idx] + new_state[0][0, : len(idx)])
             state = new_state
             obs, reward, done, info = env.step(action)
             ret += float(reward[0])
             start = done
             if done[0]:
-                last = info[0]
-                final_obs = last["terminal_observation"]
-                dist = float(last.get("distance", np.nan))
-                return bool(last.get("is_success", False)), dist, np.asarray(final_obs["achieved_goal"][:2]), np.asarray(subgoals), ret
+                success, dist = episode_outcome(info[0])
+                final_xy = np.asarray(info[0]["terminal_observation"]["achieved_goal"][:2])
+                return success, dist, final_xy, np.asarray(subgoals).reshape(-1, 2), ret
 
     def evaluate(self) -> float:
         """Run the evaluation now; returns the success rate."""

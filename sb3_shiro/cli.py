@@ -1,4 +1,12 @@
-"""Command line: ``sb3-shiro train`` one run, ``sb3-shiro plot`` the figures of finished runs."""
+"""Command line for the paper's experiments.
+
+    sb3-shiro train  --env ShiroPointMaze-v0 --variant shiro-hl-learned --timesteps 30000 --log-dir runs/demo
+    sb3-shiro ablate --envs ShiroPointMaze-v0 --variants hiro shiro-hl-learned sac --seeds 0 1 2 --log-dir runs/grid
+    sb3-shiro plot   runs/grid
+
+``--variant sac`` (or the ``flat-sac`` command) trains SB3's plain SAC, the paper's non-hierarchical
+baseline, logged and evaluated the same way.
+"""
 
 from __future__ import annotations
 
@@ -8,53 +16,139 @@ import os
 import sys
 import time
 from collections.abc import Sequence
-
-import gymnasium as gym
-from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.logger import configure
-
-import sb3_shiro
-from sb3_shiro.callbacks import HierarchyEvalCallback
-from sb3_shiro.envs import ENV_IDS
-from sb3_shiro.hsac import DEFAULT_VARIANT, VARIANTS, HierarchicalSAC
+from typing import Any
 
 #: The evaluation env of each training env (the paper's fixed goal); the others evaluate on themselves.
 EVAL_IDS = {"ShiroAntMaze-v0": "ShiroAntMazeEval-v0", "ShiroPointMaze-v0": "ShiroPointMazeEval-v0"}
+FLAT_SAC = "sac"
+DONE_FILE = "done.json"
 
 
-def _train_ids() -> list[str]:
+def train_ids() -> list[str]:
+    from sb3_shiro.envs import ENV_IDS
+
     return [e for e in ENV_IDS if e not in EVAL_IDS.values()]
 
 
-def train(args: argparse.Namespace) -> str:
-    """Train one variant on one env; write logs, evaluations, the model and its config to ``log_dir``."""
-    if args.env not in _train_ids():
-        raise SystemExit(f"unknown env {args.env!r}; choose one of {_train_ids()}")
-    if args.variant not in VARIANTS:
-        raise SystemExit(f"unknown variant {args.variant!r}; choose one of {sorted(VARIANTS)}")
-    os.makedirs(args.log_dir, exist_ok=True)
-    config = {k: v for k, v in vars(args).items() if k != "func"}
-    config["sb3_shiro_version"] = sb3_shiro.__version__
-    with open(os.path.join(args.log_dir, "config.json"), "w") as f:
-        json.dump(config, f, indent=2)
-    env = make_vec_env(f"sb3_shiro:{args.env}", n_envs=args.n_envs, seed=args.seed)
-    model = HierarchicalSAC(
-        "GoalMlp", env, variant=args.variant, seed=args.seed, learning_starts=args.learning_starts,
-        policy_kwargs=dict(net_arch=args.net_arch), device=args.device, verbose=0,
-    )
-    model.set_logger(configure(args.log_dir, ["stdout", "csv", "tensorboard"] if args.verbose else ["csv", "tensorboard"]))
-    eval_env = gym.make(f"sb3_shiro:{EVAL_IDS.get(args.env, args.env)}")
-    callback = HierarchyEvalCallback(
-        eval_env, eval_freq=max(1, args.eval_freq // args.n_envs), n_eval_episodes=args.eval_episodes, log_path=args.log_dir
-    )
+def all_variants() -> list[str]:
+    from sb3_shiro.hsac import VARIANTS
+
+    return [*sorted(VARIANTS), FLAT_SAC]
+
+
+def check_choices(envs: Sequence[str], variants: Sequence[str]) -> None:
+    """Unknown names are refused with the list of valid ones."""
+    for env in envs:
+        if env not in train_ids():
+            raise SystemExit(f"unknown env {env!r}; choose one of {train_ids()}")
+    for variant in variants:
+        if variant not in all_variants():
+            raise SystemExit(f"unknown variant {variant!r}; choose one of {all_variants()}")
+
+
+def build_model(config: dict[str, Any]):
+    """HierarchicalSAC for a variant name, SB3's SAC for ``"sac"``; same env, nets and batch."""
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_shiro.hsac import HierarchicalSAC
+
+    env = make_vec_env(f"sb3_shiro:{config['env']}", n_envs=config["n_envs"], seed=config["seed"])
+    common = dict(seed=config["seed"], learning_starts=config["learning_starts"], device=config["device"], verbose=0,
+                  policy_kwargs=dict(net_arch=list(config["net_arch"])))
+    if config["variant"] == FLAT_SAC:
+        return SAC("MultiInputPolicy", env, learning_rate=3e-4, buffer_size=200_000, batch_size=100, **common)
+    return HierarchicalSAC("GoalMlp", env, variant=config["variant"], **common)
+
+
+def train_run(config: dict[str, Any]) -> str:
+    """One run: logs (CSV, TensorBoard), evaluations, the model and its config under ``log_dir``."""
+    import gymnasium as gym
+    import torch
+    from stable_baselines3.common.logger import configure
+
+    import sb3_shiro
+    from sb3_shiro.callbacks import HierarchyEvalCallback, KLDivergenceCallback, TemperatureCallback
+
+    if config.get("threads"):
+        torch.set_num_threads(config["threads"])
+    log_dir = config["log_dir"]
+    os.makedirs(log_dir, exist_ok=True)
+    with open(os.path.join(log_dir, "config.json"), "w") as f:
+        json.dump({**config, "sb3_shiro_version": sb3_shiro.__version__}, f, indent=2)
+    model = build_model(config)
+    formats = ["stdout", "csv", "tensorboard"] if config.get("verbose") else ["csv", "tensorboard"]
+    model.set_logger(configure(log_dir, formats))
+    eval_env = gym.make(f"sb3_shiro:{EVAL_IDS.get(config['env'], config['env'])}")
+    callbacks = [HierarchyEvalCallback(eval_env, eval_freq=max(1, config["eval_freq"] // config["n_envs"]),
+                                       n_eval_episodes=config["eval_episodes"], log_path=log_dir, verbose=0)]
+    if config["variant"] != FLAT_SAC:
+        callbacks += [KLDivergenceCallback(), TemperatureCallback()]
     start = time.time()
-    model.learn(args.timesteps, callback=callback, progress_bar=args.progress_bar, log_interval=args.log_interval)
-    model.save(os.path.join(args.log_dir, "model"))
-    print(f"trained {args.variant} on {args.env} for {args.timesteps} steps in {time.time() - start:.0f} s -> {args.log_dir}")
-    return args.log_dir
+    model.learn(config["timesteps"], callback=callbacks, progress_bar=config.get("progress_bar", False),
+                log_interval=config["log_interval"])
+    model.save(os.path.join(log_dir, "model"))
+    seconds = time.time() - start
+    with open(os.path.join(log_dir, DONE_FILE), "w") as f:
+        json.dump({"timesteps": model.num_timesteps, "seconds": seconds}, f)
+    final = callbacks[0].results["successes"][-1].mean() if callbacks[0].results["successes"] else float("nan")
+    print(f"{config['variant']} on {config['env']} (seed {config['seed']}): {config['timesteps']} steps in {seconds:.0f} s, "
+          f"final success {final:.2f} -> {log_dir}", flush=True)
+    return log_dir
 
 
-def plot(args: argparse.Namespace) -> list[str]:
+def _run_config(args: argparse.Namespace, env: str, variant: str, seed: int, log_dir: str) -> dict[str, Any]:
+    return dict(env=env, variant=variant, seed=seed, log_dir=log_dir, timesteps=args.timesteps, n_envs=args.n_envs,
+                learning_starts=args.learning_starts, net_arch=args.net_arch, eval_freq=args.eval_freq,
+                eval_episodes=args.eval_episodes, log_interval=args.log_interval, device=args.device,
+                threads=args.threads, verbose=getattr(args, "verbose", False),
+                progress_bar=getattr(args, "progress_bar", False))
+
+
+def cmd_train(args: argparse.Namespace) -> None:
+    check_choices([args.env], [args.variant])
+    train_run(_run_config(args, args.env, args.variant, args.seed, args.log_dir))
+
+
+def cmd_flat_sac(args: argparse.Namespace) -> None:
+    args.variant = FLAT_SAC
+    cmd_train(args)
+
+
+def grid_runs(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """The grid's run configs; one folder per run: ``LOG_DIR/ENV/VARIANT/seed_S``."""
+    return [
+        _run_config(args, env, variant, seed, os.path.join(args.log_dir, env, variant, f"seed_{seed}"))
+        for env in args.envs for variant in args.variants for seed in args.seeds
+    ]
+
+
+def cmd_ablate(args: argparse.Namespace) -> list[str]:
+    """Run the grid, skipping finished runs (their folder has ``done.json``); returns the folders run."""
+    check_choices(args.envs, args.variants)
+    runs = grid_runs(args)
+    todo = [r for r in runs if not os.path.exists(os.path.join(r["log_dir"], DONE_FILE))]
+    print(f"{len(runs)} runs in the grid, {len(runs) - len(todo)} finished, {len(todo)} to run ({args.backend})", flush=True)
+    if not todo:
+        return []
+    if args.backend == "ray":
+        try:
+            import ray
+        except ImportError:
+            raise SystemExit("--backend ray needs Ray: pip install 'sb3-shiro[sweep]'") from None
+        ray.init(address=args.address) if args.address else ray.init(num_cpus=args.workers)
+        remote = ray.remote(num_cpus=1)(train_run)
+        return list(ray.get([remote.remote(r) for r in todo]))
+    if args.workers == 1:
+        return [train_run(r) for r in todo]
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=args.workers, mp_context=mp.get_context("spawn")) as pool:
+        return list(pool.map(train_run, todo))
+
+
+def cmd_plot(args: argparse.Namespace) -> list[str]:
     from sb3_shiro.plotting import plot_all
 
     try:
@@ -66,29 +160,47 @@ def plot(args: argparse.Namespace) -> list[str]:
     return paths
 
 
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--timesteps", type=int, default=30_000)
+    p.add_argument("--n-envs", type=int, default=1)
+    p.add_argument("--learning-starts", type=int, default=2500)
+    p.add_argument("--net-arch", type=int, nargs="+", default=[300, 300])
+    p.add_argument("--eval-freq", type=int, default=5000, help="env steps between evaluations")
+    p.add_argument("--eval-episodes", type=int, default=10)
+    p.add_argument("--log-interval", type=int, default=4, help="episodes between log dumps")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--threads", type=int, default=1, help="torch threads per run (runs in parallel want 1 each)")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="sb3-shiro", description=__doc__)
+    parser = argparse.ArgumentParser(prog="sb3-shiro", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
-    t = sub.add_parser("train", help="train one variant on one env")
-    t.add_argument("--env", default="ShiroPointMaze-v0", help=f"one of {_train_ids()}")
-    t.add_argument("--variant", default=DEFAULT_VARIANT, help=f"one of {sorted(VARIANTS)}")
-    t.add_argument("--timesteps", type=int, default=30_000)
-    t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--log-dir", default="runs/demo")
-    t.add_argument("--n-envs", type=int, default=1)
-    t.add_argument("--learning-starts", type=int, default=2500)
-    t.add_argument("--net-arch", type=int, nargs="+", default=[300, 300])
-    t.add_argument("--eval-freq", type=int, default=5000, help="env steps between evaluations")
-    t.add_argument("--eval-episodes", type=int, default=10)
-    t.add_argument("--log-interval", type=int, default=4, help="episodes between log dumps")
-    t.add_argument("--device", default="auto")
-    t.add_argument("--progress-bar", action="store_true")
-    t.add_argument("--verbose", action="store_true", help="also print the SB3 log table")
-    t.set_defaults(func=train)
-    p = sub.add_parser("plot", help="draw the figures of the runs under the given folders")
+    for name, func, help_text in (("train", cmd_train, "train one variant on one env"),
+                                  ("flat-sac", cmd_flat_sac, "train SB3's flat SAC baseline on one env")):
+        t = sub.add_parser(name, help=help_text)
+        t.add_argument("--env", default="ShiroPointMaze-v0")
+        if name == "train":
+            t.add_argument("--variant", default="shiro-hl-learned", help="a HierarchicalSAC preset, or 'sac'")
+        t.add_argument("--seed", type=int, default=0)
+        t.add_argument("--log-dir", default="runs/demo")
+        _add_run_options(t)
+        t.add_argument("--progress-bar", action="store_true")
+        t.add_argument("--verbose", action="store_true", help="also print the SB3 log table")
+        t.set_defaults(func=func)
+    a = sub.add_parser("ablate", help="the grid envs x variants x seeds, resumable, in parallel")
+    a.add_argument("--envs", nargs="+", default=["ShiroPointMaze-v0"])
+    a.add_argument("--variants", nargs="+", default=["hiro", "shiro-hl-learned"])
+    a.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    a.add_argument("--log-dir", default="runs/ablate")
+    a.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)")
+    a.add_argument("--backend", choices=("process", "ray"), default="process")
+    a.add_argument("--address", default=None, help="Ray cluster address (default: a local Ray)")
+    _add_run_options(a)
+    a.set_defaults(func=cmd_ablate)
+    p = sub.add_parser("plot", help="draw the paper's figures from the runs under the given folders")
     p.add_argument("dirs", nargs="+")
     p.add_argument("--out", default=None, help="folder for the PNGs (default: the first dir)")
-    p.set_defaults(func=plot)
+    p.set_defaults(func=cmd_plot)
     return parser
 
 

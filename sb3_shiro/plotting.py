@@ -109,6 +109,8 @@ def plot_positions(runs: list[Run], out: str, which: str = "final") -> list[str]
                 pts = r.final_xy[-1] if which == "final" else r.subgoals_xy[-1].reshape(-1, 2)
                 pts = pts[np.all(np.isfinite(pts), axis=1)]
                 ax.scatter(pts[:, 0], pts[:, 1], s=12, alpha=0.6, label=f"seed {r.seed}", zorder=3)
+            if which == "final":
+                _density_contour(ax, np.concatenate([r.final_xy[-1] for r in runs if r.env_id == env_id and r.variant == variant]))
             ax.set_title(f"{variant}: {'final positions' if which == 'final' else 'subgoals (x, y)'}", fontsize=9)
             ax.legend(fontsize=7)
         fig.tight_layout()
@@ -119,9 +121,88 @@ def plot_positions(runs: list[Run], out: str, which: str = "final") -> list[str]
     return paths
 
 
+def _density_contour(ax, pts: np.ndarray, bins: int = 24) -> None:
+    """Contours of a smoothed 2-D histogram of the points (where they end up, the paper's Figure 4)."""
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts) < 3:
+        return
+    x0, y0 = pts.min(0) - 4
+    x1, y1 = pts.max(0) + 4
+    hist, xe, ye = np.histogram2d(pts[:, 0], pts[:, 1], bins=bins, range=[[x0, x1], [y0, y1]])
+    kernel = np.array([1.0, 4.0, 6.0, 4.0, 1.0]) / 16.0  # separable binomial smoothing
+    for axis in (0, 1):
+        hist = np.apply_along_axis(lambda v: np.convolve(v, kernel, mode="same"), axis, hist)
+    if hist.max() <= 0:
+        return
+    xc, yc = (xe[:-1] + xe[1:]) / 2, (ye[:-1] + ye[1:]) / 2
+    ax.contour(xc, yc, hist.T / hist.max(), levels=[0.1, 0.3, 0.6, 0.9], cmap="viridis", linewidths=1.0, zorder=4)
+
+
+#: Appendix panels: (title, progress.csv columns tried in order).
+DIAGNOSTICS = (
+    ("low-level KL between updates", ("train/low_kl",)),
+    ("temperatures", ("train/high_temperature", "train/low_temperature")),
+    ("low-level policy loss", ("train/low_actor_loss",)),
+    ("high-level Q loss", ("train/high_critic_loss",)),
+    ("distance to subgoal", ("rollout/subgoal_dist",)),
+)
+
+
+def read_progress(path: str) -> dict[str, np.ndarray]:
+    """SB3's ``progress.csv`` as columns of floats (empty cells become NaN)."""
+    import csv
+
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    columns: dict[str, np.ndarray] = {}
+    for key in rows[0].keys() if rows else ():
+        columns[key] = np.array([float(r[key]) if r.get(key) not in (None, "") else np.nan for r in rows])
+    return columns
+
+
+def plot_diagnostics(runs: list[Run], out: str) -> list[str]:
+    """The appendix panels (KL, temperatures, losses, subgoal distance) against env steps, per env."""
+    paths = []
+    for env_id in sorted({r.env_id for r in runs}):
+        fig, axes = plt.subplots(1, len(DIAGNOSTICS), figsize=(4 * len(DIAGNOSTICS), 3.2), squeeze=False)
+        drawn = False
+        for r in (r for r in runs if r.env_id == env_id):
+            path = os.path.join(r.path, "progress.csv")
+            if not os.path.exists(path):
+                continue
+            cols = read_progress(path)
+            steps = cols.get("time/total_timesteps")
+            if steps is None:
+                continue
+            for ax, (title, keys) in zip(axes[0], DIAGNOSTICS):
+                for key in keys:
+                    if key in cols and np.isfinite(cols[key]).any():
+                        ok = np.isfinite(cols[key]) & np.isfinite(steps)
+                        label = f"{r.variant} s{r.seed}" + (f" {key.split('/')[1].split('_')[0]}" if len(keys) > 1 else "")
+                        ax.plot(steps[ok], cols[key][ok], lw=1, label=label)
+                        drawn = True
+                ax.set_title(title, fontsize=9)
+                ax.set_xlabel("environment steps", fontsize=8)
+        for ax in axes[0]:
+            if ax.lines:
+                ax.legend(fontsize=6)
+        fig.tight_layout()
+        path = os.path.join(out, f"diagnostics_{env_id}.png")
+        if drawn:
+            fig.savefig(path, dpi=110)
+            paths.append(path)
+        plt.close(fig)
+    return paths
+
+
 def plot_all(dirs: Sequence[str], out: str | None = None) -> list[str]:
     """Every figure for the runs under ``dirs``; written to ``out`` (default: the first dir)."""
     runs = find_runs(dirs)
     out = out or dirs[0]
     os.makedirs(out, exist_ok=True)
-    return [plot_success(runs, out), *plot_positions(runs, out, "final"), *plot_positions(runs, out, "subgoals")]
+    return [
+        plot_success(runs, out),
+        *plot_positions(runs, out, "final"),
+        *plot_positions(runs, out, "subgoals"),
+        *plot_diagnostics(runs, out),
+    ]

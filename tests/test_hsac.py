@@ -328,6 +328,18 @@ def test_variant_learns_on_point_maze(variant):
     assert actions.shape == (2, 2) and np.all(np.abs(actions) <= 1)
 
 
+@pytest.mark.parametrize("variant", ["hiro", "shiro-ll"])
+@pytest.mark.parametrize("interval", [2, 10])
+def test_kl_is_measured_across_actor_updates(variant, interval):
+    """A TD3 actor changes every policy_delay updates: an even interval must not land on the
+    critic-only updates (which would always report KL = 0)."""
+    model = point_model(variant, kl_interval=interval).learn(400)
+    assert model.n_kl_measurements > 0
+    assert model.last_low_kl is not None and model.last_low_kl > 0.0, (
+        f"{variant} with kl_interval={interval}: the KL must be taken across an update that moves the actor"
+    )
+
+
 def test_kl_interval_zero_never_measures():
     model = point_model(kl_interval=0).learn(200)
     assert model.last_low_kl is None

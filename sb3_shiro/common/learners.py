@@ -159,6 +159,16 @@ class LevelLearner(nn.Module):
     def temperature(self) -> float | None:
         return None
 
+    @property
+    def actor_updates(self) -> int:
+        """How many times the actor has changed."""
+        return self.n_updates
+
+    @property
+    def updates_actor_next(self) -> bool:
+        """Whether the next ``update`` changes the actor (TD3 skips it between delayed updates)."""
+        return True
+
 
 class SACLearner(LevelLearner):
     """Soft actor-critic: tanh-Gaussian actor, twin critics, constant or learned temperature."""
@@ -291,6 +301,14 @@ class TD3Learner(LevelLearner):
         self.register_buffer("target_noise_scaled", target_noise / half_range)
         self.register_buffer("target_clip_scaled", target_noise_clip / half_range)
         self.policy_delay = int(policy_delay)
+
+    @property
+    def actor_updates(self) -> int:
+        return self.n_updates // self.policy_delay
+
+    @property
+    def updates_actor_next(self) -> bool:
+        return (self.n_updates + 1) % self.policy_delay == 0
 
     def act(self, obs: th.Tensor, deterministic: bool) -> th.Tensor:
         mu = self.actor(obs)

@@ -17,7 +17,6 @@ Fitness:
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import torch as th
@@ -26,6 +25,8 @@ from sb3_shiro.common.learners import LevelLearner, SACLearner
 
 FITNESSES = ("mean", "log_prob")
 PRECISIONS = ("float32", "bfloat16")
+#: relative gap between the best two bf16 scores below which they are re-scored in float32
+RESCORE_MARGIN = 0.05
 
 
 class CorrectionResult(NamedTuple):
@@ -33,6 +34,26 @@ class CorrectionResult(NamedTuple):
 
     subgoals: th.Tensor
     best_index: th.Tensor
+
+
+def resolve_precision(precision: str, device: th.device) -> str:
+    """``"auto"``: bfloat16 scoring on GPUs and on CPUs with native bf16 units, float32 elsewhere."""
+    if precision == "auto":
+        if device.type == "cuda":
+            return "bfloat16"
+        return "bfloat16" if device.type == "cpu" and _cpu_has_bf16() else "float32"
+    if precision not in PRECISIONS:
+        raise ValueError(f"correction_precision {precision!r} unknown; choose 'auto' or one of {PRECISIONS}")
+    return precision
+
+
+def _cpu_has_bf16() -> bool:
+    try:
+        with open("/proc/cpuinfo") as f:
+            flags = f.read()
+    except OSError:
+        return False
+    return "avx512_bf16" in flags or "amx_bf16" in flags
 
 
 def resolve_fitness(fitness: str, low: LevelLearner) -> str:
@@ -97,82 +118,39 @@ def score_candidates(
     return (per_step * mask.unsqueeze(1)).sum(-1)
 
 
-def _row_fitness(
-    low: LevelLearner,
-    candidates: th.Tensor,
-    seg_obs: th.Tensor,
-    seg_sub: th.Tensor,
-    seg_actions: th.Tensor,
-    b: th.Tensor,
-    k: th.Tensor,
-    i: th.Tensor,
-    fitness: str,
-) -> th.Tensor:
-    """Per-step fitness of candidate ``k`` of segment ``b`` at step ``i``, for flat index triples."""
-    goal = candidates[b, k] + seg_sub[b, 0] - seg_sub[b, i]
-    inputs = th.cat([seg_obs[b, i], goal], dim=-1)
-    actions = seg_actions[b, i]
-    if fitness == "mean":
-        return -(actions - low.actor(inputs).float()).pow(2).sum(-1)
-    return low.log_likelihood(inputs, actions).float()
-
-
-def pruned_scores(
+def fast_scores(
     low: LevelLearner,
     candidates: th.Tensor,
     seg_obs: th.Tensor,
     seg_actions: th.Tensor,
     seg_len: th.Tensor,
     subgoal_indices: th.Tensor,
-    prune_steps: int,
-) -> tuple[th.Tensor, int]:
-    """Scores ``(B, K)`` whose argmax equals ``score_candidates``'s for the ``"mean"`` fitness, from
-    fewer actor rows (branch and bound; returns the scores and the number of rows evaluated).
+    fitness: str,
+    margin: float = RESCORE_MARGIN,
+) -> tuple[th.Tensor, th.Tensor]:
+    """Winner per segment from bfloat16 scores, re-checked in float32 where bf16 cannot tell.
 
-    Every per-step term of that fitness is <= 0, so a candidate's score over its first ``prune_steps``
-    steps bounds its full score from above. The leader after those steps is scored in full; any
-    candidate whose bound is already below the leader's full score cannot win and is dropped (its
-    score is set to -inf); the rest are scored in full. Ties are kept, so the argmax (lowest index
-    among equals) is the exact one up to float summation order.
+    All candidates are scored under bfloat16 autocast (about 3x faster than float32 on CPUs with
+    bf16 units, and on GPUs). Where the best two bf16 scores lie within ``margin`` (relative) of each
+    other, the top two are re-scored in float32 and the better one wins. Returns the winning index
+    ``(B,)`` and the mask of re-scored segments.
     """
-    batch, n_cand, _ = candidates.shape
-    c = seg_obs.shape[1]
-    dev = candidates.device
-    seg_sub = seg_obs.index_select(-1, subgoal_indices)
-    valid = th.arange(c, device=dev).unsqueeze(0) < seg_len.unsqueeze(1)  # (B, c)
-    m = max(1, min(prune_steps, c))
-
-    def rows(b: th.Tensor, k: th.Tensor, i: th.Tensor) -> th.Tensor:
-        keep = valid[b, i]  # padded steps score 0 and are never evaluated
-        out = th.zeros(b.shape[0], device=dev)
-        if keep.any():
-            out[keep] = _row_fitness(low, candidates, seg_obs, seg_sub, seg_actions, b[keep], k[keep], i[keep], "mean")
-        return out, int(keep.sum())
-
-    # 1. every candidate on the first m steps
-    bb, kk, ii = th.meshgrid(th.arange(batch, device=dev), th.arange(n_cand, device=dev), th.arange(m, device=dev), indexing="ij")
-    head, n_rows = rows(bb.reshape(-1), kk.reshape(-1), ii.reshape(-1))
-    partial = head.reshape(batch, n_cand, m).sum(-1)
-    if m == c:
-        return partial, n_rows
-    # 2. the leader on the remaining steps
-    leader = partial.argmax(1)
-    rest_steps = th.arange(m, c, device=dev)
-    lb = th.arange(batch, device=dev).repeat_interleave(c - m)
-    tail, n = rows(lb, leader.repeat_interleave(c - m), rest_steps.repeat(batch))
-    n_rows += n
-    best_full = partial[th.arange(batch, device=dev), leader] + tail.reshape(batch, c - m).sum(-1)
-    # 3. the candidates that can still beat (or tie) the leader
-    alive = partial >= best_full.unsqueeze(1)
-    alive[th.arange(batch, device=dev), leader] = False
-    scores = th.full_like(partial, -math.inf)
-    scores[th.arange(batch, device=dev), leader] = best_full
-    ab, ak = alive.nonzero(as_tuple=True)
-    if ab.numel():
-        tail, n = rows(ab.repeat_interleave(c - m), ak.repeat_interleave(c - m), rest_steps.repeat(ab.numel()))
-        n_rows += n
-        scores[ab, ak] = partial[ab, ak] + tail.reshape(-1, c - m).sum(-1)
-    return scores, n_rows
+    with th.autocast(device_type=seg_obs.device.type, dtype=th.bfloat16):
+        approx = score_candidates(low, candidates, seg_obs, seg_actions, seg_len, subgoal_indices, fitness)
+    top2 = approx.topk(2, dim=1)
+    best = top2.indices[:, 0].clone()
+    gap = top2.values[:, 0] - top2.values[:, 1]
+    close = gap <= margin * top2.values[:, 0].abs().clamp_min(1e-3)
+    if close.any():
+        rows = close.nonzero(as_tuple=True)[0]
+        pair = top2.indices[rows]  # (n, 2)
+        k = candidates.shape[-1]
+        pair_cands = candidates[rows].gather(1, pair.unsqueeze(-1).expand(-1, -1, k))
+        exact = score_candidates(
+            low, pair_cands, seg_obs[rows], seg_actions[rows], seg_len[rows], subgoal_indices, fitness
+        )
+        best[rows] = pair.gather(1, exact.argmax(1, keepdim=True)).squeeze(1)
+    return best, close
 
 
 @th.no_grad()
@@ -188,25 +166,21 @@ def relabel_subgoals(
     subgoal_high: th.Tensor,
     n_candidates: int = 10,
     fitness: str = "mean",
-    prune_steps: int = 0,
     precision: str = "float32",
 ) -> CorrectionResult:
     """Pick, per segment, the candidate subgoal that best explains the stored low-level actions.
 
     ``next_obs`` is the observation that ended the segment (``s_{t+c}``, or the last one of a short
-    segment); ``seg_obs[:, 0]`` is ``s_t``. ``prune_steps > 0`` uses the exact branch and bound of
-    ``pruned_scores`` (``"mean"`` fitness only); ``precision="bfloat16"`` runs the actor under
-    autocast (faster on CPUs with bf16 units and on GPUs; the winner can differ on near-ties).
+    segment); ``seg_obs[:, 0]`` is ``s_t``. ``precision="bfloat16"`` scores with ``fast_scores``
+    (bf16 with a float32 re-check of near-ties), ``"float32"`` scores every row in float32.
     """
     if precision not in PRECISIONS:
         raise ValueError(f"correction precision {precision!r} unknown; choose one of {PRECISIONS}")
     start = seg_obs[:, 0].index_select(-1, subgoal_indices)
     end = next_obs.index_select(-1, subgoal_indices)
     cands = candidate_subgoals(subgoals, start, end, subgoal_low, subgoal_high, n_candidates)
-    with th.autocast(device_type=seg_obs.device.type, dtype=th.bfloat16, enabled=precision == "bfloat16"):
-        if prune_steps > 0 and fitness == "mean":
-            scores, _ = pruned_scores(low, cands, seg_obs, seg_actions, seg_len, subgoal_indices, prune_steps)
-        else:
-            scores = score_candidates(low, cands, seg_obs, seg_actions, seg_len, subgoal_indices, fitness)
-    best = scores.float().argmax(dim=1)
+    if precision == "bfloat16":
+        best, _ = fast_scores(low, cands, seg_obs, seg_actions, seg_len, subgoal_indices, fitness)
+    else:
+        best = score_candidates(low, cands, seg_obs, seg_actions, seg_len, subgoal_indices, fitness).argmax(dim=1)
     return CorrectionResult(cands[th.arange(cands.shape[0], device=cands.device), best], best)

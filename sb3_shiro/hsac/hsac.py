@@ -31,7 +31,7 @@ from stable_baselines3.common.utils import FloatSchedule
 
 from sb3_shiro.common.learners import LEARNER_KINDS, LevelBatch
 from sb3_shiro.hsac.buffers import HighLevelBuffer, LowLevelBuffer
-from sb3_shiro.hsac.correction import relabel_subgoals, resolve_fitness
+from sb3_shiro.hsac.correction import relabel_subgoals, resolve_fitness, resolve_precision
 from sb3_shiro.hsac.policies import GoalMlpPolicy
 
 SelfHierarchicalSAC = TypeVar("SelfHierarchicalSAC", bound="HierarchicalSAC")
@@ -94,9 +94,12 @@ class HierarchicalSAC(OffPolicyAlgorithm):
     :param n_candidates: candidates per relabelling (stored, s_{t+c} - s_t, and random draws)
     :param correction_fitness: ``"auto"`` (log-likelihood for a SAC low level, mean-action error for TD3),
         ``"mean"`` or ``"log_prob"``
+    :param correction_precision: ``"float32"`` scores every candidate exactly; ``"bfloat16"`` scores in bf16
+        and re-checks near-ties in float32 (same winner in our measurements, about 3x faster where bf16
+        units exist); ``"auto"`` picks bfloat16 on GPUs and bf16-capable CPUs
     :param subgoal_indices: observation dimensions of the subgoal space (default: the env's ``subgoal_indices``)
     :param subgoal_limits: symmetric half-ranges of the subgoal box (default: the env's ``subgoal_space``)
-    :param kl_interval: measure the low-level KL across one update every this many low-level updates (0: never)
+    :param kl_interval: measure the low-level KL across one actor update every this many actor updates (0: never)
     :param kl_probe_size: size of the fixed probe batch for the KL
     :param policy_kwargs: ``net_arch``, ``high_net_arch``, ``low_net_arch``, ``activation_fn``, ``n_critics``
     """
@@ -142,6 +145,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         off_policy_correction: bool = True,
         n_candidates: int = 10,
         correction_fitness: str = "auto",
+        correction_precision: str = "auto",
         subgoal_indices: list[int] | None = None,
         subgoal_limits: list[float] | None = None,
         kl_interval: int = 10,
@@ -191,6 +195,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self.high_reward_scale, self.low_reward_scale = float(high_reward_scale), float(low_reward_scale)
         self.off_policy_correction, self.n_candidates = bool(off_policy_correction), int(n_candidates)
         self.correction_fitness = correction_fitness
+        self.correction_precision = correction_precision
         self.kl_interval, self.kl_probe_size = int(kl_interval), int(kl_probe_size)
         for name in ("subgoal_freq", "high_train_freq", "high_gradient_steps", "n_candidates", "kl_probe_size", "batch_size"):
             if getattr(self, name) < 1:
@@ -329,6 +334,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             **self.policy_kwargs,
         ).to(self.device)
         self._correction_fitness = resolve_fitness(self.correction_fitness, self.policy.low)
+        self._correction_precision = resolve_precision(self.correction_precision, self.device)
         obs_dim = self.observation_space["observation"].shape[0]
         goal_dim = self.observation_space["desired_goal"].shape[0]
         k, act_dim = len(self.subgoal_indices), self.action_space.shape[0]
@@ -493,7 +499,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         low = self.policy.low
         for _ in range(gradient_steps):
             batch = self.replay_buffer.sample(batch_size)
-            measure_kl = self.kl_interval > 0 and low.n_updates % self.kl_interval == 0
+            # KL across an update that changes the actor (TD3 changes it every policy_delay updates)
+            measure_kl = self.kl_interval > 0 and low.updates_actor_next and low.actor_updates % self.kl_interval == 0
             if measure_kl:
                 if self._kl_probe is None:
                     self._kl_probe = self.replay_buffer.sample(self.kl_probe_size).obs.clone()
@@ -520,7 +527,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             res = relabel_subgoals(
                 self.policy.low, s.subgoals, s.seg_obs, s.seg_actions, s.seg_len, s.next_obs,
                 self.policy.subgoal_indices, self.policy.subgoal_low, self.policy.subgoal_high,
-                self.n_candidates, self._correction_fitness,
+                self.n_candidates, self._correction_fitness, self._correction_precision,
             )
             subgoals = res.subgoals
             stats["corr_orig_frac"].append((res.best_index == 0).float().mean())
