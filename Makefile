@@ -19,7 +19,7 @@ $(STAMP): pyproject.toml constraints.txt scripts/system-deps.sh
 	$(PYTHON) -m venv $(VENV)
 	# the CPU torch wheel first: an unpinned torch would pull a CUDA build of several GB
 	$(PY) -m pip install -q -c constraints.txt torch==2.13.0
-	$(PY) -m pip install -q -c constraints.txt -e ".[dev]"
+	$(PY) -m pip install -q -c constraints.txt -e ".[dev,zoo]"
 	touch $(STAMP)
 
 demo: $(STAMP)

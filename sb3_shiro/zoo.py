@@ -57,9 +57,12 @@ _SAMPLER_CONTEXT = threading.local()  # the hyperparameters of the study being o
 # Optuna: sampler and converter
 def _level_kinds(hyperparams: dict[str, Any]) -> dict[str, tuple[str, bool]]:
     """(learner kind, temperature learned?) per level, from the variant preset and explicit keywords."""
-    preset = dict(VARIANTS[hyperparams.get("variant", sb3_shiro.DEFAULT_VARIANT)])
-    preset.update({k: v for k, v in hyperparams.items() if k in ("high_learner", "low_learner", "high_ent_coef", "low_ent_coef")
-                   and v is not None})
+    variant = hyperparams.get("variant", sb3_shiro.DEFAULT_VARIANT)
+    if variant not in VARIANTS:
+        raise ValueError(f"variant {variant!r} unknown; choose one of {sorted(VARIANTS)}")
+    preset = dict(VARIANTS[variant])
+    explicit = ("high_learner", "low_learner", "high_ent_coef", "low_ent_coef")
+    preset.update({k: v for k, v in hyperparams.items() if k in explicit and v is not None})
     kinds = {}
     for level in ("high", "low"):
         kind = preset[f"{level}_learner"]
@@ -151,7 +154,9 @@ def _experiment_manager_class() -> type:
     class ShiroExperimentManager(ExperimentManager):
         _trial_policy_kwargs: dict[str, Any] | None = None
 
-        def load_trial(self, storage: str, study_name: str, trial_id: int | None = None, convert: bool = True) -> dict[str, Any]:
+        def load_trial(
+            self, storage: str, study_name: str, trial_id: int | None = None, convert: bool = True
+        ) -> dict[str, Any]:
             params = super().load_trial(storage, study_name, trial_id, convert)
             if convert and self.algo == ALGO_KEY and "policy_kwargs" in params:
                 params = dict(params)
@@ -371,5 +376,7 @@ __all__ = [
     "sample_hsac_params",
 ]
 
-if __name__ == "__main__":
-    sys.exit(main())
+if __name__ == "__main__":  # run the imported module, so that a later ``import sb3_shiro.zoo`` gets the same objects
+    from sb3_shiro.zoo import main as _main
+
+    sys.exit(_main())

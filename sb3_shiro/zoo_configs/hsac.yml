@@ -1,0 +1,71 @@
+# rl-zoo3 hyperparameters of HierarchicalSAC (HIRO / SHIRO), algo key `hsac` (see docs/zoo.md).
+#
+#   python -m sb3_shiro.zoo train --algo hsac --env ShiroAntMaze-v0            # this file is the default -conf
+#   python -m sb3_shiro.zoo train --algo hsac --env ShiroAntMaze-v0 --variant hiro
+#   python -m sb3_shiro.zoo train --algo hsac --env ShiroAntMaze-v0 --hyperparams variant:"'shiro-bl'"  # zoo's override
+#
+# The ablation variant is one hyperparameter, `variant` (HierarchicalSAC.VARIANTS):
+#   hiro              TD3 / TD3
+#   shiro-hl          SAC alpha_high = 1.0 constant / TD3
+#   shiro-hl-learned  SAC alpha_high learned from 1.0 / TD3            (the default below)
+#   shiro-ll          TD3 / SAC alpha_low = 0.1 constant
+#   shiro-ll-learned  TD3 / SAC alpha_low learned from 0.1
+#   shiro-bl          SAC 1.0 / SAC 0.1, both constant
+#   shiro-bl-learned  SAC / SAC, both learned from 1.0 / 0.1
+# Learned temperatures: target entropy -dim(level's action) (-15 high for the Ant, -8 low), Adam lr 3e-5 on
+# log alpha (SHIRO's code). The temperatures are left to the preset on purpose: an explicit high_ent_coef here
+# would be rejected when a variant makes that level TD3. TD3 levels: exploration std 1.0 in the level's own
+# units (HIRO's code), target smoothing 0.2 clipped at 0.5, policy delay 2.
+#
+# Everything else is the paper's (HIRO appendix C.1/C.2 and its TF code; = HierarchicalSAC's defaults, written
+# out for readers). Budgets (n_timesteps; override with -n):
+#   AntMaze 5e6: HIRO "requires only a few million environment steps"; the first author's PyTorch port learns
+#     AntMaze at about 2M, so 5M leaves room to converge (Table 1 reports the best policy within 10M).
+#   AntPush, AntFall 1e7: Table 1's budget; re-implementations only start learning these at about 8M.
+#   PointMaze 5e4 (not a paper task): learns in minutes on a CPU with 64x64 nets.
+# Evaluation (paper: deterministic, success = distance < 5 on the last step; AntMaze on the fixed goal (0, 16))
+# is the zoo's --eval-freq/--eval-episodes; add --eval-env-kwargs eval_mode:True for the fixed goal.
+
+ShiroAntMaze-v0: &ant
+  n_timesteps: !!float 5e6
+  policy: GoalMlp
+  variant: shiro-hl-learned
+  learning_rate: 0.001            # critics of both levels (constant)
+  actor_learning_rate: 0.0001     # actors of both levels
+  ent_coef_learning_rate: 3.0e-5  # learned temperatures only
+  buffer_size: 200000             # low-level transitions; the high-level buffer holds as many segments
+  learning_starts: 2500           # uniform random actions and one random subgoal per period before this
+  batch_size: 100                 # both levels
+  tau: 0.005
+  gamma: 0.99
+  train_freq: 1                   # low level: one update per env step ...
+  gradient_steps: 1
+  subgoal_freq: 10                # ... high level: a decision every c = 10 steps, an update every c low-level updates
+  high_reward_scale: 0.1          # times the sum of the c env rewards
+  low_reward_scale: 1.0           # times -||s + g - s'||
+  target_policy_noise: 0.2        # TD3 levels
+  target_noise_clip: 0.5
+  policy_delay: 2
+  critic_loss: huber              # HIRO's and SHIRO's code
+  off_policy_correction: true     # HIRO's subgoal relabelling, 10 candidates
+  n_candidates: 10
+  policy_kwargs: "dict(net_arch=[300, 300])"   # every actor and critic; high_net_arch / low_net_arch per level
+  monitor_kwargs: "dict(info_keywords=('is_success',))"
+  callback:
+    - sb3_shiro.callbacks.KLDivergenceCallback:   # kl/low, kl/low_mean, kl/low_max
+        interval: 10                              # low-level actor updates between two KL measurements
+        probe_size: 256
+    - sb3_shiro.callbacks.TemperatureCallback     # temperature/{high,low}[_target_entropy|_entropy]
+
+ShiroAntPush-v0:
+  <<: *ant
+  n_timesteps: !!float 1e7
+
+ShiroAntFall-v0:
+  <<: *ant
+  n_timesteps: !!float 1e7
+
+ShiroPointMaze-v0:
+  <<: *ant
+  n_timesteps: !!float 5e4
+  policy_kwargs: "dict(net_arch=[64, 64])"

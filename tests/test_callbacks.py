@@ -1,0 +1,256 @@
+"""Callbacks: the keys each one records (read back from progress.csv), the eval callback's
+evaluations.npz and its last-step success criterion on scripted trajectories."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+from stable_baselines3 import SAC
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+import sb3_shiro  # noqa: F401  (registers the env ids)
+from sb3_shiro.callbacks import HierarchyEvalCallback, KLDivergenceCallback, TemperatureCallback, episode_outcome
+from sb3_shiro.hsac import HierarchicalSAC
+
+th.set_num_threads(1)
+
+POINT = "ShiroPointMaze-v0"
+POINT_EVAL = "ShiroPointMazeEval-v0"
+EVAL_GOAL = np.array([0.0, 16.0])
+TINY = dict(net_arch=[16, 16])
+
+
+# ------------------------------------------------------------------------------------------------
+# helpers
+def read_csv(path: str) -> dict[str, list[str]]:
+    """progress.csv as columns of raw strings ('' where a row has no value)."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert rows, f"{path} has no rows"
+    return {k: [r[k] if r[k] is not None else "" for r in rows] for k in rows[0]}
+
+
+def values(cols: dict[str, list[str]], key: str) -> np.ndarray:
+    assert key in cols, f"{key!r} missing from progress.csv (columns: {sorted(cols)})"
+    out = np.array([float(v) for v in cols[key] if v != ""])
+    assert len(out), f"{key!r} is in progress.csv but never has a value"
+    return out
+
+
+def make_model(tmp_path, variant="shiro-hl-learned", **kwargs) -> HierarchicalSAC:
+    model = HierarchicalSAC("GoalMlp", POINT, variant=variant, learning_starts=50, seed=0, policy_kwargs=dict(TINY), **kwargs)
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    return model
+
+
+class ReplayGoalEnv(gym.Env):
+    """Replays scripted episodes: ``episodes[k] = (start_xy, [(xy, info), ...])``; the episode is
+    truncated after its last scripted step. Observation like the point maze: [x, y, 0.001 t].
+
+    A reset only moves on to the next episode once the current one has been stepped: the callback
+    resets explicitly before each episode while DummyVecEnv has already auto-reset after the last."""
+
+    def __init__(self, episodes):
+        self.episodes = episodes
+        self.k, self.t = -1, 0
+        box = spaces.Box(-np.inf, np.inf, (2,), np.float64)
+        self.observation_space = spaces.Dict(
+            {"observation": spaces.Box(-np.inf, np.inf, (3,), np.float64), "achieved_goal": box, "desired_goal": box}
+        )
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+    def _obs(self, xy):
+        return {"observation": np.array([xy[0], xy[1], 0.001 * self.t]), "achieved_goal": np.array(xy, dtype=np.float64),
+                "desired_goal": EVAL_GOAL.copy()}
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        if self.k < 0 or self.t > 0:
+            self.k, self.t = self.k + 1, 0
+        return self._obs(self.episodes[self.k % len(self.episodes)][0]), {}
+
+    def step(self, action):
+        steps = self.episodes[self.k % len(self.episodes)][1]
+        xy, info = steps[self.t]
+        self.t += 1
+        return self._obs(xy), -float(info.get("distance", 0.0)), False, self.t >= len(steps), dict(info)
+
+
+def _steps(xys, success_at=(), distances=None):
+    out = []
+    for i, xy in enumerate(xys):
+        d = float(np.linalg.norm(np.asarray(xy) - EVAL_GOAL)) if distances is None else distances[i]
+        out.append((xy, {"is_success": i in success_at, "distance": d}))
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# construction without a model, argument checks
+def test_constructors_need_no_model():
+    for cb in (HierarchyEvalCallback(POINT_EVAL, eval_freq=5, n_eval_episodes=1), KLDivergenceCallback(interval=2, probe_size=8),
+               TemperatureCallback()):
+        assert getattr(cb, "model", None) is None and cb.n_calls == 0
+    with pytest.raises(ValueError):
+        HierarchyEvalCallback(POINT_EVAL, eval_freq=0)
+    with pytest.raises(ValueError):
+        HierarchyEvalCallback(POINT_EVAL, n_eval_episodes=0)
+    with pytest.raises(ValueError):
+        KLDivergenceCallback(interval=0)
+    with pytest.raises(ValueError):
+        KLDivergenceCallback(probe_size=0)
+
+
+def test_kl_callback_on_flat_sac_is_a_type_error():
+    sac = SAC("MultiInputPolicy", POINT, learning_starts=10, buffer_size=100, policy_kwargs=dict(TINY), seed=0)
+    for cb in (KLDivergenceCallback(), TemperatureCallback()):
+        with pytest.raises(TypeError, match="HierarchicalSAC"):
+            cb.init_callback(sac)
+
+
+def test_eval_callback_needs_a_single_env(tmp_path):
+    model = make_model(tmp_path, variant="hiro")
+    vec = DummyVecEnv([lambda: gym.make(POINT_EVAL)] * 2)
+    with pytest.raises(ValueError, match="single"):
+        HierarchyEvalCallback(vec).init_callback(model)
+    # an env id (as rl-zoo passes it) is made when the callback is initialised
+    cb = HierarchyEvalCallback(POINT_EVAL, eval_freq=1, n_eval_episodes=1, verbose=0)
+    cb.init_callback(model)
+    assert cb.eval_env.num_envs == 1 and 0.0 <= cb.evaluate() <= 1.0
+    assert cb.results["successes"][0].shape == (1,) and cb.results["subgoals_xy"][0].shape == (1, 10, 2)
+
+
+# ------------------------------------------------------------------------------------------------
+# KL
+def test_kl_callback_records_and_configures(tmp_path):
+    model = make_model(tmp_path)  # TD3 low level: the actor changes every policy_delay updates
+    cb = KLDivergenceCallback(interval=3, probe_size=17)
+    model.learn(300, callback=cb, log_interval=1)
+    assert model.kl_interval == 3 and model.kl_probe_size == 17
+    assert model._kl_probe is not None and model._kl_probe.shape[0] == 17
+    actor_updates = model.policy.low.actor_updates
+    assert actor_updates > 0
+    assert model.n_kl_measurements == math.ceil(actor_updates / 3), (model.n_kl_measurements, actor_updates)
+    cols = read_csv(os.path.join(tmp_path, "progress.csv"))
+    kl, kl_mean, kl_max = values(cols, "kl/low"), values(cols, "kl/low_mean"), values(cols, "kl/low_max")
+    assert np.all(kl >= 0) and np.all(np.isfinite(kl))
+    assert np.all(np.diff(kl_max) >= 0), "kl/low_max is a running maximum"
+    assert np.all(kl_max >= kl) and np.all(kl_max + 1e-12 >= kl_mean)
+    assert np.isfinite(cb.mean_kl) and cb.max_kl >= kl_max[-1]
+    cb.on_training_end()
+    cb.on_training_end()
+
+
+# ------------------------------------------------------------------------------------------------
+# temperatures
+@pytest.mark.parametrize("variant", ["hiro", "shiro-hl-learned", "shiro-bl"])
+def test_temperature_callback_keys(tmp_path, variant):
+    # a 3-d subgoal (x, y, time feature) so that -dim(subgoal) differs from -dim(action) = -2
+    model = make_model(tmp_path, variant=variant, subgoal_indices=[0, 1, 2], subgoal_limits=[10, 10, 1])
+    cb = TemperatureCallback()
+    model.learn(250, callback=cb, log_interval=1)
+    cb.on_training_end()
+    cb.on_training_end()
+    cols = read_csv(os.path.join(tmp_path, "progress.csv"))
+    temp_keys = sorted(k for k in cols if k.startswith("temperature/"))
+    if variant == "hiro":
+        assert temp_keys == [], f"TD3 levels have no temperature, got {temp_keys}"
+        return
+    assert values(cols, "temperature/high_target_entropy")[-1] == -3.0
+    high = values(cols, "temperature/high")
+    assert np.all(high > 0)
+    assert np.all(np.isfinite(values(cols, "temperature/high_entropy")))
+    if variant == "shiro-bl":  # constant temperatures 1.0 (high) and 0.1 (low)
+        assert np.allclose(high, 1.0)
+        assert np.allclose(values(cols, "temperature/low"), 0.1)
+        assert values(cols, "temperature/low_target_entropy")[-1] == -2.0
+        assert np.all(np.isfinite(values(cols, "temperature/low_entropy")))
+    else:  # low level TD3
+        assert not [k for k in temp_keys if k.startswith("temperature/low")], temp_keys
+
+
+# ------------------------------------------------------------------------------------------------
+# evaluation
+def test_eval_callback_logs_and_writes_npz(tmp_path):
+    model = make_model(tmp_path, variant="hiro", subgoal_freq=7)
+    cb = HierarchyEvalCallback(gym.make(POINT_EVAL), eval_freq=100, n_eval_episodes=2, log_path=str(tmp_path / "ev"), verbose=0)
+    model.learn(300, callback=cb, log_interval=1)
+    cb.on_training_end()
+    cb.on_training_end()
+    data = np.load(tmp_path / "ev" / "evaluations.npz")
+    E, M, D = 3, 2, math.ceil(100 / 7)
+    assert data["timesteps"].tolist() == [100, 200, 300]
+    assert data["successes"].shape == (E, M) and data["successes"].dtype == bool
+    assert data["final_distance"].shape == (E, M)
+    assert data["final_xy"].shape == (E, M, 2)
+    assert data["subgoals_xy"].shape == (E, M, D, 2)
+    assert data["returns"].shape == (E, M)
+    assert np.all(np.isfinite(data["subgoals_xy"])), "every 100-step episode has all its decisions"
+    # the eval env's goal is (0, 16): the final distance is the final position's distance to it
+    assert np.allclose(data["final_distance"], np.linalg.norm(data["final_xy"] - EVAL_GOAL, axis=-1))
+    assert np.array_equal(data["successes"], data["final_distance"] < 5)
+    cols = read_csv(os.path.join(tmp_path, "progress.csv"))
+    assert np.allclose(values(cols, "eval/success_rate"), data["successes"].mean(1))
+    assert np.allclose(values(cols, "eval/mean_final_distance"), data["final_distance"].mean(1))
+    assert len(values(cols, "eval/mean_reward")) == E
+
+
+# ------------------------------------------------------------------------------------------------
+# the success criterion
+def test_episode_outcome_uses_the_last_step_only():
+    middle_success = [{"is_success": False, "distance": 9.0}, {"is_success": True, "distance": 2.0},
+                      {"is_success": False, "distance": 7.5}]
+    late_success = [{"is_success": False, "distance": 9.0}, {"is_success": False, "distance": 6.0},
+                    {"is_success": True, "distance": 4.0}]
+    assert episode_outcome(middle_success[-1]) == (False, 7.5)
+    assert episode_outcome(late_success[-1]) == (True, 4.0)
+    assert episode_outcome({"is_success": np.bool_(True)})[0] is True
+    assert math.isnan(episode_outcome({"is_success": 1.0})[1])
+    with pytest.raises(KeyError, match="is_success"):
+        episode_outcome({"distance": 1.0})
+
+
+def test_eval_callback_scripted_trajectories(tmp_path):
+    model = make_model(tmp_path, variant="hiro", subgoal_freq=3)
+    starts = [(0.0, 0.0), (1.0, 2.0), (-2.0, 3.0)]
+    episodes = [
+        # success in the middle, not at the end -> failure
+        (starts[0], _steps([(0, 4), (0, 12), (0, 15), (0, 14), (0, 10), (1, 8), (2, 7)], success_at=(2, 3))),
+        # failure until the last step -> success
+        (starts[1], _steps([(4, 4), (8, 8), (4, 12), (1, 14)], success_at=(3,))),
+        # success throughout -> success
+        (starts[2], _steps([(0, 15)] * 10, success_at=tuple(range(10)))),
+    ]
+    cb = HierarchyEvalCallback(ReplayGoalEnv(episodes), eval_freq=1, n_eval_episodes=3, log_path=str(tmp_path), verbose=0)
+    cb.init_callback(model)
+    assert cb.evaluate() == pytest.approx(2 / 3)
+    data = np.load(tmp_path / "evaluations.npz")
+    assert data["successes"].tolist() == [[False, True, True]], "success is the last step's is_success"
+    last = [ep[1][-1] for ep in episodes]
+    assert np.allclose(data["final_xy"][0], [xy for xy, _ in last])
+    assert np.allclose(data["final_distance"][0], [info["distance"] for _, info in last])
+    assert np.allclose(data["returns"][0], [-sum(i["distance"] for _, i in ep[1]) for ep in episodes])
+    # decisions every 3 steps: ceil(7/3)=3, ceil(4/3)=2, ceil(10/3)=4 subgoals, NaN-padded to 4
+    sub = data["subgoals_xy"]
+    assert sub.shape == (1, 3, 4, 2)
+    assert [int(np.isfinite(sub[0, i, :, 0]).sum()) for i in range(3)] == [3, 2, 4]
+    assert np.all(np.isnan(sub[0, 1, 2:]))
+    # the first subgoal is absolute: start position + the high level's (relative) subgoal
+    for i, start in enumerate(starts):
+        obs = {"observation": np.array([[start[0], start[1], 0.0]]), "desired_goal": EVAL_GOAL[None]}
+        _, state = model.predict(obs, state=None, episode_start=np.ones(1, bool), deterministic=True)
+        assert np.allclose(sub[0, i, 0], np.asarray(start) + state[0][0, :2], atol=1e-5)
+
+    # an env whose last info has no is_success cannot be scored
+    bad = [((0.0, 0.0), [((1, 1), {"is_success": True, "distance": 1.0}), ((2, 2), {"distance": 1.0})])]
+    cb_bad = HierarchyEvalCallback(ReplayGoalEnv(bad), eval_freq=1, n_eval_episodes=1, verbose=0)
+    cb_bad.init_callback(model)
+    with pytest.raises(KeyError, match="is_success"):
+        cb_bad.evaluate()

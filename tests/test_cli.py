@@ -1,0 +1,148 @@
+"""The command line: train / flat-sac write a complete run folder, unknown names are refused with the
+valid ones, ablate runs the grid (1 or 2 workers), resumes without touching finished runs, and
+refuses the ray backend clearly when Ray is missing."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+import os
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import SAC
+
+from sb3_shiro.cli import all_variants, build_parser, main, train_ids
+from sb3_shiro.hsac import VARIANTS, HierarchicalSAC
+
+th.set_num_threads(1)
+
+ENV = "ShiroPointMaze-v0"
+TINY = ["--timesteps", "150", "--learning-starts", "50", "--net-arch", "16", "16", "--eval-freq", "75",
+        "--eval-episodes", "1", "--log-interval", "1"]
+RUN_FILES = ("config.json", "progress.csv", "evaluations.npz", "model.zip", "done.json")
+
+
+def columns(path) -> set[str]:
+    with open(path, newline="") as f:
+        return set(next(csv.reader(f)))
+
+
+def check_run_folder(folder, variant, seed=0):
+    for name in RUN_FILES:
+        assert os.path.isfile(os.path.join(folder, name)), f"{name} missing from {folder}"
+    with open(os.path.join(folder, "config.json")) as f:
+        cfg = json.load(f)
+    assert (cfg["env"], cfg["variant"], cfg["seed"], cfg["net_arch"]) == (ENV, variant, seed, [16, 16])
+    with open(os.path.join(folder, "done.json")) as f:
+        assert json.load(f)["timesteps"] == 150
+    data = np.load(os.path.join(folder, "evaluations.npz"))
+    assert data["timesteps"].tolist() == [75, 150]
+    assert data["successes"].shape == (2, 1) and data["final_xy"].shape == (2, 1, 2)
+    cols = columns(os.path.join(folder, "progress.csv"))
+    assert {"eval/success_rate", "eval/mean_final_distance", "time/total_timesteps"} <= cols
+    return data, cols
+
+
+def parse(argv):
+    return build_parser().parse_args(argv)
+
+
+def mtimes(folder):
+    return {n: os.stat(os.path.join(folder, n)).st_mtime_ns for n in RUN_FILES}
+
+
+# ------------------------------------------------------------------------------------------------
+def test_train_writes_a_run_folder(tmp_path):
+    out = str(tmp_path / "run")
+    assert main(["train", "--env", ENV, "--variant", "hiro", "--seed", "3", "--log-dir", out, *TINY]) == 0
+    data, cols = check_run_folder(out, "hiro", seed=3)
+    assert data["subgoals_xy"].shape == (2, 1, 10, 2)  # 100-step episodes, a decision every 10 steps
+    assert {"kl/low", "train/low_kl", "rollout/subgoal_dist"} <= cols  # the hierarchical callbacks ran
+    model = HierarchicalSAC.load(os.path.join(out, "model.zip"), device="cpu")
+    assert model.variant == "hiro" and model.num_timesteps == 150
+
+
+def test_flat_sac_writes_a_run_folder(tmp_path):
+    out = str(tmp_path / "flat")
+    assert main(["flat-sac", "--env", ENV, "--log-dir", out, *TINY]) == 0
+    data, cols = check_run_folder(out, "sac")
+    assert data["subgoals_xy"].shape == (2, 1, 0, 2)  # no subgoals for a flat policy
+    assert not [c for c in cols if c.startswith(("kl/", "temperature/"))]
+    model = SAC.load(os.path.join(out, "model.zip"), device="cpu")
+    assert model.num_timesteps == 150
+
+
+def test_unknown_env_or_variant_lists_the_valid_ones(tmp_path):
+    with pytest.raises(SystemExit) as err:
+        main(["train", "--env", "NoSuchMaze-v0", "--log-dir", str(tmp_path / "a"), *TINY])
+    msg = str(err.value)
+    assert "NoSuchMaze-v0" in msg and all(e in msg for e in train_ids()) and ENV in msg
+    assert "ShiroPointMazeEval-v0" not in train_ids()
+    with pytest.raises(SystemExit) as err:
+        main(["train", "--variant", "shiro-xl", "--log-dir", str(tmp_path / "b"), *TINY])
+    msg = str(err.value)
+    assert "shiro-xl" in msg and all(v in msg for v in [*VARIANTS, "sac"])
+    assert set(all_variants()) == {*VARIANTS, "sac"}
+    with pytest.raises(SystemExit) as err:
+        main(["ablate", "--variants", "hiro", "nope", "--seeds", "0", "--log-dir", str(tmp_path / "c"), *TINY])
+    assert "nope" in str(err.value) and "hiro" in str(err.value)
+    assert not any(os.path.exists(tmp_path / d) for d in "abc"), "nothing is run or written for a refused grid"
+
+
+def test_ablate_sequential_resumes(tmp_path):
+    log = str(tmp_path / "grid")
+    argv = ["ablate", "--envs", ENV, "--variants", "hiro", "sac", "--seeds", "0", "--workers", "1", "--log-dir", log, *TINY]
+    folders = [os.path.join(log, ENV, v, "seed_0") for v in ("hiro", "sac")]
+    args = parse(argv)
+    assert sorted(args.func(args)) == sorted(folders)
+    for folder, variant in zip(folders, ("hiro", "sac")):
+        check_run_folder(folder, variant)
+    before = {f: mtimes(f) for f in folders}
+    args = parse(argv)
+    assert args.func(args) == [], "finished runs are skipped"
+    assert {f: mtimes(f) for f in folders} == before, "a skipped run's files are not touched"
+    # an unfinished run (no done.json) is run again, the finished one is left alone
+    os.remove(os.path.join(folders[1], "done.json"))
+    args = parse(argv)
+    assert args.func(args) == [folders[1]]
+    assert mtimes(folders[0]) == before[folders[0]]
+    assert mtimes(folders[1])["model.zip"] > before[folders[1]]["model.zip"]
+
+
+def test_ablate_two_workers(tmp_path):
+    log = str(tmp_path / "grid")
+    argv = ["ablate", "--envs", ENV, "--variants", "hiro", "--seeds", "0", "1", "--workers", "2", "--log-dir", log, *TINY]
+    folders = [os.path.join(log, ENV, "hiro", f"seed_{s}") for s in (0, 1)]
+    args = parse(argv)
+    assert sorted(args.func(args)) == folders
+    for seed, folder in enumerate(folders):
+        check_run_folder(folder, "hiro", seed=seed)
+    a = np.load(os.path.join(folders[0], "evaluations.npz"))["final_xy"]
+    b = np.load(os.path.join(folders[1], "evaluations.npz"))["final_xy"]
+    assert not np.allclose(a, b), "different seeds give different runs"
+    before = {f: mtimes(f) for f in folders}
+    args = parse(argv)
+    assert args.func(args) == []
+    assert {f: mtimes(f) for f in folders} == before
+    assert main(argv) == 0  # through main too
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ray") is not None, reason="ray is installed")
+def test_ablate_ray_backend_without_ray(tmp_path):
+    log = tmp_path / "grid"
+    with pytest.raises(SystemExit) as err:
+        main(["ablate", "--backend", "ray", "--variants", "hiro", "--seeds", "0", "--log-dir", str(log), *TINY])
+    assert "sweep" in str(err.value) and "ray" in str(err.value).lower()
+    assert not os.path.exists(log / ENV / "hiro" / "seed_0" / "done.json")
+
+
+def test_parser_defaults_and_choices():
+    args = parse(["ablate"])
+    assert args.backend == "process" and args.envs == [ENV] and args.seeds == [0, 1, 2]
+    with pytest.raises(SystemExit):
+        parse(["ablate", "--backend", "dask"])
+    assert parse(["flat-sac"]).func.__name__ == "cmd_flat_sac"
+    assert parse(["plot", "a", "b"]).dirs == ["a", "b"]
