@@ -39,6 +39,7 @@ class HierarchyEvalCallback(BaseCallback):
     :param n_eval_episodes: episodes per evaluation
     :param log_path: folder for ``evaluations.npz`` (no file if None)
     :param deterministic: use the mean action at both levels
+    :param seed: seed of the eval env (applied once, at the first evaluation's reset)
     """
 
     def __init__(
@@ -48,9 +49,11 @@ class HierarchyEvalCallback(BaseCallback):
         n_eval_episodes: int = 10,
         log_path: str | None = None,
         deterministic: bool = True,
+        seed: int | None = None,
         verbose: int = 1,
     ) -> None:
         super().__init__(verbose)
+        self.seed = seed
         if eval_freq < 1 or n_eval_episodes < 1:
             raise ValueError(f"eval_freq and n_eval_episodes must be >= 1, got {eval_freq}, {n_eval_episodes}")
         self._eval_env_arg = eval_env
@@ -70,6 +73,8 @@ class HierarchyEvalCallback(BaseCallback):
         if env.num_envs != 1:
             raise ValueError(f"HierarchyEvalCallback needs a single eval env, got {env.num_envs}")
         self.eval_env = env
+        if self.seed is not None:  # reproducible evaluation episodes (goals, start noise)
+            env.seed(self.seed)
         if self.log_path is not None:
             os.makedirs(self.log_path, exist_ok=True)
 
@@ -78,12 +83,12 @@ class HierarchyEvalCallback(BaseCallback):
             self.evaluate()
         return True
 
-    def _run_episode(self) -> tuple[bool, float, np.ndarray, np.ndarray, float]:
-        """One deterministic episode: (success, final distance, final xy, subgoals xy, return)."""
+    def _run_episode(self, obs: dict[str, np.ndarray]) -> tuple[tuple[bool, float, np.ndarray, np.ndarray, float], Any]:
+        """One deterministic episode from ``obs``: ((success, final distance, final xy, subgoals xy,
+        return), the next episode's first observation (the VecEnv resets by itself))."""
         env, model = self.eval_env, self.model
         hierarchical = hasattr(model, "subgoal_indices")  # flat SB3 models are evaluated too
         idx = np.asarray(model.subgoal_indices[:2]) if hierarchical else None
-        obs = env.reset()
         state, start, ret, subgoals = None, np.ones(1, dtype=bool), 0.0, []
         while True:
             action, new_state = model.predict(obs, state=state, episode_start=start, deterministic=self.deterministic)
@@ -96,11 +101,15 @@ class HierarchyEvalCallback(BaseCallback):
             if done[0]:
                 success, dist = episode_outcome(info[0])
                 final_xy = np.asarray(info[0]["terminal_observation"]["achieved_goal"][:2])
-                return success, dist, final_xy, np.asarray(subgoals).reshape(-1, 2), ret
+                return (success, dist, final_xy, np.asarray(subgoals).reshape(-1, 2), ret), obs
 
     def evaluate(self) -> float:
         """Run the evaluation now; returns the success rate."""
-        runs = [self._run_episode() for _ in range(self.n_eval_episodes)]
+        runs = []
+        obs = self.eval_env.reset()
+        for _ in range(self.n_eval_episodes):
+            outcome, obs = self._run_episode(obs)
+            runs.append(outcome)
         successes = np.array([r[0] for r in runs], dtype=bool)
         distances = np.array([r[1] for r in runs])
         longest = max(len(r[3]) for r in runs)

@@ -81,7 +81,8 @@ def train_run(config: dict[str, Any]) -> str:
     model.set_logger(configure(log_dir, formats))
     eval_env = gym.make(f"sb3_shiro:{EVAL_IDS.get(config['env'], config['env'])}")
     callbacks = [HierarchyEvalCallback(eval_env, eval_freq=max(1, config["eval_freq"] // config["n_envs"]),
-                                       n_eval_episodes=config["eval_episodes"], log_path=log_dir, verbose=0)]
+                                       n_eval_episodes=config["eval_episodes"], log_path=log_dir, seed=config["seed"] + 10_000,
+                                       verbose=0)]
     if config["variant"] != FLAT_SAC:
         callbacks += [KLDivergenceCallback(), TemperatureCallback()]
     start = time.time()

@@ -254,3 +254,17 @@ def test_eval_callback_scripted_trajectories(tmp_path):
     cb_bad.init_callback(model)
     with pytest.raises(KeyError, match="is_success"):
         cb_bad.evaluate()
+
+
+def test_eval_callback_seed_makes_evaluations_repeatable(tmp_path):
+    """Seeded eval envs replay the same episodes (start noise, goals); another seed gives others."""
+    model = make_model(tmp_path)
+
+    def final_xy(seed):
+        cb = HierarchyEvalCallback(POINT, eval_freq=1, n_eval_episodes=3, seed=seed, verbose=0)
+        cb.init_callback(model)
+        cb.evaluate()
+        return cb.results["final_xy"][-1]
+
+    np.testing.assert_array_equal(final_xy(7), final_xy(7))
+    assert not np.allclose(final_xy(7), final_xy(8))
