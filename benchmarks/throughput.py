@@ -155,13 +155,20 @@ def agreement(model: HierarchicalSAC, batches: int) -> None:
 
 
 def fill_synthetic(model: HierarchicalSAC) -> None:
-    """Both buffers at capacity with random rows (sampling cost and memory do not depend on values)."""
+    """Both buffers at capacity: the rows collected so far repeated to the end (realistic values, so
+    the correction does as much work as on real data; random rows where nothing was collected)."""
     for buf in (model.replay_buffer, model.high_replay_buffer):
+        n = buf.size()
         for value in vars(buf).values():
-            if isinstance(value, th.Tensor) and value.is_floating_point():
-                value.uniform_(-1, 1)
+            if isinstance(value, th.Tensor) and value.dim() > 0 and value.shape[0] == buf.buffer_size:
+                if n > 0:
+                    reps = -(-buf.buffer_size // n)
+                    value.copy_(value[:n].repeat(reps, *([1] * (value.dim() - 1)))[: buf.buffer_size])
+                elif value.is_floating_point():
+                    value.uniform_(-1, 1)
         buf.pos, buf.full = 0, True
-    model.high_replay_buffer.seg_len.fill_(model.subgoal_freq)
+    if model.high_replay_buffer.seg_len.max() == 0:
+        model.high_replay_buffer.seg_len.fill_(model.subgoal_freq)
 
 
 def full_buffer_rate(model: HierarchicalSAC, steps: int, before: list[float]) -> None:

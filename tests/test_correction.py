@@ -10,6 +10,8 @@ from torch.distributions import Normal
 from sb3_shiro.common.learners import SACLearner, TD3Learner
 from sb3_shiro.hsac.correction import (
     candidate_subgoals,
+    fast_scores,
+    resolve_precision,
     relabel_subgoals,
     resolve_fitness,
     score_candidates,
@@ -302,3 +304,47 @@ def test_model_rejects_bad_correction_fitness():
     assert model._correction_fitness == "log_prob"
     model = HierarchicalSAC("GoalMlp", OpenPlaneGoalEnv(), variant="shiro-ll", correction_fitness="mean", **kw)
     assert model._correction_fitness == "mean"
+
+
+@pytest.mark.parametrize("make, fitness", [(_known_td3, "mean"), (_known_sac, "log_prob")])
+def test_bfloat16_correction_picks_the_exact_winner(make, fitness):
+    """The fast path (bf16 scores, float32 re-check of near-ties) relabels like the float32 path."""
+    low = make()
+    seg_obs, actions, lens, next_obs, true_sub = _known_segments()
+    stored = (true_sub + th.tensor([3.0, -3.0])).clamp(LOW, HIGH)
+    out = {}
+    for precision in ("float32", "bfloat16"):
+        th.manual_seed(5)
+        out[precision] = relabel_subgoals(low, stored, seg_obs, actions, lens, next_obs, IDX, LOW, HIGH, 10, fitness, precision)
+    assert out["bfloat16"].best_index.tolist() == out["float32"].best_index.tolist() == [1, 1, 1]
+    assert th.equal(out["bfloat16"].subgoals, out["float32"].subgoals)
+
+
+def test_fast_scores_rechecks_near_ties_in_float32():
+    """Two candidates whose scores differ far below bf16 resolution are re-checked in float32 and the
+    exact winner wins; clearly separated ones are not re-checked."""
+    th.manual_seed(0)
+    low = _td3((32,))
+    subgoals, seg_obs, seg_actions, seg_len, next_obs = _random_batch(b=6, seed=2)
+    base = subgoals.unsqueeze(1)
+    cands = th.cat([base, base + 1e-4], dim=1).clamp(LOW, HIGH)  # the two nearly tie
+    exact = score_candidates(low, cands, seg_obs, seg_actions, seg_len, IDX, "mean").argmax(1)
+    best, rechecked = fast_scores(low, cands, seg_obs, seg_actions, seg_len, IDX, "mean", margin=0.01)
+    assert rechecked.all(), "a relative gap of ~1e-5 must be re-checked"
+    assert best.tolist() == exact.tolist()
+    # clearly separated candidates are decided by the bf16 scores alone
+    far = th.cat([base, base - 4.0], dim=1).clamp(LOW, HIGH)
+    exact_far = score_candidates(low, far, seg_obs, seg_actions, seg_len, IDX, "mean")
+    gap = (exact_far[:, 0] - exact_far[:, 1]).abs() / exact_far.max(1).values.abs()
+    best_far, rechecked_far = fast_scores(low, far, seg_obs, seg_actions, seg_len, IDX, "mean", margin=0.01)
+    assert (gap > 0.05).any() and not rechecked_far[gap > 0.05].any()
+    assert best_far.tolist() == exact_far.argmax(1).tolist()
+
+
+def test_resolve_precision():
+    assert resolve_precision("float32", th.device("cpu")) == "float32"
+    assert resolve_precision("bfloat16", th.device("cpu")) == "bfloat16"
+    assert resolve_precision("auto", th.device("cuda")) == "bfloat16"
+    assert resolve_precision("auto", th.device("cpu")) in ("float32", "bfloat16")
+    with pytest.raises(ValueError, match="correction_precision"):
+        resolve_precision("fp8", th.device("cpu"))

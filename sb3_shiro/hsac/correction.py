@@ -26,7 +26,7 @@ from sb3_shiro.common.learners import LevelLearner, SACLearner
 FITNESSES = ("mean", "log_prob")
 PRECISIONS = ("float32", "bfloat16")
 #: relative gap between the best two bf16 scores below which they are re-scored in float32
-RESCORE_MARGIN = 0.05
+RESCORE_MARGIN = 0.01
 
 
 class CorrectionResult(NamedTuple):
