@@ -49,8 +49,9 @@ class Timers:
         setattr(owner, name, timed)
 
 
-def make_hsac(variant: str, warmup: int, seed: int) -> HierarchicalSAC:
-    return HierarchicalSAC("GoalMlp", "ShiroAntMaze-v0", variant=variant, learning_starts=warmup, seed=seed)
+def make_hsac(variant: str, warmup: int, seed: int, buffer_size: int = 200_000) -> HierarchicalSAC:
+    return HierarchicalSAC("GoalMlp", "ShiroAntMaze-v0", variant=variant, learning_starts=warmup, seed=seed,
+                           buffer_size=buffer_size)
 
 
 def make_sac(warmup: int, seed: int) -> SAC:
@@ -161,9 +162,10 @@ def fill_synthetic(model: HierarchicalSAC) -> None:
         n = buf.size()
         for value in vars(buf).values():
             if isinstance(value, th.Tensor) and value.dim() > 0 and value.shape[0] == buf.buffer_size:
-                if n > 0:
-                    reps = -(-buf.buffer_size // n)
-                    value.copy_(value[:n].repeat(reps, *([1] * (value.dim() - 1)))[: buf.buffer_size])
+                if n > 0:  # in place, block by block: no temporary as large as the buffer
+                    for start in range(n, buf.buffer_size, n):
+                        stop = min(start + n, buf.buffer_size)
+                        value[start:stop] = value[: stop - start]
                 elif value.is_floating_point():
                     value.uniform_(-1, 1)
         buf.pos, buf.full = 0, True
@@ -182,16 +184,21 @@ def memory_of_full_run(variant: str) -> None:
     import subprocess
     import sys
 
-    code = (
-        "import resource, torch; torch.set_num_threads(1)\n"
-        "import sb3_shiro, benchmarks.throughput as tp\n"
-        f"m = tp.make_hsac({variant!r}, 100, 0); m.learn(200); tp.fill_synthetic(m); m.learn(300, reset_num_timesteps=False)\n"
-        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    peak_mb = float(out.stdout.strip().splitlines()[-1])
-    print(f"peak memory of a full-size {variant} run (both buffers at 200k): {peak_mb:.0f} MB")
+    def peak_mb(buffer_size: int) -> float:
+        code = (
+            "import resource, torch; torch.set_num_threads(1)\n"
+            "import sb3_shiro, benchmarks.throughput as tp\n"
+            f"m = tp.make_hsac({variant!r}, 100, 0, buffer_size={buffer_size})\n"
+            "m.learn(200); tp.fill_synthetic(m); m.learn(300, reset_num_timesteps=False)\n"
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)\n"
+        )
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                             cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+        return float(out.stdout.strip().splitlines()[-1])
+
+    full, tiny = peak_mb(200_000), peak_mb(1000)
+    print(f"peak memory of a full-size {variant} run (both buffers at 200k): {full:.0f} MB "
+          f"({tiny:.0f} MB with 1k buffers: the buffers take {full - tiny:.0f} MB)")
 
 
 if __name__ == "__main__":
