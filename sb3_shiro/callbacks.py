@@ -40,6 +40,8 @@ class HierarchyEvalCallback(BaseCallback):
     :param log_path: folder for ``evaluations.npz`` (no file if None)
     :param deterministic: use the mean action at both levels
     :param seed: seed of the eval env (applied once, at the first evaluation's reset)
+    :param resume: continue an existing ``evaluations.npz`` in ``log_path`` (evaluations past the model's
+        current step, made after the checkpoint a run resumes from, are dropped)
     """
 
     def __init__(
@@ -50,10 +52,12 @@ class HierarchyEvalCallback(BaseCallback):
         log_path: str | None = None,
         deterministic: bool = True,
         seed: int | None = None,
+        resume: bool = False,
         verbose: int = 1,
     ) -> None:
         super().__init__(verbose)
-        self.seed = seed
+        self.seed, self.resume = seed, resume
+        self._next_eval = 0
         if eval_freq < 1 or n_eval_episodes < 1:
             raise ValueError(f"eval_freq and n_eval_episodes must be >= 1, got {eval_freq}, {n_eval_episodes}")
         self._eval_env_arg = eval_env
@@ -77,10 +81,26 @@ class HierarchyEvalCallback(BaseCallback):
             env.seed(self.seed)
         if self.log_path is not None:
             os.makedirs(self.log_path, exist_ok=True)
+            if self.resume:
+                self._load_results()
+        # scheduled on env steps, not calls, so that a resumed run evaluates where the original would
+        self._period = self.eval_freq * self.training_env.num_envs
+        self._next_eval = (self.model.num_timesteps // self._period + 1) * self._period
+
+    def _load_results(self) -> None:
+        """Continue ``evaluations.npz`` of a resumed run: keep the evaluations up to the current step."""
+        path = os.path.join(self.log_path, "evaluations.npz")
+        if not os.path.exists(path):
+            return
+        data = np.load(path)
+        keep = data["timesteps"] <= self.model.num_timesteps
+        for key in self.results:
+            self.results[key] = list(data[key][keep])
 
     def _on_step(self) -> bool:
-        if self.n_calls % self.eval_freq == 0:
+        if self.num_timesteps >= self._next_eval:
             self.evaluate()
+            self._next_eval = (self.num_timesteps // self._period + 1) * self._period
         return True
 
     def _run_episode(self, obs: dict[str, np.ndarray]) -> tuple[tuple[bool, float, np.ndarray, np.ndarray, float], Any]:

@@ -61,37 +61,63 @@ def build_model(config: dict[str, Any]):
     return HierarchicalSAC("GoalMlp", env, variant=config["variant"], **common)
 
 
-def train_run(config: dict[str, Any]) -> str:
-    """One run: logs (CSV, TensorBoard), evaluations, the model and its config under ``log_dir``."""
+def make_logger(log_dir: str, verbose: bool, resume_step: int | None):
+    """CSV + TensorBoard (+ stdout) logger; on a resume the CSV is continued, cut back to ``resume_step``."""
+    from stable_baselines3.common.logger import HumanOutputFormat, Logger, TensorBoardOutputFormat
+
+    from sb3_shiro.log_formats import AppendingCSVOutputFormat
+
+    formats = [AppendingCSVOutputFormat(os.path.join(log_dir, "progress.csv"), resume_step),
+               TensorBoardOutputFormat(log_dir)]
+    if verbose:
+        formats.insert(0, HumanOutputFormat(sys.stdout))
+    return Logger(log_dir, formats)
+
+
+def train_run(config: dict[str, Any], resume: bool = False) -> str:
+    """One run: logs (CSV, TensorBoard), evaluations, checkpoints, the model and its config under
+    ``log_dir``. ``resume=True`` continues from the latest complete checkpoint there (if any)."""
     import gymnasium as gym
     import torch
-    from stable_baselines3.common.logger import configure
 
     import sb3_shiro
     from sb3_shiro.callbacks import HierarchyEvalCallback, KLDivergenceCallback, TemperatureCallback
+    from sb3_shiro.checkpoints import HierarchyCheckpointCallback, latest_checkpoint, load_checkpoint
 
     if config.get("threads"):
         torch.set_num_threads(config["threads"])
     log_dir = config["log_dir"]
     os.makedirs(log_dir, exist_ok=True)
-    with open(os.path.join(log_dir, "config.json"), "w") as f:
-        json.dump({**config, "sb3_shiro_version": sb3_shiro.__version__}, f, indent=2)
+    ckpt_dir = os.path.join(log_dir, "checkpoints")
+    checkpoint = latest_checkpoint(ckpt_dir) if resume else None
+    if not resume:
+        with open(os.path.join(log_dir, "config.json"), "w") as f:
+            json.dump({**config, "sb3_shiro_version": sb3_shiro.__version__}, f, indent=2)
     model = build_model(config)
-    formats = ["stdout", "csv", "tensorboard"] if config.get("verbose") else ["csv", "tensorboard"]
-    model.set_logger(configure(log_dir, formats))
+    if checkpoint is not None:
+        model = load_checkpoint(checkpoint, model.get_env(), variant=config["variant"], device=config["device"])
+        print(f"resuming {log_dir} from {checkpoint} ({model.num_timesteps} steps)", flush=True)
+    elif resume:
+        print(f"no complete checkpoint under {ckpt_dir}: starting {log_dir} from scratch", flush=True)
+    model.set_logger(make_logger(log_dir, config.get("verbose", False), model.num_timesteps if checkpoint else None))
     eval_env = gym.make(f"sb3_shiro:{EVAL_IDS.get(config['env'], config['env'])}")
     callbacks = [HierarchyEvalCallback(eval_env, eval_freq=max(1, config["eval_freq"] // config["n_envs"]),
                                        n_eval_episodes=config["eval_episodes"], log_path=log_dir, seed=config["seed"] + 10_000,
-                                       verbose=0)]
+                                       resume=checkpoint is not None, verbose=0)]
     if config["variant"] != FLAT_SAC:
         callbacks += [KLDivergenceCallback(), TemperatureCallback()]
+        if config.get("checkpoint_every"):
+            callbacks.append(HierarchyCheckpointCallback(config["checkpoint_every"], ckpt_dir, config.get("keep_checkpoints", 3)))
     start = time.time()
-    model.learn(config["timesteps"], callback=callbacks, progress_bar=config.get("progress_bar", False),
-                log_interval=config["log_interval"])
+    model.learn(config["timesteps"] - model.num_timesteps, callback=callbacks, progress_bar=config.get("progress_bar", False),
+                log_interval=config["log_interval"], reset_num_timesteps=checkpoint is None)
     model.save(os.path.join(log_dir, "model"))
     seconds = time.time() - start
+    done = {"timesteps": model.num_timesteps, "seconds": seconds}
+    if hasattr(model, "high_replay_buffer"):
+        done.update(low_transitions=model.replay_buffer.size(), high_segments=model.high_replay_buffer.size())
     with open(os.path.join(log_dir, DONE_FILE), "w") as f:
-        json.dump({"timesteps": model.num_timesteps, "seconds": seconds}, f)
+        json.dump(done, f)
     final = callbacks[0].results["successes"][-1].mean() if callbacks[0].results["successes"] else float("nan")
     print(f"{config['variant']} on {config['env']} (seed {config['seed']}): {config['timesteps']} steps in {seconds:.0f} s, "
           f"final success {final:.2f} -> {log_dir}", flush=True)
@@ -103,11 +129,25 @@ def _run_config(args: argparse.Namespace, env: str, variant: str, seed: int, log
                 learning_starts=args.learning_starts, net_arch=args.net_arch, eval_freq=args.eval_freq,
                 eval_episodes=args.eval_episodes, log_interval=args.log_interval, device=args.device,
                 threads=args.threads, verbose=getattr(args, "verbose", False),
-                progress_bar=getattr(args, "progress_bar", False))
+                progress_bar=getattr(args, "progress_bar", False),
+                checkpoint_every=0 if variant == FLAT_SAC else args.checkpoint_every,
+                keep_checkpoints=args.keep_checkpoints)
 
 
 def cmd_train(args: argparse.Namespace) -> None:
+    if getattr(args, "resume", None):
+        path = os.path.join(args.resume, "config.json")
+        if not os.path.exists(path):
+            raise SystemExit(f"--resume {args.resume!r}: no config.json there (not a run folder)")
+        with open(path) as f:
+            config = json.load(f)
+        config.pop("sb3_shiro_version", None)
+        config["log_dir"] = args.resume
+        train_run(config, resume=True)
+        return
     check_choices([args.env], [args.variant])
+    if args.checkpoint_every and args.variant == FLAT_SAC:
+        raise SystemExit("--checkpoint-every is for HierarchicalSAC variants, not the flat SAC baseline")
     train_run(_run_config(args, args.env, args.variant, args.seed, args.log_dir))
 
 
@@ -124,8 +164,14 @@ def grid_runs(args: argparse.Namespace) -> list[dict[str, Any]]:
     ]
 
 
+def _grid_worker(config: dict[str, Any]) -> str:
+    """One grid run: resumed from its checkpoints if an earlier attempt was interrupted."""
+    return train_run(config, resume=os.path.exists(os.path.join(config["log_dir"], "config.json")))
+
+
 def cmd_ablate(args: argparse.Namespace) -> list[str]:
-    """Run the grid, skipping finished runs (their folder has ``done.json``); returns the folders run."""
+    """Run the grid, skipping finished runs (their folder has ``done.json``) and resuming interrupted
+    ones from their latest checkpoint; returns the folders run."""
     check_choices(args.envs, args.variants)
     runs = grid_runs(args)
     todo = [r for r in runs if not os.path.exists(os.path.join(r["log_dir"], DONE_FILE))]
@@ -138,15 +184,15 @@ def cmd_ablate(args: argparse.Namespace) -> list[str]:
         except ImportError:
             raise SystemExit("--backend ray needs Ray: pip install 'sb3-shiro[sweep]'") from None
         ray.init(address=args.address) if args.address else ray.init(num_cpus=args.workers)
-        remote = ray.remote(num_cpus=1)(train_run)
+        remote = ray.remote(num_cpus=1)(_grid_worker)
         return list(ray.get([remote.remote(r) for r in todo]))
     if args.workers == 1:
-        return [train_run(r) for r in todo]
+        return [_grid_worker(r) for r in todo]
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
     with ProcessPoolExecutor(max_workers=args.workers, mp_context=mp.get_context("spawn")) as pool:
-        return list(pool.map(train_run, todo))
+        return list(pool.map(_grid_worker, todo))
 
 
 def cmd_plot(args: argparse.Namespace) -> list[str]:
@@ -171,6 +217,9 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--log-interval", type=int, default=4, help="episodes between log dumps")
     p.add_argument("--device", default="auto")
     p.add_argument("--threads", type=int, default=1, help="torch threads per run (runs in parallel want 1 each)")
+    p.add_argument("--checkpoint-every", type=int, default=0,
+                   help="env steps between checkpoints (model, buffers, random states; 0: none)")
+    p.add_argument("--keep-checkpoints", type=int, default=3, help="complete checkpoints kept per run")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -186,6 +235,8 @@ def build_parser() -> argparse.ArgumentParser:
         t.add_argument("--log-dir", default="runs/demo")
         _add_run_options(t)
         t.add_argument("--progress-bar", action="store_true")
+        t.add_argument("--resume", default=None, metavar="DIR",
+                       help="continue the run in DIR from its latest complete checkpoint (its config.json is used)")
         t.add_argument("--verbose", action="store_true", help="also print the SB3 log table")
         t.set_defaults(func=func)
     a = sub.add_parser("ablate", help="the grid envs x variants x seeds, resumable, in parallel")

@@ -482,6 +482,22 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self._last_obs = new_obs
         self._last_original_obs = new_obs
 
+    def flush_open_segments(self) -> int:
+        """Store every open high-level segment as a truncated (bootstrapped) one ending at the current
+        observation, before the envs are reset mid-episode; returns how many were stored."""
+        open_ = self._seg_len > 0
+        n = int(open_.sum())
+        if n:
+            next_obs = np.asarray(self._last_obs["observation"], dtype=np.float32)[open_]
+            next_goal = np.asarray(self._last_obs["desired_goal"], dtype=np.float32)[open_]
+            self.high_replay_buffer.add(
+                self._seg_obs[open_, 0], self._seg_goal[open_], self._seg_subgoal[open_],
+                self.high_reward_scale * self._seg_reward[open_], next_obs, next_goal, np.zeros(n, np.float32),
+                self._seg_len[open_], self._seg_obs[open_], self._seg_actions[open_],
+            )
+            self._seg_len[open_] = 0
+        return n
+
     # ------------------------------------------------------------------------------------------
     # training
     def _update_learning_rates(self) -> None:
@@ -647,6 +663,23 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             names += [f"policy.{level}.{name}" for name in getattr(self.policy, level).optimizers()]
         return names, []
 
+    @classmethod
+    def load(  # type: ignore[override]
+        cls,
+        path: str | pathlib.Path | io.BufferedIOBase,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs,
+    ) -> HierarchicalSAC:
+        """SB3's ``load``, refusing with a clear message: a missing, truncated or foreign file, or one of
+        another ``variant`` than a ``variant=`` keyword asks for."""
+        _check_model_file(path, kwargs.get("variant"))
+        return super().load(path, env=env, device=device, custom_objects=custom_objects,
+                            print_system_info=print_system_info, force_reset=force_reset, **kwargs)
+
     def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
         """Pickle both levels' buffers to one file."""
         save_to_pkl(path, {"low": self.replay_buffer, "high": self.high_replay_buffer}, self.verbose)
@@ -676,6 +709,41 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         low.to(self.device)
         high.to(self.device)
         self.replay_buffer, self.high_replay_buffer = low, high
+
+
+def _check_model_file(path: str | pathlib.Path | io.BufferedIOBase, variant: str | None) -> None:
+    """A readable HierarchicalSAC zip (of ``variant``, if given), else ValueError / FileNotFoundError."""
+    import json
+    import zipfile
+
+    if isinstance(path, (str, pathlib.Path)):
+        path = pathlib.Path(path)
+        if not path.exists() and path.suffix != ".zip":
+            path = path.with_suffix(".zip")
+        if not path.exists():
+            raise FileNotFoundError(f"no model file at {str(path)!r}")
+    name = repr(str(path)) if isinstance(path, pathlib.Path) else "the model stream"
+    try:
+        with zipfile.ZipFile(path) as archive:
+            names = set(archive.namelist())
+            if "data" not in names or "policy.pth" not in names:
+                # a cut-off model zip can look like the (nested) zip of one of its members
+                raise ValueError(f"{name} is not a readable SB3 model zip: truncated or corrupt, or not a model "
+                                 f"(no 'data' / 'policy.pth' inside; found {sorted(names)[:5]})")
+            bad = archive.testzip()
+            if bad is not None:
+                raise ValueError(f"{name} is corrupt (bad CRC in {bad!r})")
+            data = json.loads(archive.read("data"))
+    except zipfile.BadZipFile:
+        raise ValueError(f"{name} is not a readable model zip (truncated or corrupt)") from None
+    finally:
+        if hasattr(path, "seek"):
+            path.seek(0)
+    if "level_options" not in data or "subgoal_indices" not in data:
+        kind = data.get("policy_class", {}).get("__module__", "an unknown algorithm")
+        raise ValueError(f"{name} is not a HierarchicalSAC model (its policy comes from {kind})")
+    if variant is not None and data.get("variant") != variant:
+        raise ValueError(f"{name} holds variant {data.get('variant')!r}, not the requested {variant!r}")
 
 
 __all__ = ["DEFAULT_VARIANT", "VARIANTS", "HierarchicalSAC"]

@@ -1,0 +1,224 @@
+"""Checkpoints, exact resume, numerical guards and bad files (issue 7)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import SAC
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
+
+import sb3_shiro  # noqa: F401  (registers the env ids)
+from sb3_shiro.checkpoints import (
+    COMPLETE,
+    HierarchyCheckpointCallback,
+    complete_checkpoints,
+    latest_checkpoint,
+    load_checkpoint,
+)
+from sb3_shiro.hsac import HierarchicalSAC
+
+th.set_num_threads(1)
+POINT = "ShiroPointMaze-v0"
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def point_env(seed=0):
+    return make_vec_env(POINT, n_envs=1, seed=seed)
+
+
+def model_for(env, variant="shiro-bl-learned", **kw):
+    opts = dict(variant=variant, learning_starts=100, batch_size=32, buffer_size=5000, kl_interval=3, kl_probe_size=16,
+                policy_kwargs=dict(net_arch=[16, 16]), seed=0)
+    opts.update(kw)
+    return HierarchicalSAC("GoalMlp", env, **opts)
+
+
+class StopAt(BaseCallback):
+    """Ends training at a step (a stand-in for a kill: whatever follows is lost)."""
+
+    def __init__(self, step: int):
+        super().__init__()
+        self.step = step
+
+    def _on_step(self) -> bool:
+        return self.num_timesteps < self.step
+
+
+def params(model) -> dict[str, th.Tensor]:
+    return {k: v.clone() for k, v in model.policy.state_dict().items() if isinstance(v, th.Tensor)}
+
+
+@pytest.mark.parametrize("variant", ["shiro-bl-learned", "hiro"])
+def test_resumed_run_equals_uninterrupted(tmp_path, variant):
+    total = 900
+    a = model_for(point_env(), variant)
+    a.learn(total, callback=HierarchyCheckpointCallback(300, str(tmp_path / "a")))
+
+    b = model_for(point_env(), variant)
+    b.learn(total, callback=[HierarchyCheckpointCallback(300, str(tmp_path / "b")), StopAt(450)])
+    assert b.num_timesteps == 450
+    ckpt = latest_checkpoint(str(tmp_path / "b"))
+    assert ckpt.endswith("step_300")
+    resumed = load_checkpoint(ckpt, point_env(seed=123), variant=variant)  # the env's own seed no longer matters
+    assert resumed.num_timesteps == 300 and resumed.replay_buffer.size() == 300
+    resumed.learn(total - 300, reset_num_timesteps=False, callback=HierarchyCheckpointCallback(300, str(tmp_path / "b")))
+
+    assert resumed.num_timesteps == a.num_timesteps == total
+    assert resumed.replay_buffer.size() == a.replay_buffer.size() == total
+    assert resumed.high_replay_buffer.size() == a.high_replay_buffer.size()
+    pa, pr = params(a), params(resumed)
+    for key in pa:
+        assert th.equal(pa[key], pr[key]), f"{key} differs between the resumed and the uninterrupted run"
+    for level in ("high", "low"):
+        la, lr = getattr(a.policy, level), getattr(resumed.policy, level)
+        assert la.n_updates == lr.n_updates
+        assert la.temperature == lr.temperature
+
+
+def test_checkpoints_are_atomic_and_pruned(tmp_path):
+    model = model_for(point_env())
+    cb = HierarchyCheckpointCallback(200, str(tmp_path), keep_last=2)
+    model.learn(1000, callback=cb)
+    steps = [s for s, _ in complete_checkpoints(str(tmp_path))]
+    assert steps == [800, 1000] or steps == [600, 800], steps  # the last two complete ones
+    assert all(s % 100 == 0 for s in steps), "checkpoints are taken at episode boundaries (100-step episodes)"
+    for _, path in complete_checkpoints(str(tmp_path)):
+        assert sorted(os.listdir(path)) == sorted([COMPLETE, "model.zip", "buffers.pkl", "state.pkl"])
+    # half-written folders are never picked
+    os.makedirs(tmp_path / ".tmp_step_5000_1")
+    os.makedirs(tmp_path / "step_4000")  # no COMPLETE marker: cut off mid-write
+    (tmp_path / "step_4000" / "model.zip").write_bytes(b"PK\x03\x04 partial")
+    assert latest_checkpoint(str(tmp_path)).endswith(f"step_{steps[-1]}")
+    with pytest.raises(ValueError, match="cut off while being written"):
+        load_checkpoint(str(tmp_path / "step_4000"), point_env())
+
+
+def _progress_steps(path):
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    return [float(r["time/total_timesteps"]) for r in rows if r.get("time/total_timesteps")]
+
+
+def test_sigkill_then_resume_loses_no_transition(tmp_path):
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "sb3_shiro", "train", "--env", POINT, "--variant", "hiro", "--timesteps", "3000",
+           "--net-arch", "16", "16", "--learning-starts", "100", "--eval-freq", "500", "--eval-episodes", "1",
+           "--checkpoint-every", "200", "--keep-checkpoints", "2", "--log-dir", str(run), "--log-interval", "1"]
+    env = {**os.environ, "PYTHONHASHSEED": "0"}
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    try:
+        while time.time() < deadline:
+            done = complete_checkpoints(str(run / "checkpoints"))
+            if done and done[-1][0] >= 1000:
+                break
+            time.sleep(0.05)
+        else:
+            pytest.fail("no checkpoint at >= 1000 steps within 120 s")
+        proc.send_signal(signal.SIGKILL)  # possibly while the next checkpoint is being written
+    finally:
+        proc.wait(timeout=30)
+    assert not (run / "done.json").exists(), "the run must have been killed before finishing"
+    killed_at = latest_checkpoint(str(run / "checkpoints"))
+    assert killed_at is not None
+
+    out = subprocess.run([sys.executable, "-m", "sb3_shiro", "train", "--resume", str(run)], cwd=ROOT, env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "resuming" in out.stdout
+    done = json.loads((run / "done.json").read_text())
+    assert done["timesteps"] == 3000
+    assert done["low_transitions"] == 3000, "every env step is in the low-level buffer exactly once"
+    # 100-step episodes, c = 10: every segment is complete; the checkpoints cut none
+    assert done["high_segments"] == 300
+    steps = _progress_steps(run / "progress.csv")
+    assert steps == sorted(steps) and len(steps) == len(set(steps)), "appended logs, without the rows after the checkpoint twice"
+    evals = np.load(run / "evaluations.npz")["timesteps"]
+    assert evals.tolist() == list(range(500, 3001, 500))
+
+
+class NaNRewardAt(gym.Wrapper):
+    def __init__(self, env, step):
+        super().__init__(env)
+        self.at, self.t = step, 0
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self.t += 1
+        return obs, (float("nan") if self.t == self.at else reward), terminated, truncated, info
+
+
+def test_nan_reward_stops_training_and_keeps_the_last_checkpoint(tmp_path):
+    env = make_vec_env(POINT, n_envs=1, seed=0, wrapper_class=NaNRewardAt, wrapper_kwargs=dict(step=655))
+    model = model_for(env)
+    with pytest.raises(ValueError, match=r"high-level segment: non-finite .*'rewards'"):
+        model.learn(1000, callback=HierarchyCheckpointCallback(200, str(tmp_path)))
+    last = latest_checkpoint(str(tmp_path))
+    assert last.endswith("step_600")
+    restored = load_checkpoint(last, point_env())
+    assert restored.num_timesteps == 600
+
+
+def test_nan_in_an_update_names_level_and_quantity():
+    model = model_for(point_env(), "hiro").learn(200)
+    with th.no_grad():
+        model.policy.low.critic.layers[0].weight.fill_(float("nan"))
+    with pytest.raises(FloatingPointError, match=r"non-finite critic_loss \(nan\) in the low level's update"):
+        model.learn(50, reset_num_timesteps=False)
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    root = tmp_path_factory.mktemp("saved")
+    model = model_for(point_env(), "shiro-hl-learned").learn(150)
+    model.save(root / "model.zip")
+    return root
+
+
+def test_truncated_zip(saved, tmp_path):
+    data = (saved / "model.zip").read_bytes()
+    (tmp_path / "cut.zip").write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match="truncated or corrupt"):
+        HierarchicalSAC.load(tmp_path / "cut.zip")
+
+
+def test_foreign_zips(saved, tmp_path):
+    sac = SAC("MultiInputPolicy", POINT, learning_starts=10, policy_kwargs=dict(net_arch=[8]))
+    sac.save(tmp_path / "sac.zip")
+    with pytest.raises(ValueError, match="not a HierarchicalSAC model"):
+        HierarchicalSAC.load(tmp_path / "sac.zip")
+    import zipfile
+
+    with zipfile.ZipFile(tmp_path / "other.zip", "w") as z:
+        z.writestr("readme.txt", "hello")
+    with pytest.raises(ValueError, match="not a model"):
+        HierarchicalSAC.load(tmp_path / "other.zip")
+    with pytest.raises(FileNotFoundError, match="no model file"):
+        HierarchicalSAC.load(tmp_path / "missing.zip")
+
+
+def test_other_variant_is_refused(saved, tmp_path):
+    with pytest.raises(ValueError, match="holds variant 'shiro-hl-learned', not the requested 'hiro'"):
+        HierarchicalSAC.load(saved / "model.zip", variant="hiro")
+    model = model_for(point_env(), "shiro-hl-learned")
+    model.learn(300, callback=HierarchyCheckpointCallback(100, str(tmp_path)))
+    with pytest.raises(ValueError, match="checkpoint of variant 'shiro-hl-learned', not 'hiro'"):
+        load_checkpoint(latest_checkpoint(str(tmp_path)), point_env(), variant="hiro")
+
+
+def test_resume_without_run_folder_is_refused(tmp_path):
+    from sb3_shiro.cli import main
+
+    with pytest.raises(SystemExit, match="no config.json"):
+        main(["train", "--resume", str(tmp_path)])
