@@ -83,7 +83,7 @@ def main() -> None:
         models[v] = make_hsac(v, args.warmup, args.seed)
     timers = Timers()
     breakdown_model = models[args.variants[0]]
-    for name, model in models.items():
+    for model in models.values():
         model.learn(args.warmup + 200)  # fill, start training, warm up the kernels
     # instrument the first hierarchical model only (the others run untouched)
     m = breakdown_model

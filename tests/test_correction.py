@@ -11,9 +11,9 @@ from sb3_shiro.common.learners import SACLearner, TD3Learner
 from sb3_shiro.hsac.correction import (
     candidate_subgoals,
     fast_scores,
-    resolve_precision,
     relabel_subgoals,
     resolve_fitness,
+    resolve_precision,
     score_candidates,
     segment_goals,
 )
@@ -292,8 +292,9 @@ def test_resolve_fitness():
 
 
 def test_model_rejects_bad_correction_fitness():
-    from sb3_shiro.hsac import HierarchicalSAC
     from toy_env import OpenPlaneGoalEnv
+
+    from sb3_shiro.hsac import HierarchicalSAC
 
     kw = dict(subgoal_indices=[0, 1], subgoal_limits=[5, 5], policy_kwargs=dict(net_arch=[8]), buffer_size=100)
     with pytest.raises(ValueError, match="log_prob"):

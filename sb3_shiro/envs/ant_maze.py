@@ -23,10 +23,15 @@ from typing import Any, ClassVar
 import mujoco
 import numpy as np
 from gymnasium import spaces
-from gymnasium_robotics.core import GoalEnv
 
 from sb3_shiro.envs import maze_layouts as ml
-from sb3_shiro.envs.goal_utils import SUCCESS_RADIUS, as_goal, check_action, goal_distance, negative_distance_reward
+from sb3_shiro.envs.goal_utils import (
+    SUCCESS_RADIUS,
+    DistanceGoalEnv,
+    as_goal,
+    check_action,
+    goal_distance,
+)
 
 ANT_XML = os.path.join(os.path.dirname(__file__), "assets", "ant.xml")
 
@@ -190,7 +195,7 @@ def build_maze_xml(
     return ET.tostring(root, encoding="unicode")
 
 
-class ShiroAntMazeBaseEnv(GoalEnv):
+class ShiroAntMazeBaseEnv(DistanceGoalEnv):
     """Common code of the three Ant mazes; subclasses set the class attributes below."""
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 10}
@@ -283,21 +288,6 @@ class ShiroAntMazeBaseEnv(GoalEnv):
     @property
     def dt(self) -> float:
         return float(self.model.opt.timestep * self.frame_skip)
-
-    # ------------------------------------------------------------------ GoalEnv API
-    def compute_reward(self, achieved_goal, desired_goal, info) -> np.ndarray:
-        """``-||achieved_goal - desired_goal||``, vectorised over leading axes."""
-        return negative_distance_reward(achieved_goal, desired_goal)
-
-    def compute_terminated(self, achieved_goal, desired_goal, info):
-        """Never: HIRO episodes only end by the 500-step truncation."""
-        shape = np.shape(achieved_goal)[:-1]
-        return np.zeros(shape, dtype=bool) if shape else False
-
-    def compute_truncated(self, achieved_goal, desired_goal, info):
-        """Never from the env itself: the registration's TimeLimit truncates."""
-        shape = np.shape(achieved_goal)[:-1]
-        return np.zeros(shape, dtype=bool) if shape else False
 
     # ------------------------------------------------------------------ episode
     def _sample_goal(self) -> np.ndarray:

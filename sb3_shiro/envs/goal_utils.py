@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from gymnasium_robotics.core import GoalEnv
 
 #: HIRO's success criterion: L2 distance to the goal below 5 (on the last step of the episode).
 SUCCESS_RADIUS = 5.0
@@ -49,3 +50,22 @@ def as_goal(goal, dim: int, name: str = "goal") -> np.ndarray:
     if not np.isfinite(g).all():
         raise ValueError(f"{name} contains NaN or inf: {g}")
     return g
+
+
+class DistanceGoalEnv(GoalEnv):
+    """GoalEnv with HIRO's task reward: minus the distance, never terminated (only the registration's
+    TimeLimit truncates), vectorised over leading axes."""
+
+    def compute_reward(self, achieved_goal, desired_goal, info) -> np.ndarray:
+        """``-||achieved_goal - desired_goal||``, vectorised over leading axes."""
+        return negative_distance_reward(achieved_goal, desired_goal)
+
+    def compute_terminated(self, achieved_goal, desired_goal, info):
+        """Never: HIRO episodes only end by the time limit."""
+        shape = np.shape(achieved_goal)[:-1]
+        return np.zeros(shape, dtype=bool) if shape else False
+
+    def compute_truncated(self, achieved_goal, desired_goal, info):
+        """Never from the env itself: the registration's TimeLimit truncates."""
+        shape = np.shape(achieved_goal)[:-1]
+        return np.zeros(shape, dtype=bool) if shape else False

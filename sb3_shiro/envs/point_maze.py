@@ -25,15 +25,14 @@ from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
-from gymnasium_robotics.core import GoalEnv
 
 from sb3_shiro.envs import maze_layouts as ml
-from sb3_shiro.envs.goal_utils import SUCCESS_RADIUS, as_goal, check_action, negative_distance_reward
+from sb3_shiro.envs.goal_utils import SUCCESS_RADIUS, DistanceGoalEnv, as_goal, check_action
 
 POINT_SUBGOAL_HIGH = np.array([10.0, 10.0], dtype=np.float32)
 
 
-class ShiroPointMazeEnv(GoalEnv):
+class ShiroPointMazeEnv(DistanceGoalEnv):
     """Point mass in HIRO's U-maze; ``eval_mode=True`` (or id ``ShiroPointMazeEval-v0``) = goal (0, 16)."""
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -125,19 +124,6 @@ class ShiroPointMazeEnv(GoalEnv):
         if self.in_wall(x, y):
             raise ValueError(f"position ({x}, {y}) is inside a wall")
         self._x, self._y = x, y
-
-    # ------------------------------------------------------------------ GoalEnv API
-    def compute_reward(self, achieved_goal, desired_goal, info) -> np.ndarray:
-        """``-||achieved_goal - desired_goal||``, vectorised over leading axes."""
-        return negative_distance_reward(achieved_goal, desired_goal)
-
-    def compute_terminated(self, achieved_goal, desired_goal, info):
-        shape = np.shape(achieved_goal)[:-1]
-        return np.zeros(shape, dtype=bool) if shape else False
-
-    def compute_truncated(self, achieved_goal, desired_goal, info):
-        shape = np.shape(achieved_goal)[:-1]
-        return np.zeros(shape, dtype=bool) if shape else False
 
     # ------------------------------------------------------------------ episode
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
