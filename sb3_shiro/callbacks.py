@@ -194,7 +194,9 @@ class KLDivergenceCallback(BaseCallback):
             self.model.kl_interval = self.interval
         if self.probe_size is not None:
             self.model.kl_probe_size = self.probe_size
-            self.model._kl_probe = None
+            probe = self.model._kl_probe
+            if probe is not None and len(probe) != self.probe_size:  # keep a restored probe of the right size
+                self.model._kl_probe = None
         self._seen = self.model.n_kl_measurements
 
     def _on_step(self) -> bool:

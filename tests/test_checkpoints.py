@@ -222,3 +222,20 @@ def test_resume_without_run_folder_is_refused(tmp_path):
 
     with pytest.raises(SystemExit, match="no config.json"):
         main(["train", "--resume", str(tmp_path)])
+
+
+def test_kl_callback_keeps_a_restored_probe(tmp_path):
+    """Resuming with KLDivergenceCallback(probe_size=...) must not redraw the probe (an extra draw from
+    torch's generator would change every later minibatch)."""
+    from sb3_shiro.callbacks import KLDivergenceCallback
+
+    model = model_for(point_env(), kl_probe_size=16)
+    model.learn(300, callback=HierarchyCheckpointCallback(200, str(tmp_path)))
+    resumed = load_checkpoint(latest_checkpoint(str(tmp_path)), point_env())
+    probe = resumed._kl_probe.clone()
+    cb = KLDivergenceCallback(probe_size=16)
+    cb.init_callback(resumed)
+    assert resumed._kl_probe is not None and th.equal(resumed._kl_probe, probe)
+    cb = KLDivergenceCallback(probe_size=8)  # another size: a new probe is drawn later
+    cb.init_callback(resumed)
+    assert resumed._kl_probe is None and resumed.kl_probe_size == 8

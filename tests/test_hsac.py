@@ -659,6 +659,12 @@ def test_vec_normalize_rejected():
         HierarchicalSAC("GoalMlp", env, buffer_size=100, **TOY_KW)
 
 
+def test_vec_normalize_rejected_by_set_env():
+    model = HierarchicalSAC("GoalMlp", DummyVecEnv([OpenPlaneGoalEnv]), buffer_size=100, **TOY_KW)
+    with pytest.raises(ValueError, match="VecNormalize"):
+        model.set_env(VecNormalize(DummyVecEnv([OpenPlaneGoalEnv])))
+
+
 def test_nan_observation_reaching_buffer_raises():
     model = toy_model(env=NaNAfter(OpenPlaneGoalEnv(max_steps=20), n=5), learning_starts=100)
     with pytest.raises(ValueError, match="non-finite"):

@@ -212,10 +212,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 high_noise_std=high_noise_std, low_noise_std=low_noise_std,
             ),
         )
-        if self._vec_normalize_env is not None:
-            raise ValueError(
-                "VecNormalize is not supported: the subgoal transition and intrinsic reward need raw observations"
-            )
+        self._refuse_vec_normalize()
         if _init_setup_model:  # ``load`` restores the subgoal space from the saved data instead
             self._check_observation_space(self.observation_space)
             self.subgoal_indices, self.subgoal_low, self.subgoal_high = self._resolve_subgoal_space(
@@ -247,6 +244,12 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 opts[option] = default if value is None else value
             levels[level] = opts
         return levels
+
+    def _refuse_vec_normalize(self) -> None:
+        if self._vec_normalize_env is not None:
+            raise ValueError(
+                "VecNormalize is not supported: the subgoal transition and intrinsic reward need raw observations"
+            )
 
     @staticmethod
     def _check_observation_space(space: spaces.Space) -> None:
@@ -390,6 +393,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
 
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
         super().set_env(env, force_reset)
+        self._refuse_vec_normalize()
         self._check_observation_space(self.observation_space)
         self._reset_rollout_state()
 
