@@ -146,3 +146,29 @@ def test_parser_defaults_and_choices():
         parse(["ablate", "--backend", "dask"])
     assert parse(["flat-sac"]).func.__name__ == "cmd_flat_sac"
     assert parse(["plot", "a", "b"]).dirs == ["a", "b"]
+
+
+def test_train_with_progress_bar(tmp_path, capsys):
+    """SB3's progress_bar=True works on a HierarchicalSAC run (tqdm + rich are dependencies)."""
+    from sb3_shiro.cli import main
+
+    run = tmp_path / "pb"
+    main(["train", "--timesteps", "200", "--net-arch", "8", "--learning-starts", "50", "--eval-freq", "100",
+          "--eval-episodes", "1", "--progress-bar", "--log-dir", str(run)])
+    assert json.loads((run / "done.json").read_text())["timesteps"] == 200
+
+
+def test_ablate_on_a_local_ray(tmp_path):
+    """--backend ray runs the grid as Ray tasks (needs the sweep extra; skipped without Ray)."""
+    ray = pytest.importorskip("ray")
+    from sb3_shiro.cli import main
+
+    try:
+        main(["ablate", "--envs", "ShiroPointMaze-v0", "--variants", "hiro", "--seeds", "0", "1", "--timesteps", "200",
+              "--net-arch", "8", "--learning-starts", "50", "--eval-freq", "100", "--eval-episodes", "1", "--workers", "2",
+              "--backend", "ray", "--log-dir", str(tmp_path)])
+    finally:
+        ray.shutdown()
+    for seed in (0, 1):
+        done = json.loads((tmp_path / "ShiroPointMaze-v0" / "hiro" / f"seed_{seed}" / "done.json").read_text())
+        assert done["timesteps"] == 200
