@@ -186,11 +186,12 @@ def memory_of_full_run(variant: str) -> None:
 
     def peak_mb(buffer_size: int) -> float:
         code = (
-            "import resource, torch; torch.set_num_threads(1)\n"
+            "import torch; torch.set_num_threads(1)\n"
             "import sb3_shiro, benchmarks.throughput as tp\n"
             f"m = tp.make_hsac({variant!r}, 100, 0, buffer_size={buffer_size})\n"
             "m.learn(200); tp.fill_synthetic(m); m.learn(300, reset_num_timesteps=False)\n"
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)\n"
+            # VmHWM: this process's own peak; ru_maxrss can carry the parent's peak across fork and exec
+            "print(int(open('/proc/self/status').read().split('VmHWM:')[1].split()[0]) / 1024)\n"
         )
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                              cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
