@@ -46,14 +46,19 @@ def check_choices(envs: Sequence[str], variants: Sequence[str]) -> None:
             raise SystemExit(f"unknown variant {variant!r}; choose one of {all_variants()}")
 
 
-def build_model(config: dict[str, Any]):
+def build_env(config: dict[str, Any]):
+    """The run's training VecEnv (string entry point, so SubprocVecEnv workers know the id)."""
+    from stable_baselines3.common.env_util import make_vec_env
+
+    return make_vec_env(f"sb3_shiro:{config['env']}", n_envs=config["n_envs"], seed=config["seed"])
+
+
+def build_model(config: dict[str, Any], env):
     """HierarchicalSAC for a variant name, SB3's SAC for ``"sac"``; same env, nets and batch."""
     from stable_baselines3 import SAC
-    from stable_baselines3.common.env_util import make_vec_env
 
     from sb3_shiro.hsac import HierarchicalSAC
 
-    env = make_vec_env(f"sb3_shiro:{config['env']}", n_envs=config["n_envs"], seed=config["seed"])
     common = dict(seed=config["seed"], learning_starts=config["learning_starts"], device=config["device"], verbose=0,
                   policy_kwargs=dict(net_arch=list(config["net_arch"])))
     if config["variant"] == FLAT_SAC:
@@ -93,12 +98,14 @@ def train_run(config: dict[str, Any], resume: bool = False) -> str:
     if not resume:
         with open(os.path.join(log_dir, "config.json"), "w") as f:
             json.dump({**config, "sb3_shiro_version": sb3_shiro.__version__}, f, indent=2)
-    model = build_model(config)
-    if checkpoint is not None:
-        model = load_checkpoint(checkpoint, model.get_env(), variant=config["variant"], device=config["device"])
+    env = build_env(config)
+    if checkpoint is not None:  # the checkpoint's model only: no fresh model (and buffers) built first
+        model = load_checkpoint(checkpoint, env, variant=config["variant"], device=config["device"])
         print(f"resuming {log_dir} from {checkpoint} ({model.num_timesteps} steps)", flush=True)
-    elif resume:
-        print(f"no complete checkpoint under {ckpt_dir}: starting {log_dir} from scratch", flush=True)
+    else:
+        if resume:
+            print(f"no complete checkpoint under {ckpt_dir}: starting {log_dir} from scratch", flush=True)
+        model = build_model(config, env)
     model.set_logger(make_logger(log_dir, config.get("verbose", False), model.num_timesteps if checkpoint else None))
     eval_env = gym.make(f"sb3_shiro:{EVAL_IDS.get(config['env'], config['env'])}")
     callbacks = [HierarchyEvalCallback(eval_env, eval_freq=max(1, config["eval_freq"] // config["n_envs"]),
