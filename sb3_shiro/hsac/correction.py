@@ -172,10 +172,10 @@ def relabel_subgoals(
 
     ``next_obs`` is the observation that ended the segment (``s_{t+c}``, or the last one of a short
     segment); ``seg_obs[:, 0]`` is ``s_t``. ``precision="bfloat16"`` scores with ``fast_scores``
-    (bf16 with a float32 re-check of near-ties), ``"float32"`` scores every row in float32.
+    (bf16 with a float32 re-check of near-ties), ``"float32"`` scores every row in float32, ``"auto"``
+    as ``resolve_precision`` decides.
     """
-    if precision not in PRECISIONS:
-        raise ValueError(f"correction precision {precision!r} unknown; choose one of {PRECISIONS}")
+    precision = resolve_precision(precision, seg_obs.device)
     start = seg_obs[:, 0].index_select(-1, subgoal_indices)
     end = next_obs.index_select(-1, subgoal_indices)
     cands = candidate_subgoals(subgoals, start, end, subgoal_low, subgoal_high, n_candidates)
