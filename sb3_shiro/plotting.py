@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 from collections import defaultdict
@@ -48,20 +49,27 @@ def find_runs(dirs: Sequence[str]) -> list[Run]:
     return sorted(runs, key=lambda r: (r.env_id, r.variant, r.seed))
 
 
-def draw_walls(ax, env_id: str) -> None:
-    """The maze's fixed walls as grey rectangles (from the env's own geometry)."""
+@functools.cache
+def maze_geometry(env_id: str) -> tuple[tuple[tuple[float, float, float, float], ...], tuple[float, ...]]:
+    """The env's fixed walls (x_min, y_min, x_max, y_max) and evaluation goal, read once per id."""
     import gymnasium as gym
 
     import sb3_shiro  # noqa: F401  (registers the ids)
 
     env = gym.make(env_id)
     try:
-        for x0, y0, x1, y1 in env.unwrapped.wall_rects():
-            ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, color="0.6", zorder=0))
-        goal = np.asarray(env.unwrapped.eval_goal)
-        ax.plot(goal[0], goal[1], marker="*", color="gold", markersize=16, markeredgecolor="k", zorder=5)
+        walls = tuple(tuple(float(v) for v in rect) for rect in env.unwrapped.wall_rects())
+        return walls, tuple(float(v) for v in env.unwrapped.eval_goal)
     finally:
         env.close()
+
+
+def draw_walls(ax, env_id: str) -> None:
+    """The maze's fixed walls as grey rectangles (from the env's own geometry)."""
+    walls, goal = maze_geometry(env_id)
+    for x0, y0, x1, y1 in walls:
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, color="0.6", zorder=0))
+    ax.plot(goal[0], goal[1], marker="*", color="gold", markersize=16, markeredgecolor="k", zorder=5)
     ax.set_aspect("equal")
     ax.autoscale()
 
