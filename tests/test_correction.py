@@ -8,6 +8,7 @@ import torch as th
 from torch.distributions import Normal
 
 from sb3_shiro.common.learners import SACLearner, TD3Learner
+from sb3_shiro.hsac import correction
 from sb3_shiro.hsac.correction import (
     candidate_subgoals,
     fast_scores,
@@ -238,10 +239,13 @@ def test_padding_is_masked(kind, fitness):
     assert not th.allclose(base, score_candidates(low, cands, seg_obs, actions3, seg_len, IDX, fitness))
 
 
+@pytest.mark.parametrize("chunk_rows", [1, 60, 10_000])  # a segment per block, 2 per block, all at once
 @pytest.mark.parametrize("kind, fitness", [("td3", "mean"), ("sac", "mean"), ("sac", "log_prob")])
-def test_batched_scores_equal_loop_reference(kind, fitness):
+def test_batched_scores_equal_loop_reference(kind, fitness, chunk_rows, monkeypatch):
+    """Split first layer and blocked rows give the row-by-row scores of the concatenated inputs."""
+    monkeypatch.setattr(correction, "CPU_CHUNK_ROWS", chunk_rows)
     th.manual_seed(0)
-    low = _td3() if kind == "td3" else _sac()
+    low = _td3((16, 8)) if kind == "td3" else _sac((16, 8))
     subgoals, seg_obs, seg_actions, seg_len, next_obs = _random_batch(b=5)
     cands = _ref_candidates(subgoals, seg_obs[:, 0, IDX], next_obs[:, IDX], LOW, HIGH, 7, seed=3)
     batched = score_candidates(low, cands, seg_obs, seg_actions, seg_len, IDX, fitness)

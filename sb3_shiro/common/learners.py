@@ -30,6 +30,11 @@ CRITIC_LOSSES = ("huber", "mse")
 ATANH_EPS = 1e-6
 
 
+def pre_tanh_actions(actions: th.Tensor) -> th.Tensor:
+    """``atanh`` of scaled actions, clamped just inside the box so that edge actions stay finite."""
+    return th.atanh(actions.clamp(-1.0 + ATANH_EPS, 1.0 - ATANH_EPS))
+
+
 class LevelBatch(NamedTuple):
     """One level's transitions: inputs, scaled actions, rewards, next inputs, terminal flags."""
 
@@ -220,9 +225,13 @@ class SACLearner(LevelLearner):
     def log_likelihood(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
         """Log-density of stored scaled actions under the pre-tanh Gaussian (the tanh Jacobian term is
         dropped: it depends on the actions only, so it never changes an argmax over goals)."""
-        mean, log_std = self.actor.dist_params(obs)
-        pre_tanh = th.atanh(actions.clamp(-1.0 + ATANH_EPS, 1.0 - ATANH_EPS))
-        return gaussian_log_likelihood(mean, log_std, pre_tanh)
+        return self.log_likelihood_from_features(self.actor.trunk(obs), pre_tanh_actions(actions))
+
+    def log_likelihood_from_features(self, features: th.Tensor, pre_tanh: th.Tensor) -> th.Tensor:
+        """``log_likelihood`` from the actor trunk's output and ``pre_tanh_actions`` (computed once per
+        stored action when many goals are scored against it), in float32."""
+        mean, log_std = self.actor.dist_params_from_features(features)
+        return gaussian_log_likelihood(mean.float(), log_std.float(), pre_tanh)
 
     def update(self, batch: LevelBatch) -> dict[str, th.Tensor]:
         actions_pi, log_prob = self.actor.sample(batch.obs)

@@ -91,7 +91,11 @@ class DeterministicActor(nn.Module):
         self.mu = nn.Linear(net_arch[-1] if net_arch else obs_dim, action_dim)
 
     def forward(self, obs: th.Tensor) -> th.Tensor:
-        return th.tanh(self.mu(self.trunk(obs)))
+        return self.action_from_features(self.trunk(obs))
+
+    def action_from_features(self, features: th.Tensor) -> th.Tensor:
+        """The action from the trunk's output (the correction runs the trunk itself, in pieces)."""
+        return th.tanh(self.mu(features))
 
 
 class SquashedGaussianActor(nn.Module):
@@ -107,12 +111,20 @@ class SquashedGaussianActor(nn.Module):
 
     def dist_params(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """Mean and (clamped) log-std of the pre-tanh Gaussian."""
-        mean, log_std = self.head(self.trunk(obs)).chunk(2, dim=-1)
+        return self.dist_params_from_features(self.trunk(obs))
+
+    def dist_params_from_features(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """``dist_params`` from the trunk's output (the correction runs the trunk itself, in pieces)."""
+        mean, log_std = self.head(features).chunk(2, dim=-1)
         return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
 
     def forward(self, obs: th.Tensor) -> th.Tensor:
         """The deterministic (mode) action ``tanh(mean)``."""
-        mean, _ = self.dist_params(obs)
+        return self.action_from_features(self.trunk(obs))
+
+    def action_from_features(self, features: th.Tensor) -> th.Tensor:
+        """The mode action from the trunk's output."""
+        mean, _ = self.dist_params_from_features(features)
         return th.tanh(mean)
 
     def sample(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
