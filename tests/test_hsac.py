@@ -680,3 +680,25 @@ def test_nan_action_reaching_buffer_raises():
     with pytest.raises(ValueError, match="non-finite"):
         model.learn(20)
     assert model.replay_buffer.size() == 5
+
+
+def test_set_training_mode_reaches_every_submodule():
+    """The fast mode switch gives the result of ``nn.Module.train``, overridden ``train`` included."""
+
+    class Recorder(th.nn.Identity):
+        calls: list[bool]
+
+        def train(self, mode: bool = True):
+            self.calls.append(mode)
+            return super().train(mode)
+
+    model = HierarchicalSAC("GoalMlp", OpenPlaneGoalEnv(), variant="shiro-hl-learned", seed=0, policy_kwargs=TINY, **TOY_KW)
+    policy = model.policy
+    recorder = Recorder()
+    recorder.calls = []
+    policy.low.actor.trunk.append(recorder)
+    for mode in (False, True, False):
+        policy.set_training_mode(mode)
+        assert policy.training is mode
+        assert all(m.training is mode for m in policy.modules())
+    assert recorder.calls == [False, True, False]

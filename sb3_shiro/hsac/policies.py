@@ -111,6 +111,20 @@ class GoalMlpPolicy(BasePolicy):
         """A new subgoal in absolute units from the high level."""
         return self.subgoal_from_scaled(self.high.act(self.high_input(obs, goal), deterministic))
 
+    def set_training_mode(self, mode: bool) -> None:
+        """``train(mode)`` on this policy and every submodule, each flag set directly.
+
+        SB3 switches the mode twice per env step (``train``, then ``collect_rollouts``), and
+        ``nn.Module.train`` recursing through ``nn.Module.__setattr__`` costs ~0.3 ms a switch on this
+        policy's ~50 modules. The result is the same; a submodule that overrides ``train`` still has
+        its own ``train(mode)`` called.
+        """
+        for module in self.modules():
+            if type(module).train is nn.Module.train:
+                object.__setattr__(module, "training", mode)
+            else:
+                module.train(mode)
+
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         """Stateless one-step action: a fresh subgoal, then the low level's scaled action.
 
