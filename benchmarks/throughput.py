@@ -68,8 +68,8 @@ def timed_learn(model, steps: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--warmup", type=int, default=2500, help="random-action steps before training starts")
-    parser.add_argument("--steps", type=int, default=1000, help="timed env steps per round and algorithm")
-    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--steps", type=int, default=600, help="timed env steps per round and algorithm")
+    parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--variants", nargs="+", default=["shiro-hl-learned", "hiro"])
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--seed", type=int, default=0)
@@ -105,10 +105,12 @@ def main() -> None:
             elapsed[name].append(timed_learn(model, args.steps))
     rates = {name: args.steps / np.array(t) for name, t in elapsed.items()}
     print(f"\nthroughput on ShiroAntMaze-v0, {args.threads} thread(s), {args.rounds} rounds x {args.steps} steps")
-    print(f"{'algorithm':<20} {'steps/s (median)':>17} {'min':>7} {'max':>7} {'ratio to SAC':>13}")
-    base = np.median(rates["sac"])
+    # each round times every algorithm back to back: the per-round ratio cancels slow drifts of the machine
+    print(f"{'algorithm':<20} {'steps/s (median)':>17} {'min':>7} {'max':>7} {'ratio to SAC':>13} {'per-round ratios':>17}")
     for name, r in rates.items():
-        print(f"{name:<20} {np.median(r):>17.1f} {r.min():>7.1f} {r.max():>7.1f} {np.median(r) / base:>13.2f}")
+        ratios = r / rates["sac"]
+        spread = " ".join(f"{x:.2f}" for x in ratios)
+        print(f"{name:<20} {np.median(r):>17.1f} {r.min():>7.1f} {r.max():>7.1f} {np.median(ratios):>13.2f}   {spread}")
 
     n = args.rounds * args.steps
     total_ms = 1000 * sum(elapsed[args.variants[0]]) / n

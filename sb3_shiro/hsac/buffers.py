@@ -56,14 +56,16 @@ class _RingBuffer:
     def size(self) -> int:
         return self.buffer_size if self.full else self.pos
 
-    def _rows(self, n: int) -> th.Tensor:
+    def _rows(self, n: int) -> slice | th.Tensor:
+        """Where the next ``n`` rows go (and advance): a slice, or an index tensor where they wrap."""
         if n > self.buffer_size:
             raise ValueError(f"cannot add {n} rows at once to a buffer of size {self.buffer_size}")
-        rows = (th.arange(n) + self.pos) % self.buffer_size
-        end = self.pos + n
+        start, end = self.pos, self.pos + n
         self.full = self.full or end >= self.buffer_size
         self.pos = end % self.buffer_size
-        return rows.to(self.device)
+        if end <= self.buffer_size:  # a slice write is cheaper than an indexed one (once per env step)
+            return slice(start, end)
+        return ((th.arange(n) + start) % self.buffer_size).to(self.device)
 
     def _sample_indices(self, batch_size: int) -> th.Tensor:
         if self.size() == 0:
