@@ -68,8 +68,8 @@ def timed_learn(model, steps: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--warmup", type=int, default=2500, help="random-action steps before training starts")
-    parser.add_argument("--steps", type=int, default=600, help="timed env steps per round and algorithm")
-    parser.add_argument("--rounds", type=int, default=7)
+    parser.add_argument("--steps", type=int, default=300, help="timed env steps per round and algorithm")
+    parser.add_argument("--rounds", type=int, default=15)
     parser.add_argument("--variants", nargs="+", default=["shiro-hl-learned", "hiro"])
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--seed", type=int, default=0)
@@ -106,11 +106,12 @@ def main() -> None:
     rates = {name: args.steps / np.array(t) for name, t in elapsed.items()}
     print(f"\nthroughput on ShiroAntMaze-v0, {args.threads} thread(s), {args.rounds} rounds x {args.steps} steps")
     # each round times every algorithm back to back: the per-round ratio cancels slow drifts of the machine
-    print(f"{'algorithm':<20} {'steps/s (median)':>17} {'min':>7} {'max':>7} {'ratio to SAC':>13} {'per-round ratios':>17}")
+    print(f"{'algorithm':<20} {'steps/s (median)':>17} {'min':>7} {'max':>7} {'ratio to SAC':>13}   (median of the per-round ratios)")
     for name, r in rates.items():
         ratios = r / rates["sac"]
-        spread = " ".join(f"{x:.2f}" for x in ratios)
-        print(f"{name:<20} {np.median(r):>17.1f} {r.min():>7.1f} {r.max():>7.1f} {np.median(ratios):>13.2f}   {spread}")
+        q1, q3 = np.percentile(ratios, [25, 75])
+        print(f"{name:<20} {np.median(r):>17.1f} {r.min():>7.1f} {r.max():>7.1f} {np.median(ratios):>13.2f}   "
+              f"quartiles {q1:.2f}-{q3:.2f}")
 
     n = args.rounds * args.steps
     total_ms = 1000 * sum(elapsed[args.variants[0]]) / n

@@ -1,0 +1,119 @@
+"""Does the fast off-policy correction pick the exact winner? Measured on the segments a model collects.
+
+    python benchmarks/correction_agreement.py                      # a fresh model, early in training
+    python benchmarks/correction_agreement.py runs/antmaze_s0/model.zip --collect 3000
+
+Trains the model for ``--collect`` more steps (so that its high-level buffer holds segments of its own
+policy, with the exploration noise of training), then scores ``--batches`` high-level batches with every
+candidate in float32 (exact) and in bfloat16, and prints:
+
+* how often the fast path (bf16, float32 re-check of the best two within 1%) picks the exact winner,
+  how often bf16 alone would, how many segments were re-checked, and the time of each path;
+* for the step-screening lever (score every candidate on the first ``m`` steps, finish only the best
+  ``r``): its agreement with the exact winner and the share of rows it scores. It was not built: early
+  in training no setting reached 99% even at 75% of the rows, and a trained model needed 64%.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+
+import sb3_shiro  # noqa: F401  (registers the envs)
+from sb3_shiro import HierarchicalSAC
+from sb3_shiro.hsac import correction
+
+
+def collect(model_path: str | None, env_id: str, steps: int, seed: int) -> HierarchicalSAC:
+    if model_path is None:
+        model = HierarchicalSAC("GoalMlp", env_id, variant="shiro-hl-learned", learning_starts=2500, seed=seed)
+        model.learn(2500 + steps)
+    else:
+        model = HierarchicalSAC.load(model_path, env=gym.make(env_id))
+        model.set_random_seed(seed)
+        model.learn(steps, reset_num_timesteps=False)
+    return model
+
+
+def step_scores(model: HierarchicalSAC, batches: int, seed: int) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Per-step float32 and bf16 scores ``(n, K, c)`` of ``batches`` sampled batches, and the time per batch
+    of the exact and the fast relabelling."""
+    p = model.policy
+    exact, fast = [], []
+    times = {"float32": 0.0, "bfloat16": 0.0}
+    th.manual_seed(seed)
+    with th.no_grad():
+        for _ in range(batches):
+            s = model.high_replay_buffer.sample(model.high_batch_size)
+            start = s.seg_obs[:, 0].index_select(-1, p.subgoal_indices)
+            end = s.next_obs.index_select(-1, p.subgoal_indices)
+            cands = correction.candidate_subgoals(s.subgoals, start, end, p.subgoal_low, p.subgoal_high, model.n_candidates)
+            args = (p.low, cands, s.seg_obs, s.seg_actions, s.seg_len, p.subgoal_indices, model._correction_fitness)
+            exact.append(correction.step_scores(*args).numpy())
+            with th.autocast(device_type="cpu", dtype=th.bfloat16):
+                fast.append(correction.step_scores(*args).float().numpy())
+            for precision in times:
+                t0 = time.perf_counter()
+                correction.relabel_subgoals(
+                    p.low, s.subgoals, s.seg_obs, s.seg_actions, s.seg_len, s.next_obs, p.subgoal_indices,
+                    p.subgoal_low, p.subgoal_high, model.n_candidates, model._correction_fitness, precision,
+                )
+                times[precision] += time.perf_counter() - t0
+    return np.concatenate(exact), np.concatenate(fast), times["float32"] / batches, times["bfloat16"] / batches
+
+
+def fast_winner(exact: np.ndarray, approx: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """The rule of ``correction.fast_scores`` on precomputed totals ``(n, K)``: winner and re-check mask."""
+    order = np.argsort(-approx, axis=1)
+    top1, top2 = order[:, 0], order[:, 1]
+    v1 = np.take_along_axis(approx, top1[:, None], 1)[:, 0]
+    v2 = np.take_along_axis(approx, top2[:, None], 1)[:, 0]
+    close = v1 - v2 <= margin * np.maximum(np.abs(v1), 1e-3)
+    e1 = np.take_along_axis(exact, top1[:, None], 1)[:, 0]
+    e2 = np.take_along_axis(exact, top2[:, None], 1)[:, 0]
+    pick = top1.copy()
+    pick[close] = np.where(e1[close] >= e2[close], top1[close], top2[close])
+    return pick, close
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("model", nargs="?", default=None, help="a saved HierarchicalSAC .zip (default: a fresh model)")
+    parser.add_argument("--env", default="ShiroAntMaze-v0")
+    parser.add_argument("--collect", type=int, default=1000, help="training steps before measuring")
+    parser.add_argument("--batches", type=int, default=30)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    th.set_num_threads(1)
+
+    model = collect(args.model, args.env, args.collect, args.seed)
+    per_step, per_step_bf16, t_exact, t_fast = step_scores(model, args.batches, args.seed)
+    n, n_cand, c = per_step.shape
+    exact = per_step.sum(-1)
+    winner = exact.argmax(1)
+    pick, close = fast_winner(exact, per_step_bf16.sum(-1), correction.RESCORE_MARGIN)
+    print(f"\n{n} segments from {args.model or 'a fresh model'} after {args.collect} more steps on {args.env}")
+    print(f"winner: stored {np.mean(winner == 0):.1%}, s_(t+c) - s_t {np.mean(winner == 1):.1%}, "
+          f"random draws {np.mean(winner >= 2):.1%}")
+    print(f"fast correction picks the exact winner in {np.sum(pick == winner)}/{n} ({np.mean(pick == winner):.2%}); "
+          f"bf16 alone {np.mean(per_step_bf16.sum(-1).argmax(1) == winner):.2%}; re-checked {close.mean():.1%}")
+    print(f"time per batch: exact {1000 * t_exact:.1f} ms, fast {1000 * t_fast:.1f} ms")
+
+    print("\nstep screening (not built): agreement with the exact winner (share of rows scored)")
+    for m in (1, 2, 3, 4, 5):
+        partial = per_step[:, :, :m].sum(-1)
+        order = np.argsort(-partial, axis=1)
+        cells = []
+        for r in (2, 3, 4, 5):
+            keep = order[:, :r]
+            chosen = np.take_along_axis(keep, np.take_along_axis(exact, keep, 1).argmax(1)[:, None], 1)[:, 0]
+            cells.append(f"r={r} {np.mean(chosen == winner):6.2%} ({(n_cand * m + r * (c - m)) / (n_cand * c):.0%})")
+        print(f"  first {m} steps: " + "  ".join(cells))
+
+
+if __name__ == "__main__":
+    main()
