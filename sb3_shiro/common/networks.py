@@ -51,6 +51,10 @@ class EnsembleLinear(nn.Module):
             weight, bias = weight[:members], bias[:members]
         if detach_params:
             weight, bias = weight.detach(), bias.detach()
+        if self.out_features == 1:
+            # a critic's output layer: a batched matmul with one output column takes MKL ~80 us per
+            # product (forward and both backward ones), a multiply-and-sum 8-18 us (~1% of an update)
+            return (x * weight.transpose(1, 2)).sum(-1, keepdim=True) + bias
         if x.dim() == 2:
             # (B, in) @ (n, in, out) broadcasts to (n, B, out)
             return th.baddbmm(bias, x.unsqueeze(0).expand(weight.shape[0], -1, -1), weight)
