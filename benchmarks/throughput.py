@@ -176,10 +176,12 @@ def fill_synthetic(model: HierarchicalSAC) -> None:
         model.high_replay_buffer.seg_len.fill_(model.subgoal_freq)
 
 
-def full_buffer_rate(model: HierarchicalSAC, steps: int, before: list[float]) -> None:
+def full_buffer_rate(model: HierarchicalSAC, steps: int, before: list[float], rounds: int = 5) -> None:
+    """Steps/s with both buffers at capacity (median of ``rounds`` timings) against the partly filled rounds."""
     fill_synthetic(model)
-    t = timed_learn(model, steps)
-    print(f"full 200k buffers: {steps / t:.1f} steps/s vs {steps / np.median(before):.1f} with partly filled buffers")
+    times = [timed_learn(model, steps) for _ in range(rounds)]
+    print(f"full 200k buffers: {steps / np.median(times):.1f} steps/s (median of {rounds} x {steps} steps) "
+          f"vs {steps / np.median(before):.1f} with partly filled buffers")
 
 
 def memory_of_full_run(variant: str) -> None:
