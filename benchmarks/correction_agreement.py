@@ -39,11 +39,14 @@ def collect(model_path: str | None, env_id: str, steps: int, seed: int) -> Hiera
     return model
 
 
-def step_scores(model: HierarchicalSAC, batches: int, seed: int) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """Per-step float32 and bf16 scores ``(n, K, c)`` of ``batches`` sampled batches, and the time per batch
-    of the exact and the fast relabelling."""
+def step_scores(
+    model: HierarchicalSAC, batches: int, seed: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float]:
+    """Per-step float32 and bf16 scores ``(n, K, c)`` of ``batches`` sampled batches, the fast path's
+    winners and re-check mask on the same candidates, and the time per batch of the exact and the fast
+    relabelling."""
     p = model.policy
-    exact, fast = [], []
+    exact, approx, fast_best, rechecked = [], [], [], []
     times = {"float32": 0.0, "bfloat16": 0.0}
     th.manual_seed(seed)
     with th.no_grad():
@@ -55,7 +58,10 @@ def step_scores(model: HierarchicalSAC, batches: int, seed: int) -> tuple[np.nda
             args = (p.low, cands, s.seg_obs, s.seg_actions, s.seg_len, p.subgoal_indices, model._correction_fitness)
             exact.append(correction.step_scores(*args).numpy())
             with th.autocast(device_type="cpu", dtype=th.bfloat16):
-                fast.append(correction.step_scores(*args).float().numpy())
+                approx.append(correction.step_scores(*args).float().numpy())
+            best, close = correction.fast_scores(*args)
+            fast_best.append(best.numpy())
+            rechecked.append(close.numpy())
             for precision in times:
                 t0 = time.perf_counter()
                 correction.relabel_subgoals(
@@ -63,21 +69,10 @@ def step_scores(model: HierarchicalSAC, batches: int, seed: int) -> tuple[np.nda
                     p.subgoal_low, p.subgoal_high, model.n_candidates, model._correction_fitness, precision,
                 )
                 times[precision] += time.perf_counter() - t0
-    return np.concatenate(exact), np.concatenate(fast), times["float32"] / batches, times["bfloat16"] / batches
-
-
-def fast_winner(exact: np.ndarray, approx: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
-    """The rule of ``correction.fast_scores`` on precomputed totals ``(n, K)``: winner and re-check mask."""
-    order = np.argsort(-approx, axis=1)
-    top1, top2 = order[:, 0], order[:, 1]
-    v1 = np.take_along_axis(approx, top1[:, None], 1)[:, 0]
-    v2 = np.take_along_axis(approx, top2[:, None], 1)[:, 0]
-    close = v1 - v2 <= margin * np.maximum(np.abs(v1), 1e-3)
-    e1 = np.take_along_axis(exact, top1[:, None], 1)[:, 0]
-    e2 = np.take_along_axis(exact, top2[:, None], 1)[:, 0]
-    pick = top1.copy()
-    pick[close] = np.where(e1[close] >= e2[close], top1[close], top2[close])
-    return pick, close
+    return (
+        np.concatenate(exact), np.concatenate(approx), np.concatenate(fast_best), np.concatenate(rechecked),
+        times["float32"] / batches, times["bfloat16"] / batches,
+    )
 
 
 def main() -> None:
@@ -91,11 +86,10 @@ def main() -> None:
     th.set_num_threads(1)
 
     model = collect(args.model, args.env, args.collect, args.seed)
-    per_step, per_step_bf16, t_exact, t_fast = step_scores(model, args.batches, args.seed)
+    per_step, per_step_bf16, pick, close, t_exact, t_fast = step_scores(model, args.batches, args.seed)
     n, n_cand, c = per_step.shape
     exact = per_step.sum(-1)
     winner = exact.argmax(1)
-    pick, close = fast_winner(exact, per_step_bf16.sum(-1), correction.RESCORE_MARGIN)
     print(f"\n{n} segments from {args.model or 'a fresh model'} after {args.collect} more steps on {args.env}")
     print(f"winner: stored {np.mean(winner == 0):.1%}, s_(t+c) - s_t {np.mean(winner == 1):.1%}, "
           f"random draws {np.mean(winner >= 2):.1%}")
