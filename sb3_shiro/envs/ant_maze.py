@@ -26,11 +26,10 @@ from gymnasium import spaces
 
 from sb3_shiro.envs import maze_layouts as ml
 from sb3_shiro.envs.goal_utils import (
-    SUCCESS_RADIUS,
     DistanceGoalEnv,
-    as_goal,
     check_action,
     goal_distance,
+    goal_observation_space,
 )
 
 ANT_XML = os.path.join(os.path.dirname(__file__), "assets", "ant.xml")
@@ -201,12 +200,8 @@ class ShiroAntMazeBaseEnv(DistanceGoalEnv):
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 10}
 
     maze_name: str = "Maze"
-    #: Task goal used for evaluation (and for training when ``train_goal_low`` is None).
-    default_eval_goal: tuple[float, ...] = (0.0, 16.0)
-    #: Training goals are drawn from U(train_goal_low, train_goal_high); None = always the eval goal.
     train_goal_low: tuple[float, ...] | None = (-4.0, -4.0)
     train_goal_high: tuple[float, ...] | None = (20.0, 20.0)
-    goal_indices: tuple[int, ...] = (0, 1)
 
     frame_skip = 5
     subgoal_indices: tuple[int, ...] = tuple(range(ANT_NQ))
@@ -221,9 +216,7 @@ class ShiroAntMazeBaseEnv(DistanceGoalEnv):
         height: int = 480,
         reset_noise_scale: float = RESET_NOISE_SCALE,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}")
-        self.render_mode = render_mode
+        self._init_goal_task(eval_mode, goal, render_mode)
         self.width = int(width)
         self.height = int(height)
         self.reset_noise_scale = float(reset_noise_scale)
@@ -232,11 +225,6 @@ class ShiroAntMazeBaseEnv(DistanceGoalEnv):
         self.cell_size = ml.CELL_SIZE
         self.maze_height = ml.MAZE_HEIGHT
         self.elevated = ml.is_elevated(self.maze_structure)
-        goal_dim = len(self.goal_indices)
-        self.eval_goal = np.array(self.default_eval_goal, dtype=np.float64)
-        self.eval_mode = bool(eval_mode)
-        self._fixed_goal = as_goal(goal, goal_dim) if goal is not None else None
-        self.success_radius = SUCCESS_RADIUS
 
         self.xml = build_maze_xml(self.maze_structure, self.cell_size, self.maze_height)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
@@ -250,17 +238,9 @@ class ShiroAntMazeBaseEnv(DistanceGoalEnv):
         act_low, act_high = self.model.actuator_ctrlrange.T.astype(np.float32)
         self.action_space = spaces.Box(low=act_low, high=act_high, dtype=np.float32)
         self._action_shape = self.action_space.shape
-        obs_dim = ANT_NQ + ANT_NV + 1
-        self.observation_space = spaces.Dict(
-            {
-                "observation": spaces.Box(-np.inf, np.inf, (obs_dim,), np.float64),
-                "achieved_goal": spaces.Box(-np.inf, np.inf, (goal_dim,), np.float64),
-                "desired_goal": spaces.Box(-np.inf, np.inf, (goal_dim,), np.float64),
-            }
-        )
+        self.observation_space = goal_observation_space(ANT_NQ + ANT_NV + 1, len(self.goal_indices))
         self.subgoal_space = spaces.Box(-ANT_SUBGOAL_HIGH, ANT_SUBGOAL_HIGH, dtype=np.float32)
 
-        self.goal = self.eval_goal.copy()
         self._t = 0
         self._renderer = None
 
@@ -290,19 +270,9 @@ class ShiroAntMazeBaseEnv(DistanceGoalEnv):
         return float(self.model.opt.timestep * self.frame_skip)
 
     # ------------------------------------------------------------------ episode
-    def _sample_goal(self) -> np.ndarray:
-        if self._fixed_goal is not None:
-            return self._fixed_goal.copy()
-        if self.eval_mode or self.train_goal_low is None:
-            return self.eval_goal.copy()
-        return self.np_random.uniform(self.train_goal_low, self.train_goal_high).astype(np.float64)
-
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        options = dict(options or {})
-        episode_goal = options.pop("goal", None)
-        if options:
-            raise ValueError(f"unknown reset options {sorted(options)}; supported: ['goal']")
+        episode_goal = self._goal_option(options)
 
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
@@ -317,7 +287,7 @@ class ShiroAntMazeBaseEnv(DistanceGoalEnv):
         mujoco.mj_forward(m, d)
         self._t = 0
 
-        self.goal = self._sample_goal() if episode_goal is None else as_goal(episode_goal, len(self.goal_indices))
+        self.goal = self._episode_goal(episode_goal)
         if self._goal_site >= 0:
             site = m.site_pos[self._goal_site]
             site[:] = 0.0

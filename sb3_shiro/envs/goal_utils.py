@@ -1,8 +1,12 @@
-"""Pieces shared by the Ant and point mazes: the distance reward, success and input checks."""
+"""Pieces shared by the Ant and point mazes: the distance reward, success, input checks and the goal task."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 import numpy as np
+from gymnasium import spaces
 from gymnasium_robotics.core import GoalEnv
 
 #: HIRO's success criterion: L2 distance to the goal below 5 (on the last step of the episode).
@@ -52,9 +56,63 @@ def as_goal(goal, dim: int, name: str = "goal") -> np.ndarray:
     return g
 
 
+def goal_observation_space(obs_dim: int, goal_dim: int) -> spaces.Dict:
+    """The GoalEnv observation space: unbounded float64 ``observation``, ``achieved_goal``, ``desired_goal``."""
+    return spaces.Dict(
+        {
+            "observation": spaces.Box(-np.inf, np.inf, (obs_dim,), np.float64),
+            "achieved_goal": spaces.Box(-np.inf, np.inf, (goal_dim,), np.float64),
+            "desired_goal": spaces.Box(-np.inf, np.inf, (goal_dim,), np.float64),
+        }
+    )
+
+
 class DistanceGoalEnv(GoalEnv):
     """GoalEnv with HIRO's task reward: minus the distance, never terminated (only the registration's
-    TimeLimit truncates), vectorised over leading axes."""
+    TimeLimit truncates), vectorised over leading axes.
+
+    It also holds the goal task both mazes share: subclasses set the class attributes below, call
+    ``_init_goal_task`` in ``__init__`` and take each episode's goal from ``_episode_goal``.
+    """
+
+    #: task goal used for evaluation (and for training when ``train_goal_low`` is None)
+    default_eval_goal: tuple[float, ...] = (0.0, 16.0)
+    #: training goals are drawn from U(train_goal_low, train_goal_high); None = always the eval goal
+    train_goal_low: tuple[float, ...] | None = None
+    train_goal_high: tuple[float, ...] | None = None
+    #: observation dimensions that form the achieved goal
+    goal_indices: tuple[int, ...] = (0, 1)
+
+    def _init_goal_task(self, eval_mode: bool, goal: Sequence[float] | None, render_mode: str | None) -> None:
+        """Check ``render_mode`` and set the evaluation goal, the eval mode, the fixed goal and the success radius."""
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}")
+        self.render_mode = render_mode
+        self.eval_goal = np.array(self.default_eval_goal, dtype=np.float64)
+        self.eval_mode = bool(eval_mode)
+        self._fixed_goal = as_goal(goal, len(self.goal_indices)) if goal is not None else None
+        self.success_radius = SUCCESS_RADIUS
+        self.goal = self.eval_goal.copy()
+
+    @staticmethod
+    def _goal_option(options: dict[str, Any] | None) -> Any:
+        """The ``goal`` reset option (None when absent); ValueError on any other option."""
+        options = dict(options or {})
+        requested = options.pop("goal", None)
+        if options:
+            raise ValueError(f"unknown reset options {sorted(options)}; supported: ['goal']")
+        return requested
+
+    def _episode_goal(self, requested: Any = None) -> np.ndarray:
+        """This episode's goal: ``requested`` (the reset option), else the fixed goal, else the evaluation
+        goal (eval mode, or no training box), else a draw from the training box."""
+        if requested is not None:
+            return as_goal(requested, len(self.goal_indices))
+        if self._fixed_goal is not None:
+            return self._fixed_goal.copy()
+        if self.eval_mode or self.train_goal_low is None:
+            return self.eval_goal.copy()
+        return self.np_random.uniform(self.train_goal_low, self.train_goal_high).astype(np.float64)
 
     def compute_reward(self, achieved_goal, desired_goal, info) -> np.ndarray:
         """``-||achieved_goal - desired_goal||``, vectorised over leading axes."""

@@ -27,7 +27,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sb3_shiro.envs import maze_layouts as ml
-from sb3_shiro.envs.goal_utils import SUCCESS_RADIUS, DistanceGoalEnv, as_goal, check_action
+from sb3_shiro.envs.goal_utils import DistanceGoalEnv, check_action, goal_observation_space
 
 POINT_SUBGOAL_HIGH = np.array([10.0, 10.0], dtype=np.float32)
 
@@ -37,7 +37,6 @@ class ShiroPointMazeEnv(DistanceGoalEnv):
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    goal_indices: tuple[int, ...] = (0, 1)
     subgoal_indices: tuple[int, ...] = (0, 1)
     train_goal_low = (-4.0, -4.0)
     train_goal_high = (20.0, 20.0)
@@ -53,13 +52,11 @@ class ShiroPointMazeEnv(DistanceGoalEnv):
         reset_noise_scale: float = 0.1,
         pixels_per_unit: int = 4,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}")
         if not max_step > 0:
             raise ValueError(f"max_step must be > 0, got {max_step}")
         if not action_noise_std >= 0:
             raise ValueError(f"action_noise_std must be >= 0, got {action_noise_std}")
-        self.render_mode = render_mode
+        self._init_goal_task(eval_mode, goal, render_mode)
         self.max_step = float(max_step)
         self.action_noise_std = float(action_noise_std)
         self.reset_noise_scale = float(reset_noise_scale)
@@ -67,29 +64,18 @@ class ShiroPointMazeEnv(DistanceGoalEnv):
 
         self.maze_structure = ml.MAZE
         self.cell_size = ml.CELL_SIZE
-        self.success_radius = SUCCESS_RADIUS
-        self.eval_goal = np.array([0.0, 16.0])
-        self.eval_mode = bool(eval_mode)
-        self._fixed_goal = as_goal(goal, 2) if goal is not None else None
         # x moves are tested against column runs of walls, y moves against row runs (see
         # maze_layouts.merged_wall_rects): no seams between adjacent wall cells, few tests per step.
         self._rects_x = self._merged("cols")
         self._rects_y = self._merged("rows")
 
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
-        self.observation_space = spaces.Dict(
-            {
-                "observation": spaces.Box(-np.inf, np.inf, (3,), np.float64),
-                "achieved_goal": spaces.Box(-np.inf, np.inf, (2,), np.float64),
-                "desired_goal": spaces.Box(-np.inf, np.inf, (2,), np.float64),
-            }
-        )
+        self.observation_space = goal_observation_space(3, 2)
         self.subgoal_space = spaces.Box(-POINT_SUBGOAL_HIGH, POINT_SUBGOAL_HIGH, dtype=np.float32)
 
         self._x = 0.0
         self._y = 0.0
         self._t = 0
-        self.goal = self.eval_goal.copy()
         self._gx, self._gy = float(self.goal[0]), float(self.goal[1])
         self._background = None
 
@@ -128,10 +114,7 @@ class ShiroPointMazeEnv(DistanceGoalEnv):
     # ------------------------------------------------------------------ episode
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        options = dict(options or {})
-        episode_goal = options.pop("goal", None)
-        if options:
-            raise ValueError(f"unknown reset options {sorted(options)}; supported: ['goal']")
+        episode_goal = self._goal_option(options)
         c = self.reset_noise_scale
         if c > 0:
             nx, ny = self.np_random.uniform(-c, c, 2)
@@ -139,14 +122,7 @@ class ShiroPointMazeEnv(DistanceGoalEnv):
         else:
             self._x, self._y = 0.0, 0.0
         self._t = 0
-        if episode_goal is not None:
-            self.goal = as_goal(episode_goal, 2)
-        elif self._fixed_goal is not None:
-            self.goal = self._fixed_goal.copy()
-        elif self.eval_mode:
-            self.goal = self.eval_goal.copy()
-        else:
-            self.goal = self.np_random.uniform(self.train_goal_low, self.train_goal_high).astype(np.float64)
+        self.goal = self._episode_goal(episode_goal)
         self._gx, self._gy = float(self.goal[0]), float(self.goal[1])
         obs, info = self._obs_info()
         return obs, info
