@@ -474,14 +474,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self._seg_len += 1
         close = (self._seg_len >= self.subgoal_freq) | np.asarray(dones, dtype=bool)
         if close.any():
-            c = close
-            self.high_replay_buffer.add(
-                self._seg_obs[c, 0], self._seg_goal[c], self._seg_subgoal[c], self.high_reward_scale * self._seg_reward[c],
-                next_obs[c], next_goal[c], terminated[c], self._seg_len[c], self._seg_obs[c], self._seg_actions[c],
-            )
-            self._seg_len[c] = 0
-            self._seg_obs[c] = 0.0
-            self._seg_actions[c] = 0.0
+            self._close_segments(close, next_obs[close], next_goal[close], terminated[close])
         self._subgoal = next_subgoal.astype(np.float32)
         self._last_obs = new_obs
         self._last_original_obs = new_obs
@@ -494,13 +487,20 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         if n:
             next_obs = np.asarray(self._last_obs["observation"], dtype=np.float32)[open_]
             next_goal = np.asarray(self._last_obs["desired_goal"], dtype=np.float32)[open_]
-            self.high_replay_buffer.add(
-                self._seg_obs[open_, 0], self._seg_goal[open_], self._seg_subgoal[open_],
-                self.high_reward_scale * self._seg_reward[open_], next_obs, next_goal, np.zeros(n, np.float32),
-                self._seg_len[open_], self._seg_obs[open_], self._seg_actions[open_],
-            )
-            self._seg_len[open_] = 0
+            self._close_segments(open_, next_obs, next_goal, np.zeros(n, np.float32))
         return n
+
+    def _close_segments(self, close: np.ndarray, next_obs: np.ndarray, next_goal: np.ndarray, terminated: np.ndarray) -> None:
+        """Store the segments of the envs in ``close`` (the other arguments hold those envs' rows only) and
+        start them afresh, with zeroed padding."""
+        self.high_replay_buffer.add(
+            self._seg_obs[close, 0], self._seg_goal[close], self._seg_subgoal[close],
+            self.high_reward_scale * self._seg_reward[close], next_obs, next_goal, terminated,
+            self._seg_len[close], self._seg_obs[close], self._seg_actions[close],
+        )
+        self._seg_len[close] = 0
+        self._seg_obs[close] = 0.0
+        self._seg_actions[close] = 0.0
 
     # ------------------------------------------------------------------------------------------
     # training
