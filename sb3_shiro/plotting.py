@@ -157,9 +157,17 @@ def _seed_band(ax, members: list[Run], rate, label: str) -> None:
     ax.fill_between(steps, rates.min(0), rates.max(0), color=line.get_color(), alpha=0.2)
 
 
+def _steps_axis(ax, fontsize: float | None = None) -> None:
+    """An env-steps x axis with short tick labels (``200k``, ``1.5M``), which stay apart at millions of steps."""
+    from matplotlib.ticker import EngFormatter
+
+    ax.xaxis.set_major_formatter(EngFormatter(sep=""))
+    ax.set_xlabel("environment steps", fontsize=fontsize)
+
+
 def _success_axes(ax, title: str) -> None:
     ax.set_title(title, fontsize=10)
-    ax.set_xlabel("environment steps")
+    _steps_axis(ax)
     ax.set_ylabel("success rate")
     ax.set_ylim(-0.02, 1.02)
     ax.legend(fontsize=8)
@@ -301,7 +309,7 @@ def plot_diagnostics(runs: list[Run], out: str) -> list[str]:
                         ax.plot(steps[ok], cols[key][ok], lw=1, label=label)
                         drawn = True
                 ax.set_title(title, fontsize=9)
-                ax.set_xlabel("environment steps", fontsize=8)
+                _steps_axis(ax, fontsize=8)
         for ax in axes[0]:
             if ax.lines:
                 ax.legend(fontsize=6)
