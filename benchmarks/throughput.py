@@ -3,6 +3,7 @@
     python benchmarks/throughput.py                       # paper settings on ShiroAntMaze-v0
     python benchmarks/throughput.py --steps 1000 --rounds 3
     python benchmarks/throughput.py --variants hiro+low=crossq hiro+low=tqc --rounds 3 --steps 200 --skip-memory
+    python benchmarks/throughput.py --trained --trained-checkpoint RUN/checkpoints/step_450000 --trained-updates 5000
 
 ``--variants`` takes the CLI's names: a preset, optionally with other learner kinds (``PRESET+low=KIND``).
 
@@ -10,6 +11,11 @@ Both algorithms: nets (300, 300), batch 100, one low-level (resp. SAC) gradient 
 the hierarchy also updates its high level and runs the off-policy correction every 10 steps. Each
 algorithm is warmed up (buffers filled, training started), then timed in alternating rounds so that
 machine noise hits both alike. Also prints a per-step breakdown of the hierarchy's time.
+
+A model timed soon after warm-up carries no subnormal floats yet; ``--trained`` then also trains a model (a
+saved checkpoint with ``--trained-checkpoint``, else a fresh one) for ``--trained-updates`` steps without
+flushing subnormals, prints the subnormal count of every parameter and optimiser state, and times the step
+with and without flushing side by side (``benchmarks/subnormals.py``).
 """
 
 from __future__ import annotations
@@ -28,6 +34,13 @@ import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
 from sb3_shiro.cli import parse_variant
 from sb3_shiro.hsac import correction
+
+try:  # run as ``python benchmarks/throughput.py`` or as ``python -m benchmarks.throughput``
+    from subnormals import add_arguments as add_subnormal_arguments
+    from subnormals import flush_comparison, model_to_study
+except ImportError:
+    from benchmarks.subnormals import add_arguments as add_subnormal_arguments
+    from benchmarks.subnormals import flush_comparison, model_to_study
 
 
 class Timers:
@@ -82,6 +95,9 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--agreement-batches", type=int, default=20)
     parser.add_argument("--skip-memory", action="store_true")
+    parser.add_argument("--trained", action="store_true",
+                        help="also time a trained model with and without flushing subnormals (see --trained-*)")
+    add_subnormal_arguments(parser, prefix="trained-")
     args = parser.parse_args()
     th.set_num_threads(args.threads)
 
@@ -138,6 +154,11 @@ def main() -> None:
     full_buffer_rate(m, args.steps, elapsed[args.variants[0]])
     if not args.skip_memory:
         memory_of_full_run(args.variants[0])
+    if args.trained:
+        print("\nsubnormal floats in a trained model, and the step with and without flushing them:")
+        model = model_to_study(args.variants[0], args.warmup, args.seed, args.trained_checkpoint)
+        flush_comparison(model, args.trained_updates, args.trained_report_every, args.trained_blocks,
+                         args.trained_block_updates, args.seed)
 
 
 def agreement(model: HierarchicalSAC, batches: int) -> None:
