@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 
 import pytest
@@ -309,3 +310,189 @@ def test_log_likelihood_matches_normal_and_is_finite_at_edges():
     assert th.isfinite(ll).all()
     assert th.allclose(ll, ref, rtol=1e-4, atol=1e-4)
 
+
+
+# ------------------------------------------------------------------------------------------------
+# KL constraint on the actor step
+def _twins(kind: str, seed: int = 0, **kw):
+    """Two learners with the same initial weights: a plain one and one with ``kw`` (the KL options)."""
+    make = _sac if kind == "sac" else (lambda **o: _td3(policy_delay=1, **o))
+    th.manual_seed(seed)
+    plain = make()
+    th.manual_seed(seed)
+    return plain, make(**kw)
+
+
+def _one_update_kl(learner, batch: LevelBatch, seed: int = 1) -> tuple[float, dict]:
+    """KL(new || old) of one update on the batch's states, and the update's outputs."""
+    with th.no_grad():
+        old = learner.policy_stats(batch.obs)
+    th.manual_seed(seed)
+    out = learner.update(batch)
+    with th.no_grad():
+        return float(learner.kl(learner.policy_stats(batch.obs), old)), out
+
+
+def test_kl_penalty_in_the_loss_would_have_no_gradient():
+    """Why the constraint shortens the step: KL(pi_theta || pi_old) and its gradient vanish at theta_old, where
+    the update's single gradient step is taken, so a penalty term in the loss would not change the step."""
+    th.manual_seed(0)
+    learner = _sac()
+    obs = th.randn(64, OBS_DIM)
+    with th.no_grad():
+        for p in learner.actor.parameters():  # weights away from their initialisation
+            p.add_(0.3 * th.randn_like(p))
+        old = learner.policy_stats(obs)
+    penalty = learner.kl(learner.policy_stats(obs), old)
+    grads = th.autograd.grad(penalty, list(learner.actor.parameters()))
+    assert penalty.item() == 0.0
+    assert max(float(g.abs().max()) for g in grads) < 1e-6
+
+
+@pytest.mark.parametrize("kind", ["sac", "td3"])
+def test_kl_options_off_leave_the_learner_as_it_was(kind):
+    plain, explicit = _twins(kind, kl_coef=0.0, kl_target=None)
+    assert explicit.kl_constraint is None
+    assert set(explicit.state_dict()) == set(plain.state_dict()) and set(explicit.optimizers()) == set(plain.optimizers())
+    for i in range(4):
+        th.manual_seed(i)
+        out_plain = plain.update(_batch(seed=i))
+        th.manual_seed(i)
+        out_explicit = explicit.update(_batch(seed=i))
+        assert set(out_plain) == set(out_explicit) and not {"kl", "kl_multiplier"} & set(out_plain)
+    assert _same(_params(plain), _params(explicit))
+
+
+@pytest.mark.parametrize("kind", ["sac", "td3"])
+@pytest.mark.parametrize("coef", [0.3, 3.0, 100.0])
+def test_soft_constraint_shortens_the_step_by_the_penalised_minimiser(kind, coef):
+    """The step taken is t times Adam's step, t = A / (A + 2 coef K): A the gain of Adam's model, K the KL of
+    the full step; the reported KL is the applied step's, and a larger coefficient gives a smaller KL."""
+    batch = _batch(seed=3)
+    plain, constrained = _twins(kind, kl_coef=coef)
+    for i in range(3):  # a few updates first, so that Adam's moments are past their first step
+        th.manual_seed(10 + i)
+        constrained.update(_batch(seed=10 + i))
+    plain.load_state_dict(constrained.state_dict())  # the plain twin continues from the same state
+    for name, opt in plain.optimizers().items():  # a copy: load_state_dict would share the moment tensors
+        opt.load_state_dict(copy.deepcopy(constrained.optimizers()[name].state_dict()))
+    before = _params(constrained.actor)
+    kl_full, _ = _one_update_kl(plain, batch)
+    kl_short, out = _one_update_kl(constrained, batch)
+    assert float(out["kl"]) == pytest.approx(kl_short, rel=1e-5)
+    assert float(out["kl_multiplier"]) == pytest.approx(coef)
+    # the gain of Adam's model for the full step, from the plain twin's optimiser state
+    full_steps = [a - b for a, b in zip(_params(plain.actor), before)]
+    from sb3_shiro.common.learners import adam_model_gain
+
+    gain = float(adam_model_gain(plain.actor_optimizer, list(plain.actor.parameters()), full_steps))
+    t = gain / (gain + 2 * coef * kl_full)
+    assert float(out["kl_step_scale"]) == pytest.approx(t, rel=1e-4)
+    for full, b, p in zip(full_steps, before, _params(constrained.actor)):
+        assert th.allclose(p - b, t * full, rtol=1e-3, atol=1e-7)  # float32 rounding of p - b
+    assert kl_short < kl_full
+    assert kl_short == pytest.approx(t * t * kl_full, rel=0.05)  # the KL grows as t^2 at these step sizes
+
+
+@pytest.mark.parametrize("kind", ["sac", "td3"])
+def test_larger_coefficients_lower_the_kl_per_update(kind):
+    batch = _batch(seed=5)
+    kls = []
+    for coef in (0.0, 0.1, 1.0, 10.0, 1000.0):
+        _, learner = _twins(kind, seed=2, kl_coef=coef)
+        kls.append(_one_update_kl(learner, batch)[0])
+    assert all(a > b for a, b in zip(kls[:-1], kls[1:])), kls
+    assert kls[-1] < 1e-2 * kls[0]
+
+
+@pytest.mark.parametrize("target, direction", [(1e-7, +1), (1e3, -1)])
+def test_kl_multiplier_moves_toward_the_target(target, direction):
+    """KL above the target raises the multiplier, KL below lowers it; it starts at 1 and moves by about its
+    learning rate per update in log space (Adam)."""
+    th.manual_seed(0)
+    learner = _sac(kl_target=target, kl_multiplier_lr=1e-2)
+    assert learner.kl_constraint.multiplier == 1.0
+    seen = [1.0]
+    for i in range(8):
+        out = learner.update(_batch(seed=i))
+        assert float(out["kl_multiplier"]) == pytest.approx(seen[-1])  # the value used is the one before its step
+        seen.append(learner.kl_constraint.multiplier)
+    assert all(direction * (b - a) > 0 for a, b in zip(seen[:-1], seen[1:])), seen
+    assert direction * math.log(seen[-1]) == pytest.approx(0.08, rel=0.1)
+
+
+def test_kl_multiplier_has_a_floor():
+    from sb3_shiro.common.learners import MIN_KL_MULTIPLIER
+
+    th.manual_seed(0)
+    learner = _sac(kl_target=1e3, kl_multiplier_lr=1.0)
+    for i in range(30):
+        learner.update(_batch(seed=i))
+    assert learner.kl_constraint.multiplier == pytest.approx(MIN_KL_MULTIPLIER, rel=1e-5)
+
+
+@pytest.mark.parametrize("kind", ["sac", "td3"])
+def test_hard_target_caps_every_single_step(kind):
+    """With the multiplier still at 1 a step can overshoot; no single step's KL exceeds KL_CAP_RATIO targets."""
+    from sb3_shiro.common.learners import KL_CAP_RATIO
+
+    batch = _batch(seed=4)
+    _, free = _twins(kind, seed=1)
+    kl_free = _one_update_kl(free, batch)[0]
+    target = kl_free / 50
+    _, capped = _twins(kind, seed=1, kl_target=target)
+    kl_capped, out = _one_update_kl(capped, batch)
+    assert kl_capped <= KL_CAP_RATIO * target * 1.02
+    assert kl_capped == pytest.approx(KL_CAP_RATIO * target, rel=0.02)  # the cap, not the multiplier, bound it
+    assert float(out["kl"]) == pytest.approx(kl_capped, rel=1e-5)
+
+
+def test_td3_constraint_acts_on_the_delayed_actor_updates_only():
+    th.manual_seed(0)
+    learner = _td3(policy_delay=2, kl_target=1e-9)
+    for step in range(1, 7):
+        before = learner.kl_constraint.multiplier
+        out = learner.update(_batch(seed=step))
+        actor_update = step % 2 == 0
+        assert ("kl" in out) == ("kl_multiplier" in out) == actor_update
+        assert (learner.kl_constraint.multiplier != before) == actor_update
+
+
+def test_kl_constraint_state_and_optimisers():
+    soft, hard = _sac(kl_coef=2.0), _sac(kl_target=1e-3, kl_multiplier_lr=1e-2)
+    assert soft.kl_constraint.multiplier == 2.0 and soft.kl_constraint.log_multiplier is None
+    assert "kl_constraint.optimizer" not in soft.optimizers()
+    assert not [k for k in soft.state_dict() if k.startswith("kl_constraint")]
+    assert "kl_constraint.log_multiplier" in hard.state_dict()
+    opt = hard.optimizers()["kl_constraint.optimizer"]
+    assert opt is hard.kl_constraint.optimizer and opt.param_groups[0]["lr"] == 1e-2
+    assert [p for g in opt.param_groups for p in g["params"]] == [hard.kl_constraint.log_multiplier]
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        (dict(kl_coef=-0.1), "kl_coef must be a non-negative"),
+        (dict(kl_coef=float("nan")), "kl_coef"),
+        (dict(kl_target=0.0), "kl_target must be a positive"),
+        (dict(kl_target=float("inf")), "kl_target"),
+        (dict(kl_coef=1.0, kl_target=0.01), "alternatives"),
+        (dict(kl_target=0.01, kl_multiplier_lr=0.0), "kl_multiplier_lr"),
+    ],
+)
+def test_kl_options_errors(kw, match):
+    for make in (_sac, _td3):
+        with pytest.raises(ValueError, match=match):
+            make(**kw)
+
+
+def test_gaussian_kl_is_accurate_between_nearby_policies():
+    """Per-update KLs are 1e-9..1e-3: float32 must resolve them (the textbook form cancels to ~1e-7 noise)."""
+    g = th.Generator().manual_seed(0)
+    m0, s0 = th.randn(50, 4, generator=g), th.randn(50, 4, generator=g) * 0.5 - 1.0
+    for delta in (1e-2, 1e-3, 1e-4):
+        m1 = m0 + delta * th.randn(50, 4, generator=g)
+        s1 = s0 + delta * th.randn(50, 4, generator=g)
+        ref = gaussian_kl(m0.double(), s0.double(), m1.double(), s1.double())
+        assert th.allclose(gaussian_kl(m0, s0, m1, s1).double(), ref, rtol=1e-3, atol=1e-12), delta
+        assert (gaussian_kl(m0, s0, m1, s1) >= 0).all()

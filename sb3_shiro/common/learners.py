@@ -1,15 +1,16 @@
 """One update rule per learner kind (SAC, TD3), applied to either level of the hierarchy.
 
-A learner owns its actor, twin critics, targets, optimisers and (SAC) temperature, and works in its
-level's *scaled* action box [-1, 1]^d: the algorithm maps subgoals and env actions in and out.
-Losses are returned as detached tensors so a caller can average them without a device sync per step.
+A learner owns its actor, twin critics, targets, optimisers, (SAC) temperature and (optionally) a
+``KLConstraint`` on its actor steps, and works in its level's *scaled* action box [-1, 1]^d: the
+algorithm maps subgoals and env actions in and out. Losses are returned as detached tensors so a caller
+can average them without a device sync per step.
 """
 
 from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import torch as th
@@ -28,6 +29,11 @@ LEARNER_KINDS = ("sac", "td3")
 CRITIC_LOSSES = ("huber", "mse")
 # stored actions are clamped this far inside the box before atanh, so edge actions stay finite
 ATANH_EPS = 1e-6
+#: under a KL target epsilon, no single actor step's KL exceeds this many epsilons (by the quadratic model)
+KL_CAP_RATIO = 2.0
+#: floor of the learned KL multiplier: below it the step's shrink factor differs from 1 by < 2e-4 at the
+#: ratios of Adam's gain to the KL measured here (>= 1), so lower values would only slow its recovery
+MIN_KL_MULTIPLIER = 1e-4
 
 
 def pre_tanh_actions(actions: th.Tensor) -> th.Tensor:
@@ -78,8 +84,112 @@ def parse_ent_coef(ent_coef: float | str) -> tuple[float, bool]:
     return init, learned
 
 
+def check_kl_options(coef: float, target: float | None, multiplier_lr: float) -> None:
+    """Refuse KL-constraint settings that cannot work, naming the option."""
+    if not (isinstance(coef, (int, float)) and math.isfinite(coef) and coef >= 0):
+        raise ValueError(f"kl_coef must be a non-negative finite number (0: no penalty), got {coef!r}")
+    if target is not None and not (isinstance(target, (int, float)) and math.isfinite(target) and target > 0):
+        raise ValueError(f"kl_target must be a positive finite number or None, got {target!r}")
+    if coef > 0 and target is not None:
+        raise ValueError(f"kl_coef ({coef}) and kl_target ({target}) are alternatives: a fixed penalty coefficient "
+                         "or a multiplier learned to meet the target; set one of them")
+    if not (isinstance(multiplier_lr, (int, float)) and math.isfinite(multiplier_lr) and multiplier_lr > 0):
+        raise ValueError(f"kl_multiplier_lr must be a positive finite number, got {multiplier_lr!r}")
+
+
+def adam_model_gain(optimizer: th.optim.Optimizer, params: Sequence[nn.Parameter], steps: Sequence[th.Tensor]) -> th.Tensor:
+    """``-m_hat . d``: how much Adam's step ``d`` lowers Adam's own local model of the loss, the linear term
+    ``m_hat . d`` (bias-corrected first moment) plus its proximity term ``|d|^2_D / (2 lr)``, times two: the
+    step minimises that model, so the model's value at ``t d`` is ``-A t + A t^2 / 2`` with ``A`` returned here."""
+    if not isinstance(optimizer, th.optim.Adam):
+        raise TypeError(f"the KL constraint needs the actor's optimiser to be Adam, got {type(optimizer).__name__}")
+    beta1 = optimizer.param_groups[0]["betas"][0]
+    gain = steps[0].new_zeros(())
+    for p, d in zip(params, steps):
+        state = optimizer.state[p]
+        gain = gain - (state["exp_avg"] * d).sum() / (1 - beta1 ** state["step"])
+    return gain
+
+
+class KLConstraint(nn.Module):
+    """Keeps the KL between consecutive actors small, either way of SHIRO's appendix: a soft constraint
+    (the penalty ``coef * KL`` on the actor's objective) or a hard one (mean KL per actor update <= ``target``,
+    with a Lagrange multiplier learned in log space like SAC's temperature, raised while the KL is above
+    the target and lowered while below).
+
+    The KL is ``KL(pi_new || pi_old)`` on the update's batch states, ``pi_old`` being the actor before this
+    update, as the paper writes it (the learner's ``kl(new, old)``: the Gaussian KL of the pre-tanh
+    distribution for SAC, ``0.5 (mu' - mu)^T Sigma^-1 (mu' - mu)`` with the exploration sigma for TD3).
+    The periodic probe measurement of ``HierarchicalSAC`` reports ``KL(old || new)``; both equal
+    ``0.5 d^T F d`` to second order in the step, and at the per-update KLs seen here (1e-6 to 1e-3) the
+    difference is far below the batch-to-batch spread.
+
+    Why the penalty shortens the step instead of adding a term to the loss: the KL to the actor before this
+    update is zero, and so is its gradient, at the parameters where that single gradient step is taken; a
+    penalty term in the loss would leave the step exactly as it is. Adam's step ``d`` minimises Adam's own
+    local model of the loss, ``-A t + A t^2 / 2`` along ``t d`` (``adam_model_gain``), and the KL grows as
+    ``K t^2`` (``K``: the KL of the full step, measured), so the penalised objective
+    ``-A t + A t^2 / 2 + lambda K t^2`` is minimised by ``t = A / (A + 2 lambda K)``: the step taken is
+    ``t d``, with ``lambda`` = ``coef`` (soft) or the learned multiplier (hard). ``t`` is 1 at ``lambda = 0``
+    and falls smoothly as the penalty grows. Under a target a single step whose KL would exceed
+    ``KL_CAP_RATIO`` epsilons is also cut to that (``t <= sqrt(2 epsilon / K)``): the multiplier adapts over
+    hundreds of updates, the cut guards each one meanwhile; it is closed-form on the same quadratic model,
+    not a backtracking line search, since at these step sizes the model's error is far below the margin.
+    """
+
+    def __init__(self, coef: float = 0.0, target: float | None = None, multiplier_lr: float = 1e-3) -> None:
+        super().__init__()
+        check_kl_options(coef, target, multiplier_lr)
+        self.coef, self.multiplier_lr = float(coef), float(multiplier_lr)
+        self.target = None if target is None else float(target)
+        if self.target is not None:  # the multiplier starts at 1
+            self.log_multiplier: nn.Parameter | None = nn.Parameter(th.zeros(()))
+            self.optimizer: th.optim.Adam | None = make_adam([self.log_multiplier], self.multiplier_lr)
+        else:
+            self.register_parameter("log_multiplier", None)
+            self.optimizer = None
+
+    @property
+    def multiplier(self) -> float:
+        """The penalty's weight now: ``coef``, or the learned multiplier under a target."""
+        return self.coef if self.log_multiplier is None else float(self.log_multiplier.detach().exp())
+
+    @th.no_grad()
+    def shorten(self, optimizer: th.optim.Optimizer, params: Sequence[nn.Parameter], before: Sequence[th.Tensor],
+                kl_to_old: Callable[[], th.Tensor]) -> dict[str, th.Tensor]:
+        """Shorten the step the optimiser just took from ``before`` to ``params`` (see the class docstring),
+        then update the multiplier; returns the applied step's ``kl``, the ``kl_multiplier`` used and the
+        ``kl_step_scale`` t."""
+        steps = th._foreach_sub(params, before)
+        full_kl = kl_to_old()
+        gain = adam_model_gain(optimizer, params, steps)
+        if self.log_multiplier is None:
+            multiplier = full_kl.new_tensor(self.coef)
+        else:
+            multiplier = self.log_multiplier.detach().exp()
+        denominator = gain + 2 * multiplier * full_kl
+        scale = th.where(denominator > 0, gain / denominator, th.ones_like(gain)).clamp(0.0, 1.0)
+        if self.target is not None:
+            scale = th.minimum(scale, (KL_CAP_RATIO * self.target / full_kl).sqrt())
+        th._foreach_mul_(steps, scale)
+        for p, b, d in zip(params, before, steps):
+            p.copy_(b + d)
+        kl = kl_to_old()
+        if self.log_multiplier is not None:
+            # dual ascent on log(multiplier): the gradient of -log(multiplier) * (KL / target - 1), the dual
+            # objective divided by the target, so that Adam's epsilon is negligible at any scale of the KL
+            self.log_multiplier.grad = (1.0 - kl / self.target).reshape(())
+            self.optimizer.step()
+            self.log_multiplier.clamp_(min=math.log(MIN_KL_MULTIPLIER))
+        return {"kl": kl, "kl_multiplier": multiplier, "kl_step_scale": scale}
+
+
 class LevelLearner(nn.Module):
-    """What the algorithm needs from a level: act, update, and policy statistics for the KL."""
+    """What the algorithm needs from a level: act, update, and policy statistics for the KL.
+
+    ``kl_coef`` / ``kl_target`` put a ``KLConstraint`` on every actor step (a kind's ``update`` passes its
+    actor loss and batch states to ``_actor_step``); both off, the actor step is the plain one.
+    """
 
     kind: str = ""
 
@@ -95,16 +205,23 @@ class LevelLearner(nn.Module):
         n_critics: int = 2,
         critic_loss: str = "huber",
         activation_fn: type[nn.Module] = nn.ReLU,
+        kl_coef: float = 0.0,
+        kl_target: float | None = None,
+        kl_multiplier_lr: float = 1e-3,
     ) -> None:
         super().__init__()
         if critic_loss not in CRITIC_LOSSES:
             raise ValueError(f"critic_loss {critic_loss!r} unknown; choose one of {CRITIC_LOSSES}")
+        check_kl_options(kl_coef, kl_target, kl_multiplier_lr)
         self.obs_dim, self.action_dim = obs_dim, action_dim
         self.gamma, self.tau, self.critic_loss_kind = gamma, tau, critic_loss
         self.critic = EnsembleCritic(obs_dim, action_dim, net_arch, n_critics, activation_fn)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.critic_optimizer = make_adam(self.critic.parameters(), critic_lr)
         self.n_updates = 0
+        self.kl_constraint: KLConstraint | None = None
+        if kl_coef > 0 or kl_target is not None:
+            self.kl_constraint = KLConstraint(kl_coef, kl_target, kl_multiplier_lr)
 
     # -- the common critic step -------------------------------------------------------------
     def _critic_step(self, batch: LevelBatch, next_q: th.Tensor) -> th.Tensor:
@@ -127,14 +244,28 @@ class LevelLearner(nn.Module):
     def set_extra_state(self, state: dict[str, int]) -> None:
         self.n_updates = int(state["n_updates"])
 
-    def _actor_step(self, loss: th.Tensor) -> None:
+    def _actor_step(self, loss: th.Tensor, obs: th.Tensor) -> dict[str, th.Tensor]:
+        """One optimiser step on the actor's loss; under a KL constraint, shortened by it (``obs``: the
+        batch states the KL is taken on), returning its statistics."""
+        constraint = self.kl_constraint
+        if constraint is not None:
+            params = list(self.actor.parameters())
+            with th.no_grad():
+                old = self.policy_stats(obs)
+                before = [p.detach().clone() for p in params]
         self.actor_optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.actor_optimizer.step()
+        if constraint is None:
+            return {}
+        return constraint.shorten(self.actor_optimizer, params, before, lambda: self.kl(self.policy_stats(obs), old))
 
     def optimizers(self) -> dict[str, th.optim.Optimizer]:
-        """Named optimisers (for saving and learning-rate schedules)."""
-        return {"actor_optimizer": self.actor_optimizer, "critic_optimizer": self.critic_optimizer}
+        """Named optimisers (attribute paths, for saving and learning-rate schedules)."""
+        opts = {"actor_optimizer": self.actor_optimizer, "critic_optimizer": self.critic_optimizer}
+        if self.kl_constraint is not None and self.kl_constraint.optimizer is not None:
+            opts["kl_constraint.optimizer"] = self.kl_constraint.optimizer
+        return opts
 
     def set_learning_rates(self, actor_lr: float, critic_lr: float) -> None:
         for group in self.actor_optimizer.param_groups:
@@ -157,7 +288,7 @@ class LevelLearner(nn.Module):
         raise NotImplementedError
 
     def kl(self, old: tuple[th.Tensor, ...], new: tuple[th.Tensor, ...]) -> th.Tensor:
-        """Mean KL(old || new) over the probe batch."""
+        """Mean KL(old || new) over the batch of the two ``policy_stats`` (the constraint passes (new, old))."""
         raise NotImplementedError
 
     @property
@@ -195,8 +326,12 @@ class SACLearner(LevelLearner):
         n_critics: int = 2,
         critic_loss: str = "huber",
         activation_fn: type[nn.Module] = nn.ReLU,
+        kl_coef: float = 0.0,
+        kl_target: float | None = None,
+        kl_multiplier_lr: float = 1e-3,
     ) -> None:
-        super().__init__(obs_dim, action_dim, net_arch, gamma, tau, actor_lr, critic_lr, n_critics, critic_loss, activation_fn)
+        super().__init__(obs_dim, action_dim, net_arch, gamma, tau, actor_lr, critic_lr, n_critics, critic_loss, activation_fn,
+                         kl_coef, kl_target, kl_multiplier_lr)
         self.actor = SquashedGaussianActor(obs_dim, action_dim, net_arch, activation_fn)
         self.actor_optimizer = make_adam(self.actor.parameters(), actor_lr)
         init, self.learn_ent_coef = parse_ent_coef(ent_coef)
@@ -255,7 +390,7 @@ class SACLearner(LevelLearner):
         # the actor's loss needs gradients through the critic to the actions, not to its weights
         q_pi = self.critic(batch.obs, actions_pi, detach_params=True).min(0).values
         actor_loss = (ent_coef * log_prob - q_pi).mean()
-        self._actor_step(actor_loss)
+        out.update(self._actor_step(actor_loss, batch.obs))
         out["actor_loss"] = actor_loss.detach()
         out["entropy"] = -log_prob.detach().mean()
         polyak_update_(self.critic_target, self.critic, self.tau)
@@ -295,8 +430,12 @@ class TD3Learner(LevelLearner):
         n_critics: int = 2,
         critic_loss: str = "huber",
         activation_fn: type[nn.Module] = nn.ReLU,
+        kl_coef: float = 0.0,
+        kl_target: float | None = None,
+        kl_multiplier_lr: float = 1e-3,
     ) -> None:
-        super().__init__(obs_dim, action_dim, net_arch, gamma, tau, actor_lr, critic_lr, n_critics, critic_loss, activation_fn)
+        super().__init__(obs_dim, action_dim, net_arch, gamma, tau, actor_lr, critic_lr, n_critics, critic_loss, activation_fn,
+                         kl_coef, kl_target, kl_multiplier_lr)
         for name, value in (("noise_std", noise_std), ("target_noise", target_noise), ("target_noise_clip", target_noise_clip)):
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be a non-negative finite number, got {value!r}")
@@ -337,7 +476,7 @@ class TD3Learner(LevelLearner):
         if self.n_updates % self.policy_delay == 0:
             # Q1 only (TD3), and no gradient to the critic's weights
             actor_loss = -self.critic(batch.obs, self.actor(batch.obs), members=1, detach_params=True)[0].mean()
-            self._actor_step(actor_loss)
+            out.update(self._actor_step(actor_loss, batch.obs))
             out["actor_loss"] = actor_loss.detach()
             polyak_update_(self.critic_target, self.critic, self.tau)
             polyak_update_(self.actor_target, self.actor, self.tau)
@@ -352,9 +491,14 @@ class TD3Learner(LevelLearner):
 
 
 def gaussian_kl(mean0: th.Tensor, log_std0: th.Tensor, mean1: th.Tensor, log_std1: th.Tensor) -> th.Tensor:
-    """KL(N0 || N1) of diagonal Gaussians, summed over the last dimension."""
-    var0, var1 = (2 * log_std0).exp(), (2 * log_std1).exp()
-    return (log_std1 - log_std0 + (var0 + (mean0 - mean1).pow(2)) / (2 * var1) - 0.5).sum(-1)
+    """KL(N0 || N1) of diagonal Gaussians, summed over the last dimension.
+
+    Written as ``(expm1(u) - u) / 2 + (mean0 - mean1)^2 / (2 var1)`` with ``u = 2 (log_std0 - log_std1)``:
+    the textbook ``log(s1 / s0) + (var0 + dm^2) / (2 var1) - 1/2`` cancels to float32 noise (~1e-7 per
+    dimension) between nearby policies, the size of the per-update KLs a constraint works with.
+    """
+    u = 2 * (log_std0 - log_std1)
+    return (0.5 * (th.expm1(u) - u) + (mean0 - mean1).pow(2) * (0.5 * (-2 * log_std1).exp())).sum(-1)
 
 
 def make_learner(kind: str, **kwargs) -> LevelLearner:
