@@ -29,7 +29,7 @@ from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import FloatSchedule
 
-from sb3_shiro.common.learners import LEARNER_KINDS, LevelBatch
+from sb3_shiro.common.learners import LEARNER_KINDS, LevelBatch, check_kl_options
 from sb3_shiro.hsac.buffers import HighLevelBuffer, LowLevelBuffer
 from sb3_shiro.hsac.correction import relabel_subgoals, resolve_fitness, resolve_precision
 from sb3_shiro.hsac.policies import GoalMlpPolicy
@@ -102,7 +102,13 @@ class HierarchicalSAC(OffPolicyAlgorithm):
     :param low_zero_xy: zero x, y (the first two subgoal dimensions) in the low level's observation input,
         as HIRO's official code does (``ZERO_OBS``); off by default, as in SHIRO's code. The subgoal input,
         the intrinsic reward and the correction's goal drift still use the real x, y
-    :param kl_interval: measure the low-level KL across one actor update every this many actor updates (0: never)
+    :param low_kl_coef: soft KL constraint on the low level: each actor step minimises its objective plus
+        ``low_kl_coef * E_s[KL(pi_new || pi_old)]`` on the batch states (0: off; see ``KLConstraint``)
+    :param low_kl_target: hard KL constraint on the low level: the mean KL per actor update is held at or below
+        this epsilon by a learned Lagrange multiplier, and no single update exceeds 2 epsilon (None: off)
+    :param low_kl_multiplier_lr: Adam learning rate of that multiplier (on its log; it starts at 1)
+    :param kl_interval: measure the low-level KL across one actor update every this many actor updates (0: never);
+        under a KL constraint the KL of every actor update is logged instead
     :param kl_probe_size: size of the fixed probe batch for the KL
     :param flush_denormal: flush subnormal floats to zero while ``learn`` runs (restored afterwards), where
         the CPU supports it: Adam's running averages of dead ReLU units decay into the subnormal range,
@@ -156,6 +162,9 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         subgoal_indices: list[int] | None = None,
         subgoal_limits: list[float] | None = None,
         low_zero_xy: bool = False,
+        low_kl_coef: float = 0.0,
+        low_kl_target: float | None = None,
+        low_kl_multiplier_lr: float = 1e-3,
         kl_interval: int = 10,
         kl_probe_size: int = 256,
         flush_denormal: bool = True,
@@ -206,6 +215,9 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self.correction_fitness = correction_fitness
         self.correction_precision = correction_precision
         self.low_zero_xy = bool(low_zero_xy)
+        check_kl_options(low_kl_coef, low_kl_target, low_kl_multiplier_lr)
+        self.low_kl_coef, self.low_kl_target = float(low_kl_coef), None if low_kl_target is None else float(low_kl_target)
+        self.low_kl_multiplier_lr = float(low_kl_multiplier_lr)
         self.flush_denormal = bool(flush_denormal)
         self.kl_interval, self.kl_probe_size = int(kl_interval), int(kl_probe_size)
         for name in ("subgoal_freq", "high_train_freq", "high_gradient_steps", "n_candidates", "kl_probe_size", "batch_size"):
@@ -328,6 +340,11 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 opts, target_noise=self.target_policy_noise, target_noise_clip=self.target_noise_clip,
                 policy_delay=self.policy_delay,
             )
+        # the KL constraint is the low level's; models saved before it lack the attributes, and an
+        # unconstrained spec stays as it was
+        kl_coef, kl_target = getattr(self, "low_kl_coef", 0.0), getattr(self, "low_kl_target", None)
+        if level == "low" and (kl_coef > 0 or kl_target is not None):
+            spec.update(kl_coef=kl_coef, kl_target=kl_target, kl_multiplier_lr=self.low_kl_multiplier_lr)
         return spec
 
     def _low_zero_dims(self) -> list[int]:
@@ -561,8 +578,10 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         low = self.policy.low
         for _ in range(gradient_steps):
             batch = self.replay_buffer.sample(batch_size)
-            # KL across an update that changes the actor (TD3 changes it every policy_delay updates)
-            measure_kl = self.kl_interval > 0 and low.updates_actor_next and low.actor_updates % self.kl_interval == 0
+            # KL across an update that changes the actor (TD3 changes it every policy_delay updates); a KL
+            # constraint reports the KL of every actor update itself
+            measure_kl = (self.kl_interval > 0 and low.kl_constraint is None and low.updates_actor_next
+                          and low.actor_updates % self.kl_interval == 0)
             if measure_kl:
                 if self._kl_probe is None:
                     self._kl_probe = self.replay_buffer.sample(self.kl_probe_size).obs.clone()
