@@ -63,7 +63,9 @@ def build_model(config: dict[str, Any], env):
                   policy_kwargs=dict(net_arch=list(config["net_arch"])))
     if config["variant"] == FLAT_SAC:
         return SAC("MultiInputPolicy", env, learning_rate=3e-4, buffer_size=200_000, batch_size=100, **common)
-    return HierarchicalSAC("GoalMlp", env, variant=config["variant"], low_zero_xy=config.get("low_zero_xy", False), **common)
+    return HierarchicalSAC("GoalMlp", env, variant=config["variant"], low_zero_xy=config.get("low_zero_xy", False),
+                           low_ent_coef=config.get("low_ent_coef"), low_kl_coef=config.get("low_kl_coef", 0.0),
+                           low_kl_target=config.get("low_kl_target"), **common)
 
 
 def resolve_eval_goals(flat: Sequence[float] | None, eval_env) -> list[list[float]] | None:
@@ -165,7 +167,24 @@ def _run_config(args: argparse.Namespace, env: str, variant: str, seed: int, log
                 threads=args.threads, verbose=getattr(args, "verbose", False),
                 progress_bar=getattr(args, "progress_bar", False),
                 checkpoint_every=0 if variant == FLAT_SAC else args.checkpoint_every,
-                keep_checkpoints=args.keep_checkpoints, eval_goals=args.eval_goals, low_zero_xy=args.low_zero_xy)
+                keep_checkpoints=args.keep_checkpoints, eval_goals=args.eval_goals, low_zero_xy=args.low_zero_xy,
+                low_ent_coef=args.low_ent_coef, low_kl_coef=args.low_kl_coef, low_kl_target=args.low_kl_target)
+
+
+def check_low_level_options(args: argparse.Namespace, variants: Sequence[str]) -> None:
+    """The low-level options make sense (before any run folder is written) and are refused for the flat SAC
+    baseline, which has no low level."""
+    from sb3_shiro.common.learners import check_kl_options
+
+    try:
+        check_kl_options(args.low_kl_coef, args.low_kl_target, 1.0)
+    except ValueError as err:
+        raise SystemExit(f"--low-kl-coef / --low-kl-target: {err}") from None
+    given = [flag for flag, on in (("--low-zero-xy", args.low_zero_xy), ("--low-ent-coef", args.low_ent_coef is not None),
+                                   ("--low-kl-coef", args.low_kl_coef != 0), ("--low-kl-target", args.low_kl_target is not None)) if on]
+    if given and FLAT_SAC in variants:
+        raise SystemExit(f"{', '.join(given)}: options of the HierarchicalSAC low level, not of the flat SAC baseline "
+                         f"(variant {FLAT_SAC!r})")
 
 
 def cmd_train(args: argparse.Namespace) -> None:
@@ -182,8 +201,7 @@ def cmd_train(args: argparse.Namespace) -> None:
     check_choices([args.env], [args.variant])
     if args.checkpoint_every and args.variant == FLAT_SAC:
         raise SystemExit("--checkpoint-every is for HierarchicalSAC variants, not the flat SAC baseline")
-    if args.low_zero_xy and args.variant == FLAT_SAC:
-        raise SystemExit("--low-zero-xy is for HierarchicalSAC variants (it hides x, y from the low level)")
+    check_low_level_options(args, [args.variant])
     train_run(_run_config(args, args.env, args.variant, args.seed, args.log_dir))
 
 
@@ -209,6 +227,7 @@ def cmd_ablate(args: argparse.Namespace) -> list[str]:
     """Run the grid, skipping finished runs (their folder has ``done.json``) and resuming interrupted
     ones from their latest checkpoint; returns the folders run."""
     check_choices(args.envs, args.variants)
+    check_low_level_options(args, args.variants)
     runs = grid_runs(args)
     todo = [r for r in runs if not os.path.exists(os.path.join(r["log_dir"], DONE_FILE))]
     print(f"{len(runs)} runs in the grid, {len(runs) - len(todo)} finished, {len(todo)} to run ({args.backend})", flush=True)
@@ -255,12 +274,29 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
                         "(HIRO's three AntMaze goals for the U-mazes)")
     p.add_argument("--low-zero-xy", action="store_true",
                    help="zero x, y in the low level's input, as HIRO's official code does (default: it sees them)")
+    p.add_argument("--low-ent-coef", type=_ent_coef_arg, default=None, metavar="ALPHA",
+                   help="the low level's SAC temperature: a number (constant), 'auto' or 'auto_<init>' (default: the variant's)")
+    p.add_argument("--low-kl-coef", type=float, default=0.0, metavar="C",
+                   help="soft KL constraint: each low-level actor step minimises its loss plus C * KL(pi_new || pi_old) (0: off)")
+    p.add_argument("--low-kl-target", type=float, default=None, metavar="EPS",
+                   help="hard KL constraint: a learned multiplier holds the mean KL per low-level actor update at or below EPS")
     p.add_argument("--log-interval", type=int, default=4, help="episodes between log dumps")
     p.add_argument("--device", default="auto")
     p.add_argument("--threads", type=int, default=1, help="torch threads per run (runs in parallel want 1 each)")
     p.add_argument("--checkpoint-every", type=int, default=0,
                    help="env steps between checkpoints (model, buffers, random states; 0: none)")
     p.add_argument("--keep-checkpoints", type=int, default=3, help="complete checkpoints kept per run")
+
+
+def _ent_coef_arg(text: str) -> float | str:
+    """A temperature as ``HierarchicalSAC`` takes it: a float, or ``auto`` / ``auto_<init>`` kept as text."""
+    from sb3_shiro.common.learners import parse_ent_coef
+
+    try:
+        _, learned = parse_ent_coef(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    return text if learned else float(text)
 
 
 def build_parser() -> argparse.ArgumentParser:

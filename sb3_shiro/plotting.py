@@ -23,7 +23,7 @@ class Run:
 
     path: str
     env_id: str
-    variant: str
+    variant: str  # the preset, with the run's low-level overrides appended (``run_label``)
     seed: int
     timesteps: np.ndarray
     success_rate: np.ndarray
@@ -39,6 +39,19 @@ class Run:
         return self.successes.reshape(len(self.successes), len(self.goals), -1).mean(-1)
 
 
+def run_label(config: dict) -> str:
+    """The run's variant and the low-level settings that set it apart from the preset (temperature, KL
+    constraint), so that runs of one preset with different settings are drawn as different lines."""
+    parts = [config["variant"]]
+    if config.get("low_ent_coef") is not None:
+        parts.append(f"alpha_low {config['low_ent_coef']}")
+    if config.get("low_kl_coef"):
+        parts.append(f"KL coef {config['low_kl_coef']:g}")
+    if config.get("low_kl_target") is not None:
+        parts.append(f"KL <= {config['low_kl_target']:g}")
+    return ", ".join(parts)
+
+
 def find_runs(dirs: Sequence[str]) -> list[Run]:
     """Every folder under ``dirs`` holding both ``config.json`` and ``evaluations.npz``."""
     runs = []
@@ -51,7 +64,7 @@ def find_runs(dirs: Sequence[str]) -> list[Run]:
                     cfg = json.load(f)
                 data = np.load(os.path.join(root, "evaluations.npz"))
                 goals = data["goals"] if "goals" in data else None
-                runs.append(Run(root, cfg["env"], cfg["variant"], int(cfg.get("seed") or 0), data["timesteps"],
+                runs.append(Run(root, cfg["env"], run_label(cfg), int(cfg.get("seed") or 0), data["timesteps"],
                                 data["successes"].mean(axis=1), data["final_xy"], data["subgoals_xy"],
                                 data["successes"], goals))
     if not runs:
@@ -191,6 +204,7 @@ def _density_contour(ax, pts: np.ndarray, bins: int = 24) -> None:
 #: Appendix panels: (title, ((progress.csv column, line label suffix), ...)).
 DIAGNOSTICS = (
     ("low-level KL between updates", (("train/low_kl", ""),)),
+    ("low-level KL multiplier (constrained runs)", (("train/low_kl_multiplier", ""),)),
     ("temperatures", (("train/high_temperature", "high"), ("train/low_temperature", "low"))),
     ("low-level policy loss", (("train/low_actor_loss", ""),)),
     ("high-level Q loss", (("train/high_critic_loss", ""),)),
@@ -198,6 +212,9 @@ DIAGNOSTICS = (
     ("subgoal progress (share of the distance closed)",
      (("rollout/subgoal_progress", "all dims"), ("rollout/subgoal_progress_xy", "x, y"))),
 )
+#: Columns drawn on a log axis (where every value drawn is positive): KLs of constrained and unconstrained
+#: runs differ by orders of magnitude.
+LOG_SCALE_COLUMNS = frozenset({"train/low_kl", "train/low_kl_multiplier"})
 
 
 def read_progress(path: str) -> dict[str, np.ndarray]:
@@ -235,9 +252,11 @@ def plot_diagnostics(runs: list[Run], out: str) -> list[str]:
                         drawn = True
                 ax.set_title(title, fontsize=9)
                 ax.set_xlabel("environment steps", fontsize=8)
-        for ax in axes[0]:
+        for ax, (_, keys) in zip(axes[0], DIAGNOSTICS):
             if ax.lines:
                 ax.legend(fontsize=6)
+                if any(k in LOG_SCALE_COLUMNS for k, _ in keys) and all((line.get_ydata() > 0).all() for line in ax.lines):
+                    ax.set_yscale("log")
         fig.tight_layout()
         path = os.path.join(out, f"diagnostics_{env_id}.png")
         if drawn:

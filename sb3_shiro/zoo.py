@@ -48,6 +48,9 @@ SUBGOAL_FREQS = [5, 10, 15, 20]
 #: log-uniform ranges around the paper's values (alpha_high 1.0, alpha_low 0.1, TD3 std 1.0)
 TEMPERATURE_RANGES = {"high": (0.05, 5.0), "low": (0.005, 0.5)}
 NOISE_STD_RANGE = (0.1, 2.0)
+#: a KL constraint the config sets (``low_kl_coef`` or ``low_kl_target``) is tuned log-uniformly within this
+#: factor either side of the config's value (its scale depends on the env and the low level's kind)
+KL_SEARCH_FACTOR = 10.0
 
 _USAGE = __doc__.split("\n\n")[1]
 _SAMPLER_CONTEXT = threading.local()  # the hyperparameters of the study being optimized (per Optuna thread)
@@ -95,8 +98,9 @@ def convert_hsac_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
 
 def sample_hsac_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
     """rl_zoo3 sampler for the hierarchy: critic and actor learning rates, ``subgoal_freq``, both reward
-    scales, per-level network sizes, and per level its temperature (SAC: constant, or the initial value
-    when learned, as in the config's variant; plus ``ent_coef_learning_rate``) or exploration std (TD3).
+    scales, per-level network sizes, per level its temperature (SAC: constant, or the initial value
+    when learned, as in the config's variant; plus ``ent_coef_learning_rate``) or exploration std (TD3),
+    and the low level's KL constraint where the config sets one (within ``KL_SEARCH_FACTOR`` of its value).
 
     The result's ``policy_kwargs`` are the config's (``activation_fn``, ``n_critics``, ``net_arch``, ...)
     updated with the sampled sizes.
@@ -121,6 +125,10 @@ def sample_hsac_params(trial: Any, n_actions: int, n_envs: int, additional_args:
             raw[f"{level}_noise_std"] = trial.suggest_float(f"{level}_noise_std", *NOISE_STD_RANGE, log=True)
     if any_learned:
         raw["ent_coef_learning_rate"] = trial.suggest_float("ent_coef_learning_rate", 1e-5, 1e-3, log=True)
+    for name in ("low_kl_coef", "low_kl_target"):
+        value = base.get(name)
+        if value:  # 0 or None: no constraint to tune
+            raw[name] = trial.suggest_float(name, value / KL_SEARCH_FACTOR, value * KL_SEARCH_FACTOR, log=True)
     hyperparams = convert_hsac_params(raw)
     for key in ("high_ent_coef", "low_ent_coef"):
         if key in hyperparams:
@@ -365,6 +373,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 __all__ = [
     "ALGO_KEY",
+    "KL_SEARCH_FACTOR",
     "NET_ARCHS",
     "config_dirs",
     "convert_hsac_params",

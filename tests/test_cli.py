@@ -194,7 +194,7 @@ def test_train_eval_goals_and_low_zero_xy_options(tmp_path):
 
 @pytest.mark.parametrize("argv, match", [
     (["train", "--eval-goals", "1", "2", "3"], "multiple of the goal dimension \\(2\\)"),
-    (["flat-sac", "--low-zero-xy"], "--low-zero-xy is for HierarchicalSAC"),
+    (["flat-sac", "--low-zero-xy"], "--low-zero-xy: options of the HierarchicalSAC low level"),
 ])
 def test_train_option_errors(tmp_path, argv, match):
     with pytest.raises(SystemExit, match=match):

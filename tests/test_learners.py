@@ -405,52 +405,78 @@ def test_larger_coefficients_lower_the_kl_per_update(kind):
     assert kls[-1] < 1e-2 * kls[0]
 
 
-@pytest.mark.parametrize("target, direction", [(1e-7, +1), (1e3, -1)])
-def test_kl_multiplier_moves_toward_the_target(target, direction):
-    """KL above the target raises the multiplier, KL below lowers it; it starts at 1 and moves by about its
-    learning rate per update in log space (Adam)."""
+@pytest.mark.parametrize("kind", ["sac", "td3"])
+def test_kl_multiplier_starts_where_the_first_step_meets_the_target(kind):
+    from sb3_shiro.common.learners import MIN_KL_MULTIPLIER
+
+    batch = _batch(seed=6)
+    _, free = _twins(kind, seed=3)
+    kl_free = _one_update_kl(free, batch)[0]
+    _, hard = _twins(kind, seed=3, kl_target=kl_free / 4)
+    kl, out = _one_update_kl(hard, batch)
+    assert kl == pytest.approx(kl_free / 4, rel=0.02) and float(out["kl_step_scale"]) == pytest.approx(0.5, rel=0.01)
+    assert float(out["kl_multiplier"]) > MIN_KL_MULTIPLIER
+    _, loose = _twins(kind, seed=3, kl_target=kl_free * 4)  # the free step meets the target: no shortening
+    kl, out = _one_update_kl(loose, batch)
+    assert float(out["kl_multiplier"]) == pytest.approx(MIN_KL_MULTIPLIER, rel=1e-5)
+    assert kl == pytest.approx(kl_free, rel=1e-3)
+
+
+@pytest.mark.parametrize("factor, direction", [(1e-3, +1), (1e3, -1)])
+def test_kl_multiplier_moves_toward_the_target(factor, direction):
+    """KL above the target raises the multiplier, KL below lowers it, by about its learning rate per update
+    in log space (Adam)."""
     th.manual_seed(0)
-    learner = _sac(kl_target=target, kl_multiplier_lr=1e-2)
-    assert learner.kl_constraint.multiplier == 1.0
-    seen = [1.0]
-    for i in range(8):
+    learner = _sac(kl_target=1e-4, kl_multiplier_lr=1e-2)
+    learner.update(_batch(seed=0))  # sets the multiplier's start
+    learner.kl_constraint.target *= factor
+    seen = [learner.kl_constraint.multiplier]
+    for i in range(1, 9):
         out = learner.update(_batch(seed=i))
         assert float(out["kl_multiplier"]) == pytest.approx(seen[-1])  # the value used is the one before its step
         seen.append(learner.kl_constraint.multiplier)
     assert all(direction * (b - a) > 0 for a, b in zip(seen[:-1], seen[1:])), seen
-    assert direction * math.log(seen[-1]) == pytest.approx(0.08, rel=0.1)
+    assert direction * math.log(seen[-1] / seen[0]) == pytest.approx(0.08, rel=0.1)
 
 
 def test_kl_multiplier_has_a_floor():
     from sb3_shiro.common.learners import MIN_KL_MULTIPLIER
 
     th.manual_seed(0)
-    learner = _sac(kl_target=1e3, kl_multiplier_lr=1.0)
-    for i in range(30):
+    learner = _sac(kl_target=1e-4, kl_multiplier_lr=1.0)
+    learner.update(_batch(seed=0))
+    learner.kl_constraint.target = 1e3
+    for i in range(1, 30):
         learner.update(_batch(seed=i))
     assert learner.kl_constraint.multiplier == pytest.approx(MIN_KL_MULTIPLIER, rel=1e-5)
 
 
 @pytest.mark.parametrize("kind", ["sac", "td3"])
 def test_hard_target_caps_every_single_step(kind):
-    """With the multiplier still at 1 a step can overshoot; no single step's KL exceeds KL_CAP_RATIO targets."""
-    from sb3_shiro.common.learners import KL_CAP_RATIO
+    """While the multiplier is too low a step can overshoot; no single step's KL exceeds KL_CAP_RATIO targets."""
+    from sb3_shiro.common.learners import KL_CAP_RATIO, MIN_KL_MULTIPLIER
 
     batch = _batch(seed=4)
-    _, free = _twins(kind, seed=1)
+    _, hard = _twins(kind, seed=1, kl_target=1.0)
+    _one_update_kl(hard, _batch(seed=9))  # the multiplier starts at its floor: that KL is far below 1
+    assert hard.kl_constraint.multiplier < 2 * MIN_KL_MULTIPLIER
+    free = copy.deepcopy(hard)
+    free.kl_constraint = None
     kl_free = _one_update_kl(free, batch)[0]
     target = kl_free / 50
-    _, capped = _twins(kind, seed=1, kl_target=target)
-    kl_capped, out = _one_update_kl(capped, batch)
-    assert kl_capped <= KL_CAP_RATIO * target * 1.02
-    assert kl_capped == pytest.approx(KL_CAP_RATIO * target, rel=0.02)  # the cap, not the multiplier, bound it
+    hard.kl_constraint.target = target
+    kl_capped, out = _one_update_kl(hard, batch)
+    assert kl_capped == pytest.approx(KL_CAP_RATIO * target, rel=0.02)
     assert float(out["kl"]) == pytest.approx(kl_capped, rel=1e-5)
+    assert float(out["kl_step_scale"]) == pytest.approx(math.sqrt(KL_CAP_RATIO / 50), rel=1e-3)
 
 
 def test_td3_constraint_acts_on_the_delayed_actor_updates_only():
     th.manual_seed(0)
     learner = _td3(policy_delay=2, kl_target=1e-9)
     for step in range(1, 7):
+        if step == 3:  # after the multiplier's start
+            learner.kl_constraint.target = 1e-12
         before = learner.kl_constraint.multiplier
         out = learner.update(_batch(seed=step))
         actor_update = step % 2 == 0
@@ -463,7 +489,7 @@ def test_kl_constraint_state_and_optimisers():
     assert soft.kl_constraint.multiplier == 2.0 and soft.kl_constraint.log_multiplier is None
     assert "kl_constraint.optimizer" not in soft.optimizers()
     assert not [k for k in soft.state_dict() if k.startswith("kl_constraint")]
-    assert "kl_constraint.log_multiplier" in hard.state_dict()
+    assert {"kl_constraint.log_multiplier", "kl_constraint.started"} <= set(hard.state_dict())
     opt = hard.optimizers()["kl_constraint.optimizer"]
     assert opt is hard.kl_constraint.optimizer and opt.param_groups[0]["lr"] == 1e-2
     assert [p for g in opt.param_groups for p in g["params"]] == [hard.kl_constraint.log_multiplier]

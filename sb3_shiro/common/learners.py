@@ -31,6 +31,9 @@ CRITIC_LOSSES = ("huber", "mse")
 ATANH_EPS = 1e-6
 #: under a KL target epsilon, no single actor step's KL exceeds this many epsilons (by the quadratic model)
 KL_CAP_RATIO = 2.0
+#: Adam learning rate of the KL multiplier's log: its gradient is bounded (|1 - KL / target| <= 1 under the
+#: cap), so it moves by at most about this per update; 1e-2 follows a tenfold change in ~230 updates
+DEFAULT_KL_MULTIPLIER_LR = 1e-2
 #: floor of the learned KL multiplier: below it the step's shrink factor differs from 1 by < 2e-4 at the
 #: ratios of Adam's gain to the KL measured here (>= 1), so lower values would only slow its recovery
 MIN_KL_MULTIPLIER = 1e-4
@@ -115,7 +118,8 @@ class KLConstraint(nn.Module):
     """Keeps the KL between consecutive actors small, either way of SHIRO's appendix: a soft constraint
     (the penalty ``coef * KL`` on the actor's objective) or a hard one (mean KL per actor update <= ``target``,
     with a Lagrange multiplier learned in log space like SAC's temperature, raised while the KL is above
-    the target and lowered while below).
+    the target and lowered while below; it starts at the value that puts the first update's KL at the
+    target, since its scale differs by orders of magnitude between levels and learner kinds).
 
     The KL is ``KL(pi_new || pi_old)`` on the update's batch states, ``pi_old`` being the actor before this
     update, as the paper writes it (the learner's ``kl(new, old)``: the Gaussian KL of the pre-tanh
@@ -137,16 +141,18 @@ class KLConstraint(nn.Module):
     not a backtracking line search, since at these step sizes the model's error is far below the margin.
     """
 
-    def __init__(self, coef: float = 0.0, target: float | None = None, multiplier_lr: float = 1e-3) -> None:
+    def __init__(self, coef: float = 0.0, target: float | None = None, multiplier_lr: float = DEFAULT_KL_MULTIPLIER_LR) -> None:
         super().__init__()
         check_kl_options(coef, target, multiplier_lr)
         self.coef, self.multiplier_lr = float(coef), float(multiplier_lr)
         self.target = None if target is None else float(target)
-        if self.target is not None:  # the multiplier starts at 1
+        if self.target is not None:  # set at the first step (``shorten``), flagged by ``started``
             self.log_multiplier: nn.Parameter | None = nn.Parameter(th.zeros(()))
+            self.register_buffer("started", th.tensor(False))
             self.optimizer: th.optim.Adam | None = make_adam([self.log_multiplier], self.multiplier_lr)
         else:
             self.register_parameter("log_multiplier", None)
+            self.register_buffer("started", None)
             self.optimizer = None
 
     @property
@@ -165,7 +171,10 @@ class KLConstraint(nn.Module):
         gain = adam_model_gain(optimizer, params, steps)
         if self.log_multiplier is None:
             multiplier = full_kl.new_tensor(self.coef)
-        else:
+        else:  # tensor ops, not a branch: no host sync per update
+            start = self._multiplier_meeting_target(gain, full_kl).log()
+            self.log_multiplier.copy_(th.where(self.started, self.log_multiplier, start))
+            self.started.fill_(True)
             multiplier = self.log_multiplier.detach().exp()
         denominator = gain + 2 * multiplier * full_kl
         scale = th.where(denominator > 0, gain / denominator, th.ones_like(gain)).clamp(0.0, 1.0)
@@ -182,6 +191,14 @@ class KLConstraint(nn.Module):
             self.optimizer.step()
             self.log_multiplier.clamp_(min=math.log(MIN_KL_MULTIPLIER))
         return {"kl": kl, "kl_multiplier": multiplier, "kl_step_scale": scale}
+
+    def _multiplier_meeting_target(self, gain: th.Tensor, full_kl: th.Tensor) -> th.Tensor:
+        """The multiplier whose shortened step has the target's KL, ``t = sqrt(target / K)`` (at least the
+        floor): the multiplier's start, so that it begins on the scale of the gain per KL of this level
+        (about 1 for the SAC and 1e2-1e4 for the TD3 low levels measured here) instead of far from it."""
+        t = (self.target / full_kl).sqrt().clamp(max=1.0)
+        multiplier = th.where(t < 1.0, gain * (1.0 - t) / (2.0 * t * full_kl), th.zeros_like(gain))
+        return multiplier.clamp(min=MIN_KL_MULTIPLIER)
 
 
 class LevelLearner(nn.Module):
@@ -207,7 +224,7 @@ class LevelLearner(nn.Module):
         activation_fn: type[nn.Module] = nn.ReLU,
         kl_coef: float = 0.0,
         kl_target: float | None = None,
-        kl_multiplier_lr: float = 1e-3,
+        kl_multiplier_lr: float = DEFAULT_KL_MULTIPLIER_LR,
     ) -> None:
         super().__init__()
         if critic_loss not in CRITIC_LOSSES:
@@ -328,7 +345,7 @@ class SACLearner(LevelLearner):
         activation_fn: type[nn.Module] = nn.ReLU,
         kl_coef: float = 0.0,
         kl_target: float | None = None,
-        kl_multiplier_lr: float = 1e-3,
+        kl_multiplier_lr: float = DEFAULT_KL_MULTIPLIER_LR,
     ) -> None:
         super().__init__(obs_dim, action_dim, net_arch, gamma, tau, actor_lr, critic_lr, n_critics, critic_loss, activation_fn,
                          kl_coef, kl_target, kl_multiplier_lr)
@@ -432,7 +449,7 @@ class TD3Learner(LevelLearner):
         activation_fn: type[nn.Module] = nn.ReLU,
         kl_coef: float = 0.0,
         kl_target: float | None = None,
-        kl_multiplier_lr: float = 1e-3,
+        kl_multiplier_lr: float = DEFAULT_KL_MULTIPLIER_LR,
     ) -> None:
         super().__init__(obs_dim, action_dim, net_arch, gamma, tau, actor_lr, critic_lr, n_critics, critic_loss, activation_fn,
                          kl_coef, kl_target, kl_multiplier_lr)

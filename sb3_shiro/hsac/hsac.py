@@ -29,7 +29,7 @@ from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import FloatSchedule
 
-from sb3_shiro.common.learners import LEARNER_KINDS, LevelBatch, check_kl_options
+from sb3_shiro.common.learners import DEFAULT_KL_MULTIPLIER_LR, LEARNER_KINDS, LevelBatch, check_kl_options
 from sb3_shiro.hsac.buffers import HighLevelBuffer, LowLevelBuffer
 from sb3_shiro.hsac.correction import relabel_subgoals, resolve_fitness, resolve_precision
 from sb3_shiro.hsac.policies import GoalMlpPolicy
@@ -106,7 +106,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         ``low_kl_coef * E_s[KL(pi_new || pi_old)]`` on the batch states (0: off; see ``KLConstraint``)
     :param low_kl_target: hard KL constraint on the low level: the mean KL per actor update is held at or below
         this epsilon by a learned Lagrange multiplier, and no single update exceeds 2 epsilon (None: off)
-    :param low_kl_multiplier_lr: Adam learning rate of that multiplier (on its log; it starts at 1)
+    :param low_kl_multiplier_lr: Adam learning rate of that multiplier's log (it starts where the first actor
+        update's KL meets the target)
     :param kl_interval: measure the low-level KL across one actor update every this many actor updates (0: never);
         under a KL constraint the KL of every actor update is logged instead
     :param kl_probe_size: size of the fixed probe batch for the KL
@@ -164,7 +165,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         low_zero_xy: bool = False,
         low_kl_coef: float = 0.0,
         low_kl_target: float | None = None,
-        low_kl_multiplier_lr: float = 1e-3,
+        low_kl_multiplier_lr: float = DEFAULT_KL_MULTIPLIER_LR,
         kl_interval: int = 10,
         kl_probe_size: int = 256,
         flush_denormal: bool = True,
