@@ -1,10 +1,20 @@
 """Does the hierarchy learn the point maze? Trains variants side by side and prints success figures.
 
     python benchmarks/point_maze_learning.py --variants hiro shiro-hl-learned --seeds 0 --timesteps 40000
+    python benchmarks/point_maze_learning.py --variants shiro-bl-learned --low-kl-target 1e-4 --out runs/kl_hard
+    python benchmarks/point_maze_learning.py --study kl-constraint --seeds 0 1 2 --out runs/kl_study
+    python benchmarks/point_maze_learning.py --report runs/kl_study          # the table of finished runs only
 
 Runs through ``sb3-shiro ablate`` (resumable: finished runs are not rerun), one worker process and
 one torch thread per run; evaluation is the paper's protocol on the fixed
 goal (0, 16): deterministic episodes, success = distance < 5 on the last step.
+
+``--study kl-constraint`` is the low-level KL constraint's study (README, Results): ``shiro-ll-learned``
+and ``shiro-bl-learned`` unconstrained, with the soft coefficient and with the hard target, and ``shiro-bl``
+at the low-level temperature 1.0 with and without the target; one sub-folder of ``--out`` per setting.
+The table's ``KL`` column is the mean of ``train/low_kl`` over the last quarter of each run's log rows:
+the KL of every actor update on its batch (``KL(new || old)``) under a constraint, the fixed probe's
+``KL(old || new)`` every ``kl_interval`` updates without one (equal to second order in the step).
 """
 
 from __future__ import annotations
@@ -13,13 +23,80 @@ import argparse
 import json
 import os
 import time
+from collections import defaultdict
 
 import numpy as np
+
+#: the soft coefficient and the hard target of the study: the sweep's picks (benchmarks/README.md)
+STUDY_KL_COEF = 1.0
+STUDY_KL_TARGET = 1e-4
+
+
+def kl_study(coef: float, target: float) -> list[tuple[str, list[str], list[str]]]:
+    """The KL-constraint study's settings: (sub-folder, variants, extra ``ablate`` flags)."""
+    learned = ["shiro-ll-learned", "shiro-bl-learned"]
+    return [
+        ("unconstrained", learned, []),
+        ("soft", learned, ["--low-kl-coef", repr(coef)]),
+        ("hard", learned, ["--low-kl-target", repr(target)]),
+        ("alpha_low_1", ["shiro-bl"], ["--low-ent-coef", "1.0"]),
+        ("alpha_low_1_hard", ["shiro-bl"], ["--low-ent-coef", "1.0", "--low-kl-target", repr(target)]),
+    ]
 
 
 def first_reach(steps: np.ndarray, rate: np.ndarray, level: float) -> float:
     hit = np.flatnonzero(rate >= level)
     return float(steps[hit[0]]) if len(hit) else float("nan")
+
+
+def late_kl(run_dir: str) -> float:
+    """Mean ``train/low_kl`` over the last quarter of the run's log rows that have one (NaN: none)."""
+    from sb3_shiro.plotting import read_progress
+
+    path = os.path.join(run_dir, "progress.csv")
+    kl = read_progress(path).get("train/low_kl") if os.path.exists(path) else None
+    if kl is None or not np.isfinite(kl).any():
+        return float("nan")
+    kl = kl[np.isfinite(kl)]
+    return float(kl[-max(1, len(kl) // 4):].mean())
+
+
+def finished_runs(dirs: list[str]) -> list[dict]:
+    """Every finished run (``done.json`` beside ``config.json`` and ``evaluations.npz``) under ``dirs``."""
+    from sb3_shiro.plotting import run_label
+
+    runs = []
+    for top in dirs:
+        for root, _, files in os.walk(top):
+            if {"done.json", "config.json", "evaluations.npz"} <= set(files):
+                with open(os.path.join(root, "config.json")) as f:
+                    cfg = json.load(f)
+                with open(os.path.join(root, "done.json")) as f:
+                    secs = json.load(f)["seconds"]
+                data = np.load(os.path.join(root, "evaluations.npz"))
+                runs.append(dict(label=run_label(cfg), seed=cfg["seed"], steps=data["timesteps"],
+                                 rate=data["successes"].mean(axis=1), kl=late_kl(root), seconds=secs))
+    return sorted(runs, key=lambda r: (r["label"], r["seed"]))
+
+
+def print_table(runs: list[dict]) -> None:
+    """One row per run, then one per setting: steps to 80% (mean over the seeds that got there), final success."""
+    print(f"{'run':<44} {'seed':>4} {'first 50%':>10} {'first 80%':>10} {'final':>6} {'best':>6} {'KL':>9} {'run s':>6}")
+    groups: dict[str, list[dict]] = defaultdict(list)
+    for r in runs:
+        groups[r["label"]].append(r)
+        print(f"{r['label']:<44} {r['seed']:>4} {first_reach(r['steps'], r['rate'], 0.5):>10.0f} "
+              f"{first_reach(r['steps'], r['rate'], 0.8):>10.0f} {r['rate'][-1]:>6.2f} {r['rate'].max():>6.2f} "
+              f"{r['kl']:>9.2e} {r['seconds']:>6.0f}")
+    print(f"\n{'setting':<44} {'seeds':>5} {'to 80%: mean':>13} {'reached':>8} {'final: mean':>12} {'KL: mean':>9}")
+    for label, members in groups.items():
+        reach = np.array([first_reach(r["steps"], r["rate"], 0.8) for r in members])
+        hit = reach[np.isfinite(reach)]
+        kls = np.array([r["kl"] for r in members])
+        mean_reach = f"{hit.mean():.0f}" if len(hit) else "never"
+        mean_kl = kls[np.isfinite(kls)].mean() if np.isfinite(kls).any() else float("nan")
+        print(f"{label:<44} {len(members):>5} {mean_reach:>13} {len(hit):>5}/{len(members):<2} "
+              f"{np.mean([r['rate'][-1] for r in members]):>12.2f} {mean_kl:>9.2e}")
 
 
 def main() -> None:
@@ -31,25 +108,40 @@ def main() -> None:
     parser.add_argument("--net-arch", type=int, nargs="+", default=[64, 64])
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--out", default="runs/bench_point_maze")
+    parser.add_argument("--low-ent-coef", default=None, help="passed to ablate (the low level's SAC temperature)")
+    parser.add_argument("--low-kl-coef", type=float, default=None, help="passed to ablate (soft KL constraint)")
+    parser.add_argument("--low-kl-target", type=float, default=None, help="passed to ablate (hard KL constraint)")
+    parser.add_argument("--study", choices=["kl-constraint"], default=None,
+                        help="run a predefined study instead of --variants (one sub-folder of --out per setting)")
+    parser.add_argument("--study-kl-coef", type=float, default=STUDY_KL_COEF, help="the study's soft coefficient")
+    parser.add_argument("--study-kl-target", type=float, default=STUDY_KL_TARGET, help="the study's hard target")
+    parser.add_argument("--report", nargs="+", default=None, metavar="DIR",
+                        help="train nothing: print the table of the finished runs under these folders")
     args = parser.parse_args()
+    if args.report:
+        print_table(finished_runs(args.report))
+        return
 
     from sb3_shiro.cli import build_parser, cmd_ablate, grid_runs
 
-    argv = ["ablate", "--envs", "ShiroPointMaze-v0", "--variants", *args.variants, "--seeds", *map(str, args.seeds),
-            "--timesteps", str(args.timesteps), "--eval-freq", str(args.eval_freq), "--net-arch", *map(str, args.net_arch),
-            "--workers", str(args.workers), "--log-dir", args.out]
-    grid = build_parser().parse_args(argv)
-    start = time.time()
-    cmd_ablate(grid)
-    print(f"\ngrid of {len(grid_runs(grid))} runs done in {time.time() - start:.0f} s wall ({args.workers} workers)\n")
-    print(f"{'variant':<20} {'seed':>4} {'first 50%':>10} {'first 80%':>10} {'final':>6} {'best':>6} {'run s':>6}")
-    for run in grid_runs(grid):
-        data = np.load(os.path.join(run["log_dir"], "evaluations.npz"))
-        with open(os.path.join(run["log_dir"], "done.json")) as f:
-            secs = json.load(f)["seconds"]
-        steps, rate = data["timesteps"], data["successes"].mean(axis=1)
-        print(f"{run['variant']:<20} {run['seed']:>4} {first_reach(steps, rate, 0.5):>10.0f} {first_reach(steps, rate, 0.8):>10.0f} "
-              f"{rate[-1]:>6.2f} {rate.max():>6.2f} {secs:>6.0f}")
+    if args.study:
+        settings = [(os.path.join(args.out, name), variants, flags)
+                    for name, variants, flags in kl_study(args.study_kl_coef, args.study_kl_target)]
+    else:
+        flags = [token for flag, value in (("--low-ent-coef", args.low_ent_coef), ("--low-kl-coef", args.low_kl_coef),
+                                           ("--low-kl-target", args.low_kl_target)) if value is not None
+                 for token in (flag, str(value))]
+        settings = [(args.out, args.variants, flags)]
+    start, n_runs = time.time(), 0
+    for out, variants, flags in settings:
+        argv = ["ablate", "--envs", "ShiroPointMaze-v0", "--variants", *variants, "--seeds", *map(str, args.seeds),
+                "--timesteps", str(args.timesteps), "--eval-freq", str(args.eval_freq), "--net-arch", *map(str, args.net_arch),
+                "--workers", str(args.workers), "--log-dir", out, *flags]
+        grid = build_parser().parse_args(argv)
+        cmd_ablate(grid)
+        n_runs += len(grid_runs(grid))
+    print(f"\n{n_runs} runs done in {time.time() - start:.0f} s wall ({args.workers} workers)\n")
+    print_table(finished_runs([out for out, _, _ in settings]))
 
 
 if __name__ == "__main__":
