@@ -6,8 +6,9 @@
     python benchmarks/point_maze_learning.py --report runs/kl_study          # the table of finished runs only
 
 Runs through ``sb3-shiro ablate`` (resumable: finished runs are not rerun), one worker process and
-one torch thread per run; evaluation is the paper's protocol on the fixed
-goal (0, 16): deterministic episodes, success = distance < 5 on the last step.
+one torch thread per run; evaluation is the paper's protocol (deterministic episodes, success = distance
+< 5 on the last step) on ``ablate``'s evaluation goals, for the point maze HIRO's three AntMaze goals
+(16, 0), (16, 16) and (0, 16); the success rate is over all of their episodes.
 
 ``--study kl-constraint`` is the low-level KL constraint's study (README, Results): ``shiro-ll-learned``
 and ``shiro-bl-learned`` unconstrained, with the soft coefficient and with the hard target, and ``shiro-bl``

@@ -136,6 +136,13 @@ BUILD_SCRIPT = textwrap.dedent(
                 model.env.close()
                 print("built", algo, env_id, override, flush=True)
 
+    # the KL constraint's YAML keys are constructor keywords
+    model, saved = make_model("ShiroPointMaze-v0", "hsac", log_folder=log_folder, hyperparams=dict(
+        variant="shiro-bl-learned", buffer_size=1000, low_kl_target=1e-4, low_kl_multiplier_lr=0.02))
+    constraint = model.policy.low.kl_constraint
+    assert (constraint.target, constraint.multiplier_lr, saved["low_kl_target"]) == (1e-4, 0.02, 1e-4), saved
+    model.env.close()
+
     from rl_zoo3.utils import ALGOS
     register()  # idempotent
     ALGOS["hsac"] = SAC

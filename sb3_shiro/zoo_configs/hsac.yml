@@ -25,6 +25,12 @@
 #   PointMaze 5e4 (not a paper task): learns in minutes on a CPU with 64x64 nets.
 # Evaluation (paper: deterministic, success = distance < 5 on the last step; AntMaze on the fixed goal (0, 16))
 # is the zoo's --eval-freq/--eval-episodes; add --eval-env-kwargs eval_mode:True for the fixed goal.
+#
+# The low level's KL constraint (SHIRO's appendix; off here, as in the paper's runs): add to an entry
+#   low_kl_coef: 1.0        # soft: each low-level actor step minimises its loss + coef * KL(pi_new || pi_old)
+#   low_kl_target: 1.0e-4   # or hard: mean KL per actor update <= epsilon (a learned multiplier)
+#   low_kl_multiplier_lr: 0.01
+# -optimize then also tunes the one given, within 10x either side of its value.
 
 ShiroAntMaze-v0: &ant
   n_timesteps: !!float 5e6
