@@ -13,9 +13,12 @@ one torch thread per run; evaluation is the paper's protocol (deterministic epis
 ``--study kl-constraint`` is the low-level KL constraint's study (README, Results): ``shiro-ll-learned``
 and ``shiro-bl-learned`` unconstrained, with the soft coefficient and with the hard target, and ``shiro-bl``
 at the low-level temperature 1.0 with and without the target; one sub-folder of ``--out`` per setting.
-The table's ``KL`` column is the mean of ``train/low_kl`` over the last quarter of each run's log rows:
-the KL of every actor update on its batch (``KL(new || old)``) under a constraint, the fixed probe's
-``KL(old || new)`` every ``kl_interval`` updates without one (equal to second order in the step).
+The table's KL columns are means over the last quarter of each run's log rows: ``probe``, the KL across
+one actor update on the fixed probe batch every ``kl_interval`` updates, in every run (``KL(old || new)``;
+``train/low_kl``, or ``train/low_kl_probe`` under a constraint), and ``update``, the constraint's KL of
+every actor update on its batch (``KL(new || old)``, ``train/low_kl``; constrained runs only). The two
+directions agree to second order in the step; the batch's KL is the larger, since the actor moves most on
+the states it trains on.
 """
 
 from __future__ import annotations
@@ -50,16 +53,24 @@ def first_reach(steps: np.ndarray, rate: np.ndarray, level: float) -> float:
     return float(steps[hit[0]]) if len(hit) else float("nan")
 
 
-def late_kl(run_dir: str) -> float:
-    """Mean ``train/low_kl`` over the last quarter of the run's log rows that have one (NaN: none)."""
+def late_mean(columns: dict[str, np.ndarray], key: str) -> float:
+    """Mean of a ``progress.csv`` column over the last quarter of the rows that have it (NaN: none)."""
+    values = columns.get(key)
+    if values is None or not np.isfinite(values).any():
+        return float("nan")
+    values = values[np.isfinite(values)]
+    return float(values[-max(1, len(values) // 4):].mean())
+
+
+def late_kls(run_dir: str, constrained: bool) -> tuple[float, float]:
+    """The run's late (probe KL, per-update KL); the second is NaN without a constraint."""
     from sb3_shiro.plotting import read_progress
 
     path = os.path.join(run_dir, "progress.csv")
-    kl = read_progress(path).get("train/low_kl") if os.path.exists(path) else None
-    if kl is None or not np.isfinite(kl).any():
-        return float("nan")
-    kl = kl[np.isfinite(kl)]
-    return float(kl[-max(1, len(kl) // 4):].mean())
+    columns = read_progress(path) if os.path.exists(path) else {}
+    if constrained:
+        return late_mean(columns, "train/low_kl_probe"), late_mean(columns, "train/low_kl")
+    return late_mean(columns, "train/low_kl"), float("nan")
 
 
 def finished_runs(dirs: list[str]) -> list[dict]:
@@ -75,29 +86,35 @@ def finished_runs(dirs: list[str]) -> list[dict]:
                 with open(os.path.join(root, "done.json")) as f:
                     secs = json.load(f)["seconds"]
                 data = np.load(os.path.join(root, "evaluations.npz"))
+                probe, update = late_kls(root, bool(cfg.get("low_kl_coef")) or cfg.get("low_kl_target") is not None)
                 runs.append(dict(label=run_label(cfg), seed=cfg["seed"], steps=data["timesteps"],
-                                 rate=data["successes"].mean(axis=1), kl=late_kl(root), seconds=secs))
+                                 rate=data["successes"].mean(axis=1), probe_kl=probe, update_kl=update, seconds=secs))
     return sorted(runs, key=lambda r: (r["label"], r["seed"]))
 
 
 def print_table(runs: list[dict]) -> None:
     """One row per run, then one per setting: steps to 80% (mean over the seeds that got there), final success."""
-    print(f"{'run':<44} {'seed':>4} {'first 50%':>10} {'first 80%':>10} {'final':>6} {'best':>6} {'KL':>9} {'run s':>6}")
+    print(f"{'run':<44} {'seed':>4} {'first 50%':>10} {'first 80%':>10} {'final':>6} {'best':>6} "
+          f"{'KL probe':>9} {'KL update':>9} {'run s':>6}")
     groups: dict[str, list[dict]] = defaultdict(list)
     for r in runs:
         groups[r["label"]].append(r)
         print(f"{r['label']:<44} {r['seed']:>4} {first_reach(r['steps'], r['rate'], 0.5):>10.0f} "
               f"{first_reach(r['steps'], r['rate'], 0.8):>10.0f} {r['rate'][-1]:>6.2f} {r['rate'].max():>6.2f} "
-              f"{r['kl']:>9.2e} {r['seconds']:>6.0f}")
-    print(f"\n{'setting':<44} {'seeds':>5} {'to 80%: mean':>13} {'reached':>8} {'final: mean':>12} {'KL: mean':>9}")
+              f"{r['probe_kl']:>9.2e} {r['update_kl']:>9.2e} {r['seconds']:>6.0f}")
+    print(f"\n{'setting':<44} {'seeds':>5} {'to 80%: mean':>13} {'reached':>8} {'final: mean':>12} {'KL probe':>9} {'KL update':>9}")
     for label, members in groups.items():
         reach = np.array([first_reach(r["steps"], r["rate"], 0.8) for r in members])
         hit = reach[np.isfinite(reach)]
-        kls = np.array([r["kl"] for r in members])
         mean_reach = f"{hit.mean():.0f}" if len(hit) else "never"
-        mean_kl = kls[np.isfinite(kls)].mean() if np.isfinite(kls).any() else float("nan")
+        kls = [finite_mean([r[key] for r in members]) for key in ("probe_kl", "update_kl")]
         print(f"{label:<44} {len(members):>5} {mean_reach:>13} {len(hit):>5}/{len(members):<2} "
-              f"{np.mean([r['rate'][-1] for r in members]):>12.2f} {mean_kl:>9.2e}")
+              f"{np.mean([r['rate'][-1] for r in members]):>12.2f} {kls[0]:>9.2e} {kls[1]:>9.2e}")
+
+
+def finite_mean(values: list[float]) -> float:
+    values = np.asarray(values, dtype=float)
+    return float(values[np.isfinite(values)].mean()) if np.isfinite(values).any() else float("nan")
 
 
 def main() -> None:

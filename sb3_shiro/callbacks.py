@@ -217,8 +217,8 @@ class KLDivergenceCallback(BaseCallback):
 
     The model measures the KL across one update on a fixed probe batch every ``interval`` low-level
     updates; ``interval`` and ``probe_size`` (None: keep the model's settings) are applied to it here.
-    Under a low-level KL constraint (``low_kl_coef`` / ``low_kl_target``) it is instead the KL of every actor
-    update on its batch, as the constraint measures it, and these two settings do not apply.
+    Under a low-level KL constraint (``low_kl_coef`` / ``low_kl_target``) it records instead the KL of every
+    actor update on its batch, as the constraint measures it (the probe's is logged as ``train/low_kl_probe``).
     """
 
     def __init__(self, interval: int | None = None, probe_size: int | None = None, verbose: int = 0) -> None:

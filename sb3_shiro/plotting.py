@@ -203,7 +203,7 @@ def _density_contour(ax, pts: np.ndarray, bins: int = 24) -> None:
 
 #: Appendix panels: (title, ((progress.csv column, line label suffix), ...)).
 DIAGNOSTICS = (
-    ("low-level KL between updates", (("train/low_kl", ""),)),
+    ("low-level KL between updates", (("train/low_kl", ""), ("train/low_kl_probe", "probe"))),
     ("low-level KL multiplier (constrained runs)", (("train/low_kl_multiplier", ""),)),
     ("temperatures", (("train/high_temperature", "high"), ("train/low_temperature", "low"))),
     ("low-level policy loss", (("train/low_actor_loss", ""),)),
@@ -214,7 +214,7 @@ DIAGNOSTICS = (
 )
 #: Columns drawn on a log axis (where every value drawn is positive): KLs of constrained and unconstrained
 #: runs differ by orders of magnitude.
-LOG_SCALE_COLUMNS = frozenset({"train/low_kl", "train/low_kl_multiplier"})
+LOG_SCALE_COLUMNS = frozenset({"train/low_kl", "train/low_kl_probe", "train/low_kl_multiplier"})
 
 
 def read_progress(path: str) -> dict[str, np.ndarray]:

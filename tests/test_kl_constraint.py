@@ -176,7 +176,7 @@ def test_cli_flags_reach_the_model_and_the_run_label(tmp_path):
     assert model.policy.low.kl_constraint.target == 1e-4 and model.policy.low.temperature == pytest.approx(1.0)
     with open(out / "progress.csv") as f:
         header = f.readline().strip().split(",")
-    assert {"train/low_kl", "train/low_kl_multiplier", "train/low_kl_step_scale"} <= set(header)
+    assert {"train/low_kl", "train/low_kl_probe", "train/low_kl_multiplier", "train/low_kl_step_scale"} <= set(header)
     assert [r.variant for r in find_runs([str(tmp_path)])] == ["shiro-bl, alpha_low 1.0, KL <= 0.0001"]
 
 

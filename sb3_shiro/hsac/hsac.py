@@ -109,7 +109,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
     :param low_kl_multiplier_lr: Adam learning rate of that multiplier's log (it starts where the first actor
         update's KL meets the target)
     :param kl_interval: measure the low-level KL across one actor update every this many actor updates (0: never);
-        under a KL constraint the KL of every actor update is logged instead
+        under a KL constraint it is logged as ``train/low_kl_probe``, and ``train/low_kl`` is the KL of every
+        actor update on its batch
     :param kl_probe_size: size of the fixed probe batch for the KL
     :param flush_denormal: flush subnormal floats to zero while ``learn`` runs (restored afterwards), where
         the CPU supports it: Adam's running averages of dead ReLU units decay into the subnormal range,
@@ -579,10 +580,9 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         low = self.policy.low
         for _ in range(gradient_steps):
             batch = self.replay_buffer.sample(batch_size)
-            # KL across an update that changes the actor (TD3 changes it every policy_delay updates); a KL
-            # constraint reports the KL of every actor update itself
-            measure_kl = (self.kl_interval > 0 and low.kl_constraint is None and low.updates_actor_next
-                          and low.actor_updates % self.kl_interval == 0)
+            # KL across an update that changes the actor (TD3 changes it every policy_delay updates); under a
+            # KL constraint ``low_kl`` is the constraint's KL of every actor update, and this one ``low_kl_probe``
+            measure_kl = self.kl_interval > 0 and low.updates_actor_next and low.actor_updates % self.kl_interval == 0
             if measure_kl:
                 if self._kl_probe is None:
                     self._kl_probe = self.replay_buffer.sample(self.kl_probe_size).obs.clone()
@@ -593,7 +593,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             if measure_kl:
                 with th.no_grad():
                     kl = low.kl(before, low.policy_stats(self._kl_probe))
-                stats["low_kl"].append(kl)
+                stats["low_kl" if low.kl_constraint is None else "low_kl_probe"].append(kl)
             self._low_updates_since_high += 1
             if self._low_updates_since_high >= self.high_train_freq and self.high_replay_buffer.size() > 0:
                 self._low_updates_since_high -= self.high_train_freq
