@@ -4,11 +4,16 @@
     python benchmarks/point_maze_learning.py --variants shiro-bl-learned --low-kl-target 1e-4 --out runs/kl_hard
     python benchmarks/point_maze_learning.py --study kl-constraint --seeds 0 1 2 --out runs/kl_study
     python benchmarks/point_maze_learning.py --report runs/kl_study          # the table of finished runs only
+    python benchmarks/point_maze_learning.py --variants shiro-hl-learned shiro-hl-learned+low=crossq \
+        shiro-hl-learned+low=tqc tqc crossq --seeds 0 1 2 --timesteps 60000 --workers 1 --out runs/bench_point_maze_kinds
 
 Runs through ``sb3-shiro ablate`` (resumable: finished runs are not rerun), one worker process and
-one torch thread per run; evaluation is the paper's protocol (deterministic episodes, success = distance
+one torch thread per run; ``--variants`` takes the CLI's names (presets, ``PRESET+low=KIND``, flat
+baselines). Evaluation is the paper's protocol (deterministic episodes, success = distance
 < 5 on the last step) on ``ablate``'s evaluation goals, for the point maze HIRO's three AntMaze goals
-(16, 0), (16, 16) and (0, 16); the success rate is over all of their episodes.
+(16, 0), (16, 16) and (0, 16); the success rate is over all of their episodes. Prints one line per run, then
+one per setting, then a Markdown table: steps to 50% and to 80% success (mean and min-max over the seeds that
+reach it, and how many do), final success per seed.
 
 ``--study kl-constraint`` is the low-level KL constraint's study (README, Results): ``shiro-ll-learned``
 and ``shiro-bl-learned`` unconstrained, with the soft coefficient and with the hard target, and ``shiro-bl``
@@ -110,11 +115,27 @@ def print_table(runs: list[dict]) -> None:
         kls = [finite_mean([r[key] for r in members]) for key in ("probe_kl", "update_kl")]
         print(f"{label:<44} {len(members):>5} {mean_reach:>13} {len(hit):>5}/{len(members):<2} "
               f"{np.mean([r['rate'][-1] for r in members]):>12.2f} {kls[0]:>9.2e} {kls[1]:>9.2e}")
+    print("\n| setting | steps to 50% success: mean (min-max) | steps to 80% | final success | run time per seed |")
+    print("| --- | --- | --- | --- | --- |")
+    for label, members in groups.items():
+        finals = ", ".join(f"{r['rate'][-1]:.2f}" for r in members)
+        reach = [[first_reach(r["steps"], r["rate"], level) for r in members] for level in (0.5, 0.8)]
+        print(f"| {label} | {spread(reach[0])} | {spread(reach[1])} | {finals} | "
+              f"{np.mean([r['seconds'] for r in members]) / 60:.1f} min |")
 
 
 def finite_mean(values: list[float]) -> float:
     values = np.asarray(values, dtype=float)
     return float(values[np.isfinite(values)].mean()) if np.isfinite(values).any() else float("nan")
+
+
+def spread(values: list[float]) -> str:
+    """``mean (min-max)`` over the finite values, with how many of them there are when some are missing."""
+    reached = [v for v in values if np.isfinite(v)]
+    if not reached:
+        return "not reached"
+    text = f"{np.mean(reached):,.0f} ({min(reached):,.0f}-{max(reached):,.0f})"
+    return text if len(reached) == len(values) else f"{text}, {len(reached)} of {len(values)} seeds"
 
 
 def main() -> None:

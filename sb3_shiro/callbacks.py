@@ -1,4 +1,5 @@
-"""Callbacks for hierarchical runs: the paper's success evaluation (with final positions and subgoals).
+"""Callbacks for hierarchical runs: the paper's success evaluation (with final positions and subgoals), the
+KL and temperature records, a one-line training status, and (re-exported) ``HierarchyCheckpointCallback``.
 
 Constructors never need the model (rl-zoo builds callbacks before the model exists).
 """
@@ -6,23 +7,50 @@ Constructors never need the model (rl-zoo builds callbacks before the model exis
 from __future__ import annotations
 
 import os
+import sys
+import time
+import warnings
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, TextIO
 
 import gymnasium as gym
 import numpy as np
+from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+
+from sb3_shiro.checkpoints import HierarchyCheckpointCallback
+from sb3_shiro.common.env_checks import ObservationShapeCheck
+
+#: Info keys an env may report success under: Gymnasium-Robotics' Fetch/Hand envs and ours use ``is_success``,
+#: its mazes (PointMaze, AntMaze) ``success``.
+SUCCESS_KEYS = ("is_success", "success")
+#: Step cap of an evaluation episode where neither ``max_episode_steps`` nor the env's spec gives one.
+DEFAULT_EVAL_EPISODE_CAP = 10_000
+
+
+def success_key(info: dict[str, Any]) -> str | None:
+    """The key of ``info`` holding the success flag (the first of ``SUCCESS_KEYS`` present), or None."""
+    return next((key for key in SUCCESS_KEYS if key in info), None)
 
 
 def episode_outcome(last_info: dict[str, Any]) -> tuple[bool, float]:
     """The paper's criterion from the info of an episode's **last** step: (success, final distance).
 
-    Success is the env's ``is_success`` on that step (our envs: distance < 5), not at any earlier step.
+    Success is the env's ``is_success`` (or ``success``) on that step (our envs: distance < 5), not at any
+    earlier step. The distance is the info's ``distance``, else that of the terminal observation's
+    ``achieved_goal`` to its ``desired_goal``, else NaN.
     """
-    if "is_success" not in last_info:
-        raise KeyError("the eval env's info has no 'is_success': the success criterion needs it on the last step")
-    return bool(last_info["is_success"]), float(last_info.get("distance", np.nan))
+    key = success_key(last_info)
+    if key is None:
+        raise KeyError(f"the eval env's info has none of {list(SUCCESS_KEYS)}: the success criterion needs one on the last step")
+    if "distance" in last_info:
+        distance = float(last_info["distance"])
+    else:
+        final = last_info.get("terminal_observation") or {}
+        has_goals = isinstance(final, dict) and "achieved_goal" in final and "desired_goal" in final
+        distance = float(np.linalg.norm(np.asarray(final["achieved_goal"]) - final["desired_goal"])) if has_goals else np.nan
+    return bool(last_info[key]), distance
 
 
 def goal_label(goal: Sequence[float]) -> str:
@@ -30,15 +58,21 @@ def goal_label(goal: Sequence[float]) -> str:
     return "_".join(f"{float(v):g}" for v in goal)
 
 
+#: What ``HierarchyEvalCallback`` records per evaluation (the keys of ``evaluations.npz`` but ``goals``).
+RESULT_KEYS = ("timesteps", "results", "ep_lengths", "successes", "final_distance", "final_xy", "subgoals_xy")
+
+
 class HierarchyEvalCallback(BaseCallback):
     """Every ``eval_freq`` calls, run ``n_eval_episodes`` deterministic episodes on ``eval_env`` and log
-    the paper's criterion: success = ``info["is_success"]`` on the last step (distance < 5 for our envs).
+    the paper's criterion: success = ``info["is_success"]`` (or ``info["success"]``) on the last step
+    (distance < 5 for our envs).
 
     Logs ``eval/success_rate``, ``eval/mean_final_distance``, ``eval/mean_reward`` and writes
-    ``evaluations.npz`` under ``log_path`` with, per evaluation: ``timesteps``, ``successes`` and
-    ``final_distance`` (per episode), ``final_xy`` (episode's final achieved goal, first two dims) and
-    ``subgoals_xy`` (absolute x, y of every high-level subgoal: state + subgoal on the first two
-    subgoal dimensions; NaN-padded to the longest episode).
+    ``evaluations.npz`` under ``log_path``, readable by SB3's and rl-zoo3's tools: SB3's keys ``timesteps``
+    (n_evals,), ``results`` (episode returns) and ``ep_lengths``, ``successes`` (each (n_evals, episodes)),
+    and ours: ``final_distance`` (per episode), ``final_xy`` (episode's final achieved goal, first two dims)
+    and ``subgoals_xy`` (absolute x, y of every high-level subgoal: the subgoal dims' values + subgoal on the
+    first two subgoal dimensions; NaN-padded to the longest episode).
 
     With ``eval_goals`` (HIRO evaluates AntMaze at (16, 0), (16, 16) and (0, 16)), each evaluation runs
     ``n_eval_episodes`` episodes per goal (passed as the env's ``goal`` reset option), the per-episode
@@ -55,6 +89,9 @@ class HierarchyEvalCallback(BaseCallback):
     :param resume: continue an existing ``evaluations.npz`` in ``log_path`` (evaluations past the model's
         current step, made after the checkpoint a run resumes from, are dropped)
     :param eval_goals: goals to evaluate on, each of the env's goal dimension (None: the env's own goals)
+    :param max_episode_steps: cap on an evaluation episode's steps (None: the env spec's
+        ``max_episode_steps``, else ``DEFAULT_EVAL_EPISODE_CAP``): an env that never ends its episodes
+        cannot hang the evaluation; a capped episode is scored on its last step (with a warning)
     """
 
     def __init__(
@@ -67,9 +104,14 @@ class HierarchyEvalCallback(BaseCallback):
         seed: int | None = None,
         resume: bool = False,
         eval_goals: Sequence[Sequence[float]] | None = None,
+        max_episode_steps: int | None = None,
         verbose: int = 1,
     ) -> None:
         super().__init__(verbose)
+        if max_episode_steps is not None and max_episode_steps < 1:
+            raise ValueError(f"max_episode_steps must be >= 1, got {max_episode_steps}")
+        self.max_episode_steps = max_episode_steps
+        self._cap = DEFAULT_EVAL_EPISODE_CAP
         self.seed, self.resume = seed, resume
         self._next_eval = 0
         if eval_freq < 1 or n_eval_episodes < 1:
@@ -77,8 +119,9 @@ class HierarchyEvalCallback(BaseCallback):
         self._eval_env_arg = eval_env
         self.eval_freq, self.n_eval_episodes = int(eval_freq), int(n_eval_episodes)
         self.log_path, self.deterministic = log_path, deterministic
-        self.results: dict[str, list[Any]] = {k: [] for k in ("timesteps", "successes", "final_distance", "final_xy", "subgoals_xy", "returns")}
+        self.results: dict[str, list[Any]] = {k: [] for k in RESULT_KEYS}
         self.eval_env: VecEnv | None = None
+        self.last_success_rate: float | None = None
         self.eval_goals: np.ndarray | None = None
         if eval_goals is not None:
             goals = np.array(eval_goals, dtype=np.float64)
@@ -92,13 +135,16 @@ class HierarchyEvalCallback(BaseCallback):
         env = self._eval_env_arg
         if isinstance(env, str):
             env_id = env
-            env = DummyVecEnv([lambda: gym.make(env_id)])
+            env = DummyVecEnv([lambda: ObservationShapeCheck(gym.make(env_id))])
         elif not isinstance(env, VecEnv):
             single = env
-            env = DummyVecEnv([lambda: single])
+            env = DummyVecEnv([lambda: ObservationShapeCheck(single)])
         if env.num_envs != 1:
             raise ValueError(f"HierarchyEvalCallback needs a single eval env, got {env.num_envs}")
         self.eval_env = env
+        spec = env.get_attr("spec", [0])[0]
+        limit = getattr(spec, "max_episode_steps", None)
+        self._cap = int(self.max_episode_steps or limit or DEFAULT_EVAL_EPISODE_CAP)
         if self.eval_goals is not None:
             goal_dim = env.observation_space["desired_goal"].shape[0]
             if self.eval_goals.shape[1] != goal_dim:
@@ -118,7 +164,10 @@ class HierarchyEvalCallback(BaseCallback):
         path = os.path.join(self.log_path, "evaluations.npz")
         if not os.path.exists(path):
             return
-        data = np.load(path)
+        data = dict(np.load(path))
+        if "results" not in data and "returns" in data:  # files written before SB3's keys
+            data["results"] = data["returns"]
+            data["ep_lengths"] = np.full(data["returns"].shape, -1)  # not recorded then
         keep = data["timesteps"] <= self.model.num_timesteps
         for key in self.results:
             self.results[key] = list(data[key][keep])
@@ -129,25 +178,40 @@ class HierarchyEvalCallback(BaseCallback):
             self._next_eval = (self.num_timesteps // self._period + 1) * self._period
         return True
 
-    def _run_episode(self, obs: dict[str, np.ndarray]) -> tuple[tuple[bool, float, np.ndarray, np.ndarray, float], Any]:
-        """One deterministic episode from ``obs``: ((success, final distance, final xy, subgoals xy,
-        return), the next episode's first observation (the VecEnv resets by itself))."""
+    def _run_episode(self, obs: dict[str, np.ndarray]) -> tuple[tuple[bool, float, np.ndarray, np.ndarray, float, int], Any]:
+        """One deterministic episode from ``obs``, at most the step cap long: ((success, final distance,
+        final xy, subgoals xy, return, length), the next episode's first observation: the VecEnv resets by
+        itself at an episode's end, a capped episode is reset here)."""
         env, model = self.eval_env, self.model
-        hierarchical = hasattr(model, "subgoal_indices")  # flat SB3 models are evaluated too
-        idx = np.asarray(model.subgoal_indices[:2]) if hierarchical else None
-        state, start, ret, subgoals = None, np.ones(1, dtype=bool), 0.0, []
-        while True:
-            action, new_state = model.predict(obs, state=state, episode_start=start, deterministic=self.deterministic)
+        hierarchical = hasattr(model, "subgoal_values")  # flat SB3 models are evaluated too
+        n_xy = min(2, len(model.subgoal_indices)) if hierarchical else 0
+        state, start, ret, length, subgoals = None, np.ones(1, dtype=bool), 0.0, 0, []
+        for _ in range(self._cap):
+            action, new_state = model.predict(self._model_obs(obs), state=state, episode_start=start,
+                                              deterministic=self.deterministic)
             if hierarchical and (new_state[1][0] - 1) % model.subgoal_freq == 0:  # the high level decided
-                subgoals.append(obs["observation"][0, idx] + new_state[0][0, : len(idx)])
+                subgoals.append(model.subgoal_values(obs)[0, :n_xy] + new_state[0][0, :n_xy])
             state = new_state
             obs, reward, done, info = env.step(action)
-            ret += float(reward[0])
+            ret, length = ret + float(reward[0]), length + 1
             start = done
             if done[0]:
                 success, dist = episode_outcome(info[0])
                 final_xy = np.asarray(info[0]["terminal_observation"]["achieved_goal"][:2])
-                return (success, dist, final_xy, np.asarray(subgoals).reshape(-1, 2), ret), obs
+                return (success, dist, final_xy, np.asarray(subgoals).reshape(-1, 2), ret, length), obs
+        warnings.warn(f"an evaluation episode reached the cap of {self._cap} steps without ending: scored on its "
+                      "last step (does the eval env end its episodes?)", stacklevel=2)
+        success, dist = episode_outcome(info[0])
+        final_xy = np.asarray(obs["achieved_goal"][0, :2])
+        return (success, dist, final_xy, np.asarray(subgoals).reshape(-1, 2), ret, length), env.reset()
+
+    def _model_obs(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray] | np.ndarray:
+        """The observation as the model takes it: flattened (as gymnasium's ``FlattenObservation`` does) for a
+        flat model trained on flattened observations (sb3-contrib's CrossQ has no Dict policy)."""
+        space = self.eval_env.observation_space
+        if isinstance(space, spaces.Dict) and isinstance(self.model.observation_space, spaces.Box):
+            return np.stack([spaces.flatten(space, {k: v[i] for k, v in obs.items()}) for i in range(self.eval_env.num_envs)])
+        return obs
 
     def evaluate(self) -> float:
         """Run the evaluation now; returns the success rate."""
@@ -172,8 +236,9 @@ class HierarchyEvalCallback(BaseCallback):
         rate = float(successes.mean())
         for key, value in (("timesteps", self.num_timesteps), ("successes", successes), ("final_distance", distances),
                            ("final_xy", np.stack([r[2] for r in runs])), ("subgoals_xy", subgoals),
-                           ("returns", np.array([r[4] for r in runs]))):
+                           ("results", np.array([r[4] for r in runs])), ("ep_lengths", np.array([r[5] for r in runs]))):
             self.results[key].append(value)
+        self.last_success_rate = rate
         self.logger.record("eval/success_rate", rate)
         self.logger.record("eval/mean_final_distance", float(np.nanmean(distances)))
         self.logger.record("eval/mean_reward", float(np.mean([r[4] for r in runs])))
@@ -183,6 +248,7 @@ class HierarchyEvalCallback(BaseCallback):
                 name = goal_label(goal)
                 self.logger.record(f"eval/success_rate_{name}", float(successes[i * n : (i + 1) * n].mean()))
                 self.logger.record(f"eval/mean_final_distance_{name}", float(np.nanmean(distances[i * n : (i + 1) * n])))
+        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")  # as SB3's EvalCallback
         self.logger.dump(self.num_timesteps)
         if self.verbose:
             print(f"eval at {self.num_timesteps} steps: success {rate:.2f}, final distance {np.nanmean(distances):.2f}")
@@ -205,7 +271,8 @@ class HierarchyEvalCallback(BaseCallback):
             final_distance=np.array(self.results["final_distance"]),
             final_xy=np.array(self.results["final_xy"]),
             subgoals_xy=subgoals,
-            returns=np.array(self.results["returns"]),
+            results=np.array(self.results["results"]),
+            ep_lengths=np.array(self.results["ep_lengths"]),
             **({} if self.eval_goals is None else {"goals": self.eval_goals}),
         )
         os.replace(tmp, path)
@@ -278,3 +345,55 @@ class TemperatureCallback(BaseCallback):
             if entropy is not None:
                 self.logger.record(f"temperature/{level}_entropy", entropy)
         return True
+
+
+class StatusLineCallback(BaseCallback):
+    """Every ``every`` env steps, print one line: steps done (of the run's total), steps/s since the previous
+    line, and the latest evaluation's success rate (from ``eval_callback``, when given and it has evaluated).
+
+    For runs whose output is no terminal (logs, ``make demo`` piped); a terminal gets SB3's progress bar.
+    """
+
+    def __init__(self, every: int = 10_000, eval_callback: HierarchyEvalCallback | None = None, file: TextIO | None = None,
+                 verbose: int = 0) -> None:
+        super().__init__(verbose)
+        if every < 1:
+            raise ValueError(f"every must be >= 1, got {every}")
+        self.every, self.eval_callback, self.file = int(every), eval_callback, file
+        self._next, self._last_step, self._last_time = 0, 0, 0.0
+
+    def _on_training_start(self) -> None:
+        self._last_step, self._last_time = self.num_timesteps, time.perf_counter()
+        self._next = (self.num_timesteps // self.every + 1) * self.every
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self._next:
+            self.print_status()
+            self._next = (self.num_timesteps // self.every + 1) * self.every
+        return True
+
+    def status(self) -> str:
+        """The status line for now."""
+        now = time.perf_counter()
+        rate = (self.num_timesteps - self._last_step) / max(now - self._last_time, 1e-9)
+        total = getattr(self.model, "_total_timesteps", None)
+        success = None if self.eval_callback is None else self.eval_callback.last_success_rate
+        return (f"steps {self.num_timesteps}" + (f"/{total}" if total else "") + f" | {rate:.0f} steps/s | last success "
+                + ("-" if success is None else f"{success:.2f}"))
+
+    def print_status(self) -> None:
+        print(self.status(), file=self.file or sys.stdout, flush=True)
+        self._last_step, self._last_time = self.num_timesteps, time.perf_counter()
+
+
+__all__ = [
+    "SUCCESS_KEYS",
+    "HierarchyCheckpointCallback",
+    "HierarchyEvalCallback",
+    "KLDivergenceCallback",
+    "StatusLineCallback",
+    "TemperatureCallback",
+    "episode_outcome",
+    "goal_label",
+    "success_key",
+]

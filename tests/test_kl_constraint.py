@@ -181,8 +181,8 @@ def test_cli_flags_reach_the_model_and_the_run_label(tmp_path):
 
 
 @pytest.mark.parametrize("argv, match", [
-    (["flat-sac", "--low-kl-coef", "1"], "--low-kl-coef: options of the HierarchicalSAC low level"),
-    (["flat-sac", "--low-ent-coef", "auto"], "--low-ent-coef: options"),
+    (["flat-sac", "--low-kl-coef", "1"], "--low-kl-coef is for HierarchicalSAC"),
+    (["flat-sac", "--low-ent-coef", "auto"], "--low-ent-coef is for HierarchicalSAC"),
     (["train", "--low-kl-coef", "-2"], "kl_coef must be a non-negative"),
     (["train", "--low-kl-coef", "1", "--low-kl-target", "0.1"], "alternatives"),
 ])
