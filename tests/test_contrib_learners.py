@@ -457,3 +457,34 @@ def test_net_arch_dict_sizes_crossq_and_tqc_actors_and_critics(tmp_path):
                         **{**TOY_KW, "policy_kwargs": dict(net_arch=[8], low_net_arch=dict(pi=[8], qf=[8]))})
     with pytest.raises(ValueError, match="sets 'actor_net_arch', which HierarchicalSAC sets"):
         HierarchicalSAC("GoalMlp", toy, low_learner="tqc", low_learner_kwargs=dict(actor_net_arch=[4]), **TOY_KW)
+
+
+def _constrained_kl(learner, batch: LevelBatch) -> float:
+    """The constraint's KL of one update: between the acting policy just before the actor step and just after."""
+    th.manual_seed(1)
+    return float(learner.update(batch)["kl"])
+
+
+@pytest.mark.parametrize("make", [lambda **kw: _crossq(policy_delay=1, **kw), _tqc], ids=["crossq", "tqc"])
+def test_kl_constraint_shortens_crossq_and_tqc_actor_steps(make):
+    """The low level's KL constraint acts on CrossQ's and TQC's actor steps as on SAC's: a larger soft
+    coefficient gives a smaller KL per actor step, and a hard target's first step lands on the target. (For
+    CrossQ this is the KL of the weights' step: the BatchRenorm running statistics that the update's forward
+    pass moves change the acting policy too, and no step length controls them.)"""
+    batch = _batch(seed=4)
+    kls = []
+    for coef in (1e-9, 10.0, 1e6):  # the gain per KL of these actors' steps is ~1e3-1e4: coefficients to match
+        th.manual_seed(0)
+        kls.append(_constrained_kl(make(kl_coef=coef), batch))
+    assert kls[0] > kls[1] > kls[2] and kls[2] < 1e-2 * kls[0], kls
+    th.manual_seed(0)
+    assert _constrained_kl(make(kl_target=kls[0] / 4), batch) == pytest.approx(kls[0] / 4, rel=0.05)
+
+
+def test_crossq_kl_constraint_is_taken_on_the_delayed_actor_updates():
+    learner = _crossq(kl_coef=1.0)  # policy_delay 3: the actor moves on every third update
+    outs = []
+    for i in range(6):
+        th.manual_seed(i)
+        outs.append(learner.update(_batch(seed=i)))
+    assert [("kl" in o) for o in outs] == [False, False, True, False, False, True]
