@@ -1,14 +1,29 @@
 """Does the hierarchy learn the point maze? Trains variants side by side and prints success figures.
 
     python benchmarks/point_maze_learning.py --variants hiro shiro-hl-learned --seeds 0 --timesteps 40000
+    python benchmarks/point_maze_learning.py --variants shiro-bl-learned --low-kl-target 1e-4 --out runs/kl_hard
+    python benchmarks/point_maze_learning.py --study kl-constraint --seeds 0 1 2 --out runs/kl_study
+    python benchmarks/point_maze_learning.py --report runs/kl_study          # the table of finished runs only
     python benchmarks/point_maze_learning.py --variants shiro-hl-learned shiro-hl-learned+low=crossq \
         shiro-hl-learned+low=tqc tqc crossq --seeds 0 1 2 --timesteps 60000 --workers 1 --out runs/bench_point_maze_kinds
 
 Runs through ``sb3-shiro ablate`` (resumable: finished runs are not rerun), one worker process and
-one torch thread per run; ``--variants`` takes the CLI's names (presets, ``PRESET+low=KIND``, flat baselines).
-Evaluation is the paper's protocol on the fixed goal (0, 16): deterministic episodes, success = distance < 5
-on the last step. Prints one line per run, then one per variant as a Markdown table row: steps to 50% and to
-80% success (mean and min-max over the seeds that reach it, and how many do), final success per seed.
+one torch thread per run; ``--variants`` takes the CLI's names (presets, ``PRESET+low=KIND``, flat
+baselines). Evaluation is the paper's protocol (deterministic episodes, success = distance
+< 5 on the last step) on ``ablate``'s evaluation goals, for the point maze HIRO's three AntMaze goals
+(16, 0), (16, 16) and (0, 16); the success rate is over all of their episodes. Prints one line per run, then
+one per setting, then a Markdown table: steps to 50% and to 80% success (mean and min-max over the seeds that
+reach it, and how many do), final success per seed.
+
+``--study kl-constraint`` is the low-level KL constraint's study (README, Results): ``shiro-ll-learned``
+and ``shiro-bl-learned`` unconstrained, with the soft coefficient and with the hard target, and ``shiro-bl``
+at the low-level temperature 1.0 with and without the target; one sub-folder of ``--out`` per setting.
+The table's KL columns are means over the last quarter of each run's log rows: ``probe``, the KL across
+one actor update on the fixed probe batch every ``kl_interval`` updates, in every run (``KL(old || new)``;
+``train/low_kl``, or ``train/low_kl_probe`` under a constraint), and ``update``, the constraint's KL of
+every actor update on its batch (``KL(new || old)``, ``train/low_kl``; constrained runs only). The two
+directions agree to second order in the step; the batch's KL is the larger, since the actor moves most on
+the states it trains on.
 """
 
 from __future__ import annotations
@@ -17,13 +32,101 @@ import argparse
 import json
 import os
 import time
+from collections import defaultdict
 
 import numpy as np
+
+#: the soft coefficient and the hard target of the study: the sweep's picks (benchmarks/README.md)
+STUDY_KL_COEF = 1.0
+STUDY_KL_TARGET = 1e-4
+
+
+def kl_study(coef: float, target: float) -> list[tuple[str, list[str], list[str]]]:
+    """The KL-constraint study's settings: (sub-folder, variants, extra ``ablate`` flags)."""
+    learned = ["shiro-ll-learned", "shiro-bl-learned"]
+    return [
+        ("unconstrained", learned, []),
+        ("soft", learned, ["--low-kl-coef", repr(coef)]),
+        ("hard", learned, ["--low-kl-target", repr(target)]),
+        ("alpha_low_1", ["shiro-bl"], ["--low-ent-coef", "1.0"]),
+        ("alpha_low_1_hard", ["shiro-bl"], ["--low-ent-coef", "1.0", "--low-kl-target", repr(target)]),
+    ]
 
 
 def first_reach(steps: np.ndarray, rate: np.ndarray, level: float) -> float:
     hit = np.flatnonzero(rate >= level)
     return float(steps[hit[0]]) if len(hit) else float("nan")
+
+
+def late_mean(columns: dict[str, np.ndarray], key: str) -> float:
+    """Mean of a ``progress.csv`` column over the last quarter of the rows that have it (NaN: none)."""
+    values = columns.get(key)
+    if values is None or not np.isfinite(values).any():
+        return float("nan")
+    values = values[np.isfinite(values)]
+    return float(values[-max(1, len(values) // 4):].mean())
+
+
+def late_kls(run_dir: str, constrained: bool) -> tuple[float, float]:
+    """The run's late (probe KL, per-update KL); the second is NaN without a constraint."""
+    from sb3_shiro.plotting import read_progress
+
+    path = os.path.join(run_dir, "progress.csv")
+    columns = read_progress(path) if os.path.exists(path) else {}
+    if constrained:
+        return late_mean(columns, "train/low_kl_probe"), late_mean(columns, "train/low_kl")
+    return late_mean(columns, "train/low_kl"), float("nan")
+
+
+def finished_runs(dirs: list[str]) -> list[dict]:
+    """Every finished run (``done.json`` beside ``config.json`` and ``evaluations.npz``) under ``dirs``."""
+    from sb3_shiro.plotting import run_label
+
+    runs = []
+    for top in dirs:
+        for root, _, files in os.walk(top):
+            if {"done.json", "config.json", "evaluations.npz"} <= set(files):
+                with open(os.path.join(root, "config.json")) as f:
+                    cfg = json.load(f)
+                with open(os.path.join(root, "done.json")) as f:
+                    secs = json.load(f)["seconds"]
+                data = np.load(os.path.join(root, "evaluations.npz"))
+                probe, update = late_kls(root, bool(cfg.get("low_kl_coef")) or cfg.get("low_kl_target") is not None)
+                runs.append(dict(label=run_label(cfg), seed=cfg["seed"], steps=data["timesteps"],
+                                 rate=data["successes"].mean(axis=1), probe_kl=probe, update_kl=update, seconds=secs))
+    return sorted(runs, key=lambda r: (r["label"], r["seed"]))
+
+
+def print_table(runs: list[dict]) -> None:
+    """One row per run, then one per setting: steps to 80% (mean over the seeds that got there), final success."""
+    print(f"{'run':<44} {'seed':>4} {'first 50%':>10} {'first 80%':>10} {'final':>6} {'best':>6} "
+          f"{'KL probe':>9} {'KL update':>9} {'run s':>6}")
+    groups: dict[str, list[dict]] = defaultdict(list)
+    for r in runs:
+        groups[r["label"]].append(r)
+        print(f"{r['label']:<44} {r['seed']:>4} {first_reach(r['steps'], r['rate'], 0.5):>10.0f} "
+              f"{first_reach(r['steps'], r['rate'], 0.8):>10.0f} {r['rate'][-1]:>6.2f} {r['rate'].max():>6.2f} "
+              f"{r['probe_kl']:>9.2e} {r['update_kl']:>9.2e} {r['seconds']:>6.0f}")
+    print(f"\n{'setting':<44} {'seeds':>5} {'to 80%: mean':>13} {'reached':>8} {'final: mean':>12} {'KL probe':>9} {'KL update':>9}")
+    for label, members in groups.items():
+        reach = np.array([first_reach(r["steps"], r["rate"], 0.8) for r in members])
+        hit = reach[np.isfinite(reach)]
+        mean_reach = f"{hit.mean():.0f}" if len(hit) else "never"
+        kls = [finite_mean([r[key] for r in members]) for key in ("probe_kl", "update_kl")]
+        print(f"{label:<44} {len(members):>5} {mean_reach:>13} {len(hit):>5}/{len(members):<2} "
+              f"{np.mean([r['rate'][-1] for r in members]):>12.2f} {kls[0]:>9.2e} {kls[1]:>9.2e}")
+    print("\n| setting | steps to 50% success: mean (min-max) | steps to 80% | final success | run time per seed |")
+    print("| --- | --- | --- | --- | --- |")
+    for label, members in groups.items():
+        finals = ", ".join(f"{r['rate'][-1]:.2f}" for r in members)
+        reach = [[first_reach(r["steps"], r["rate"], level) for r in members] for level in (0.5, 0.8)]
+        print(f"| {label} | {spread(reach[0])} | {spread(reach[1])} | {finals} | "
+              f"{np.mean([r['seconds'] for r in members]) / 60:.1f} min |")
+
+
+def finite_mean(values: list[float]) -> float:
+    values = np.asarray(values, dtype=float)
+    return float(values[np.isfinite(values)].mean()) if np.isfinite(values).any() else float("nan")
 
 
 def spread(values: list[float]) -> str:
@@ -44,34 +147,40 @@ def main() -> None:
     parser.add_argument("--net-arch", type=int, nargs="+", default=[64, 64])
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--out", default="runs/bench_point_maze")
+    parser.add_argument("--low-ent-coef", default=None, help="passed to ablate (the low level's SAC temperature)")
+    parser.add_argument("--low-kl-coef", type=float, default=None, help="passed to ablate (soft KL constraint)")
+    parser.add_argument("--low-kl-target", type=float, default=None, help="passed to ablate (hard KL constraint)")
+    parser.add_argument("--study", choices=["kl-constraint"], default=None,
+                        help="run a predefined study instead of --variants (one sub-folder of --out per setting)")
+    parser.add_argument("--study-kl-coef", type=float, default=STUDY_KL_COEF, help="the study's soft coefficient")
+    parser.add_argument("--study-kl-target", type=float, default=STUDY_KL_TARGET, help="the study's hard target")
+    parser.add_argument("--report", nargs="+", default=None, metavar="DIR",
+                        help="train nothing: print the table of the finished runs under these folders")
     args = parser.parse_args()
+    if args.report:
+        print_table(finished_runs(args.report))
+        return
 
     from sb3_shiro.cli import build_parser, cmd_ablate, grid_runs
 
-    argv = ["ablate", "--envs", "ShiroPointMaze-v0", "--variants", *args.variants, "--seeds", *map(str, args.seeds),
-            "--timesteps", str(args.timesteps), "--eval-freq", str(args.eval_freq), "--net-arch", *map(str, args.net_arch),
-            "--workers", str(args.workers), "--log-dir", args.out]
-    grid = build_parser().parse_args(argv)
-    start = time.time()
-    cmd_ablate(grid)
-    print(f"\ngrid of {len(grid_runs(grid))} runs done in {time.time() - start:.0f} s wall ({args.workers} workers)\n")
-    print(f"{'variant':<30} {'seed':>4} {'first 50%':>10} {'first 80%':>10} {'final':>6} {'best':>6} {'run s':>6}")
-    rows: dict[str, list[tuple[float, float, float, float]]] = {}
-    for run in grid_runs(grid):
-        data = np.load(os.path.join(run["log_dir"], "evaluations.npz"))
-        with open(os.path.join(run["log_dir"], "done.json")) as f:
-            secs = json.load(f)["seconds"]
-        steps, rate = data["timesteps"], data["successes"].mean(axis=1)
-        reach = first_reach(steps, rate, 0.5), first_reach(steps, rate, 0.8)
-        rows.setdefault(run["variant"], []).append((*reach, float(rate[-1]), secs))
-        print(f"{run['variant']:<30} {run['seed']:>4} {reach[0]:>10.0f} {reach[1]:>10.0f} "
-              f"{rate[-1]:>6.2f} {rate.max():>6.2f} {secs:>6.0f}")
-    print("\n| variant | steps to 50% success: mean (min-max) | steps to 80% | final success | run time per seed |")
-    print("| --- | --- | --- | --- | --- |")
-    for variant, seeds in rows.items():
-        finals = ", ".join(f"{r[2]:.2f}" for r in seeds)
-        print(f"| {variant} | {spread([r[0] for r in seeds])} | {spread([r[1] for r in seeds])} | {finals} | "
-              f"{np.mean([r[3] for r in seeds]) / 60:.1f} min |")
+    if args.study:
+        settings = [(os.path.join(args.out, name), variants, flags)
+                    for name, variants, flags in kl_study(args.study_kl_coef, args.study_kl_target)]
+    else:
+        flags = [token for flag, value in (("--low-ent-coef", args.low_ent_coef), ("--low-kl-coef", args.low_kl_coef),
+                                           ("--low-kl-target", args.low_kl_target)) if value is not None
+                 for token in (flag, str(value))]
+        settings = [(args.out, args.variants, flags)]
+    start, n_runs = time.time(), 0
+    for out, variants, flags in settings:
+        argv = ["ablate", "--envs", "ShiroPointMaze-v0", "--variants", *variants, "--seeds", *map(str, args.seeds),
+                "--timesteps", str(args.timesteps), "--eval-freq", str(args.eval_freq), "--net-arch", *map(str, args.net_arch),
+                "--workers", str(args.workers), "--log-dir", out, *flags]
+        grid = build_parser().parse_args(argv)
+        cmd_ablate(grid)
+        n_runs += len(grid_runs(grid))
+    print(f"\n{n_runs} runs done in {time.time() - start:.0f} s wall ({args.workers} workers)\n")
+    print_table(finished_runs([out for out, _, _ in settings]))
 
 
 if __name__ == "__main__":

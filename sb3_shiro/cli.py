@@ -136,7 +136,8 @@ def build_model(config: dict[str, Any], env):
     preset, learners = parse_variant(variant)
     subgoal = {k: config[k] for k in ("subgoal_key", "subgoal_indices", "subgoal_limits") if config.get(k) is not None}
     return HierarchicalSAC("GoalMlp", env, variant=preset, low_zero_xy=config.get("low_zero_xy", False),
-                           **learners, **subgoal, **common)
+                           low_ent_coef=config.get("low_ent_coef"), low_kl_coef=config.get("low_kl_coef", 0.0),
+                           low_kl_target=config.get("low_kl_target"), **learners, **subgoal, **common)
 
 
 def resolve_eval_goals(flat: Sequence[float] | None, eval_env) -> list[list[float]] | None:
@@ -399,7 +400,28 @@ def _run_config(args: argparse.Namespace, env: str, variant: str, seed: int, log
                 checkpoint_every=0 if variant in FLAT_BASELINES else args.checkpoint_every,
                 keep_checkpoints=args.keep_checkpoints, eval_goals=args.eval_goals, low_zero_xy=args.low_zero_xy,
                 subgoal_key=args.subgoal_key, subgoal_indices=args.subgoal_indices, subgoal_limits=args.subgoal_limits,
+                low_ent_coef=args.low_ent_coef, low_kl_coef=args.low_kl_coef, low_kl_target=args.low_kl_target,
                 status_every=getattr(args, "status_every", 0))
+
+
+def check_low_level_options(args: argparse.Namespace, variants: Sequence[str]) -> None:
+    """The low-level and subgoal options make sense (before any run folder is written) and are refused for the
+    flat baselines, which have no low level and no subgoals."""
+    from sb3_shiro.common.learners import check_kl_options
+
+    try:
+        check_kl_options(args.low_kl_coef, args.low_kl_target, 1.0)
+    except ValueError as err:
+        raise SystemExit(f"--low-kl-coef / --low-kl-target: {err}") from None
+    given = [flag for flag, on in (("--low-zero-xy", args.low_zero_xy), ("--low-ent-coef", args.low_ent_coef is not None),
+                                   ("--low-kl-coef", args.low_kl_coef != 0), ("--low-kl-target", args.low_kl_target is not None),
+                                   ("--subgoal-key", getattr(args, "subgoal_key", None)),
+                                   ("--subgoal-indices", getattr(args, "subgoal_indices", None)),
+                                   ("--subgoal-limits", getattr(args, "subgoal_limits", None))) if on]
+    flat = [v for v in variants if v in FLAT_BASELINES]
+    if given and flat:
+        raise SystemExit(f"{', '.join(given)} is for HierarchicalSAC variants (the flat {flat[0]} baseline has no "
+                         "low level and no subgoals)")
 
 
 def _resume_config(args: argparse.Namespace) -> dict[str, Any]:
@@ -432,11 +454,7 @@ def cmd_train(args: argparse.Namespace) -> None:
         if args.variant in FLAT_BASELINES:
             if args.checkpoint_every:
                 raise SystemExit(f"--checkpoint-every is for HierarchicalSAC variants, not the flat {args.variant} baseline")
-            given = [flag for flag, value in (("--low-zero-xy", args.low_zero_xy), ("--subgoal-key", args.subgoal_key),
-                                              ("--subgoal-indices", args.subgoal_indices),
-                                              ("--subgoal-limits", args.subgoal_limits)) if value]
-            if given:
-                raise SystemExit(f"{given[0]} is for HierarchicalSAC variants (the flat {args.variant} baseline has no subgoals)")
+        check_low_level_options(args, [args.variant])
         train_run(_run_config(args, args.env, args.variant, args.seed, args.log_dir))
     except RunLocked as err:
         raise SystemExit(str(err)) from None
@@ -495,6 +513,7 @@ def cmd_ablate(args: argparse.Namespace) -> list[str]:
     """Run the grid, skipping finished runs (their folder has ``done.json``) and resuming interrupted
     ones from their latest checkpoint; returns the folders run."""
     check_choices(args.envs, args.variants)
+    check_low_level_options(args, args.variants)
     runs = grid_runs(args)
     todo = [r for r in runs if not os.path.exists(os.path.join(r["log_dir"], DONE_FILE))]
     print(f"{len(runs)} runs in the grid, {len(runs) - len(todo)} finished, {len(todo)} to run ({args.backend})", flush=True)
@@ -549,6 +568,12 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
                         "(HIRO's three AntMaze goals for the U-mazes)")
     p.add_argument("--low-zero-xy", action="store_true",
                    help="zero x, y in the low level's input, as HIRO's official code does (default: it sees them)")
+    p.add_argument("--low-ent-coef", type=_ent_coef_arg, default=None, metavar="ALPHA",
+                   help="the low level's SAC temperature: a number (constant), 'auto' or 'auto_<init>' (default: the variant's)")
+    p.add_argument("--low-kl-coef", type=float, default=0.0, metavar="C",
+                   help="soft KL constraint: each low-level actor step minimises its loss plus C * KL(pi_new || pi_old) (0: off)")
+    p.add_argument("--low-kl-target", type=float, default=None, metavar="EPS",
+                   help="hard KL constraint: a learned multiplier holds the mean KL per low-level actor update at or below EPS")
     p.add_argument("--subgoal-key", choices=("observation", "achieved_goal"), default=None,
                    help="observation key the subgoal dims index into (default: observation; achieved_goal for "
                         "gymnasium-robotics' mazes)")
@@ -562,6 +587,17 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--checkpoint-every", type=int, default=0,
                    help="env steps between checkpoints (model, buffers, random states; 0: none)")
     p.add_argument("--keep-checkpoints", type=int, default=3, help="complete checkpoints kept per run")
+
+
+def _ent_coef_arg(text: str) -> float | str:
+    """A temperature as ``HierarchicalSAC`` takes it: a float, or ``auto`` / ``auto_<init>`` kept as text."""
+    from sb3_shiro.common.learners import parse_ent_coef
+
+    try:
+        _, learned = parse_ent_coef(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    return text if learned else float(text)
 
 
 def _add_train_options(t: argparse.ArgumentParser, command: str) -> None:

@@ -34,7 +34,7 @@ from sb3_contrib.common.utils import quantile_huber_loss
 from stable_baselines3.common.torch_layers import create_mlp
 from torch import nn
 
-from sb3_shiro.common.learners import LevelBatch, SACLearner, make_adam
+from sb3_shiro.common.learners import DEFAULT_KL_MULTIPLIER_LR, LevelBatch, SACLearner, make_adam
 from sb3_shiro.common.networks import EnsembleCritic, SquashedGaussianActor, eval_mode, polyak_update_
 
 
@@ -125,6 +125,9 @@ class CrossQLearner(SACLearner):
         renorm_warmup_steps: int = 100_000,
         adam_betas: Sequence[float] = (0.5, 0.999),
         actor_net_arch: Sequence[int] | None = None,
+        kl_coef: float = 0.0,
+        kl_target: float | None = None,
+        kl_multiplier_lr: float = DEFAULT_KL_MULTIPLIER_LR,
     ) -> None:
         # read by the building blocks that the base classes' __init__ calls
         self.policy_delay = _check_positive_int("policy_delay", policy_delay)
@@ -141,7 +144,8 @@ class CrossQLearner(SACLearner):
         self.norm = partial(BatchRenorm1d, momentum=float(batch_norm_momentum), eps=float(batch_norm_eps), warmup_steps=warmup)
         # tau is unused: sb3-contrib's CrossQ sets it to 1.0, as there is no target network
         super().__init__(obs_dim, action_dim, net_arch, gamma, 1.0, actor_lr, critic_lr, ent_coef, target_entropy,
-                         ent_coef_lr, n_critics, critic_loss, activation_fn, actor_net_arch)
+                         ent_coef_lr, n_critics, critic_loss, activation_fn, actor_net_arch,
+                         kl_coef=kl_coef, kl_target=kl_target, kl_multiplier_lr=kl_multiplier_lr)
         self._actor_norms = tuple(m for m in self.actor.modules() if isinstance(m, BatchRenorm))
         self._critic_norms = tuple(m for m in self.critic.modules() if isinstance(m, BatchRenorm))
 
@@ -187,7 +191,7 @@ class CrossQLearner(SACLearner):
             with frozen(self.critic):  # the actor's loss reaches the actions, not the critic's weights
                 q_pi = self.critic(batch.obs, actions_pi).min(0).values
             actor_loss = (ent_coef * log_prob - q_pi).mean()
-            self._actor_step(actor_loss)
+            out.update(self._actor_step(actor_loss, batch.obs))
             out["actor_loss"] = actor_loss.detach()
             out["entropy"] = -log_prob.detach().mean()
         return out
@@ -231,6 +235,9 @@ class TQCLearner(SACLearner):
         n_quantiles: int = 25,
         top_quantiles_to_drop_per_net: int = 2,
         actor_net_arch: Sequence[int] | None = None,
+        kl_coef: float = 0.0,
+        kl_target: float | None = None,
+        kl_multiplier_lr: float = DEFAULT_KL_MULTIPLIER_LR,
     ) -> None:
         self.n_quantiles = _check_positive_int("n_quantiles", n_quantiles)
         drop = _check_positive_int("top_quantiles_to_drop_per_net", top_quantiles_to_drop_per_net, minimum=0)
@@ -239,7 +246,8 @@ class TQCLearner(SACLearner):
                              "the target needs at least one quantile per critic")
         self.top_quantiles_to_drop_per_net = drop
         super().__init__(obs_dim, action_dim, net_arch, gamma, tau, actor_lr, critic_lr, ent_coef, target_entropy,
-                         ent_coef_lr, n_critics, "quantile_huber", activation_fn, actor_net_arch)
+                         ent_coef_lr, n_critics, "quantile_huber", activation_fn, actor_net_arch,
+                         kl_coef=kl_coef, kl_target=kl_target, kl_multiplier_lr=kl_multiplier_lr)
         self.n_target_quantiles = (self.n_quantiles - drop) * n_critics
 
     def _make_critic(self, obs_dim, action_dim, net_arch, n_critics, activation_fn) -> nn.Module:
@@ -264,7 +272,7 @@ class TQCLearner(SACLearner):
 
         q_pi = self.critic(batch.obs, actions_pi, detach_params=True).mean(dim=(0, 2))
         actor_loss = (ent_coef * log_prob - q_pi).mean()
-        self._actor_step(actor_loss)
+        out.update(self._actor_step(actor_loss, batch.obs))
         out["actor_loss"] = actor_loss.detach()
         out["entropy"] = -log_prob.detach().mean()
         polyak_update_(self.critic_target, self.critic, self.tau)

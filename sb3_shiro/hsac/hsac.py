@@ -35,7 +35,14 @@ from stable_baselines3.common.utils import FloatSchedule
 from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
 
 from sb3_shiro.common.env_checks import ObservationShapeCheck, check_vec_observation
-from sb3_shiro.common.learners import LEARNER_KINDS, LevelBatch, learner_class, learner_family
+from sb3_shiro.common.learners import (
+    DEFAULT_KL_MULTIPLIER_LR,
+    LEARNER_KINDS,
+    LevelBatch,
+    check_kl_options,
+    learner_class,
+    learner_family,
+)
 from sb3_shiro.hsac.buffers import HighLevelBuffer, LowLevelBuffer, check_env_step, check_intrinsic_reward
 from sb3_shiro.hsac.correction import relabel_subgoals, resolve_fitness, resolve_precision
 from sb3_shiro.hsac.policies import SUBGOAL_KEYS, GoalMlpPolicy, HighLevelPolicy, LowLevelPolicy, as_rows
@@ -65,7 +72,7 @@ _HIERARCHY_CRITIC_KINDS = ("sac", "td3")
 #: learner arguments that HierarchicalSAC sets from its own keywords (not through ``{level}_learner_kwargs``)
 _HIERARCHY_SET = ("obs_dim", "action_dim", "net_arch", "actor_net_arch", "gamma", "tau", "actor_lr", "critic_lr", "activation_fn",
                   "ent_coef", "target_entropy", "ent_coef_lr", "half_range", "noise_std", "target_noise",
-                  "target_noise_clip")
+                  "target_noise_clip", "kl_coef", "kl_target", "kl_multiplier_lr")
 
 HierarchyState = tuple[np.ndarray, np.ndarray, np.ndarray]
 
@@ -132,7 +139,15 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         as HIRO's official code does (``ZERO_OBS``); off by default, as in SHIRO's code. The subgoal input,
         the intrinsic reward and the correction's goal drift still use the real x, y. Refused with
         ``subgoal_key="achieved_goal"``: the subgoal dims are then not part of the low level's observation
-    :param kl_interval: measure the low-level KL across one actor update every this many actor updates (0: never)
+    :param low_kl_coef: soft KL constraint on the low level: each actor step minimises its objective plus
+        ``low_kl_coef * E_s[KL(pi_new || pi_old)]`` on the batch states (0: off; see ``KLConstraint``)
+    :param low_kl_target: hard KL constraint on the low level: the mean KL per actor update is held at or below
+        this epsilon by a learned Lagrange multiplier, and no single update exceeds 2 epsilon (None: off)
+    :param low_kl_multiplier_lr: Adam learning rate of that multiplier's log (it starts where the first actor
+        update's KL meets the target)
+    :param kl_interval: measure the low-level KL across one actor update every this many actor updates (0: never);
+        under a KL constraint it is logged as ``train/low_kl_probe``, and ``train/low_kl`` is the KL of every
+        actor update on its batch
     :param kl_probe_size: size of the fixed probe batch for the KL
     :param flush_denormal: flush subnormal floats to zero while ``learn`` runs (restored afterwards), where
         the CPU supports it: Adam's running averages of dead ReLU units decay into the subnormal range,
@@ -190,6 +205,9 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         subgoal_limits: list[float] | None = None,
         subgoal_key: str = "observation",
         low_zero_xy: bool = False,
+        low_kl_coef: float = 0.0,
+        low_kl_target: float | None = None,
+        low_kl_multiplier_lr: float = DEFAULT_KL_MULTIPLIER_LR,
         kl_interval: int = 10,
         kl_probe_size: int = 256,
         flush_denormal: bool = True,
@@ -243,6 +261,9 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self.correction_fitness = correction_fitness
         self.correction_precision = correction_precision
         self.low_zero_xy = bool(low_zero_xy)
+        check_kl_options(low_kl_coef, low_kl_target, low_kl_multiplier_lr)
+        self.low_kl_coef, self.low_kl_target = float(low_kl_coef), None if low_kl_target is None else float(low_kl_target)
+        self.low_kl_multiplier_lr = float(low_kl_multiplier_lr)
         self.flush_denormal = bool(flush_denormal)
         self.kl_interval, self.kl_probe_size = int(kl_interval), int(kl_probe_size)
         for name in ("subgoal_freq", "high_train_freq", "high_gradient_steps", "n_candidates", "kl_probe_size", "batch_size"):
@@ -400,6 +421,11 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 policy_delay=self.policy_delay,
             )
         spec.update(learner_kwargs)
+        # the KL constraint is the low level's; models saved before it lack the attributes, and an
+        # unconstrained spec stays as it was
+        kl_coef, kl_target = getattr(self, "low_kl_coef", 0.0), getattr(self, "low_kl_target", None)
+        if level == "low" and (kl_coef > 0 or kl_target is not None):
+            spec.update(kl_coef=kl_coef, kl_target=kl_target, kl_multiplier_lr=self.low_kl_multiplier_lr)
         return spec
 
     def _low_zero_dims(self) -> list[int]:
@@ -692,7 +718,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         low = self.policy.low
         for _ in range(gradient_steps):
             batch = self.replay_buffer.sample(batch_size)
-            # KL across an update that changes the actor (TD3 changes it every policy_delay updates)
+            # KL across an update that changes the actor (TD3 changes it every policy_delay updates); under a
+            # KL constraint ``low_kl`` is the constraint's KL of every actor update, and this one ``low_kl_probe``
             measure_kl = self.kl_interval > 0 and low.updates_actor_next and low.actor_updates % self.kl_interval == 0
             if measure_kl:
                 if self._kl_probe is None:
@@ -704,7 +731,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             if measure_kl:
                 with th.no_grad():
                     kl = low.kl(before, low.policy_stats(self._kl_probe))
-                stats["low_kl"].append(kl)
+                stats["low_kl" if low.kl_constraint is None else "low_kl_probe"].append(kl)
             self._low_updates_since_high += 1
             if self._low_updates_since_high >= self.high_train_freq and self.high_replay_buffer.size() > 0:
                 self._low_updates_since_high -= self.high_train_freq
