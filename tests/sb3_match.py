@@ -117,4 +117,5 @@ def assert_logged(out, theirs, keys) -> None:
     logged = theirs.logger.name_to_value
     for ours_key, their_key in keys:
         assert ours_key in out, ours_key
-        assert float(out[ours_key]) == pytest.approx(logged[their_key], rel=1e-5, abs=1e-6), ours_key
+        ours_value, their_value = float(out[ours_key]), logged[their_key]
+        assert ours_value == pytest.approx(their_value, rel=1e-5, abs=1e-6), f"{ours_key}: ours {ours_value}, SB3 {their_value}"
