@@ -35,6 +35,7 @@ import sb3_shiro  # noqa: F401  (registers the env ids before the zoo validates 
 from sb3_shiro.common.learners import learner_family
 from sb3_shiro.envs import ENV_IDS
 from sb3_shiro.hsac import VARIANTS, HierarchicalSAC
+from sb3_shiro.hsac.hsac import LEVEL_KEYWORDS, resolve_levels
 
 #: rl_zoo3 key of the algorithm.
 ALGO_KEY = "hsac"
@@ -65,17 +66,8 @@ _SAMPLER_CONTEXT = threading.local()  # the hyperparameters of the study being o
 def _level_kinds(hyperparams: dict[str, Any]) -> dict[str, tuple[str, bool]]:
     """(learner kind, temperature learned?) per level, from the variant preset and explicit keywords."""
     variant = hyperparams.get("variant", sb3_shiro.DEFAULT_VARIANT)
-    if variant not in VARIANTS:
-        raise ValueError(f"variant {variant!r} unknown; choose one of {sorted(VARIANTS)}")
-    preset = dict(VARIANTS[variant])
-    explicit = ("high_learner", "low_learner", "high_ent_coef", "low_ent_coef")
-    preset.update({k: v for k, v in hyperparams.items() if k in explicit and v is not None})
-    kinds = {}
-    for level in ("high", "low"):
-        kind = preset[f"{level}_learner"]
-        ent = preset.get(f"{level}_ent_coef", "auto")
-        kinds[level] = (kind, isinstance(ent, str) and ent.startswith("auto"))
-    return kinds
+    levels = resolve_levels(variant, {k: hyperparams[k] for k in LEVEL_KEYWORDS if k in hyperparams})
+    return {level: (opts["kind"], str(opts.get("ent_coef", "")).startswith("auto")) for level, opts in levels.items()}
 
 
 def convert_hsac_params(sampled_params: dict[str, Any]) -> dict[str, Any]:

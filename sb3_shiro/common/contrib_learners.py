@@ -275,6 +275,6 @@ class TQCLearner(SACLearner):
         out.update(self._actor_step(actor_loss, batch.obs))
         out["actor_loss"] = actor_loss.detach()
         out["entropy"] = -log_prob.detach().mean()
-        polyak_update_(self.critic_target, self.critic, self.tau)
+        polyak_update_(self.critic.parameters(), self.critic_target.parameters(), self.tau)
         self.n_updates += 1
         return out

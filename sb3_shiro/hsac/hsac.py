@@ -74,6 +74,10 @@ _HIERARCHY_SET = ("obs_dim", "action_dim", "net_arch", "actor_net_arch", "gamma"
                   "ent_coef", "target_entropy", "ent_coef_lr", "half_range", "noise_std", "target_noise",
                   "target_noise_clip", "kl_coef", "kl_target", "kl_multiplier_lr")
 
+#: the per-level keywords of ``HierarchicalSAC`` that override its variant preset (``resolve_levels``)
+LEVEL_KEYWORDS = tuple(f"{level}_{name}" for level in ("high", "low")
+                       for name in ("learner", "learner_kwargs", "ent_coef", "target_entropy", "noise_std"))
+
 HierarchyState = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
@@ -273,8 +277,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             raise ValueError(f"n_candidates must be >= 2 (the stored subgoal and s_(t+c) - s_t), got {self.n_candidates}")
         if self.kl_interval < 0:
             raise ValueError(f"kl_interval must be >= 0, got {self.kl_interval}")
-        self.level_options = self._resolve_levels(
-            VARIANTS[variant],
+        self.level_options = resolve_levels(
+            variant,
             dict(
                 high_learner=high_learner, low_learner=low_learner, high_learner_kwargs=high_learner_kwargs,
                 low_learner_kwargs=low_learner_kwargs, high_ent_coef=high_ent_coef, low_ent_coef=low_ent_coef,
@@ -295,32 +299,6 @@ class HierarchicalSAC(OffPolicyAlgorithm):
 
     # ------------------------------------------------------------------------------------------
     # configuration
-    @staticmethod
-    def _resolve_levels(preset: dict[str, Any], explicit: dict[str, Any]) -> dict[str, dict[str, Any]]:
-        """Per-level learner options: the preset, overridden by explicit keywords, checked for sense."""
-        merged = dict(preset)
-        merged.update({k: v for k, v in explicit.items() if v is not None})
-        levels: dict[str, dict[str, Any]] = {}
-        for level in ("high", "low"):
-            kind = merged[f"{level}_learner"]
-            if kind not in LEARNER_KINDS:
-                raise ValueError(f"{level}_learner {kind!r} unknown; choose one of {LEARNER_KINDS}")
-            soft = learner_family(kind) == "sac"
-            for option in _TD3_ONLY if soft else _SAC_ONLY:
-                if explicit.get(f"{level}_{option}") is not None:
-                    target = "TD3 level" if soft else "SAC level (SAC, CrossQ or TQC)"
-                    raise ValueError(f"{level}_{option} applies to a {target}, but the {level} level is {_KIND_NAMES[kind]}")
-            opts: dict[str, Any] = {"kind": kind}
-            for option, default in (_SAC_DEFAULTS if soft else _TD3_DEFAULTS).items():
-                value = merged.get(f"{level}_{option}")
-                opts[option] = default if value is None else value
-            if f"{level}_learner_kwargs" in merged:
-                learner_kwargs = _checked_learner_kwargs(level, kind, merged[f"{level}_learner_kwargs"])
-                if learner_kwargs:
-                    opts["learner_kwargs"] = learner_kwargs
-            levels[level] = opts
-        return levels
-
     def _refuse_vec_normalize(self, env: GymEnv | None = None) -> None:
         """VecNormalize is refused (on ``env``, or on the model's own env)."""
         found = self._vec_normalize_env if env is None else (unwrap_vec_normalize(env) if isinstance(env, VecEnv) else None)
@@ -475,8 +453,6 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self._low_zero_np = np.asarray(self._low_zero_dims(), dtype=np.int64)
         self._sub_low_np = np.asarray(self.subgoal_low, dtype=np.float32)
         self._sub_high_np = np.asarray(self.subgoal_high, dtype=np.float32)
-        self._act_low_np = self.action_space.low.astype(np.float32)
-        self._act_high_np = self.action_space.high.astype(np.float32)
         self._reset_rollout_state()
         self._kl_probe: th.Tensor | None = None
         # counters survive ``load`` (restored into __dict__ before this runs)
@@ -531,12 +507,6 @@ class HierarchicalSAC(OffPolicyAlgorithm):
 
     # ------------------------------------------------------------------------------------------
     # rollouts
-    def _scale_action(self, action: np.ndarray) -> np.ndarray:
-        return 2.0 * (action - self._act_low_np) / (self._act_high_np - self._act_low_np) - 1.0
-
-    def _unscale_action(self, scaled: np.ndarray) -> np.ndarray:
-        return self._act_low_np + (scaled + 1.0) * 0.5 * (self._act_high_np - self._act_low_np)
-
     def _sample_action(
         self, learning_starts: int, action_noise: Any = None, n_envs: int = 1
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -567,7 +537,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 x = th.as_tensor(low_input, device=self.device)
                 scaled = self.policy.low.act(x, deterministic=False).cpu().numpy()
         self._last_low_input, self._last_obs_arr, self._last_state, self._last_sub = low_input, obs, state, sub
-        return self._unscale_action(scaled), scaled
+        return self.policy.unscale_actions(scaled), scaled
 
     def _np_state(self, observation: dict[str, np.ndarray], obs: np.ndarray) -> np.ndarray:
         """The high level's state rows (float32) of a dict observation whose ``observation`` rows are ``obs``."""
@@ -887,7 +857,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             *super()._excluded_save_params(),
             "high_replay_buffer", "actor_lr_schedule", "_kl_probe", "_subgoal", "_seg_len", "_seg_goal", "_seg_subgoal",
             "_seg_reward", "_seg_obs", "_seg_actions", "_last_low_input", "last_train_stats", "_sub_idx_np", "_sub_low_np", "_sub_high_np",
-            "_act_low_np", "_act_high_np", "_low_zero_np", "_last_obs_arr", "_progress_sums", "_last_state", "_last_sub",
+            "_low_zero_np", "_last_obs_arr", "_progress_sums", "_last_state", "_last_sub",
             "_subgoal_watch",
         ]
 
@@ -952,6 +922,39 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         low.to(self.device)
         high.to(self.device)
         self.replay_buffer, self.high_replay_buffer = low, high
+
+
+def resolve_levels(variant: str, explicit: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """Per-level learner options (``kind``, the kind's temperature or noise, ``learner_kwargs``): the
+    ``variant`` preset overridden by the explicit per-level keywords (``LEVEL_KEYWORDS``; None: the
+    preset's), checked for sense. The one merge of presets and keywords: the zoo bridge uses it too."""
+    if variant not in VARIANTS:
+        raise ValueError(f"variant {variant!r} unknown; choose one of {sorted(VARIANTS)}")
+    unknown = sorted(set(explicit) - set(LEVEL_KEYWORDS))
+    if unknown:
+        raise ValueError(f"not per-level keywords: {unknown}; they are {LEVEL_KEYWORDS}")
+    merged = dict(VARIANTS[variant])
+    merged.update({k: v for k, v in explicit.items() if v is not None})
+    levels: dict[str, dict[str, Any]] = {}
+    for level in ("high", "low"):
+        kind = merged[f"{level}_learner"]
+        if kind not in LEARNER_KINDS:
+            raise ValueError(f"{level}_learner {kind!r} unknown; choose one of {LEARNER_KINDS}")
+        soft = learner_family(kind) == "sac"
+        for option in _TD3_ONLY if soft else _SAC_ONLY:
+            if explicit.get(f"{level}_{option}") is not None:
+                target = "TD3 level" if soft else "SAC level (SAC, CrossQ or TQC)"
+                raise ValueError(f"{level}_{option} applies to a {target}, but the {level} level is {_KIND_NAMES[kind]}")
+        opts: dict[str, Any] = {"kind": kind}
+        for option, default in (_SAC_DEFAULTS if soft else _TD3_DEFAULTS).items():
+            value = merged.get(f"{level}_{option}")
+            opts[option] = default if value is None else value
+        if f"{level}_learner_kwargs" in merged:
+            learner_kwargs = _checked_learner_kwargs(level, kind, merged[f"{level}_learner_kwargs"])
+            if learner_kwargs:
+                opts["learner_kwargs"] = learner_kwargs
+        levels[level] = opts
+    return levels
 
 
 def _checked_learner_kwargs(level: str, kind: str, kwargs: Any) -> dict[str, Any]:

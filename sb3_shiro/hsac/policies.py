@@ -201,7 +201,9 @@ class GoalMlpPolicy(BasePolicy):
         return np.concatenate([observation, np.asarray(achieved_goal, dtype=observation.dtype)], axis=-1)
 
     def unscale_actions(self, scaled: np.ndarray) -> np.ndarray:
-        """Scaled low-level actions -> env actions, clipped to the action box (float32 throughout)."""
+        """Scaled low-level actions -> env actions, clipped to the action box (float32 throughout). SB3's
+        ``unscale_action`` is not used: it computes in the Box's dtype (float64 for some envs) and does not clip
+        the rounding overshoot at the box's edges."""
         actions = self.act_low_np + (scaled + 1.0) * 0.5 * (self.act_high_np - self.act_low_np)
         return np.clip(actions, self.act_low_np, self.act_high_np)
 

@@ -1,0 +1,81 @@
+"""Fingerprints of fixed-seed training runs: a refactor that leaves the numerics unchanged leaves them equal.
+
+    python scripts/param_fingerprint.py --out before.json        # on the old commit
+    python scripts/param_fingerprint.py --compare before.json    # on the new one: exits 1 on any difference
+
+Each variant (the seven presets, and a CrossQ and a TQC low level) trains on ShiroPointMaze-v0 for
+``--steps`` env steps from seed 3 with small nets; the fingerprint is a SHA-256 of every parameter, buffer
+and optimiser state of both levels, in a fixed order.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+
+import numpy as np
+import torch as th
+
+import sb3_shiro  # noqa: F401  (registers the envs)
+from sb3_shiro import HierarchicalSAC
+from sb3_shiro.cli import parse_variant
+from sb3_shiro.hsac.hsac import VARIANTS
+
+VARIANT_NAMES = (*sorted(VARIANTS), "shiro-hl-learned+low=crossq", "shiro-hl-learned+low=tqc")
+
+
+def fingerprint(model: HierarchicalSAC) -> str:
+    """SHA-256 of both levels' state dicts and optimiser states (tensors as raw bytes, in key order)."""
+    h = hashlib.sha256()
+    for level in ("high", "low"):
+        learner = getattr(model.policy, level)
+        for name, value in learner.state_dict().items():
+            if isinstance(value, th.Tensor):
+                h.update(name.encode())
+                h.update(value.detach().cpu().contiguous().numpy().tobytes())
+        for opt_name, opt in sorted(learner.optimizers().items()):
+            for i, state in sorted(opt.state_dict()["state"].items()):
+                for key, value in sorted(state.items()):
+                    h.update(f"{level}.{opt_name}.{i}.{key}".encode())
+                    h.update(np.asarray(value.cpu() if isinstance(value, th.Tensor) else value).tobytes())
+    return h.hexdigest()
+
+
+def run(variant: str, steps: int) -> str:
+    preset, learners = parse_variant(variant)
+    th.set_num_threads(1)
+    model = HierarchicalSAC("GoalMlp", "ShiroPointMaze-v0", variant=preset, seed=3, learning_starts=300,
+                            policy_kwargs=dict(net_arch=[32, 32]), **learners)
+    model.learn(steps)
+    return fingerprint(model)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=1500)
+    parser.add_argument("--variants", nargs="+", default=list(VARIANT_NAMES))
+    group = parser.add_mutually_exclusive_group(required=True)
+    group.add_argument("--out", help="write the fingerprints to this JSON file")
+    group.add_argument("--compare", help="compare with the fingerprints in this JSON file")
+    args = parser.parse_args()
+    prints = {}
+    for v in args.variants:
+        prints[v] = run(v, args.steps)
+        print(f"{v:<32} {prints[v][:16]}", flush=True)
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump({"steps": args.steps, "fingerprints": prints}, f, indent=1)
+        return
+    with open(args.compare) as f:
+        before = json.load(f)
+    if before["steps"] != args.steps:
+        raise SystemExit(f"{args.compare} was made with --steps {before['steps']}, not {args.steps}")
+    differ = [v for v in prints if before["fingerprints"].get(v) != prints[v]]
+    print("identical" if not differ else f"DIFFERENT: {', '.join(differ)}")
+    sys.exit(1 if differ else 0)
+
+
+if __name__ == "__main__":
+    main()
