@@ -212,7 +212,8 @@ def test_make_learner_and_critic_loss_errors():
 
 @pytest.mark.parametrize("critic_loss", ["huber", "mse"])
 def test_critic_loss_value(critic_loss):
-    """The returned critic loss is the (huber | 0.5 mse) TD error at the pre-update critic, summed over critics."""
+    """The returned critic loss is the (huber | mse) TD error at the pre-update critic, summed over critics
+    (TD3's MSE without the 0.5 of SAC's, as in SB3's TD3.train)."""
     th.manual_seed(0)
     learner = _td3(critic_loss=critic_loss, target_noise=0.0, policy_delay=1)
     batch = _batch()
@@ -224,7 +225,7 @@ def test_critic_loss_value(critic_loss):
         if critic_loss == "huber":
             per = th.where(err.abs() < 1, 0.5 * err**2, err.abs() - 0.5)
         else:
-            per = 0.5 * err**2
+            per = err**2
         expected = per.mean(-1).sum()
     out = learner.update(batch)
     assert float(out["critic_loss"]) == pytest.approx(float(expected), rel=1e-5)

@@ -147,7 +147,7 @@ def test_td3_update_matches_plain_td3():
             mu = actor_target(b.next_obs)
             noise = (th.randn_like(mu) * (0.2 / half)).clamp(-0.5 / half, 0.5 / half)
             y = b.rewards + (1 - b.dones) * GAMMA * th.min(*plain_q(targets, b.next_obs, (mu + noise).clamp(-1, 1)))
-        loss = sum(0.5 * F.mse_loss(q, y) for q in plain_q(critics, b.obs, b.actions))
+        loss = sum(F.mse_loss(q, y) for q in plain_q(critics, b.obs, b.actions))  # SB3's TD3: no 0.5
         grads = th.autograd.grad(loss, [p for c in critics for p in c.parameters()])
         for p, g in zip([p for c in critics for p in c.parameters()], grads):
             p.grad = g

@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import torch as th
+from stable_baselines3.common.utils import update_learning_rate
 from torch import nn
 from torch.nn import functional as F
 
@@ -221,6 +222,8 @@ class LevelLearner(nn.Module):
     has_target_critic: bool = True
     #: critic updates per actor update (TD3's and CrossQ's delayed policy updates)
     policy_delay: int = 1
+    #: factor of the summed per-critic MSE (``critic_loss="mse"``): SB3's SAC.train halves it
+    mse_factor: float = 0.5
 
     def __init__(
         self,
@@ -280,7 +283,7 @@ class LevelLearner(nn.Module):
         target = target.unsqueeze(0).expand_as(q)
         if self.critic_loss_kind == "huber":
             return F.smooth_l1_loss(q, target, reduction="none").mean(-1).sum()
-        return 0.5 * F.mse_loss(q, target, reduction="none").mean(-1).sum()
+        return self.mse_factor * F.mse_loss(q, target, reduction="none").mean(-1).sum()
 
     def get_extra_state(self) -> dict[str, int]:
         """The update counter is saved with the weights (TD3's policy delay and the KL schedule use it)."""
@@ -313,10 +316,9 @@ class LevelLearner(nn.Module):
         return opts
 
     def set_learning_rates(self, actor_lr: float, critic_lr: float) -> None:
-        for group in self.actor_optimizer.param_groups:
-            group["lr"] = actor_lr
-        for group in self.critic_optimizer.param_groups:
-            group["lr"] = critic_lr
+        """The scheduled rates of actor and critic (the temperature's and the KL multiplier's stay fixed)."""
+        update_learning_rate(self.actor_optimizer, actor_lr)
+        update_learning_rate(self.critic_optimizer, critic_lr)
 
     def forward(self, obs: th.Tensor) -> th.Tensor:  # nn.Module protocol: the deterministic action
         return self.actor(obs)
@@ -450,7 +452,7 @@ class SACLearner(LevelLearner):
         out.update(self._actor_step(actor_loss, batch.obs))
         out["actor_loss"] = actor_loss.detach()
         out["entropy"] = -log_prob.detach().mean()
-        polyak_update_(self.critic_target, self.critic, self.tau)
+        polyak_update_(self.critic.parameters(), self.critic_target.parameters(), self.tau)
         self.n_updates += 1
         return out
 
@@ -470,6 +472,7 @@ class TD3Learner(LevelLearner):
 
     kind = "td3"
     family = "td3"
+    mse_factor = 1.0  # SB3's TD3.train sums the critics' MSEs without SAC's 0.5
 
     def __init__(
         self,
@@ -530,8 +533,8 @@ class TD3Learner(LevelLearner):
             actor_loss = -self.critic(batch.obs, self.actor(batch.obs), members=1, detach_params=True)[0].mean()
             out.update(self._actor_step(actor_loss, batch.obs))
             out["actor_loss"] = actor_loss.detach()
-            polyak_update_(self.critic_target, self.critic, self.tau)
-            polyak_update_(self.actor_target, self.actor, self.tau)
+            polyak_update_(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+            polyak_update_(self.actor.parameters(), self.actor_target.parameters(), self.tau)
         return out
 
     def policy_stats(self, obs: th.Tensor) -> tuple[th.Tensor, ...]:
