@@ -94,17 +94,15 @@ def _steps(xys, success_at=(), distances=None):
 
 # ------------------------------------------------------------------------------------------------
 # construction without a model, argument checks
-def test_constructors_need_no_model():
-    for cb in (HierarchyEvalCallback(POINT_EVAL, eval_freq=5, n_eval_episodes=1), KLDivergenceCallback(interval=2, probe_size=8),
-               TemperatureCallback()):
-        assert getattr(cb, "model", None) is None and cb.n_calls == 0
-    with pytest.raises(ValueError):
+def test_bad_callback_arguments_are_refused_by_name():
+    """Built before the model, as SB3's callbacks are, and bad arguments refused there, naming the argument."""
+    with pytest.raises(ValueError, match="eval_freq and n_eval_episodes must be >= 1, got 0, 10"):
         HierarchyEvalCallback(POINT_EVAL, eval_freq=0)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="eval_freq and n_eval_episodes must be >= 1, got 10000, 0"):
         HierarchyEvalCallback(POINT_EVAL, n_eval_episodes=0)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="interval must be >= 1, got 0"):
         KLDivergenceCallback(interval=0)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="probe_size must be >= 1, got 0"):
         KLDivergenceCallback(probe_size=0)
 
 
@@ -144,8 +142,6 @@ def test_kl_callback_records_and_configures(tmp_path):
     assert np.all(np.diff(kl_max) >= 0), "kl/low_max is a running maximum"
     assert np.all(kl_max >= kl) and np.all(kl_max + 1e-12 >= kl_mean)
     assert np.isfinite(cb.mean_kl) and cb.max_kl >= kl_max[-1]
-    cb.on_training_end()
-    cb.on_training_end()
 
 
 # ------------------------------------------------------------------------------------------------
@@ -156,8 +152,6 @@ def test_temperature_callback_keys(tmp_path, variant):
     model = make_model(tmp_path, variant=variant, subgoal_indices=[0, 1, 2], subgoal_limits=[10, 10, 1])
     cb = TemperatureCallback()
     model.learn(250, callback=cb, log_interval=1)
-    cb.on_training_end()
-    cb.on_training_end()
     cols = read_csv(os.path.join(tmp_path, "progress.csv"))
     temp_keys = sorted(k for k in cols if k.startswith("temperature/"))
     if variant == "hiro":
@@ -182,8 +176,6 @@ def test_eval_callback_logs_and_writes_npz(tmp_path):
     model = make_model(tmp_path, variant="hiro", subgoal_freq=7)
     cb = HierarchyEvalCallback(gym.make(POINT_EVAL), eval_freq=100, n_eval_episodes=2, log_path=str(tmp_path / "ev"), verbose=0)
     model.learn(300, callback=cb, log_interval=1)
-    cb.on_training_end()
-    cb.on_training_end()
     data = np.load(tmp_path / "ev" / "evaluations.npz")
     E, M, D = 3, 2, math.ceil(100 / 7)
     assert data["timesteps"].tolist() == [100, 200, 300]

@@ -372,11 +372,15 @@ def test_fast_scores_rechecks_near_ties_in_float32():
     assert best_far.tolist() == exact_far.argmax(1).tolist()
 
 
-def test_resolve_precision():
+def test_resolve_precision(monkeypatch):
     assert resolve_precision("float32", th.device("cpu")) == "float32"
     assert resolve_precision("bfloat16", th.device("cpu")) == "bfloat16"
     assert resolve_precision("auto", th.device("cuda")) == "bfloat16"
-    assert resolve_precision("auto", th.device("cpu")) in ("float32", "bfloat16")
+    # "auto" on a CPU follows its bf16 units (the flags /proc/cpuinfo lists)
+    monkeypatch.setattr(correction, "_cpu_has_bf16", lambda: True)
+    assert resolve_precision("auto", th.device("cpu")) == "bfloat16"
+    monkeypatch.setattr(correction, "_cpu_has_bf16", lambda: False)
+    assert resolve_precision("auto", th.device("cpu")) == "float32"
     with pytest.raises(ValueError, match="correction_precision"):
         resolve_precision("fp8", th.device("cpu"))
 

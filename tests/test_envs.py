@@ -559,8 +559,13 @@ def test_render_mode_none_default(env_id):
         assert env.unwrapped.render() is None
 
 
-def test_no_temp_files_left_behind():
+def test_no_temp_files_left_behind(tmp_path, monkeypatch):
+    """The maze XML is built in memory: nothing lands in the temp folder (a private one, so that other
+    processes writing to /tmp cannot fail the test)."""
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     tmp = tempfile.gettempdir()
+    assert tmp == str(tmp_path)
     before = set(os.listdir(tmp))
     envs = [make(env_id) for env_id in shiro_envs.ENV_IDS for _ in range(2)]
     for env in envs:

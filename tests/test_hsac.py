@@ -467,9 +467,18 @@ def test_load_without_env_for_predict(tmp_path):
 def test_evaluate_policy_with_state():
     model = point_model().learn(150)
     env = make_vec_env("ShiroPointMazeEval-v0", n_envs=1, seed=0)
-    mean, std = evaluate_policy(model, env, n_eval_episodes=2, deterministic=True)
-    assert math.isfinite(mean) and math.isfinite(std)
-    assert mean < 0, "the point maze reward is minus a distance"
+    episode_rewards, _ = evaluate_policy(model, env, n_eval_episodes=2, deterministic=True, return_episode_rewards=True)
+    # the same episodes by hand, predict carrying the subgoal in its state: evaluate_policy used that state
+    env = make_vec_env("ShiroPointMazeEval-v0", n_envs=1, seed=0)
+    by_hand, obs, state, start = [], env.reset(), None, np.ones(1, bool)
+    for _ in range(2):  # the second episode starts from the VecEnv's own reset, as in evaluate_policy
+        total, done = 0.0, False
+        while not done:
+            action, state = model.predict(obs, state=state, episode_start=start, deterministic=True)
+            obs, reward, dones, _ = env.step(action)
+            total, done, start = total + float(reward[0]), bool(dones[0]), dones
+        by_hand.append(total)
+    assert episode_rewards == pytest.approx(by_hand, rel=1e-6)
     # two envs at once
     mean2, _ = evaluate_policy(model, make_vec_env("ShiroPointMazeEval-v0", n_envs=2, seed=0), n_eval_episodes=2)
     assert math.isfinite(mean2)
