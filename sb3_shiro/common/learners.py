@@ -5,6 +5,14 @@ A learner owns its actor, twin critics, targets, optimisers, (SAC) temperature a
 ``KLConstraint`` on its actor steps, and works in its level's *scaled* action box [-1, 1]^d: the
 algorithm maps subgoals and env actions in and out. Losses are returned as detached tensors so a caller
 can average them without a device sync per step.
+
+Why our learners and not SB3's policies and ``SAC.train`` / ``TD3.train``: two levels train every env step, and
+SB3's per-update overhead is most of a small network's cost (one thread, 300x300 nets, benchmarks/README.md):
+fused Adam on stacked twin critics (0.18 ms per critic step vs 0.70 ms foreach on separate nets), the actor
+loss through detached critic weights (TD3 update 8.9 -> 7.0 ms, SAC 11.7 -> 8.0 ms), one foreach Polyak
+update (68 us vs 1,150 us), and the off-policy correction's split first layer need direct access to the
+networks. The rules themselves are SB3's: tests/test_sb3_equivalence.py runs both on the same weights,
+batches and random draws and finds the same losses, temperatures and parameters.
 """
 
 from __future__ import annotations
