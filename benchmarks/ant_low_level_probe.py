@@ -47,8 +47,17 @@ class RandomSubgoalPolicy(GoalMlpPolicy):
 
 def make_probe(kind: str, seed: int, warmup: int = 2500) -> HierarchicalSAC:
     """A hierarchy whose high level never trains (and draws random subgoals), with a ``kind`` low level."""
-    return HierarchicalSAC(RandomSubgoalPolicy, ENV_ID, variant="shiro-ll-learned", low_learner=kind, seed=seed,
-                           learning_starts=warmup, high_train_freq=10**12, high_buffer_size=1, kl_interval=0)
+    return HierarchicalSAC(
+        RandomSubgoalPolicy,
+        ENV_ID,
+        variant="shiro-ll-learned",
+        low_learner=kind,
+        seed=seed,
+        learning_starts=warmup,
+        high_train_freq=10**12,
+        high_buffer_size=1,
+        kl_interval=0,
+    )
 
 
 def period_shares(model: HierarchicalSAC, env: gym.Env, episodes: int, seed: int, zero_torque: bool) -> tuple[float, float]:
@@ -104,13 +113,23 @@ def run_kind(kind: str, args: argparse.Namespace) -> None:
             if step > model.num_timesteps:
                 model.learn(step - model.num_timesteps, reset_num_timesteps=False)
             share = period_shares(model, env, args.eval_episodes, args.seed + 1000, zero_torque=False)
-            row = dict(kind=kind, step=step, share_all=share[0], share_xy=share[1], zero_all=zero[0], zero_xy=zero[1],
-                       seconds=time.time() - start)
+            row = dict(
+                kind=kind,
+                step=step,
+                share_all=share[0],
+                share_xy=share[1],
+                zero_all=zero[0],
+                zero_xy=zero[1],
+                seconds=time.time() - start,
+            )
             writer.writerow(row)
             f.flush()
             rate = step / max(row["seconds"], 1e-9)
-            print(f"{kind:>7} {step:>8} steps: closed {share[0]:+.3f} (all dims) {share[1]:+.3f} (x, y); zero torque "
-                  f"{zero[0]:+.3f} / {zero[1]:+.3f}; {row['seconds']:.0f} s ({rate:.0f} steps/s)", flush=True)
+            print(
+                f"{kind:>7} {step:>8} steps: closed {share[0]:+.3f} (all dims) {share[1]:+.3f} (x, y); zero torque "
+                f"{zero[0]:+.3f} / {zero[1]:+.3f}; {row['seconds']:.0f} s ({rate:.0f} steps/s)",
+                flush=True,
+            )
 
 
 def report(out: str) -> None:
@@ -140,7 +159,9 @@ def report(out: str) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
-    for ax, (col, zero_col, title) in zip(axes, (("share_all", "zero_all", "all 15 subgoal dims"), ("share_xy", "zero_xy", "x, y"))):
+    for ax, (col, zero_col, title) in zip(
+        axes, (("share_all", "zero_all", "all 15 subgoal dims"), ("share_xy", "zero_xy", "x, y"))
+    ):
         for k in kinds:
             ax.plot([int(r["step"]) for r in runs[k]], [float(r[col]) for r in runs[k]], marker="o", ms=3, label=k)
         ax.axhline(float(first[zero_col]), color="k", ls="--", lw=1, label="zero torque")

@@ -31,8 +31,15 @@ def evaluation_rows(run: Run, final_distance: np.ndarray) -> list[dict[str, obje
     success = run.success_by_goal()
     distance = final_distance.reshape(len(final_distance), n_goals, -1).mean(-1)
     return [
-        dict(variant=run.variant, seed=run.seed, step=int(step), goal_x=float(goal[0]), goal_y=float(goal[1]),
-             success=float(success[i, j]), final_distance=round(float(distance[i, j]), 3))
+        dict(
+            variant=run.variant,
+            seed=run.seed,
+            step=int(step),
+            goal_x=float(goal[0]),
+            goal_y=float(goal[1]),
+            success=float(success[i, j]),
+            final_distance=round(float(distance[i, j]), 3),
+        )
         for i, step in enumerate(run.timesteps)
         for j, goal in enumerate(run.goals)
     ]
@@ -65,8 +72,10 @@ def main() -> None:
         for goal in run.goals:
             mine = [r for r in run_rows if (r["goal_x"], r["goal_y"]) == (float(goal[0]), float(goal[1]))]
             last, best = mine[-1], max(mine, key=lambda r: r["success"])
-            print(f"  goal ({goal[0]:g}, {goal[1]:g}): at {last['step']:,} success {last['success']:.2f}, "
-                  f"final distance {last['final_distance']:.2f}; best {best['success']:.2f} at {best['step']:,}")
+            print(
+                f"  goal ({goal[0]:g}, {goal[1]:g}): at {last['step']:,} success {last['success']:.2f}, "
+                f"final distance {last['final_distance']:.2f}; best {best['success']:.2f} at {best['step']:,}"
+            )
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, "antmaze_long.csv")
     with open(path, "w", newline="") as f:

@@ -65,13 +65,27 @@ def step_scores(
             for precision in times:
                 t0 = time.perf_counter()
                 correction.relabel_subgoals(
-                    p.low, s.subgoals, s.seg_obs, s.seg_actions, s.seg_len, s.next_obs, p.subgoal_indices,
-                    p.subgoal_low, p.subgoal_high, model.n_candidates, model._correction_fitness, precision,
+                    p.low,
+                    s.subgoals,
+                    s.seg_obs,
+                    s.seg_actions,
+                    s.seg_len,
+                    s.next_obs,
+                    p.subgoal_indices,
+                    p.subgoal_low,
+                    p.subgoal_high,
+                    model.n_candidates,
+                    model._correction_fitness,
+                    precision,
                 )
                 times[precision] += time.perf_counter() - t0
     return (
-        np.concatenate(exact), np.concatenate(approx), np.concatenate(fast_best), np.concatenate(rechecked),
-        times["float32"] / batches, times["bfloat16"] / batches,
+        np.concatenate(exact),
+        np.concatenate(approx),
+        np.concatenate(fast_best),
+        np.concatenate(rechecked),
+        times["float32"] / batches,
+        times["bfloat16"] / batches,
     )
 
 
@@ -91,10 +105,14 @@ def main() -> None:
     exact = per_step.sum(-1)
     winner = exact.argmax(1)
     print(f"\n{n} segments from {args.model or 'a fresh model'} after {args.collect} more steps on {args.env}")
-    print(f"winner: stored {np.mean(winner == 0):.1%}, s_(t+c) - s_t {np.mean(winner == 1):.1%}, "
-          f"random draws {np.mean(winner >= 2):.1%}")
-    print(f"fast correction picks the exact winner in {np.sum(pick == winner)}/{n} ({np.mean(pick == winner):.2%}); "
-          f"bf16 alone {np.mean(per_step_bf16.sum(-1).argmax(1) == winner):.2%}; re-checked {close.mean():.1%}")
+    print(
+        f"winner: stored {np.mean(winner == 0):.1%}, s_(t+c) - s_t {np.mean(winner == 1):.1%}, "
+        f"random draws {np.mean(winner >= 2):.1%}"
+    )
+    print(
+        f"fast correction picks the exact winner in {np.sum(pick == winner)}/{n} ({np.mean(pick == winner):.2%}); "
+        f"bf16 alone {np.mean(per_step_bf16.sum(-1).argmax(1) == winner):.2%}; re-checked {close.mean():.1%}"
+    )
     print(f"time per batch: exact {1000 * t_exact:.1f} ms, fast {1000 * t_fast:.1f} ms")
 
     print("\nstep screening (not built): agreement with the exact winner (share of rows scored)")

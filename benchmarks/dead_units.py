@@ -47,8 +47,12 @@ def dead_units(learner: LevelLearner, obs: th.Tensor, actions: th.Tensor) -> lis
 
 
 def critic_adam_subnormals(learner: LevelLearner) -> int:
-    return sum(subnormal_count(v) for state in learner.critic_optimizer.state.values() for v in state.values()
-               if isinstance(v, th.Tensor) and v.dim() > 0)
+    return sum(
+        subnormal_count(v)
+        for state in learner.critic_optimizer.state.values()
+        for v in state.values()
+        if isinstance(v, th.Tensor) and v.dim() > 0
+    )
 
 
 def apply_setting(buf: LowLevelBuffer, setting: str) -> None:
@@ -69,8 +73,16 @@ def run_setting(setting: str, warmup: int, updates: int, report: list[int], seed
     kwargs = dict(critic_loss="mse") if setting == "mse" else {}
     if setting == "lr3e-4":
         kwargs["learning_rate"] = 3e-4
-    model = HierarchicalSAC("GoalMlp", "ShiroAntMaze-v0", variant="hiro", learning_starts=warmup, seed=seed,
-                            buffer_size=warmup, flush_denormal=False, **kwargs)
+    model = HierarchicalSAC(
+        "GoalMlp",
+        "ShiroAntMaze-v0",
+        variant="hiro",
+        learning_starts=warmup,
+        seed=seed,
+        buffer_size=warmup,
+        flush_denormal=False,
+        **kwargs,
+    )
     model.learn(warmup, progress_bar=False)  # warm-up only: no update yet
     buf, low = model.replay_buffer, model.policy.low
     apply_setting(buf, setting)
@@ -95,8 +107,10 @@ def from_checkpoint(path: str) -> None:
     probe = model.replay_buffer.sample(2000)
     low = model.policy.low
     units = [layer.out_features * layer.n for layer in low.critic.layers[:-1]]
-    print(f"{path} ({model.num_timesteps} steps, {model.variant}): low critic dead units per layer "
-          f"{dead_units(low, probe.obs, probe.actions)} of {units}; Adam subnormals {critic_adam_subnormals(low)}")
+    print(
+        f"{path} ({model.num_timesteps} steps, {model.variant}): low critic dead units per layer "
+        f"{dead_units(low, probe.obs, probe.actions)} of {units}; Adam subnormals {critic_adam_subnormals(low)}"
+    )
 
 
 def main() -> None:
@@ -111,8 +125,10 @@ def main() -> None:
     for path in args.checkpoint:
         from_checkpoint(path)
     report = sorted({min(args.updates, n) for n in (500, 1000, 2500, args.updates)})
-    print(f"low critic (2 members x 300 units per layer): dead units [layer 1, layer 2] and Adam subnormals, "
-          f"after N low-level updates on {args.warmup} warm-up transitions")
+    print(
+        f"low critic (2 members x 300 units per layer): dead units [layer 1, layer 2] and Adam subnormals, "
+        f"after N low-level updates on {args.warmup} warm-up transitions"
+    )
     for setting in args.settings:
         rows = run_setting(setting, args.warmup, args.updates, report, args.seed)
         cells = "  ".join(f"{n:>5}: {d} {s:>6}" for n, d, s in rows)

@@ -64,7 +64,7 @@ def late_mean(columns: dict[str, np.ndarray], key: str) -> float:
     if values is None or not np.isfinite(values).any():
         return float("nan")
     values = values[np.isfinite(values)]
-    return float(values[-max(1, len(values) // 4):].mean())
+    return float(values[-max(1, len(values) // 4) :].mean())
 
 
 def late_kls(run_dir: str, constrained: bool) -> tuple[float, float]:
@@ -92,36 +92,55 @@ def finished_runs(dirs: list[str]) -> list[dict]:
                     secs = json.load(f)["seconds"]
                 data = np.load(os.path.join(root, "evaluations.npz"))
                 probe, update = late_kls(root, bool(cfg.get("low_kl_coef")) or cfg.get("low_kl_target") is not None)
-                runs.append(dict(label=run_label(cfg), seed=cfg["seed"], steps=data["timesteps"],
-                                 rate=data["successes"].mean(axis=1), probe_kl=probe, update_kl=update, seconds=secs))
+                runs.append(
+                    dict(
+                        label=run_label(cfg),
+                        seed=cfg["seed"],
+                        steps=data["timesteps"],
+                        rate=data["successes"].mean(axis=1),
+                        probe_kl=probe,
+                        update_kl=update,
+                        seconds=secs,
+                    )
+                )
     return sorted(runs, key=lambda r: (r["label"], r["seed"]))
 
 
 def print_table(runs: list[dict]) -> None:
     """One row per run, then one per setting: steps to 80% (mean over the seeds that got there), final success."""
-    print(f"{'run':<44} {'seed':>4} {'first 50%':>10} {'first 80%':>10} {'final':>6} {'best':>6} "
-          f"{'KL probe':>9} {'KL update':>9} {'run s':>6}")
+    print(
+        f"{'run':<44} {'seed':>4} {'first 50%':>10} {'first 80%':>10} {'final':>6} {'best':>6} "
+        f"{'KL probe':>9} {'KL update':>9} {'run s':>6}"
+    )
     groups: dict[str, list[dict]] = defaultdict(list)
     for r in runs:
         groups[r["label"]].append(r)
-        print(f"{r['label']:<44} {r['seed']:>4} {first_reach(r['steps'], r['rate'], 0.5):>10.0f} "
-              f"{first_reach(r['steps'], r['rate'], 0.8):>10.0f} {r['rate'][-1]:>6.2f} {r['rate'].max():>6.2f} "
-              f"{r['probe_kl']:>9.2e} {r['update_kl']:>9.2e} {r['seconds']:>6.0f}")
-    print(f"\n{'setting':<44} {'seeds':>5} {'to 80%: mean':>13} {'reached':>8} {'final: mean':>12} {'KL probe':>9} {'KL update':>9}")
+        print(
+            f"{r['label']:<44} {r['seed']:>4} {first_reach(r['steps'], r['rate'], 0.5):>10.0f} "
+            f"{first_reach(r['steps'], r['rate'], 0.8):>10.0f} {r['rate'][-1]:>6.2f} {r['rate'].max():>6.2f} "
+            f"{r['probe_kl']:>9.2e} {r['update_kl']:>9.2e} {r['seconds']:>6.0f}"
+        )
+    print(
+        f"\n{'setting':<44} {'seeds':>5} {'to 80%: mean':>13} {'reached':>8} {'final: mean':>12} {'KL probe':>9} {'KL update':>9}"
+    )
     for label, members in groups.items():
         reach = np.array([first_reach(r["steps"], r["rate"], 0.8) for r in members])
         hit = reach[np.isfinite(reach)]
         mean_reach = f"{hit.mean():.0f}" if len(hit) else "never"
         kls = [finite_mean([r[key] for r in members]) for key in ("probe_kl", "update_kl")]
-        print(f"{label:<44} {len(members):>5} {mean_reach:>13} {len(hit):>5}/{len(members):<2} "
-              f"{np.mean([r['rate'][-1] for r in members]):>12.2f} {kls[0]:>9.2e} {kls[1]:>9.2e}")
+        print(
+            f"{label:<44} {len(members):>5} {mean_reach:>13} {len(hit):>5}/{len(members):<2} "
+            f"{np.mean([r['rate'][-1] for r in members]):>12.2f} {kls[0]:>9.2e} {kls[1]:>9.2e}"
+        )
     print("\n| setting | steps to 50% success: mean (min-max) | steps to 80% | final success | run time per seed |")
     print("| --- | --- | --- | --- | --- |")
     for label, members in groups.items():
         finals = ", ".join(f"{r['rate'][-1]:.2f}" for r in members)
         reach = [[first_reach(r["steps"], r["rate"], level) for r in members] for level in (0.5, 0.8)]
-        print(f"| {label} | {spread(reach[0])} | {spread(reach[1])} | {finals} | "
-              f"{np.mean([r['seconds'] for r in members]) / 60:.1f} min |")
+        print(
+            f"| {label} | {spread(reach[0])} | {spread(reach[1])} | {finals} | "
+            f"{np.mean([r['seconds'] for r in members]) / 60:.1f} min |"
+        )
 
 
 def finite_mean(values: list[float]) -> float:
@@ -150,12 +169,21 @@ def main() -> None:
     parser.add_argument("--low-ent-coef", default=None, help="passed to ablate (the low level's SAC temperature)")
     parser.add_argument("--low-kl-coef", type=float, default=None, help="passed to ablate (soft KL constraint)")
     parser.add_argument("--low-kl-target", type=float, default=None, help="passed to ablate (hard KL constraint)")
-    parser.add_argument("--study", choices=["kl-constraint"], default=None,
-                        help="run a predefined study instead of --variants (one sub-folder of --out per setting)")
+    parser.add_argument(
+        "--study",
+        choices=["kl-constraint"],
+        default=None,
+        help="run a predefined study instead of --variants (one sub-folder of --out per setting)",
+    )
     parser.add_argument("--study-kl-coef", type=float, default=STUDY_KL_COEF, help="the study's soft coefficient")
     parser.add_argument("--study-kl-target", type=float, default=STUDY_KL_TARGET, help="the study's hard target")
-    parser.add_argument("--report", nargs="+", default=None, metavar="DIR",
-                        help="train nothing: print the table of the finished runs under these folders")
+    parser.add_argument(
+        "--report",
+        nargs="+",
+        default=None,
+        metavar="DIR",
+        help="train nothing: print the table of the finished runs under these folders",
+    )
     args = parser.parse_args()
     if args.report:
         print_table(finished_runs(args.report))
@@ -164,18 +192,44 @@ def main() -> None:
     from sb3_shiro.cli import build_parser, cmd_ablate, grid_runs
 
     if args.study:
-        settings = [(os.path.join(args.out, name), variants, flags)
-                    for name, variants, flags in kl_study(args.study_kl_coef, args.study_kl_target)]
+        settings = [
+            (os.path.join(args.out, name), variants, flags)
+            for name, variants, flags in kl_study(args.study_kl_coef, args.study_kl_target)
+        ]
     else:
-        flags = [token for flag, value in (("--low-ent-coef", args.low_ent_coef), ("--low-kl-coef", args.low_kl_coef),
-                                           ("--low-kl-target", args.low_kl_target)) if value is not None
-                 for token in (flag, str(value))]
+        flags = [
+            token
+            for flag, value in (
+                ("--low-ent-coef", args.low_ent_coef),
+                ("--low-kl-coef", args.low_kl_coef),
+                ("--low-kl-target", args.low_kl_target),
+            )
+            if value is not None
+            for token in (flag, str(value))
+        ]
         settings = [(args.out, args.variants, flags)]
     start, n_runs = time.time(), 0
     for out, variants, flags in settings:
-        argv = ["ablate", "--envs", "ShiroPointMaze-v0", "--variants", *variants, "--seeds", *map(str, args.seeds),
-                "--timesteps", str(args.timesteps), "--eval-freq", str(args.eval_freq), "--net-arch", *map(str, args.net_arch),
-                "--workers", str(args.workers), "--log-dir", out, *flags]
+        argv = [
+            "ablate",
+            "--envs",
+            "ShiroPointMaze-v0",
+            "--variants",
+            *variants,
+            "--seeds",
+            *map(str, args.seeds),
+            "--timesteps",
+            str(args.timesteps),
+            "--eval-freq",
+            str(args.eval_freq),
+            "--net-arch",
+            *map(str, args.net_arch),
+            "--workers",
+            str(args.workers),
+            "--log-dir",
+            out,
+            *flags,
+        ]
         grid = build_parser().parse_args(argv)
         cmd_ablate(grid)
         n_runs += len(grid_runs(grid))

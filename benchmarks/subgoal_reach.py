@@ -59,7 +59,9 @@ def main() -> None:
     print(f"{'low level':<12} {'|g| at decision':>16} {'left after c':>13} {'xy at decision':>15} {'xy left':>8}")
     for name, zero in (("trained", False), ("zero torque", True)):
         r = run(model, args.env, args.episodes, zero, args.seed)
-        print(f"{name:<12} {r['start'].mean():>16.2f} {r['end'].mean():>13.2f} {r['start_xy'].mean():>15.2f} {r['end_xy'].mean():>8.2f}")
+        print(
+            f"{name:<12} {r['start'].mean():>16.2f} {r['end'].mean():>13.2f} {r['start_xy'].mean():>15.2f} {r['end_xy'].mean():>8.2f}"
+        )
 
 
 if __name__ == "__main__":

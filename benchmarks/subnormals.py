@@ -82,13 +82,17 @@ def train_without_flushing(model: HierarchicalSAC, updates: int, report_every: i
         start = time.perf_counter()
         model.train(gradient_steps=n, batch_size=model.batch_size)
         done += n
-        print(f"  {done:>6} updates: {total_subnormals(model):>7} subnormal values, "
-              f"{1000 * (time.perf_counter() - start) / n:.2f} ms per update", flush=True)
+        print(
+            f"  {done:>6} updates: {total_subnormals(model):>7} subnormal values, "
+            f"{1000 * (time.perf_counter() - start) / n:.2f} ms per update",
+            flush=True,
+        )
 
 
 def load_trained(path: str, seed: int) -> HierarchicalSAC:
-    model = HierarchicalSAC.load(os.path.join(path, "model.zip"), env=make_vec_env("ShiroAntMaze-v0", n_envs=1, seed=seed),
-                                 flush_denormal=False)
+    model = HierarchicalSAC.load(
+        os.path.join(path, "model.zip"), env=make_vec_env("ShiroAntMaze-v0", n_envs=1, seed=seed), flush_denormal=False
+    )
     model.load_replay_buffer(os.path.join(path, "buffers.pkl"))
     model.learn(1, reset_num_timesteps=False)  # logger and learning state set up, past learning_starts
     return model
@@ -146,8 +150,9 @@ def adam_step_timing(model: HierarchicalSAC, rounds: int = 40, steps: int = 5) -
     return 1000 * float(np.median(times[False])), 1000 * float(np.median(times[True])), count
 
 
-def flush_comparison(model: HierarchicalSAC, updates: int, report_every: int, blocks: int, block_updates: int,
-                     seed: int) -> None:
+def flush_comparison(
+    model: HierarchicalSAC, updates: int, report_every: int, blocks: int, block_updates: int, seed: int
+) -> None:
     """Train ``model`` ``updates`` steps without flushing, print its subnormal counts, then time two copies
     of that state without and with flushing, side by side, and the low critic's Adam step alone."""
     print(f"{updates} updates on {model.replay_buffer.size()} low-level transitions, no flushing")
@@ -161,13 +166,17 @@ def flush_comparison(model: HierarchicalSAC, updates: int, report_every: int, bl
         off, on, plain = paired_timing(tmp, blocks, block_updates, seed)
     ratios = off / on
     q1, q3 = np.percentile(ratios, [25, 75])
-    print(f"ms per gradient step (low update every step, high update + correction every 10th), median of blocks: "
-          f"{1000 * np.median(off):.2f} without flushing, {1000 * np.median(on):.2f} with it; speed-up "
-          f"x{np.median(ratios):.2f} (median of the paired blocks, quartiles {q1:.2f}-{q3:.2f})")
+    print(
+        f"ms per gradient step (low update every step, high update + correction every 10th), median of blocks: "
+        f"{1000 * np.median(off):.2f} without flushing, {1000 * np.median(on):.2f} with it; speed-up "
+        f"x{np.median(ratios):.2f} (median of the paired blocks, quartiles {q1:.2f}-{q3:.2f})"
+    )
     print(f"subnormal values in the unflushed copy after the timing: {total_subnormals(plain)}")
     off_ms, on_ms, count = adam_step_timing(model)
-    print(f"the low critic's Adam step alone ({count} subnormal values in its state): {off_ms:.3f} ms without "
-          f"flushing, {on_ms:.3f} ms with it (x{off_ms / on_ms:.2f})")
+    print(
+        f"the low critic's Adam step alone ({count} subnormal values in its state): {off_ms:.3f} ms without "
+        f"flushing, {on_ms:.3f} ms with it (x{off_ms / on_ms:.2f})"
+    )
 
 
 def model_to_study(variant: str, warmup: int, seed: int, checkpoint: str | None) -> HierarchicalSAC:
@@ -180,8 +189,9 @@ def model_to_study(variant: str, warmup: int, seed: int, checkpoint: str | None)
         model = load_trained(checkpoint, seed)
         print(f"{checkpoint}: a model trained for {model.num_timesteps} env steps")
         return model
-    model = HierarchicalSAC("GoalMlp", "ShiroAntMaze-v0", variant=variant, learning_starts=warmup, seed=seed,
-                            flush_denormal=False)
+    model = HierarchicalSAC(
+        "GoalMlp", "ShiroAntMaze-v0", variant=variant, learning_starts=warmup, seed=seed, flush_denormal=False
+    )
     model.learn(warmup + 1)  # buffers filled with warm-up data, logger set up, one update done
     print(f"{variant}: a fresh model after {warmup} warm-up steps")
     return model
@@ -189,8 +199,12 @@ def model_to_study(variant: str, warmup: int, seed: int, checkpoint: str | None)
 
 def add_arguments(parser: argparse.ArgumentParser, prefix: str = "") -> None:
     """The comparison's options (``prefix``: e.g. ``trained-`` where another script hosts them)."""
-    parser.add_argument(f"--{prefix}checkpoint", default=None, metavar="DIR",
-                        help="a checkpoint folder (model.zip, buffers.pkl) to study instead of a fresh model")
+    parser.add_argument(
+        f"--{prefix}checkpoint",
+        default=None,
+        metavar="DIR",
+        help="a checkpoint folder (model.zip, buffers.pkl) to study instead of a fresh model",
+    )
     parser.add_argument(f"--{prefix}updates", type=int, default=20_000, help="gradient steps without flushing before timing")
     parser.add_argument(f"--{prefix}report-every", type=int, default=2500)
     parser.add_argument(f"--{prefix}blocks", type=int, default=60, help="timed blocks per copy")

@@ -69,13 +69,22 @@ class Timers:
 def make_hsac(variant: str, warmup: int, seed: int, buffer_size: int = 200_000) -> HierarchicalSAC:
     """``variant``: a preset, or ``PRESET+high=KIND+low=KIND`` as on the command line."""
     preset, learners = parse_variant(variant)
-    return HierarchicalSAC("GoalMlp", "ShiroAntMaze-v0", variant=preset, learning_starts=warmup, seed=seed,
-                           buffer_size=buffer_size, **learners)
+    return HierarchicalSAC(
+        "GoalMlp", "ShiroAntMaze-v0", variant=preset, learning_starts=warmup, seed=seed, buffer_size=buffer_size, **learners
+    )
 
 
 def make_sac(warmup: int, seed: int) -> SAC:
-    return SAC("MultiInputPolicy", "ShiroAntMaze-v0", learning_rate=1e-3, buffer_size=200_000, batch_size=100,
-               learning_starts=warmup, policy_kwargs=dict(net_arch=[300, 300]), seed=seed)
+    return SAC(
+        "MultiInputPolicy",
+        "ShiroAntMaze-v0",
+        learning_rate=1e-3,
+        buffer_size=200_000,
+        batch_size=100,
+        learning_starts=warmup,
+        policy_kwargs=dict(net_arch=[300, 300]),
+        seed=seed,
+    )
 
 
 def timed_learn(model, steps: int) -> float:
@@ -89,14 +98,21 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=2500, help="random-action steps before training starts")
     parser.add_argument("--steps", type=int, default=300, help="timed env steps per round and algorithm")
     parser.add_argument("--rounds", type=int, default=15)
-    parser.add_argument("--variants", nargs="+", default=["shiro-hl-learned", "hiro"],
-                        help="presets, or PRESET+low=KIND (KIND: sac, td3, crossq, tqc)")
+    parser.add_argument(
+        "--variants",
+        nargs="+",
+        default=["shiro-hl-learned", "hiro"],
+        help="presets, or PRESET+low=KIND (KIND: sac, td3, crossq, tqc)",
+    )
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--agreement-batches", type=int, default=20)
     parser.add_argument("--skip-memory", action="store_true")
-    parser.add_argument("--trained", action="store_true",
-                        help="also time a trained model with and without flushing subnormals (see --trained-*)")
+    parser.add_argument(
+        "--trained",
+        action="store_true",
+        help="also time a trained model with and without flushing subnormals (see --trained-*)",
+    )
     add_subnormal_arguments(parser, prefix="trained-")
     args = parser.parse_args()
     th.set_num_threads(args.threads)
@@ -129,19 +145,31 @@ def main() -> None:
     rates = {name: args.steps / np.array(t) for name, t in elapsed.items()}
     print(f"\nthroughput on ShiroAntMaze-v0, {args.threads} thread(s), {args.rounds} rounds x {args.steps} steps")
     # each round times every algorithm back to back: the per-round ratio cancels slow drifts of the machine
-    print(f"{'algorithm':<30} {'steps/s (median)':>17} {'min':>7} {'max':>7} {'ratio to SAC':>13}   (median of the per-round ratios)")
+    print(
+        f"{'algorithm':<30} {'steps/s (median)':>17} {'min':>7} {'max':>7} {'ratio to SAC':>13}   (median of the per-round ratios)"
+    )
     for name, r in rates.items():
         ratios = r / rates["sac"]
         q1, q3 = np.percentile(ratios, [25, 75])
-        print(f"{name:<30} {np.median(r):>17.1f} {r.min():>7.1f} {r.max():>7.1f} {np.median(ratios):>13.2f}   "
-              f"quartiles {q1:.2f}-{q3:.2f}")
+        print(
+            f"{name:<30} {np.median(r):>17.1f} {r.min():>7.1f} {r.max():>7.1f} {np.median(ratios):>13.2f}   "
+            f"quartiles {q1:.2f}-{q3:.2f}"
+        )
 
     n = args.rounds * args.steps
     total_ms = 1000 * sum(elapsed[args.variants[0]]) / n
     print(f"\nbreakdown of {args.variants[0]} per env step ({total_ms:.2f} ms in all):")
     accounted = 0.0
-    for label in ("env", "action selection", "store transition", "low buffer sample", "low update",
-                  "high buffer sample", "correction", "high update"):
+    for label in (
+        "env",
+        "action selection",
+        "store transition",
+        "low buffer sample",
+        "low update",
+        "high buffer sample",
+        "correction",
+        "high update",
+    ):
         ms = 1000 * timers.total[label] / n
         if label not in ("low buffer sample", "high buffer sample", "correction", "high update"):
             accounted += ms
@@ -157,8 +185,9 @@ def main() -> None:
     if args.trained:
         print("\nsubnormal floats in a trained model, and the step with and without flushing them:")
         model = model_to_study(args.variants[0], args.warmup, args.seed, args.trained_checkpoint)
-        flush_comparison(model, args.trained_updates, args.trained_report_every, args.trained_blocks,
-                         args.trained_block_updates, args.seed)
+        flush_comparison(
+            model, args.trained_updates, args.trained_report_every, args.trained_blocks, args.trained_block_updates, args.seed
+        )
 
 
 def agreement(model: HierarchicalSAC, batches: int) -> None:
@@ -174,16 +203,28 @@ def agreement(model: HierarchicalSAC, batches: int) -> None:
                 th.manual_seed(b)  # the same candidates for both
                 start = time.perf_counter()
                 res = correction.relabel_subgoals(
-                    p.low, s.subgoals, s.seg_obs, s.seg_actions, s.seg_len, s.next_obs, p.subgoal_indices, p.subgoal_low,
-                    p.subgoal_high, model.n_candidates, model._correction_fitness, precision,
+                    p.low,
+                    s.subgoals,
+                    s.seg_obs,
+                    s.seg_actions,
+                    s.seg_len,
+                    s.next_obs,
+                    p.subgoal_indices,
+                    p.subgoal_low,
+                    p.subgoal_high,
+                    model.n_candidates,
+                    model._correction_fitness,
+                    precision,
                 )
                 times[precision] += time.perf_counter() - start
             winners[precision] = res.best_index
         same += int((winners["float32"] == winners["bfloat16"]).sum())
         total += winners["float32"].numel()
-    print(f"\ncorrection: fast picks the exact winner in {same}/{total} segments ({100 * same / total:.2f}%); "
-          f"{1000 * times['float32'] / batches:.1f} ms exact vs {1000 * times['bfloat16'] / batches:.1f} ms fast per batch "
-          f"(x{times['float32'] / times['bfloat16']:.2f})")
+    print(
+        f"\ncorrection: fast picks the exact winner in {same}/{total} segments ({100 * same / total:.2f}%); "
+        f"{1000 * times['float32'] / batches:.1f} ms exact vs {1000 * times['bfloat16'] / batches:.1f} ms fast per batch "
+        f"(x{times['float32'] / times['bfloat16']:.2f})"
+    )
 
 
 def fill_synthetic(model: HierarchicalSAC) -> None:
@@ -208,8 +249,10 @@ def full_buffer_rate(model: HierarchicalSAC, steps: int, before: list[float], ro
     """Steps/s with both buffers at capacity (median of ``rounds`` timings) against the partly filled rounds."""
     fill_synthetic(model)
     times = [timed_learn(model, steps) for _ in range(rounds)]
-    print(f"full 200k buffers: {steps / np.median(times):.1f} steps/s (median of {rounds} x {steps} steps) "
-          f"vs {steps / np.median(before):.1f} with partly filled buffers")
+    print(
+        f"full 200k buffers: {steps / np.median(times):.1f} steps/s (median of {rounds} x {steps} steps) "
+        f"vs {steps / np.median(before):.1f} with partly filled buffers"
+    )
 
 
 def memory_of_full_run(variant: str) -> None:
@@ -226,13 +269,20 @@ def memory_of_full_run(variant: str) -> None:
             # VmHWM: this process's own peak; ru_maxrss can carry the parent's peak across fork and exec
             "print(int(open('/proc/self/status').read().split('VmHWM:')[1].split()[0]) / 1024)\n"
         )
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                             cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+        out = subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+        )
         return float(out.stdout.strip().splitlines()[-1])
 
     full, tiny = peak_mb(200_000), peak_mb(1000)
-    print(f"peak memory of a full-size {variant} run (both buffers at 200k): {full:.0f} MB "
-          f"({tiny:.0f} MB with 1k buffers: the buffers take {full - tiny:.0f} MB)")
+    print(
+        f"peak memory of a full-size {variant} run (both buffers at 200k): {full:.0f} MB "
+        f"({tiny:.0f} MB with 1k buffers: the buffers take {full - tiny:.0f} MB)"
+    )
 
 
 if __name__ == "__main__":

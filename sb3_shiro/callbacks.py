@@ -43,7 +43,9 @@ def episode_outcome(last_info: dict[str, Any]) -> tuple[bool, float]:
     """
     key = success_key(last_info)
     if key is None:
-        raise KeyError(f"the eval env's info has none of {list(SUCCESS_KEYS)}: the success criterion needs one on the last step")
+        raise KeyError(
+            f"the eval env's info has none of {list(SUCCESS_KEYS)}: the success criterion needs one on the last step"
+        )
     if "distance" in last_info:
         distance = float(last_info["distance"])
     else:
@@ -148,7 +150,9 @@ class HierarchyEvalCallback(BaseCallback):
         if self.eval_goals is not None:
             goal_dim = env.observation_space["desired_goal"].shape[0]
             if self.eval_goals.shape[1] != goal_dim:
-                raise ValueError(f"eval_goals have {self.eval_goals.shape[1]} dims, but the eval env's desired_goal has {goal_dim}")
+                raise ValueError(
+                    f"eval_goals have {self.eval_goals.shape[1]} dims, but the eval env's desired_goal has {goal_dim}"
+                )
         if self.seed is not None:  # reproducible evaluation episodes (goals, start noise)
             env.seed(self.seed)
         if self.log_path is not None:
@@ -187,8 +191,9 @@ class HierarchyEvalCallback(BaseCallback):
         n_xy = min(2, len(model.subgoal_indices)) if hierarchical else 0
         state, start, ret, length, subgoals = None, np.ones(1, dtype=bool), 0.0, 0, []
         for _ in range(self._cap):
-            action, new_state = model.predict(self._model_obs(obs), state=state, episode_start=start,
-                                              deterministic=self.deterministic)
+            action, new_state = model.predict(
+                self._model_obs(obs), state=state, episode_start=start, deterministic=self.deterministic
+            )
             if hierarchical and (new_state[1][0] - 1) % model.subgoal_freq == 0:  # the high level decided
                 subgoals.append(model.subgoal_values(obs)[0, :n_xy] + new_state[0][0, :n_xy])
             state = new_state
@@ -199,8 +204,11 @@ class HierarchyEvalCallback(BaseCallback):
                 success, dist = episode_outcome(info[0])
                 final_xy = np.asarray(info[0]["terminal_observation"]["achieved_goal"][:2])
                 return (success, dist, final_xy, np.asarray(subgoals).reshape(-1, 2), ret, length), obs
-        warnings.warn(f"an evaluation episode reached the cap of {self._cap} steps without ending: scored on its "
-                      "last step (does the eval env end its episodes?)", stacklevel=2)
+        warnings.warn(
+            f"an evaluation episode reached the cap of {self._cap} steps without ending: scored on its "
+            "last step (does the eval env end its episodes?)",
+            stacklevel=2,
+        )
         success, dist = episode_outcome(info[0])
         final_xy = np.asarray(obs["achieved_goal"][0, :2])
         return (success, dist, final_xy, np.asarray(subgoals).reshape(-1, 2), ret, length), env.reset()
@@ -234,9 +242,15 @@ class HierarchyEvalCallback(BaseCallback):
         for i, r in enumerate(runs):
             subgoals[i, : len(r[3])] = r[3]
         rate = float(successes.mean())
-        for key, value in (("timesteps", self.num_timesteps), ("successes", successes), ("final_distance", distances),
-                           ("final_xy", np.stack([r[2] for r in runs])), ("subgoals_xy", subgoals),
-                           ("results", np.array([r[4] for r in runs])), ("ep_lengths", np.array([r[5] for r in runs]))):
+        for key, value in (
+            ("timesteps", self.num_timesteps),
+            ("successes", successes),
+            ("final_distance", distances),
+            ("final_xy", np.stack([r[2] for r in runs])),
+            ("subgoals_xy", subgoals),
+            ("results", np.array([r[4] for r in runs])),
+            ("ep_lengths", np.array([r[5] for r in runs])),
+        ):
             self.results[key].append(value)
         self.last_success_rate = rate
         self.logger.record("eval/success_rate", rate)
@@ -354,8 +368,13 @@ class StatusLineCallback(BaseCallback):
     For runs whose output is no terminal (logs, ``make demo`` piped); a terminal gets SB3's progress bar.
     """
 
-    def __init__(self, every: int = 10_000, eval_callback: HierarchyEvalCallback | None = None, file: TextIO | None = None,
-                 verbose: int = 0) -> None:
+    def __init__(
+        self,
+        every: int = 10_000,
+        eval_callback: HierarchyEvalCallback | None = None,
+        file: TextIO | None = None,
+        verbose: int = 0,
+    ) -> None:
         super().__init__(verbose)
         if every < 1:
             raise ValueError(f"every must be >= 1, got {every}")
@@ -378,8 +397,12 @@ class StatusLineCallback(BaseCallback):
         rate = (self.num_timesteps - self._last_step) / max(now - self._last_time, 1e-9)
         total = getattr(self.model, "_total_timesteps", None)
         success = None if self.eval_callback is None else self.eval_callback.last_success_rate
-        return (f"steps {self.num_timesteps}" + (f"/{total}" if total else "") + f" | {rate:.0f} steps/s | last success "
-                + ("-" if success is None else f"{success:.2f}"))
+        return (
+            f"steps {self.num_timesteps}"
+            + (f"/{total}" if total else "")
+            + f" | {rate:.0f} steps/s | last success "
+            + ("-" if success is None else f"{success:.2f}")
+        )
 
     def print_status(self) -> None:
         print(self.status(), file=self.file or sys.stdout, flush=True)

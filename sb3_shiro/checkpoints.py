@@ -74,7 +74,7 @@ def complete_checkpoints(root: str) -> list[tuple[int, str]]:
         path = os.path.join(root, name)
         if name.startswith(PREFIX) and os.path.exists(os.path.join(path, COMPLETE)):
             try:
-                found.append((int(name[len(PREFIX):]), path))
+                found.append((int(name[len(PREFIX) :]), path))
             except ValueError:
                 continue
     return sorted(found)
@@ -158,8 +158,12 @@ def set_aside(path: str) -> str:
 
 
 def _rng_state() -> dict[str, Any]:
-    return {"torch": th.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate(),
-            "cuda": th.cuda.get_rng_state_all() if th.cuda.is_available() else None}
+    return {
+        "torch": th.get_rng_state(),
+        "numpy": np.random.get_state(),
+        "python": random.getstate(),
+        "cuda": th.cuda.get_rng_state_all() if th.cuda.is_available() else None,
+    }
 
 
 def _set_rng_state(state: dict[str, Any]) -> None:
@@ -249,7 +253,9 @@ def verify_checkpoint(path: str) -> dict[str, Any] | None:
     or None for a legacy checkpoint (a ``COMPLETE`` without one). CorruptCheckpointError naming the file."""
     marker = os.path.join(path, COMPLETE)
     if not os.path.exists(marker):
-        raise CorruptCheckpointError(f"{path!r} is not a complete checkpoint (no {COMPLETE} marker): it was cut off while being written")
+        raise CorruptCheckpointError(
+            f"{path!r} is not a complete checkpoint (no {COMPLETE} marker): it was cut off while being written"
+        )
     try:
         with open(marker, "rb") as f:
             text = f.read().decode()
@@ -260,7 +266,7 @@ def verify_checkpoint(path: str) -> dict[str, Any] | None:
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise CorruptCheckpointError(f"{marker!r}: unreadable manifest ({type(err).__name__}: {err})") from None
     name = os.path.basename(os.path.normpath(path))
-    if name.startswith(PREFIX) and name[len(PREFIX):].isdigit() and int(name[len(PREFIX):]) != step:
+    if name.startswith(PREFIX) and name[len(PREFIX) :].isdigit() and int(name[len(PREFIX) :]) != step:
         raise CorruptCheckpointError(f"{marker!r} is the manifest of step {step}, not of this folder's step")
     for file in FILES:
         entry, where = files.get(file) if isinstance(files, dict) else None, os.path.join(path, file)
@@ -305,7 +311,8 @@ def _check_buffers(model, state: dict[str, Any], path: str) -> None:
     if got != expected:
         raise CorruptCheckpointError(
             f"{file!r} does not belong to this checkpoint of step {step}: its buffers hold {low.size()} low-level "
-            f"transitions and {high.size()} segments (write positions, full: {got}, expected {expected})")
+            f"transitions and {high.size()} segments (write positions, full: {got}, expected {expected})"
+        )
     for buffer in (low, high):
         try:
             buffer.check_finite()
@@ -327,9 +334,13 @@ def load_checkpoint(path: str, env, variant: str | None = None, device: str = "a
         raise FileNotFoundError(f"no checkpoint folder at {path!r}")
     legacy = verify_checkpoint(path) is None
     if legacy:
-        warnings.warn(f"{path!r} is a legacy checkpoint (its {COMPLETE} has no manifest): its files cannot be "
-                      "verified; loaded with the checks that remain (files readable, model, state and buffers at "
-                      "the same step, finite buffers)", LegacyCheckpointWarning, stacklevel=2)
+        warnings.warn(
+            f"{path!r} is a legacy checkpoint (its {COMPLETE} has no manifest): its files cannot be "
+            "verified; loaded with the checks that remain (files readable, model, state and buffers at "
+            "the same step, finite buffers)",
+            LegacyCheckpointWarning,
+            stacklevel=2,
+        )
     # an intact (verified) file that cannot be read is no corruption: no fallback to older checkpoints
     unreadable = CorruptCheckpointError if legacy else ValueError
     state = _read_state(path, unreadable)
@@ -349,7 +360,9 @@ def load_checkpoint(path: str, env, variant: str | None = None, device: str = "a
     except (ValueError, FileNotFoundError) as err:
         raise unreadable(str(err)) from None
     if model.num_timesteps != state["num_timesteps"]:
-        raise CorruptCheckpointError(f"{path!r}: model.zip is at step {model.num_timesteps} but state.pkl at step {state['num_timesteps']}")
+        raise CorruptCheckpointError(
+            f"{path!r}: model.zip is at step {model.num_timesteps} but state.pkl at step {state['num_timesteps']}"
+        )
     _check_buffers(model, state, path)
     restart_episodes(model, state["env_seed"])
     _set_rng_state(state["rng"])  # after load: building the model reseeded the global generators
@@ -419,9 +432,12 @@ class HierarchyCheckpointCallback(BaseCallback):
         if dones is None or not np.any(dones):
             if not self._warned and step >= self._next + NO_EPISODE_END_PERIODS * self.save_freq:
                 self._warned = True
-                warnings.warn(f"the checkpoint due at step {self._next} is still not taken at step {step}: checkpoints "
-                              "wait for an episode end (between rollouts), and none came; does the env end its "
-                              "episodes (a time limit)?", stacklevel=2)
+                warnings.warn(
+                    f"the checkpoint due at step {self._next} is still not taken at step {step}: checkpoints "
+                    "wait for an episode end (between rollouts), and none came; does the env end its "
+                    "episodes (a time limit)?",
+                    stacklevel=2,
+                )
             return
         path = checkpoint_now(self.model, self.save_path, self.keep_last)
         self.saved.append(path)

@@ -55,8 +55,10 @@ def parse_variant(name: str) -> tuple[str, dict[str, str]]:
 
     preset, *overrides = name.split("+")
     if preset not in VARIANTS and not (preset in FLAT_BASELINES and not overrides):
-        raise ValueError(f"unknown variant {name!r}; choose one of {all_variants()}, a preset optionally followed by "
-                         f"+high=KIND and/or +low=KIND (KIND: {', '.join(LEARNER_KINDS)})")
+        raise ValueError(
+            f"unknown variant {name!r}; choose one of {all_variants()}, a preset optionally followed by "
+            f"+high=KIND and/or +low=KIND (KIND: {', '.join(LEARNER_KINDS)})"
+        )
     learners: dict[str, str] = {}
     for item in overrides:
         level, eq, kind = item.partition("=")
@@ -82,8 +84,10 @@ def check_choices(envs: Sequence[str], variants: Sequence[str]) -> None:
     e.g. gymnasium-robotics' PointMaze_UMaze-v3)."""
     for env in envs:
         if env not in train_ids() and not is_registered(env):
-            raise SystemExit(f"unknown env {env!r}; choose one of {train_ids()} or a registered Gymnasium id "
-                             "(e.g. gymnasium-robotics' PointMaze_UMaze-v3, AntMaze_UMaze-v5)")
+            raise SystemExit(
+                f"unknown env {env!r}; choose one of {train_ids()} or a registered Gymnasium id "
+                "(e.g. gymnasium-robotics' PointMaze_UMaze-v3, AntMaze_UMaze-v5)"
+            )
     for variant in variants:
         try:
             parse_variant(variant)
@@ -117,8 +121,13 @@ def build_model(config: dict[str, Any], env):
     own defaults, with the run's nets, batch 100, buffer 200k and warm-up); same env."""
     from sb3_shiro.hsac import HierarchicalSAC
 
-    common = dict(seed=config["seed"], learning_starts=config["learning_starts"], device=config["device"], verbose=0,
-                  policy_kwargs=dict(net_arch=list(config["net_arch"])))
+    common = dict(
+        seed=config["seed"],
+        learning_starts=config["learning_starts"],
+        device=config["device"],
+        verbose=0,
+        policy_kwargs=dict(net_arch=list(config["net_arch"])),
+    )
     variant = config["variant"]
     if variant in FLAT_BASELINES:
         flat = dict(buffer_size=200_000, batch_size=100, **common)
@@ -135,9 +144,18 @@ def build_model(config: dict[str, Any], env):
         return CrossQ("MlpPolicy", env, **flat)
     preset, learners = parse_variant(variant)
     subgoal = {k: config[k] for k in ("subgoal_key", "subgoal_indices", "subgoal_limits") if config.get(k) is not None}
-    return HierarchicalSAC("GoalMlp", env, variant=preset, low_zero_xy=config.get("low_zero_xy", False),
-                           low_ent_coef=config.get("low_ent_coef"), low_kl_coef=config.get("low_kl_coef", 0.0),
-                           low_kl_target=config.get("low_kl_target"), **learners, **subgoal, **common)
+    return HierarchicalSAC(
+        "GoalMlp",
+        env,
+        variant=preset,
+        low_zero_xy=config.get("low_zero_xy", False),
+        low_ent_coef=config.get("low_ent_coef"),
+        low_kl_coef=config.get("low_kl_coef", 0.0),
+        low_kl_target=config.get("low_kl_target"),
+        **learners,
+        **subgoal,
+        **common,
+    )
 
 
 def resolve_eval_goals(flat: Sequence[float] | None, eval_env) -> list[list[float]] | None:
@@ -148,7 +166,9 @@ def resolve_eval_goals(flat: Sequence[float] | None, eval_env) -> list[list[floa
         goals = getattr(eval_env.unwrapped, "eval_goals", None)
         return None if goals is None else [[float(v) for v in g] for g in goals]
     if len(flat) == 0 or len(flat) % goal_dim:
-        raise SystemExit(f"--eval-goals needs a multiple of the goal dimension ({goal_dim}) of numbers, got {len(flat)}: {list(flat)}")
+        raise SystemExit(
+            f"--eval-goals needs a multiple of the goal dimension ({goal_dim}) of numbers, got {len(flat)}: {list(flat)}"
+        )
     return [[float(v) for v in flat[i : i + goal_dim]] for i in range(0, len(flat), goal_dim)]
 
 
@@ -158,9 +178,12 @@ def code_revision() -> str | None:
 
     here = os.path.dirname(os.path.abspath(__file__))
     try:
-        commit = subprocess.run(["git", "-C", here, "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", here, "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, check=True).stdout.strip()
+        commit = subprocess.run(
+            ["git", "-C", here, "rev-parse", "HEAD"], capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", here, "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True, check=True
+        ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return None
     return commit + ("+dirty" if dirty else "")
@@ -173,8 +196,10 @@ def make_logger(log_dir: str, verbose: bool, resume_step: int | None, eval_perio
 
     from sb3_shiro.log_formats import AppendingCSVOutputFormat, TensorBoardOutputFormat
 
-    formats = [AppendingCSVOutputFormat(os.path.join(log_dir, "progress.csv"), resume_step, eval_period),
-               TensorBoardOutputFormat(log_dir, None if resume_step is None else resume_step + 1)]
+    formats = [
+        AppendingCSVOutputFormat(os.path.join(log_dir, "progress.csv"), resume_step, eval_period),
+        TensorBoardOutputFormat(log_dir, None if resume_step is None else resume_step + 1),
+    ]
     if verbose:
         formats.insert(0, HumanOutputFormat(sys.stdout))
     return Logger(log_dir, formats)
@@ -210,8 +235,10 @@ class RunLock:
         except OSError:
             holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "unknown"
             os.close(fd)
-            raise RunLocked(f"{self.folder!r} is in use by another sb3-shiro process ({holder}): a run folder takes "
-                            "one writer at a time; wait for it to end (or stop it) and resume then") from None
+            raise RunLocked(
+                f"{self.folder!r} is in use by another sb3-shiro process ({holder}): a run folder takes "
+                "one writer at a time; wait for it to end (or stop it) and resume then"
+            ) from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"pid {os.getpid()} on {socket.gethostname()}\n".encode(), 0)
         self._fd = fd
@@ -270,9 +297,11 @@ def _final_checkpoint_missing(log_dir: str, done: dict[str, Any]) -> str:
     found = complete_checkpoints(os.path.join(log_dir, "checkpoints"))
     if not found:
         return f"{log_dir} finished at {done['timesteps']} steps without checkpoints (no --checkpoint-every)"
-    return (f"{log_dir} finished at {done['timesteps']} steps, but its latest checkpoint is at step {found[-1][0]} "
-            f"(runs of older sb3-shiro versions wrote none at the end); to redo it from step {found[-1][0]}, remove "
-            f"{os.path.join(log_dir, DONE_FILE)} and resume with --timesteps")
+    return (
+        f"{log_dir} finished at {done['timesteps']} steps, but its latest checkpoint is at step {found[-1][0]} "
+        f"(runs of older sb3-shiro versions wrote none at the end); to redo it from step {found[-1][0]}, remove "
+        f"{os.path.join(log_dir, DONE_FILE)} and resume with --timesteps"
+    )
 
 
 def train_run(config: dict[str, Any], resume: bool = False, timesteps: int | None = None) -> str:
@@ -315,8 +344,10 @@ def _train_locked(config: dict[str, Any], resume: bool, timesteps: int | None) -
     if done is not None and _nothing_to_do(log_dir, done, timesteps):
         return log_dir
     if not resume and os.path.exists(config_path):
-        raise SystemExit(f"{log_dir!r} already holds a run (config.json): continue it with "
-                         f"`train --resume {log_dir}`, or choose another --log-dir")
+        raise SystemExit(
+            f"{log_dir!r} already holds a run (config.json): continue it with "
+            f"`train --resume {log_dir}`, or choose another --log-dir"
+        )
     if done is not None and not any(step == done["timesteps"] for step, _ in complete_checkpoints(ckpt_dir)):
         raise SystemExit(f"cannot continue: {_final_checkpoint_missing(log_dir, done)}")
     if config.get("threads"):
@@ -328,8 +359,9 @@ def _train_locked(config: dict[str, Any], resume: bool, timesteps: int | None) -
     model, checkpoint, corrupt = None, None, []
     if resume:
         try:
-            model, checkpoint, corrupt = load_latest_checkpoint(ckpt_dir, env, variant=parse_variant(config["variant"])[0],
-                                                                device=config["device"])
+            model, checkpoint, corrupt = load_latest_checkpoint(
+                ckpt_dir, env, variant=parse_variant(config["variant"])[0], device=config["device"]
+            )
         except (ValueError, FileNotFoundError) as err:
             raise SystemExit(f"cannot resume {log_dir}: {err}") from None
         for path, reason in corrupt:
@@ -346,8 +378,11 @@ def _train_locked(config: dict[str, Any], resume: bool, timesteps: int | None) -
     if model is None:
         if resume:
             moved = _set_aside_logs(log_dir)
-            print(f"no intact checkpoint under {ckpt_dir}: starting {log_dir} from scratch"
-                  + (f" (the earlier logs moved to {moved})" if moved else ""), flush=True)
+            print(
+                f"no intact checkpoint under {ckpt_dir}: starting {log_dir} from scratch"
+                + (f" (the earlier logs moved to {moved})" if moved else ""),
+                flush=True,
+            )
         model = build_model(config, env)
     else:
         print(f"resuming {log_dir} from {checkpoint} ({model.num_timesteps} steps)", flush=True)
@@ -358,11 +393,23 @@ def _train_locked(config: dict[str, Any], resume: bool, timesteps: int | None) -
     if done is not None:
         os.remove(done_path)  # running again: no longer finished
     eval_period = max(1, config["eval_freq"] // config["n_envs"])
-    model.set_logger(make_logger(log_dir, config.get("verbose", False), model.num_timesteps if checkpoint else None,
-                                 eval_period * config["n_envs"]))
-    callbacks = [HierarchyEvalCallback(eval_env, eval_freq=eval_period, n_eval_episodes=config["eval_episodes"],
-                                       log_path=log_dir, seed=config["seed"] + 10_000, resume=checkpoint is not None,
-                                       eval_goals=config.get("eval_goals"), verbose=0)]
+    model.set_logger(
+        make_logger(
+            log_dir, config.get("verbose", False), model.num_timesteps if checkpoint else None, eval_period * config["n_envs"]
+        )
+    )
+    callbacks = [
+        HierarchyEvalCallback(
+            eval_env,
+            eval_freq=eval_period,
+            n_eval_episodes=config["eval_episodes"],
+            log_path=log_dir,
+            seed=config["seed"] + 10_000,
+            resume=checkpoint is not None,
+            eval_goals=config.get("eval_goals"),
+            verbose=0,
+        )
+    ]
     progress_bar = config.get("progress_bar", False) or sys.stdout.isatty()
     if not progress_bar and config.get("status_every", 0):  # not a terminal: one line every N steps instead of a bar
         callbacks.append(StatusLineCallback(config["status_every"], eval_callback=callbacks[0]))
@@ -374,8 +421,13 @@ def _train_locked(config: dict[str, Any], resume: bool, timesteps: int | None) -
         if checkpointing:
             callbacks.append(HierarchyCheckpointCallback(config["checkpoint_every"], ckpt_dir, keep))
     start = time.time()
-    model.learn(total - model.num_timesteps, callback=callbacks, progress_bar=progress_bar,
-                log_interval=config["log_interval"], reset_num_timesteps=checkpoint is None)
+    model.learn(
+        total - model.num_timesteps,
+        callback=callbacks,
+        progress_bar=progress_bar,
+        log_interval=config["log_interval"],
+        reset_num_timesteps=checkpoint is None,
+    )
     model.logger.close()  # flushes the TensorBoard events still queued
     model.save(os.path.join(log_dir, "model"))
     if checkpointing and not any(step == model.num_timesteps for step, _ in complete_checkpoints(ckpt_dir)):
@@ -386,22 +438,43 @@ def _train_locked(config: dict[str, Any], resume: bool, timesteps: int | None) -
         done.update(low_transitions=model.replay_buffer.size(), high_segments=model.high_replay_buffer.size())
     _write_json(done_path, done)
     final = callbacks[0].results["successes"][-1].mean() if callbacks[0].results["successes"] else float("nan")
-    print(f"{config['variant']} on {config['env']} (seed {config['seed']}): {total} steps in {seconds:.0f} s, "
-          f"final success {final:.2f} -> {log_dir}", flush=True)
+    print(
+        f"{config['variant']} on {config['env']} (seed {config['seed']}): {total} steps in {seconds:.0f} s, "
+        f"final success {final:.2f} -> {log_dir}",
+        flush=True,
+    )
     return log_dir
 
 
 def _run_config(args: argparse.Namespace, env: str, variant: str, seed: int, log_dir: str) -> dict[str, Any]:
-    return dict(env=env, variant=variant, seed=seed, log_dir=log_dir, timesteps=args.timesteps, n_envs=args.n_envs,
-                learning_starts=args.learning_starts, net_arch=args.net_arch, eval_freq=args.eval_freq,
-                eval_episodes=args.eval_episodes, log_interval=args.log_interval, device=args.device,
-                threads=args.threads, verbose=getattr(args, "verbose", False),
-                progress_bar=getattr(args, "progress_bar", False),
-                checkpoint_every=0 if variant in FLAT_BASELINES else args.checkpoint_every,
-                keep_checkpoints=args.keep_checkpoints, eval_goals=args.eval_goals, low_zero_xy=args.low_zero_xy,
-                subgoal_key=args.subgoal_key, subgoal_indices=args.subgoal_indices, subgoal_limits=args.subgoal_limits,
-                low_ent_coef=args.low_ent_coef, low_kl_coef=args.low_kl_coef, low_kl_target=args.low_kl_target,
-                status_every=getattr(args, "status_every", 0))
+    return dict(
+        env=env,
+        variant=variant,
+        seed=seed,
+        log_dir=log_dir,
+        timesteps=args.timesteps,
+        n_envs=args.n_envs,
+        learning_starts=args.learning_starts,
+        net_arch=args.net_arch,
+        eval_freq=args.eval_freq,
+        eval_episodes=args.eval_episodes,
+        log_interval=args.log_interval,
+        device=args.device,
+        threads=args.threads,
+        verbose=getattr(args, "verbose", False),
+        progress_bar=getattr(args, "progress_bar", False),
+        checkpoint_every=0 if variant in FLAT_BASELINES else args.checkpoint_every,
+        keep_checkpoints=args.keep_checkpoints,
+        eval_goals=args.eval_goals,
+        low_zero_xy=args.low_zero_xy,
+        subgoal_key=args.subgoal_key,
+        subgoal_indices=args.subgoal_indices,
+        subgoal_limits=args.subgoal_limits,
+        low_ent_coef=args.low_ent_coef,
+        low_kl_coef=args.low_kl_coef,
+        low_kl_target=args.low_kl_target,
+        status_every=getattr(args, "status_every", 0),
+    )
 
 
 def check_low_level_options(args: argparse.Namespace, variants: Sequence[str]) -> None:
@@ -413,15 +486,25 @@ def check_low_level_options(args: argparse.Namespace, variants: Sequence[str]) -
         check_kl_options(args.low_kl_coef, args.low_kl_target, 1.0)
     except ValueError as err:
         raise SystemExit(f"--low-kl-coef / --low-kl-target: {err}") from None
-    given = [flag for flag, on in (("--low-zero-xy", args.low_zero_xy), ("--low-ent-coef", args.low_ent_coef is not None),
-                                   ("--low-kl-coef", args.low_kl_coef != 0), ("--low-kl-target", args.low_kl_target is not None),
-                                   ("--subgoal-key", getattr(args, "subgoal_key", None)),
-                                   ("--subgoal-indices", getattr(args, "subgoal_indices", None)),
-                                   ("--subgoal-limits", getattr(args, "subgoal_limits", None))) if on]
+    given = [
+        flag
+        for flag, on in (
+            ("--low-zero-xy", args.low_zero_xy),
+            ("--low-ent-coef", args.low_ent_coef is not None),
+            ("--low-kl-coef", args.low_kl_coef != 0),
+            ("--low-kl-target", args.low_kl_target is not None),
+            ("--subgoal-key", getattr(args, "subgoal_key", None)),
+            ("--subgoal-indices", getattr(args, "subgoal_indices", None)),
+            ("--subgoal-limits", getattr(args, "subgoal_limits", None)),
+        )
+        if on
+    ]
     flat = [v for v in variants if v in FLAT_BASELINES]
     if given and flat:
-        raise SystemExit(f"{', '.join(given)} is for HierarchicalSAC variants (the flat {flat[0]} baseline has no "
-                         "low level and no subgoals)")
+        raise SystemExit(
+            f"{', '.join(given)} is for HierarchicalSAC variants (the flat {flat[0]} baseline has no "
+            "low level and no subgoals)"
+        )
 
 
 def _resume_config(args: argparse.Namespace) -> dict[str, Any]:
@@ -434,8 +517,10 @@ def _resume_config(args: argparse.Namespace) -> dict[str, Any]:
     refused = sorted(given_options(args) - set(RESUME_OPTIONS))
     if refused:
         shown = ", ".join(f"--{d.replace('_', '-')} (the run's: {config.get(d, 'none')!r})" for d in refused)
-        raise SystemExit(f"--resume {args.resume!r} continues the run with its own config.json; refused: {shown}. "
-                         "With --resume only --timesteps (a new total), --verbose, --progress-bar and --status-every can be given")
+        raise SystemExit(
+            f"--resume {args.resume!r} continues the run with its own config.json; refused: {shown}. "
+            "With --resume only --timesteps (a new total), --verbose, --progress-bar and --status-every can be given"
+        )
     config.pop("sb3_shiro_version", None)
     config["log_dir"] = args.resume
     return config
@@ -446,8 +531,11 @@ def cmd_train(args: argparse.Namespace) -> None:
         if getattr(args, "resume", None):
             config = _resume_config(args)
             timesteps = args.timesteps if "timesteps" in given_options(args) else None
-            config.update(verbose=args.verbose, progress_bar=getattr(args, "progress_bar", False),
-                          status_every=getattr(args, "status_every", config.get("status_every", 0)))
+            config.update(
+                verbose=args.verbose,
+                progress_bar=getattr(args, "progress_bar", False),
+                status_every=getattr(args, "status_every", config.get("status_every", 0)),
+            )
             train_run(config, resume=True, timesteps=timesteps)
             return
         check_choices([args.env], [args.variant])
@@ -469,7 +557,9 @@ def grid_runs(args: argparse.Namespace) -> list[dict[str, Any]]:
     """The grid's run configs; one folder per run: ``LOG_DIR/ENV/VARIANT/seed_S``."""
     return [
         _run_config(args, env, variant, seed, os.path.join(args.log_dir, env, variant, f"seed_{seed}"))
-        for env in args.envs for variant in args.variants for seed in args.seeds
+        for env in args.envs
+        for variant in args.variants
+        for seed in args.seeds
     ]
 
 
@@ -563,29 +653,72 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--net-arch", type=int, nargs="+", default=[300, 300])
     p.add_argument("--eval-freq", type=int, default=5000, help="env steps between evaluations")
     p.add_argument("--eval-episodes", type=int, default=10, help="episodes per evaluation goal")
-    p.add_argument("--eval-goals", type=float, nargs="+", default=None, metavar="X",
-                   help="goals to evaluate on, one after another (e.g. 16 0 16 16 0 16); default: the env's "
-                        "(HIRO's three AntMaze goals for the U-mazes)")
-    p.add_argument("--low-zero-xy", action="store_true",
-                   help="zero x, y in the low level's input, as HIRO's official code does (default: it sees them)")
-    p.add_argument("--low-ent-coef", type=_ent_coef_arg, default=None, metavar="ALPHA",
-                   help="the low level's SAC temperature: a number (constant), 'auto' or 'auto_<init>' (default: the variant's)")
-    p.add_argument("--low-kl-coef", type=float, default=0.0, metavar="C",
-                   help="soft KL constraint: each low-level actor step minimises its loss plus C * KL(pi_new || pi_old) (0: off)")
-    p.add_argument("--low-kl-target", type=float, default=None, metavar="EPS",
-                   help="hard KL constraint: a learned multiplier holds the mean KL per low-level actor update at or below EPS")
-    p.add_argument("--subgoal-key", choices=("observation", "achieved_goal"), default=None,
-                   help="observation key the subgoal dims index into (default: observation; achieved_goal for "
-                        "gymnasium-robotics' mazes)")
-    p.add_argument("--subgoal-indices", type=int, nargs="+", default=None, metavar="I",
-                   help="subgoal dims of that key (default: the env's declaration, else all of its dims)")
-    p.add_argument("--subgoal-limits", type=float, nargs="+", default=None, metavar="L",
-                   help="half-range of each subgoal dim (default: the env's subgoal_space)")
+    p.add_argument(
+        "--eval-goals",
+        type=float,
+        nargs="+",
+        default=None,
+        metavar="X",
+        help="goals to evaluate on, one after another (e.g. 16 0 16 16 0 16); default: the env's "
+        "(HIRO's three AntMaze goals for the U-mazes)",
+    )
+    p.add_argument(
+        "--low-zero-xy",
+        action="store_true",
+        help="zero x, y in the low level's input, as HIRO's official code does (default: it sees them)",
+    )
+    p.add_argument(
+        "--low-ent-coef",
+        type=_ent_coef_arg,
+        default=None,
+        metavar="ALPHA",
+        help="the low level's SAC temperature: a number (constant), 'auto' or 'auto_<init>' (default: the variant's)",
+    )
+    p.add_argument(
+        "--low-kl-coef",
+        type=float,
+        default=0.0,
+        metavar="C",
+        help="soft KL constraint: each low-level actor step minimises its loss plus C * KL(pi_new || pi_old) (0: off)",
+    )
+    p.add_argument(
+        "--low-kl-target",
+        type=float,
+        default=None,
+        metavar="EPS",
+        help="hard KL constraint: a learned multiplier holds the mean KL per low-level actor update at or below EPS",
+    )
+    p.add_argument(
+        "--subgoal-key",
+        choices=("observation", "achieved_goal"),
+        default=None,
+        help="observation key the subgoal dims index into (default: observation; achieved_goal for gymnasium-robotics' mazes)",
+    )
+    p.add_argument(
+        "--subgoal-indices",
+        type=int,
+        nargs="+",
+        default=None,
+        metavar="I",
+        help="subgoal dims of that key (default: the env's declaration, else all of its dims)",
+    )
+    p.add_argument(
+        "--subgoal-limits",
+        type=float,
+        nargs="+",
+        default=None,
+        metavar="L",
+        help="half-range of each subgoal dim (default: the env's subgoal_space)",
+    )
     p.add_argument("--log-interval", type=int, default=4, help="episodes between log dumps")
     p.add_argument("--device", default="auto")
     p.add_argument("--threads", type=int, default=1, help="torch threads per run (runs in parallel want 1 each)")
-    p.add_argument("--checkpoint-every", type=int, default=0,
-                   help="env steps between checkpoints (model, buffers, random states; 0: none)")
+    p.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=0,
+        help="env steps between checkpoints (model, buffers, random states; 0: none)",
+    )
     p.add_argument("--keep-checkpoints", type=int, default=3, help="complete checkpoints kept per run")
 
 
@@ -603,19 +736,31 @@ def _ent_coef_arg(text: str) -> float | str:
 def _add_train_options(t: argparse.ArgumentParser, command: str) -> None:
     t.add_argument("--env", default="ShiroPointMaze-v0")
     if command == "train":
-        t.add_argument("--variant", default="shiro-hl-learned",
-                       help="a HierarchicalSAC preset (PRESET+low=KIND / +high=KIND: another learner kind for a "
-                            "level: sac, td3, crossq, tqc), or a flat baseline: sac, tqc, crossq")
+        t.add_argument(
+            "--variant",
+            default="shiro-hl-learned",
+            help="a HierarchicalSAC preset (PRESET+low=KIND / +high=KIND: another learner kind for a "
+            "level: sac, td3, crossq, tqc), or a flat baseline: sac, tqc, crossq",
+        )
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--log-dir", default="runs/demo")
     _add_run_options(t)
     t.add_argument("--progress-bar", action="store_true", help="SB3's progress bar (default on a terminal)")
-    t.add_argument("--status-every", type=int, default=10_000, metavar="N",
-                   help="without a progress bar, print a one-line status every N env steps (0: none)")
-    t.add_argument("--resume", default=None, metavar="DIR",
-                   help="continue the run in DIR from its newest intact checkpoint, with its config.json (only "
-                        "--timesteps, a new total, --verbose, --progress-bar and --status-every can be given); a finished run is "
-                        "left alone unless --timesteps asks for more steps")
+    t.add_argument(
+        "--status-every",
+        type=int,
+        default=10_000,
+        metavar="N",
+        help="without a progress bar, print a one-line status every N env steps (0: none)",
+    )
+    t.add_argument(
+        "--resume",
+        default=None,
+        metavar="DIR",
+        help="continue the run in DIR from its newest intact checkpoint, with its config.json (only "
+        "--timesteps, a new total, --verbose, --progress-bar and --status-every can be given); a finished run is "
+        "left alone unless --timesteps asks for more steps",
+    )
     t.add_argument("--verbose", action="store_true", help="also print the SB3 log table")
 
 
@@ -634,17 +779,25 @@ def given_options(args: argparse.Namespace) -> set[str]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="sb3-shiro", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="sb3-shiro", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     sub = parser.add_subparsers(dest="command", required=True)
-    for name, func, help_text in (("train", cmd_train, "train one variant on one env"),
-                                  ("flat-sac", cmd_flat_sac, "train SB3's flat SAC baseline on one env")):
+    for name, func, help_text in (
+        ("train", cmd_train, "train one variant on one env"),
+        ("flat-sac", cmd_flat_sac, "train SB3's flat SAC baseline on one env"),
+    ):
         t = sub.add_parser(name, help=help_text)
         _add_train_options(t, name)
         t.set_defaults(func=func)
     a = sub.add_parser("ablate", help="the grid envs x variants x seeds, resumable, in parallel")
     a.add_argument("--envs", nargs="+", default=["ShiroPointMaze-v0"])
-    a.add_argument("--variants", nargs="+", default=["hiro", "shiro-hl-learned"],
-                   help="presets (PRESET+low=KIND for another low-level learner) and flat baselines (sac, tqc, crossq)")
+    a.add_argument(
+        "--variants",
+        nargs="+",
+        default=["hiro", "shiro-hl-learned"],
+        help="presets (PRESET+low=KIND for another low-level learner) and flat baselines (sac, tqc, crossq)",
+    )
     a.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     a.add_argument("--log-dir", default="runs/ablate")
     a.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)")

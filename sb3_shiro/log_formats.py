@@ -13,7 +13,9 @@ from stable_baselines3.common.logger import TensorBoardOutputFormat as SB3Tensor
 STEP_KEY = "time/total_timesteps"
 
 
-def resumed_rows(header: list[str], body: list[list[str]], resume_step: int, eval_period: int | None = None) -> list[list[str]]:
+def resumed_rows(
+    header: list[str], body: list[list[str]], resume_step: int, eval_period: int | None = None
+) -> list[list[str]]:
     """The rows of a CSV log that a run resumed at ``resume_step`` keeps: those logged up to that step,
     each evaluation once (the last row of its step: the one of the run that went on).
 

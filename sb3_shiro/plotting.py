@@ -87,8 +87,18 @@ def _read_run(root: str, env_id: str, variant: str, seed: int) -> Run:
     rate = successes.mean(axis=1) if successes is not None and successes.size else np.full(n, np.nan)
     final_xy = data["final_xy"] if "final_xy" in data else np.zeros((n, 0, 2))
     subgoals_xy = data["subgoals_xy"] if "subgoals_xy" in data else np.zeros((n, 0, 0, 2))
-    return Run(root, env_id, variant, seed, data["timesteps"], rate, final_xy, subgoals_xy, successes,
-               data["goals"] if "goals" in data else None)
+    return Run(
+        root,
+        env_id,
+        variant,
+        seed,
+        data["timesteps"],
+        rate,
+        final_xy,
+        subgoals_xy,
+        successes,
+        data["goals"] if "goals" in data else None,
+    )
 
 
 def find_runs(dirs: Sequence[str]) -> list[Run]:
@@ -108,7 +118,9 @@ def find_runs(dirs: Sequence[str]) -> list[Run]:
             elif (info := _zoo_run_info(root, folders)) is not None:
                 runs.append(_read_run(root, *info))
     if not runs:
-        raise FileNotFoundError(f"no runs (config.json or an rl-zoo3 ENV/args.yml, with evaluations.npz) found under {list(dirs)}")
+        raise FileNotFoundError(
+            f"no runs (config.json or an rl-zoo3 ENV/args.yml, with evaluations.npz) found under {list(dirs)}"
+        )
     return sorted(runs, key=lambda r: (r.env_id, r.variant, r.seed))
 
 
@@ -166,7 +178,7 @@ def _seed_band(ax, members: list[Run], rate, label: str) -> None:
     n = min(len(m.timesteps) for m in members)
     steps = members[0].timesteps[:n]
     rates = np.stack([rate(m)[:n] for m in members])
-    line, = ax.plot(steps, rates.mean(0), label=f"{label} (n={len(members)})")
+    (line,) = ax.plot(steps, rates.mean(0), label=f"{label} (n={len(members)})")
     ax.fill_between(steps, rates.min(0), rates.max(0), color=line.get_color(), alpha=0.2)
 
 
@@ -239,10 +251,20 @@ def plot_positions(runs: list[Run], out: str, which: str = "final") -> list[str]
                     pts = pts[np.all(np.isfinite(pts), axis=1)]
                     dots = ax.scatter(pts[:, 0], pts[:, 1], s=12, alpha=0.6, label=label, zorder=3)
                     if goal is not None:  # this group's goal, in its colour
-                        ax.plot(goal[0], goal[1], marker="*", markersize=13, color=dots.get_facecolor()[0],
-                                markeredgecolor="k", alpha=1.0, zorder=6)
+                        ax.plot(
+                            goal[0],
+                            goal[1],
+                            marker="*",
+                            markersize=13,
+                            color=dots.get_facecolor()[0],
+                            markeredgecolor="k",
+                            alpha=1.0,
+                            zorder=6,
+                        )
             if which == "final":
-                _density_contour(ax, np.concatenate([r.final_xy[-1] for r in runs if r.env_id == env_id and r.variant == variant]))
+                _density_contour(
+                    ax, np.concatenate([r.final_xy[-1] for r in runs if r.env_id == env_id and r.variant == variant])
+                )
             ax.set_title(f"{variant}: {'final positions' if which == 'final' else 'subgoals (x, y)'}", fontsize=9)
             if ax.get_legend_handles_labels()[0]:
                 ax.legend(fontsize=7)
@@ -255,8 +277,10 @@ def _episode_groups(run: Run) -> list[tuple[str, slice, np.ndarray | None]]:
     if run.goals is None:
         return [(f"seed {run.seed}", slice(None), None)]
     n = run.final_xy.shape[1] // len(run.goals)
-    return [(f"s{run.seed} goal ({', '.join(f'{v:g}' for v in goal)})", slice(j * n, (j + 1) * n), goal)
-            for j, goal in enumerate(run.goals)]
+    return [
+        (f"s{run.seed} goal ({', '.join(f'{v:g}' for v in goal)})", slice(j * n, (j + 1) * n), goal)
+        for j, goal in enumerate(run.goals)
+    ]
 
 
 def _density_contour(ax, pts: np.ndarray, bins: int = 24) -> None:
@@ -284,8 +308,10 @@ DIAGNOSTICS = (
     ("low-level policy loss", (("train/low_actor_loss", ""),)),
     ("high-level Q loss", (("train/high_critic_loss", ""),)),
     ("distance to subgoal", (("rollout/subgoal_dist", ""),)),
-    ("subgoal progress (share of the distance closed)",
-     (("rollout/subgoal_progress", "all dims"), ("rollout/subgoal_progress_xy", "x, y"))),
+    (
+        "subgoal progress (share of the distance closed)",
+        (("rollout/subgoal_progress", "all dims"), ("rollout/subgoal_progress_xy", "x, y")),
+    ),
 )
 #: Columns drawn on a log axis (where every value drawn is positive): KLs of constrained and unconstrained
 #: runs differ by orders of magnitude.

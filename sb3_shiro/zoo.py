@@ -198,8 +198,11 @@ def register(key: str = ALGO_KEY) -> None:
     from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER, HYPERPARAMS_SAMPLER
     from rl_zoo3.utils import ALGOS
 
-    entries = (("ALGOS", ALGOS, HierarchicalSAC), ("HYPERPARAMS_SAMPLER", HYPERPARAMS_SAMPLER, sample_hsac_params),
-               ("HYPERPARAMS_CONVERTER", HYPERPARAMS_CONVERTER, convert_hsac_params))
+    entries = (
+        ("ALGOS", ALGOS, HierarchicalSAC),
+        ("HYPERPARAMS_SAMPLER", HYPERPARAMS_SAMPLER, sample_hsac_params),
+        ("HYPERPARAMS_CONVERTER", HYPERPARAMS_CONVERTER, convert_hsac_params),
+    )
     for name, table, value in entries:
         current = table.get(key)
         if current is not None and current is not value:
@@ -260,7 +263,7 @@ def prepare_train_args(args: Sequence[str]) -> list[str]:
                 if i + 1 >= len(args):
                     raise SystemExit("--variant needs a value")
                 variant = args[i + 1]
-                del args[i: i + 2]
+                del args[i : i + 2]
             else:
                 variant = token.partition("=")[2]
                 del args[i]
@@ -278,11 +281,11 @@ def prepare_train_args(args: Sequence[str]) -> list[str]:
         if flags:  # rl_zoo3 keeps only the last --hyperparams: add the variant to it
             i = flags[-1]
             name, eq, first = args[i].partition("=")
-            values = args[i + 1:]
+            values = args[i + 1 :]
             end = next((j for j, t in enumerate(values) if t.startswith("-")), len(values))
             if any(v.startswith("variant:") for v in ([first] if eq else []) + values[:end]):
                 raise SystemExit("the variant is given both by --variant and by --hyperparams")
-            args[i: i + 1] = [name, f"variant:{variant!r}"] + ([first] if eq else [])
+            args[i : i + 1] = [name, f"variant:{variant!r}"] + ([first] if eq else [])
         else:
             args += ["--hyperparams", f"variant:{variant!r}"]
     if _option_value(args, ["-conf", "--conf-file", "--conf"]) is None:
@@ -311,8 +314,16 @@ def make_model(
     register()
     conf = conf or default_config(algo, env_id)
     manager = _experiment_manager_class()(
-        argparse.Namespace(), algo, env_id, log_folder, eval_freq=-1, hyperparams=hyperparams, seed=seed,
-        verbose=verbose, config=conf, device="cpu",
+        argparse.Namespace(),
+        algo,
+        env_id,
+        log_folder,
+        eval_freq=-1,
+        hyperparams=hyperparams,
+        seed=seed,
+        verbose=verbose,
+        config=conf,
+        device="cpu",
     )
     model, saved = manager.setup_experiment()
     return model, saved

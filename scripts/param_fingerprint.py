@@ -46,8 +46,15 @@ def fingerprint(model: HierarchicalSAC) -> str:
 def run(variant: str, steps: int) -> str:
     preset, learners = parse_variant(variant)
     th.set_num_threads(1)
-    model = HierarchicalSAC("GoalMlp", "ShiroPointMaze-v0", variant=preset, seed=3, learning_starts=300,
-                            policy_kwargs=dict(net_arch=[32, 32]), **learners)
+    model = HierarchicalSAC(
+        "GoalMlp",
+        "ShiroPointMaze-v0",
+        variant=preset,
+        seed=3,
+        learning_starts=300,
+        policy_kwargs=dict(net_arch=[32, 32]),
+        **learners,
+    )
     model.learn(steps)
     return fingerprint(model)
 

@@ -46,8 +46,9 @@ def sample_batch(model, seed: int) -> LevelBatch:
     """The batch ``model.train()`` will draw after ``np.random.seed(seed)``."""
     np.random.seed(seed)
     data = model.replay_buffer.sample(B)
-    return LevelBatch(data.observations, data.actions, data.rewards.squeeze(-1), data.next_observations,
-                      data.dones.squeeze(-1))
+    return LevelBatch(
+        data.observations, data.actions, data.rewards.squeeze(-1), data.next_observations, data.dones.squeeze(-1)
+    )
 
 
 def sb3_model(cls, **kwargs):
@@ -118,4 +119,6 @@ def assert_logged(out, theirs, keys) -> None:
     for ours_key, their_key in keys:
         assert ours_key in out, ours_key
         ours_value, their_value = float(out[ours_key]), logged[their_key]
-        assert ours_value == pytest.approx(their_value, rel=1e-5, abs=1e-6), f"{ours_key}: ours {ours_value}, SB3 {their_value}"
+        assert ours_value == pytest.approx(their_value, rel=1e-5, abs=1e-6), (
+            f"{ours_key}: ours {ours_value}, SB3 {their_value}"
+        )

@@ -26,8 +26,16 @@ TOY_KW = dict(subgoal_indices=[0, 1], subgoal_limits=[5, 5])
 
 
 def toy_model(**kw) -> HierarchicalSAC:
-    opts = dict(TOY_KW, learning_starts=20, batch_size=16, buffer_size=500, subgoal_freq=4, kl_probe_size=16,
-                policy_kwargs=dict(net_arch=[8]), seed=0)
+    opts = dict(
+        TOY_KW,
+        learning_starts=20,
+        batch_size=16,
+        buffer_size=500,
+        subgoal_freq=4,
+        kl_probe_size=16,
+        policy_kwargs=dict(net_arch=[8]),
+        seed=0,
+    )
     opts.update(kw)
     return HierarchicalSAC("GoalMlp", DummyVecEnv([lambda: OpenPlaneGoalEnv(max_steps=20)]), **opts)
 
@@ -69,8 +77,9 @@ def _widths(module) -> list[int]:
 
 
 def test_sb3_net_arch_dict_gives_actors_pi_and_critics_qf():
-    model = toy_model(variant="shiro-bl", policy_kwargs=dict(net_arch=dict(pi=[8], qf=[16, 4]),
-                                                             high_net_arch=dict(pi=[6, 6], qf=[12])))
+    model = toy_model(
+        variant="shiro-bl", policy_kwargs=dict(net_arch=dict(pi=[8], qf=[16, 4]), high_net_arch=dict(pi=[6, 6], qf=[12]))
+    )
     high, low = model.policy.high, model.policy.low
     assert _widths(low.actor) == [8] and [layer.out_features for layer in low.critic.layers] == [16, 4, 1]
     assert _widths(high.actor) == [6, 6] and [layer.out_features for layer in high.critic.layers] == [12, 1]
@@ -81,12 +90,15 @@ def test_sb3_net_arch_dict_gives_actors_pi_and_critics_qf():
     assert [layer.out_features for layer in td3.policy.high.critic.layers] == [7, 1]
 
 
-@pytest.mark.parametrize("net_arch, match", [
-    (dict(pi=[8]), "exactly the keys 'pi'"),
-    (dict(pi=[8], vf=[8], qf=[8]), "exactly the keys 'pi'"),
-    (dict(pi=[8], qf=[0]), r"net_arch\['qf'\] must be a list of positive"),
-    ([8.5], "net_arch must be a list of positive"),
-])
+@pytest.mark.parametrize(
+    "net_arch, match",
+    [
+        (dict(pi=[8]), "exactly the keys 'pi'"),
+        (dict(pi=[8], vf=[8], qf=[8]), "exactly the keys 'pi'"),
+        (dict(pi=[8], qf=[0]), r"net_arch\['qf'\] must be a list of positive"),
+        ([8.5], "net_arch must be a list of positive"),
+    ],
+)
 def test_bad_net_arch_is_named(net_arch, match):
     with pytest.raises(ValueError, match=match):
         toy_model(policy_kwargs=dict(net_arch=net_arch))
@@ -108,25 +120,38 @@ def test_limits_come_from_the_declared_box_for_a_subset_of_its_dims():
     """Only ``subgoal_indices`` on a Shiro env: the env's subgoal_space entries of those dims."""
     model = HierarchicalSAC("GoalMlp", POINT, subgoal_indices=[1], buffer_size=50, policy_kwargs=dict(net_arch=[8]))
     assert model.subgoal_indices == [1] and model.subgoal_low == [-10.0] and model.subgoal_high == [10.0]
-    ant = HierarchicalSAC("GoalMlp", "ShiroAntMaze-v0", subgoal_indices=[2, 0], buffer_size=50, policy_kwargs=dict(net_arch=[8]))
+    ant = HierarchicalSAC(
+        "GoalMlp", "ShiroAntMaze-v0", subgoal_indices=[2, 0], buffer_size=50, policy_kwargs=dict(net_arch=[8])
+    )
     assert ant.subgoal_high == [0.5, 10.0], "the declared limits of dims 2 (height) and 0 (x)"
 
 
-@pytest.mark.parametrize("kw, match", [
-    (dict(subgoal_indices=[0, 2]), r"subgoal_limits is missing: the env's subgoal_space covers observation dims \[0, 1\], "
-                                   r"not \[2\]"),
-    (dict(subgoal_indices=[0, 1], subgoal_limits=[3]), "subgoal limits from subgoal_limits have 1 entries"),
-    (dict(subgoal_limits=[3]), r"subgoal limits from subgoal_limits have 1 entries but subgoal_indices has 2 "
-                               r"\(the env's subgoal_indices"),
-    (dict(subgoal_indices=[0, 1], subgoal_limits=[3, -1]), "subgoal limits from subgoal_limits must be finite"),
-])
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        (
+            dict(subgoal_indices=[0, 2]),
+            r"subgoal_limits is missing: the env's subgoal_space covers observation dims \[0, 1\], "
+            r"not \[2\]",
+        ),
+        (dict(subgoal_indices=[0, 1], subgoal_limits=[3]), "subgoal limits from subgoal_limits have 1 entries"),
+        (
+            dict(subgoal_limits=[3]),
+            r"subgoal limits from subgoal_limits have 1 entries but subgoal_indices has 2 "
+            r"\(the env's subgoal_indices",
+        ),
+        (dict(subgoal_indices=[0, 1], subgoal_limits=[3, -1]), "subgoal limits from subgoal_limits must be finite"),
+    ],
+)
 def test_limit_errors_say_where_the_limits_came_from(kw, match):
     with pytest.raises(ValueError, match=match):
         HierarchicalSAC("GoalMlp", POINT, buffer_size=50, **kw)
 
 
 def test_user_env_without_declaration_defaults_to_every_observation_dim():
-    with pytest.raises(ValueError, match=r"subgoal_limits is missing for subgoal_indices \[0, 1, 2\] \(all dims of 'observation'\)"):
+    with pytest.raises(
+        ValueError, match=r"subgoal_limits is missing for subgoal_indices \[0, 1, 2\] \(all dims of 'observation'\)"
+    ):
         HierarchicalSAC("GoalMlp", OpenPlaneGoalEnv(), buffer_size=50)
     model = HierarchicalSAC("GoalMlp", OpenPlaneGoalEnv(), subgoal_limits=[5, 5, 1], buffer_size=50)
     assert model.subgoal_indices == [0, 1, 2]
@@ -155,8 +180,18 @@ def test_level_policies_match_predict_numpy_in_numpy_out():
 def test_low_level_alone_walks_to_a_target():
     """The README's example: drive the low level toward a fixed target, recomputing the relative subgoal."""
     env = OpenPlaneGoalEnv(max_steps=30)
-    model = HierarchicalSAC("GoalMlp", env, variant="shiro-hl", learning_starts=200, batch_size=64, buffer_size=3000,
-                            subgoal_freq=5, seed=0, policy_kwargs=dict(net_arch=[32, 32]), **TOY_KW)
+    model = HierarchicalSAC(
+        "GoalMlp",
+        env,
+        variant="shiro-hl",
+        learning_starts=200,
+        batch_size=64,
+        buffer_size=3000,
+        subgoal_freq=5,
+        seed=0,
+        policy_kwargs=dict(net_arch=[32, 32]),
+        **TOY_KW,
+    )
     model.learn(2500)
     obs, _ = env.reset(seed=0)
     target = np.array([3.0, -2.0])
@@ -187,9 +222,32 @@ def test_status_line_every_n_steps(capsys):
 
 def test_cli_trains_a_gymnasium_robotics_maze_with_status_lines(tmp_path, capsys):
     out = str(tmp_path / "run")
-    main(["train", "--env", "PointMaze_UMaze-v3", "--subgoal-key", "achieved_goal", "--subgoal-limits", "1", "1",
-          "--timesteps", "200", "--learning-starts", "50", "--net-arch", "8", "--eval-freq", "100", "--eval-episodes", "2",
-          "--status-every", "100", "--log-dir", out])
+    main(
+        [
+            "train",
+            "--env",
+            "PointMaze_UMaze-v3",
+            "--subgoal-key",
+            "achieved_goal",
+            "--subgoal-limits",
+            "1",
+            "1",
+            "--timesteps",
+            "200",
+            "--learning-starts",
+            "50",
+            "--net-arch",
+            "8",
+            "--eval-freq",
+            "100",
+            "--eval-episodes",
+            "2",
+            "--status-every",
+            "100",
+            "--log-dir",
+            out,
+        ]
+    )
     lines = capsys.readouterr().out.splitlines()
     data = np.load(os.path.join(out, "evaluations.npz"))
     assert data["timesteps"].tolist() == [100, 200] and data["successes"].shape == (2, 2)

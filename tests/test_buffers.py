@@ -33,10 +33,16 @@ def _high_rows(start: int, n: int, seg_len=None):
     ids = np.arange(start, start + n, dtype=np.float32)
     col = ids[:, None]
     return dict(
-        obs=np.repeat(col, OBS, 1), goals=np.repeat(col, GOAL, 1), subgoals=np.repeat(col, SUB, 1), rewards=ids,
-        next_obs=np.repeat(col, OBS, 1) + 0.5, next_goals=np.repeat(col, GOAL, 1), dones=np.zeros(n, np.float32),
+        obs=np.repeat(col, OBS, 1),
+        goals=np.repeat(col, GOAL, 1),
+        subgoals=np.repeat(col, SUB, 1),
+        rewards=ids,
+        next_obs=np.repeat(col, OBS, 1) + 0.5,
+        next_goals=np.repeat(col, GOAL, 1),
+        dones=np.zeros(n, np.float32),
         seg_len=np.full(n, SEG) if seg_len is None else np.asarray(seg_len),
-        seg_obs=np.repeat(col[:, :, None], SEG, 1).repeat(OBS, 2), seg_actions=np.zeros((n, SEG, ACT_DIM), np.float32),
+        seg_obs=np.repeat(col[:, :, None], SEG, 1).repeat(OBS, 2),
+        seg_actions=np.zeros((n, SEG, ACT_DIM), np.float32),
     )
 
 
@@ -160,8 +166,15 @@ def _model(seed=0, **kw):
     env = DummyVecEnv([lambda: OpenPlaneGoalEnv(max_steps=20)])
     env.seed(seed)
     opts = dict(
-        subgoal_indices=[0, 1], subgoal_limits=[5, 5], learning_starts=30, batch_size=16, buffer_size=200,
-        subgoal_freq=4, kl_probe_size=16, policy_kwargs=dict(net_arch=[16]), seed=seed,
+        subgoal_indices=[0, 1],
+        subgoal_limits=[5, 5],
+        learning_starts=30,
+        batch_size=16,
+        buffer_size=200,
+        subgoal_freq=4,
+        kl_probe_size=16,
+        policy_kwargs=dict(net_arch=[16]),
+        seed=seed,
     )
     opts.update(kw)
     return HierarchicalSAC("GoalMlp", env, **opts)

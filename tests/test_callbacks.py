@@ -68,8 +68,11 @@ class ReplayGoalEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
 
     def _obs(self, xy):
-        return {"observation": np.array([xy[0], xy[1], 0.001 * self.t]), "achieved_goal": np.array(xy, dtype=np.float64),
-                "desired_goal": EVAL_GOAL.copy()}
+        return {
+            "observation": np.array([xy[0], xy[1], 0.001 * self.t]),
+            "achieved_goal": np.array(xy, dtype=np.float64),
+            "desired_goal": EVAL_GOAL.copy(),
+        }
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
@@ -174,7 +177,9 @@ def test_temperature_callback_keys(tmp_path, variant):
 # evaluation
 def test_eval_callback_logs_and_writes_npz(tmp_path):
     model = make_model(tmp_path, variant="hiro", subgoal_freq=7)
-    cb = HierarchyEvalCallback(gym.make(POINT_EVAL), eval_freq=100, n_eval_episodes=2, log_path=str(tmp_path / "ev"), verbose=0)
+    cb = HierarchyEvalCallback(
+        gym.make(POINT_EVAL), eval_freq=100, n_eval_episodes=2, log_path=str(tmp_path / "ev"), verbose=0
+    )
     model.learn(300, callback=cb, log_interval=1)
     data = np.load(tmp_path / "ev" / "evaluations.npz")
     E, M, D = 3, 2, math.ceil(100 / 7)
@@ -197,10 +202,16 @@ def test_eval_callback_logs_and_writes_npz(tmp_path):
 # ------------------------------------------------------------------------------------------------
 # the success criterion
 def test_episode_outcome_uses_the_last_step_only():
-    middle_success = [{"is_success": False, "distance": 9.0}, {"is_success": True, "distance": 2.0},
-                      {"is_success": False, "distance": 7.5}]
-    late_success = [{"is_success": False, "distance": 9.0}, {"is_success": False, "distance": 6.0},
-                    {"is_success": True, "distance": 4.0}]
+    middle_success = [
+        {"is_success": False, "distance": 9.0},
+        {"is_success": True, "distance": 2.0},
+        {"is_success": False, "distance": 7.5},
+    ]
+    late_success = [
+        {"is_success": False, "distance": 9.0},
+        {"is_success": False, "distance": 6.0},
+        {"is_success": True, "distance": 4.0},
+    ]
     assert episode_outcome(middle_success[-1]) == (False, 7.5)
     assert episode_outcome(late_success[-1]) == (True, 4.0)
     assert episode_outcome({"is_success": np.bool_(True)})[0] is True
@@ -285,8 +296,9 @@ def test_eval_on_several_goals(tmp_path):
     goals = [(16.0, 0.0), (16.0, 16.0), (0.0, 16.0)]
     model = make_model(tmp_path, variant="hiro")
     env = GoalRecorder(gym.make(POINT_EVAL))
-    cb = HierarchyEvalCallback(env, eval_freq=100, n_eval_episodes=2, log_path=str(tmp_path / "ev"), eval_goals=goals,
-                               verbose=0)
+    cb = HierarchyEvalCallback(
+        env, eval_freq=100, n_eval_episodes=2, log_path=str(tmp_path / "ev"), eval_goals=goals, verbose=0
+    )
     model.learn(200, callback=cb, log_interval=1)
     data = np.load(tmp_path / "ev" / "evaluations.npz")
     assert data["goals"].tolist() == [list(g) for g in goals]
@@ -300,16 +312,20 @@ def test_eval_on_several_goals(tmp_path):
     cols = read_csv(os.path.join(tmp_path, "progress.csv"))
     for j, name in enumerate(("16_0", "16_16", "0_16")):
         np.testing.assert_allclose(values(cols, f"eval/success_rate_{name}"), data["successes"][:, 2 * j : 2 * j + 2].mean(1))
-        np.testing.assert_allclose(values(cols, f"eval/mean_final_distance_{name}"),
-                                   data["final_distance"][:, 2 * j : 2 * j + 2].mean(1))
+        np.testing.assert_allclose(
+            values(cols, f"eval/mean_final_distance_{name}"), data["final_distance"][:, 2 * j : 2 * j + 2].mean(1)
+        )
     np.testing.assert_allclose(values(cols, "eval/success_rate"), data["successes"].mean(1))
 
 
-@pytest.mark.parametrize("goals, match", [
-    ([], "non-empty list of goals"),
-    ([[1.0, float("nan")]], "NaN or inf"),
-    ([1.0, 2.0], "non-empty list of goals"),
-])
+@pytest.mark.parametrize(
+    "goals, match",
+    [
+        ([], "non-empty list of goals"),
+        ([[1.0, float("nan")]], "NaN or inf"),
+        ([1.0, 2.0], "non-empty list of goals"),
+    ],
+)
 def test_eval_goals_bad_input(goals, match):
     with pytest.raises(ValueError, match=match):
         HierarchyEvalCallback(POINT_EVAL, eval_goals=goals)

@@ -38,8 +38,16 @@ def point_env(seed=0):
 
 
 def model_for(env, variant="shiro-bl-learned", **kw):
-    opts = dict(variant=variant, learning_starts=100, batch_size=32, buffer_size=5000, kl_interval=3, kl_probe_size=16,
-                policy_kwargs=dict(net_arch=[16, 16]), seed=0)
+    opts = dict(
+        variant=variant,
+        learning_starts=100,
+        batch_size=32,
+        buffer_size=5000,
+        kl_interval=3,
+        kl_probe_size=16,
+        policy_kwargs=dict(net_arch=[16, 16]),
+        seed=0,
+    )
     opts.update(kw)
     return HierarchicalSAC("GoalMlp", env, **opts)
 
@@ -59,9 +67,15 @@ def params(model) -> dict[str, th.Tensor]:
     return {k: v.clone() for k, v in model.policy.state_dict().items() if isinstance(v, th.Tensor)}
 
 
-@pytest.mark.parametrize("variant, kw", [("shiro-bl-learned", {}), ("hiro", {}),
-                                         ("shiro-bl-learned", dict(high_learner="tqc", low_learner="crossq")),
-                                         ("hiro", dict(high_learner="crossq", low_learner="tqc"))])
+@pytest.mark.parametrize(
+    "variant, kw",
+    [
+        ("shiro-bl-learned", {}),
+        ("hiro", {}),
+        ("shiro-bl-learned", dict(high_learner="tqc", low_learner="crossq")),
+        ("hiro", dict(high_learner="crossq", low_learner="tqc")),
+    ],
+)
 def test_resumed_run_equals_uninterrupted(tmp_path, variant, kw):
     """Parameters, optimiser states, counters and (CrossQ) BatchRenorm running statistics included."""
     total = 900
@@ -119,9 +133,35 @@ def _progress_steps(path):
 
 def test_sigkill_then_resume_loses_no_transition(tmp_path):
     run = tmp_path / "run"
-    cmd = [sys.executable, "-m", "sb3_shiro", "train", "--env", POINT, "--variant", "hiro", "--timesteps", "3000",
-           "--net-arch", "16", "16", "--learning-starts", "100", "--eval-freq", "500", "--eval-episodes", "1",
-           "--checkpoint-every", "200", "--keep-checkpoints", "2", "--log-dir", str(run), "--log-interval", "1"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "sb3_shiro",
+        "train",
+        "--env",
+        POINT,
+        "--variant",
+        "hiro",
+        "--timesteps",
+        "3000",
+        "--net-arch",
+        "16",
+        "16",
+        "--learning-starts",
+        "100",
+        "--eval-freq",
+        "500",
+        "--eval-episodes",
+        "1",
+        "--checkpoint-every",
+        "200",
+        "--keep-checkpoints",
+        "2",
+        "--log-dir",
+        str(run),
+        "--log-interval",
+        "1",
+    ]
     env = {**os.environ, "PYTHONHASHSEED": "0"}
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
@@ -140,8 +180,14 @@ def test_sigkill_then_resume_loses_no_transition(tmp_path):
     killed_at = latest_checkpoint(str(run / "checkpoints"))
     assert killed_at is not None
 
-    out = subprocess.run([sys.executable, "-m", "sb3_shiro", "train", "--resume", str(run)], cwd=ROOT, env=env,
-                         capture_output=True, text=True, timeout=300)
+    out = subprocess.run(
+        [sys.executable, "-m", "sb3_shiro", "train", "--resume", str(run)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     assert "resuming" in out.stdout
     done = json.loads((run / "done.json").read_text())
@@ -150,7 +196,9 @@ def test_sigkill_then_resume_loses_no_transition(tmp_path):
     # 100-step episodes, c = 10: every segment is complete; the checkpoints cut none
     assert done["high_segments"] == 300
     steps, eval_steps = _progress_steps(run / "progress.csv")
-    assert steps == sorted(steps) and len(steps) == len(set(steps)), "appended logs, without the rows after the checkpoint twice"
+    assert steps == sorted(steps) and len(steps) == len(set(steps)), (
+        "appended logs, without the rows after the checkpoint twice"
+    )
     evals = np.load(run / "evaluations.npz")["timesteps"]
     assert evals.tolist() == list(range(500, 3001, 500))
     assert eval_steps == evals.tolist(), "one evaluation row per evaluation, with its step"

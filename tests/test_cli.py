@@ -20,8 +20,21 @@ from sb3_shiro.hsac import VARIANTS, HierarchicalSAC
 th.set_num_threads(1)
 
 ENV = "ShiroPointMaze-v0"
-TINY = ["--timesteps", "150", "--learning-starts", "50", "--net-arch", "16", "16", "--eval-freq", "75",
-        "--eval-episodes", "1", "--log-interval", "1"]
+TINY = [
+    "--timesteps",
+    "150",
+    "--learning-starts",
+    "50",
+    "--net-arch",
+    "16",
+    "16",
+    "--eval-freq",
+    "75",
+    "--eval-episodes",
+    "1",
+    "--log-interval",
+    "1",
+]
 RUN_FILES = ("config.json", "progress.csv", "evaluations.npz", "model.zip", "done.json")
 
 
@@ -159,8 +172,24 @@ def test_train_with_progress_bar(tmp_path, capsys):
     from sb3_shiro.cli import main
 
     run = tmp_path / "pb"
-    main(["train", "--timesteps", "200", "--net-arch", "8", "--learning-starts", "50", "--eval-freq", "100",
-          "--eval-episodes", "1", "--progress-bar", "--log-dir", str(run)])
+    main(
+        [
+            "train",
+            "--timesteps",
+            "200",
+            "--net-arch",
+            "8",
+            "--learning-starts",
+            "50",
+            "--eval-freq",
+            "100",
+            "--eval-episodes",
+            "1",
+            "--progress-bar",
+            "--log-dir",
+            str(run),
+        ]
+    )
     assert json.loads((run / "done.json").read_text())["timesteps"] == 200
 
 
@@ -170,9 +199,34 @@ def test_ablate_on_a_local_ray(tmp_path):
     from sb3_shiro.cli import main
 
     try:
-        main(["ablate", "--envs", "ShiroPointMaze-v0", "--variants", "hiro", "--seeds", "0", "1", "--timesteps", "200",
-              "--net-arch", "8", "--learning-starts", "50", "--eval-freq", "100", "--eval-episodes", "1", "--workers", "2",
-              "--backend", "ray", "--log-dir", str(tmp_path)])
+        main(
+            [
+                "ablate",
+                "--envs",
+                "ShiroPointMaze-v0",
+                "--variants",
+                "hiro",
+                "--seeds",
+                "0",
+                "1",
+                "--timesteps",
+                "200",
+                "--net-arch",
+                "8",
+                "--learning-starts",
+                "50",
+                "--eval-freq",
+                "100",
+                "--eval-episodes",
+                "1",
+                "--workers",
+                "2",
+                "--backend",
+                "ray",
+                "--log-dir",
+                str(tmp_path),
+            ]
+        )
     finally:
         ray.shutdown()
     for seed in (0, 1):
@@ -182,8 +236,27 @@ def test_ablate_on_a_local_ray(tmp_path):
 
 def test_train_eval_goals_and_low_zero_xy_options(tmp_path):
     out = str(tmp_path / "run")
-    assert main(["train", "--env", ENV, "--variant", "hiro", "--log-dir", out, "--eval-goals", "8", "0", "0", "8",
-                 "--low-zero-xy", *TINY]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--env",
+                ENV,
+                "--variant",
+                "hiro",
+                "--log-dir",
+                out,
+                "--eval-goals",
+                "8",
+                "0",
+                "0",
+                "8",
+                "--low-zero-xy",
+                *TINY,
+            ]
+        )
+        == 0
+    )
     with open(os.path.join(out, "config.json")) as f:
         cfg = json.load(f)
     assert cfg["eval_goals"] == [[8.0, 0.0], [0.0, 8.0]] and cfg["low_zero_xy"] is True
@@ -192,10 +265,13 @@ def test_train_eval_goals_and_low_zero_xy_options(tmp_path):
     assert HierarchicalSAC.load(os.path.join(out, "model.zip"), device="cpu").policy.low_zero_dims == [0, 1]
 
 
-@pytest.mark.parametrize("argv, match", [
-    (["train", "--eval-goals", "1", "2", "3"], "multiple of the goal dimension \\(2\\)"),
-    (["flat-sac", "--low-zero-xy"], "--low-zero-xy is for HierarchicalSAC"),
-])
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["train", "--eval-goals", "1", "2", "3"], "multiple of the goal dimension \\(2\\)"),
+        (["flat-sac", "--low-zero-xy"], "--low-zero-xy is for HierarchicalSAC"),
+    ],
+)
 def test_train_option_errors(tmp_path, argv, match):
     with pytest.raises(SystemExit, match=match):
         main([*argv, "--env", ENV, "--log-dir", str(tmp_path / "x"), *TINY])
@@ -208,9 +284,14 @@ def test_parse_variant():
     assert parse_variant("shiro-hl-learned+low=crossq") == ("shiro-hl-learned", {"low_learner": "crossq"})
     assert parse_variant("hiro+high=sac+low=tqc") == ("hiro", {"high_learner": "sac", "low_learner": "tqc"})
     assert parse_variant("tqc") == ("tqc", {})
-    for bad, match in [("hiro+low=ppo", "'low=ppo' is not"), ("hiro+mid=sac", "'mid=sac' is not"), ("hiro+low", "'low' is not"),
-                       ("hiro+low=sac+low=td3", "sets the low level twice"), ("tqc+low=sac", "unknown variant"),
-                       ("shiro+low=sac", "unknown variant 'shiro\\+low=sac'")]:
+    for bad, match in [
+        ("hiro+low=ppo", "'low=ppo' is not"),
+        ("hiro+mid=sac", "'mid=sac' is not"),
+        ("hiro+low", "'low' is not"),
+        ("hiro+low=sac+low=td3", "sets the low level twice"),
+        ("tqc+low=sac", "unknown variant"),
+        ("shiro+low=sac", "unknown variant 'shiro\\+low=sac'"),
+    ]:
         with pytest.raises(ValueError, match=match):
             parse_variant(bad)
 
@@ -225,12 +306,31 @@ def test_flat_contrib_baselines_write_a_run_folder(tmp_path, variant, cls):
     assert data["subgoals_xy"].shape == (2, 3, 0, 2)
     assert not [c for c in cols if c.startswith(("kl/", "temperature/"))]
     model = getattr(sb3_contrib, cls).load(os.path.join(out, "model.zip"), device="cpu")
-    assert model.num_timesteps == 150 and model.batch_size == 100 and model.policy.net_arch in ([16, 16], {"pi": [16, 16], "qf": [16, 16]})
+    assert (
+        model.num_timesteps == 150
+        and model.batch_size == 100
+        and model.policy.net_arch in ([16, 16], {"pi": [16, 16], "qf": [16, 16]})
+    )
     assert data["results"].shape == data["ep_lengths"].shape == (2, 3)  # SB3's keys, for rl-zoo3's plots
     with pytest.raises(SystemExit, match=f"not the flat {variant} baseline"):
-        main(["train", "--env", ENV, "--variant", variant, "--checkpoint-every", "50", "--log-dir", str(tmp_path / "x"), *TINY])
+        main(
+            ["train", "--env", ENV, "--variant", variant, "--checkpoint-every", "50", "--log-dir", str(tmp_path / "x"), *TINY]
+        )
     with pytest.raises(SystemExit, match=f"--subgoal-key is for HierarchicalSAC variants \\(the flat {variant} baseline"):
-        main(["train", "--env", ENV, "--variant", variant, "--subgoal-key", "achieved_goal", "--log-dir", str(tmp_path / "y"), *TINY])
+        main(
+            [
+                "train",
+                "--env",
+                ENV,
+                "--variant",
+                variant,
+                "--subgoal-key",
+                "achieved_goal",
+                "--log-dir",
+                str(tmp_path / "y"),
+                *TINY,
+            ]
+        )
     # the locked, resumable train path: a finished run is left alone, options of another run are refused
     before = mtimes(out)
     assert main(["train", "--resume", out]) == 0 and mtimes(out) == before
@@ -241,8 +341,22 @@ def test_flat_contrib_baselines_write_a_run_folder(tmp_path, variant, cls):
 def test_ablate_other_low_level_kinds_and_resume(tmp_path):
     log = str(tmp_path / "grid")
     variant = "shiro-hl-learned+low=crossq"
-    argv = ["ablate", "--envs", ENV, "--variants", variant, "--seeds", "0", "--workers", "1", "--log-dir", log,
-            "--checkpoint-every", "100", *TINY]
+    argv = [
+        "ablate",
+        "--envs",
+        ENV,
+        "--variants",
+        variant,
+        "--seeds",
+        "0",
+        "--workers",
+        "1",
+        "--log-dir",
+        log,
+        "--checkpoint-every",
+        "100",
+        *TINY,
+    ]
     folder = os.path.join(log, ENV, variant, "seed_0")
     args = parse(argv)
     assert args.func(args) == [folder]
@@ -262,11 +376,40 @@ def test_crossq_levels_and_flat_crossq_on_a_gymnasium_robotics_maze(tmp_path):
     CrossQ on the flattened observation, evaluated on the maze's ``success``."""
     from sb3_contrib import CrossQ
 
-    maze = ["--env", "PointMaze_UMaze-v3", "--learning-starts", "50", "--net-arch", "8", "--eval-freq", "100",
-            "--eval-episodes", "1", "--status-every", "0"]
+    maze = [
+        "--env",
+        "PointMaze_UMaze-v3",
+        "--learning-starts",
+        "50",
+        "--net-arch",
+        "8",
+        "--eval-freq",
+        "100",
+        "--eval-episodes",
+        "1",
+        "--status-every",
+        "0",
+    ]
     out = str(tmp_path / "levels")
-    main(["train", "--variant", "hiro+low=crossq", "--subgoal-key", "achieved_goal", "--subgoal-limits", "1", "1",
-          "--timesteps", "100", "--checkpoint-every", "100", "--log-dir", out, *maze])
+    main(
+        [
+            "train",
+            "--variant",
+            "hiro+low=crossq",
+            "--subgoal-key",
+            "achieved_goal",
+            "--subgoal-limits",
+            "1",
+            "1",
+            "--timesteps",
+            "100",
+            "--checkpoint-every",
+            "100",
+            "--log-dir",
+            out,
+            *maze,
+        ]
+    )
     assert main(["train", "--resume", out, "--timesteps", "200"]) == 0
     model = HierarchicalSAC.load(os.path.join(out, "model.zip"), device="cpu")
     assert (model.policy.high.kind, model.policy.low.kind, model.subgoal_key) == ("td3", "crossq", "achieved_goal")

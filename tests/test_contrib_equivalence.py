@@ -34,10 +34,12 @@ def test_crossq_matches_sb3_contrib(learned, steps):
     """Critic arch, renorm warm-up (2 steps: the renormalised branch runs), policy delay 3, learned or constant
     temperature: sb3-contrib's CrossQ defaults otherwise."""
     ent_coef = "auto_0.5" if learned else 0.3
-    theirs = sb3_model(CrossQ, ent_coef=ent_coef, policy_kwargs=dict(
-        net_arch=dict(pi=[32, 32], qf=[48, 48]), renorm_warmup_steps=2))
-    ours = CrossQLearner(OBS, ACT, [32, 32], GAMMA, LR, LR, ent_coef=ent_coef, ent_coef_lr=LR, critic_net_arch=[48, 48],
-                         renorm_warmup_steps=2)
+    theirs = sb3_model(
+        CrossQ, ent_coef=ent_coef, policy_kwargs=dict(net_arch=dict(pi=[32, 32], qf=[48, 48]), renorm_warmup_steps=2)
+    )
+    ours = CrossQLearner(
+        OBS, ACT, [32, 32], GAMMA, LR, LR, ent_coef=ent_coef, ent_coef_lr=LR, critic_net_arch=[48, 48], renorm_warmup_steps=2
+    )
     copy_actor(ours.actor, theirs.actor)
     for i, net in enumerate(ours.critic.q_networks):
         net.load_state_dict(getattr(theirs.critic, f"qf{i}").state_dict())
@@ -70,10 +72,27 @@ def test_crossq_matches_sb3_contrib(learned, steps):
 def test_tqc_matches_sb3_contrib(learned, steps):
     """sb3-contrib's TQC with 3 critics of 7 quantiles, 2 dropped per net, tau 0.05 (the target moves)."""
     ent_coef = "auto_0.5" if learned else 0.3
-    theirs = sb3_model(TQC, ent_coef=ent_coef, tau=0.05, top_quantiles_to_drop_per_net=2, policy_kwargs=dict(
-        net_arch=[32, 32], n_critics=3, n_quantiles=7))
-    ours = TQCLearner(OBS, ACT, [32, 32], GAMMA, 0.05, LR, LR, ent_coef=ent_coef, ent_coef_lr=LR, n_critics=3,
-                      n_quantiles=7, top_quantiles_to_drop_per_net=2)
+    theirs = sb3_model(
+        TQC,
+        ent_coef=ent_coef,
+        tau=0.05,
+        top_quantiles_to_drop_per_net=2,
+        policy_kwargs=dict(net_arch=[32, 32], n_critics=3, n_quantiles=7),
+    )
+    ours = TQCLearner(
+        OBS,
+        ACT,
+        [32, 32],
+        GAMMA,
+        0.05,
+        LR,
+        LR,
+        ent_coef=ent_coef,
+        ent_coef_lr=LR,
+        n_critics=3,
+        n_quantiles=7,
+        top_quantiles_to_drop_per_net=2,
+    )
     copy_actor(ours.actor, theirs.actor)
     critics = [getattr(theirs.critic, f"qf{i}") for i in range(3)]
     targets = [getattr(theirs.critic_target, f"qf{i}") for i in range(3)]

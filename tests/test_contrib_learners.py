@@ -44,8 +44,13 @@ def _tqc(obs_dim=OBS_DIM, net_arch=(16, 16), **kw) -> TQCLearner:
 
 def _batch(n=32, seed=0) -> LevelBatch:
     g = th.Generator().manual_seed(seed)
-    return LevelBatch(th.randn(n, OBS_DIM, generator=g), th.rand(n, ACT_DIM, generator=g) * 2 - 1,
-                      th.randn(n, generator=g), th.randn(n, OBS_DIM, generator=g), (th.rand(n, generator=g) < 0.1).float())
+    return LevelBatch(
+        th.randn(n, OBS_DIM, generator=g),
+        th.rand(n, ACT_DIM, generator=g) * 2 - 1,
+        th.randn(n, generator=g),
+        th.randn(n, OBS_DIM, generator=g),
+        (th.rand(n, generator=g) < 0.1).float(),
+    )
 
 
 def _norms(module) -> list[BatchRenorm]:
@@ -252,8 +257,9 @@ def test_tqc_correction_equals_loop_reference():
     low = _tqc(obs_dim=3 + 2, net_arch=(16, 8))
     subgoals, seg_obs, seg_actions, seg_len, next_obs = _random_batch(b=6, seed=4)
     th.manual_seed(11)
-    res = relabel_subgoals(low, subgoals, seg_obs, seg_actions, seg_len, next_obs, IDX, correction_low(),
-                           correction_high(), 10, "log_prob")
+    res = relabel_subgoals(
+        low, subgoals, seg_obs, seg_actions, seg_len, next_obs, IDX, correction_low(), correction_high(), 10, "log_prob"
+    )
     cands = _ref_candidates(subgoals, seg_obs[:, 0, IDX], next_obs[:, IDX], correction_low(), correction_high(), 10, seed=11)
     ref = _ref_scores(low, cands, seg_obs, seg_actions, seg_len, "log_prob")
     assert res.best_index.tolist() == ref.argmax(1).tolist()
@@ -267,8 +273,9 @@ def test_resolve_fitness_by_family():
 
 # ------------------------------------------------------------------------------------------------
 # in the hierarchy
-@pytest.mark.parametrize("high, low", [("crossq", "tqc"), ("tqc", "crossq"), ("td3", "crossq"), ("sac", "tqc"),
-                                       ("crossq", "td3"), ("tqc", "sac")])
+@pytest.mark.parametrize(
+    "high, low", [("crossq", "tqc"), ("tqc", "crossq"), ("td3", "crossq"), ("sac", "tqc"), ("crossq", "td3"), ("tqc", "sac")]
+)
 def test_kinds_train_at_either_level_on_point_maze(high, low):
     model = point_model(high_learner=high, low_learner=low, kl_interval=2)
     assert (model.policy.high.kind, model.policy.low.kind) == (high, low)
@@ -293,8 +300,19 @@ def test_kinds_train_at_either_level_on_point_maze(high, low):
 @pytest.mark.parametrize("high, low", [("crossq", "tqc"), ("tqc", "crossq")])
 def test_kinds_train_at_either_level_on_the_ant_maze(high, low):
     env = make_vec_env("ShiroAntMaze-v0", n_envs=1, seed=0)
-    model = HierarchicalSAC("GoalMlp", env, high_learner=high, low_learner=low, learning_starts=100, batch_size=16,
-                            buffer_size=1000, kl_interval=2, kl_probe_size=16, policy_kwargs=dict(net_arch=[16, 16]), seed=0)
+    model = HierarchicalSAC(
+        "GoalMlp",
+        env,
+        high_learner=high,
+        low_learner=low,
+        learning_starts=100,
+        batch_size=16,
+        buffer_size=1000,
+        kl_interval=2,
+        kl_probe_size=16,
+        policy_kwargs=dict(net_arch=[16, 16]),
+        seed=0,
+    )
     model.learn(250)
     assert model.policy.low.n_updates == 150 and model.policy.high.n_updates == 15
     assert model.last_low_kl is not None and math.isfinite(model.last_low_kl)
@@ -307,21 +325,34 @@ def test_level_options_follow_the_family():
     # the preset's temperatures go to the SAC-family kinds that replace its SAC levels
     assert model.policy.high.temperature == pytest.approx(1.0) and model.policy.high.learn_ent_coef
     assert model.policy.low.temperature == pytest.approx(0.1) and model.policy.low.learn_ent_coef
-    model = HierarchicalSAC("GoalMlp", toy, variant="hiro", low_learner="tqc", low_ent_coef=0.2, low_target_entropy=-1.0, **TOY_KW)
+    model = HierarchicalSAC(
+        "GoalMlp", toy, variant="hiro", low_learner="tqc", low_ent_coef=0.2, low_target_entropy=-1.0, **TOY_KW
+    )
     assert model.policy.low.temperature == pytest.approx(0.2) and model.policy.low.target_entropy == -1.0
     with pytest.raises(ValueError, match="low_noise_std applies to a TD3 level, but the low level is CrossQ"):
         HierarchicalSAC("GoalMlp", toy, low_learner="crossq", low_noise_std=0.5, **TOY_KW)
-    with pytest.raises(ValueError, match=r"high_ent_coef applies to a SAC level \(SAC, CrossQ or TQC\), but the high level is TD3"):
+    with pytest.raises(
+        ValueError, match=r"high_ent_coef applies to a SAC level \(SAC, CrossQ or TQC\), but the high level is TD3"
+    ):
         HierarchicalSAC("GoalMlp", toy, variant="hiro", high_ent_coef=0.5, **TOY_KW)
 
 
 def test_learner_kwargs_and_what_the_hierarchy_sets():
     toy = OpenPlaneGoalEnv(max_steps=20)
     model = HierarchicalSAC(
-        "GoalMlp", toy, high_learner="tqc", low_learner="crossq", critic_loss="huber", tau=0.01, gamma=0.9,
-        learning_rate=2e-3, actor_learning_rate=3e-4, ent_coef_learning_rate=1e-4,
+        "GoalMlp",
+        toy,
+        high_learner="tqc",
+        low_learner="crossq",
+        critic_loss="huber",
+        tau=0.01,
+        gamma=0.9,
+        learning_rate=2e-3,
+        actor_learning_rate=3e-4,
+        ent_coef_learning_rate=1e-4,
         high_learner_kwargs=dict(n_quantiles=5, top_quantiles_to_drop_per_net=1, n_critics=3),
-        low_learner_kwargs=dict(critic_net_arch=[12], policy_delay=2, renorm_warmup_steps=10), **TOY_KW,
+        low_learner_kwargs=dict(critic_net_arch=[12], policy_delay=2, renorm_warmup_steps=10),
+        **TOY_KW,
     )
     high, low = model.policy.high, model.policy.low
     assert (high.n_quantiles, high.top_quantiles_to_drop_per_net, high.critic.n_critics) == (5, 1, 3)
@@ -347,7 +378,10 @@ def test_learner_kwargs_and_what_the_hierarchy_sets():
         (dict(low_learner="crossq", low_learner_kwargs=dict(n_quantiles=5)), "'n_quantiles' is not an option of the CrossQ"),
         (dict(low_learner="tqc", low_learner_kwargs=dict(policy_delay=2)), "'policy_delay' is not an option of the TQC"),
         (dict(low_learner="tqc", low_learner_kwargs=[("n_quantiles", 5)]), "must be a dict"),
-        (dict(low_learner="tqc", low_learner_kwargs=dict(n_quantiles=2, top_quantiles_to_drop_per_net=2)), "below n_quantiles"),
+        (
+            dict(low_learner="tqc", low_learner_kwargs=dict(n_quantiles=2, top_quantiles_to_drop_per_net=2)),
+            "below n_quantiles",
+        ),
     ],
 )
 def test_bad_learner_kwargs_raise(kw, match):
@@ -402,10 +436,13 @@ def test_correction_with_subgoal_dims_outside_the_low_observation(kind):
     th.manual_seed(11)
     ref_cands = _ref_candidates(subgoals, achieved[:, 0], next_achieved, lo, hi, 10, seed=11)
     with eval_mode(low.actor):
-        ref_best = _ref_scores(low, ref_cands, states, seg_actions, seg_len, "log_prob", idx=idx, low_obs_dim=CORR_OBS).argmax(1)
+        ref_best = _ref_scores(low, ref_cands, states, seg_actions, seg_len, "log_prob", idx=idx, low_obs_dim=CORR_OBS).argmax(
+            1
+        )
     th.manual_seed(11)
-    res = relabel_subgoals(low, subgoals, states, seg_actions, seg_len, next_states, idx, lo, hi, 10, "log_prob",
-                           low_obs_dim=CORR_OBS)
+    res = relabel_subgoals(
+        low, subgoals, states, seg_actions, seg_len, next_states, idx, lo, hi, 10, "log_prob", low_obs_dim=CORR_OBS
+    )
     assert res.best_index.tolist() == ref_best.tolist()
 
 
@@ -415,9 +452,21 @@ def test_crossq_and_tqc_levels_with_subgoals_in_the_achieved_goal():
     from stable_baselines3.common.vec_env import DummyVecEnv
     from test_goal_envs import ACHIEVED, HiddenXYEnv
 
-    model = HierarchicalSAC("GoalMlp", DummyVecEnv([lambda: HiddenXYEnv(max_steps=12)]), high_learner="tqc",
-                            low_learner="crossq", learning_starts=40, batch_size=8, buffer_size=500, subgoal_freq=3,
-                            kl_interval=2, kl_probe_size=8, policy_kwargs=dict(net_arch=[8]), seed=0, **ACHIEVED)
+    model = HierarchicalSAC(
+        "GoalMlp",
+        DummyVecEnv([lambda: HiddenXYEnv(max_steps=12)]),
+        high_learner="tqc",
+        low_learner="crossq",
+        learning_starts=40,
+        batch_size=8,
+        buffer_size=500,
+        subgoal_freq=3,
+        kl_interval=2,
+        kl_probe_size=8,
+        policy_kwargs=dict(net_arch=[8]),
+        seed=0,
+        **ACHIEVED,
+    )
     high, low = model.policy.high, model.policy.low
     assert (high.obs_dim, low.obs_dim) == (2 + 2 + 2, 2 + 2)
     model.learn(160)
@@ -450,11 +499,18 @@ def test_net_arch_dict_sizes_crossq_and_tqc_actors_and_critics(tmp_path):
     # a list: actor and critics alike, unless CrossQ's critic_net_arch sizes its critics
     model = HierarchicalSAC("GoalMlp", toy, low_learner="crossq", low_learner_kwargs=dict(critic_net_arch=[20]), **TOY_KW)
     assert _widths(model.policy.low.actor)[:-1] == [8] and _widths(model.policy.low.critic.q_networks[0]) == [20, 1]
-    with pytest.raises(ValueError, match=r"low level's critics are sized twice: by net_arch\['qf'\] and by low_learner_kwargs"):
+    with pytest.raises(
+        ValueError, match=r"low level's critics are sized twice: by net_arch\['qf'\] and by low_learner_kwargs"
+    ):
         HierarchicalSAC("GoalMlp", toy, low_learner="crossq", low_learner_kwargs=dict(critic_net_arch=[20]), **kw)
     with pytest.raises(ValueError, match=r"sized twice: by low_net_arch\['qf'\]"):
-        HierarchicalSAC("GoalMlp", toy, low_learner="crossq", low_learner_kwargs=dict(critic_net_arch=[20]),
-                        **{**TOY_KW, "policy_kwargs": dict(net_arch=[8], low_net_arch=dict(pi=[8], qf=[8]))})
+        HierarchicalSAC(
+            "GoalMlp",
+            toy,
+            low_learner="crossq",
+            low_learner_kwargs=dict(critic_net_arch=[20]),
+            **{**TOY_KW, "policy_kwargs": dict(net_arch=[8], low_net_arch=dict(pi=[8], qf=[8]))},
+        )
     with pytest.raises(ValueError, match="sets 'actor_net_arch', which HierarchicalSAC sets"):
         HierarchicalSAC("GoalMlp", toy, low_learner="tqc", low_learner_kwargs=dict(actor_net_arch=[4]), **TOY_KW)
 

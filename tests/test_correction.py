@@ -203,8 +203,9 @@ def test_candidates_clipped_to_box_and_layout():
     assert th.allclose(cands, ref, atol=1e-6)
     # the draws are spread with std 0.5 * half-range around loc (before clipping): check on a wide box
     th.manual_seed(6)
-    wide = candidate_subgoals(th.zeros(2000, 2), th.zeros(2000, 2), th.zeros(2000, 2), -th.full((2,), 1e3),
-                              th.full((2,), 1e3), 3)
+    wide = candidate_subgoals(
+        th.zeros(2000, 2), th.zeros(2000, 2), th.zeros(2000, 2), -th.full((2,), 1e3), th.full((2,), 1e3), 3
+    )
     draws = wide[:, 2]
     assert draws.std(0).tolist() == pytest.approx([500.0, 500.0], rel=0.1)  # 0.5 x half-range 1000
     with pytest.raises(ValueError, match="n_candidates"):
@@ -346,7 +347,9 @@ def test_bfloat16_correction_picks_the_exact_winner(make, fitness):
     out = {}
     for precision in ("float32", "bfloat16"):
         th.manual_seed(5)
-        out[precision] = relabel_subgoals(low, stored, seg_obs, actions, lens, next_obs, IDX, LOW, HIGH, 10, fitness, precision)
+        out[precision] = relabel_subgoals(
+            low, stored, seg_obs, actions, lens, next_obs, IDX, LOW, HIGH, 10, fitness, precision
+        )
     assert out["bfloat16"].best_index.tolist() == out["float32"].best_index.tolist() == [1, 1, 1]
     assert th.equal(out["bfloat16"].subgoals, out["float32"].subgoals)
 
@@ -408,7 +411,8 @@ def test_subgoal_dims_outside_the_low_observation(kind, fitness, net_arch):
     ref_cands = _ref_candidates(subgoals, achieved[:, 0], next_achieved, LOW, HIGH, 10, seed=11)
     ref_best = _ref_scores(low, ref_cands, states, seg_actions, seg_len, fitness, idx=idx, low_obs_dim=OBS_DIM).argmax(1)
     th.manual_seed(11)
-    res = relabel_subgoals(low, subgoals, states, seg_actions, seg_len, next_states, idx, LOW, HIGH, 10, fitness,
-                           low_obs_dim=OBS_DIM)
+    res = relabel_subgoals(
+        low, subgoals, states, seg_actions, seg_len, next_states, idx, LOW, HIGH, 10, fitness, low_obs_dim=OBS_DIM
+    )
     assert res.best_index.tolist() == ref_best.tolist()
     assert th.allclose(res.subgoals, ref_cands[th.arange(6), ref_best], atol=1e-6)

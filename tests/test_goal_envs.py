@@ -42,8 +42,11 @@ class HiddenXYEnv(gym.Env):
         self.trace: list[np.ndarray] = []  # every achieved goal, resets included
 
     def _obs(self):
-        return {"observation": np.array([float(self.t), 0.5]), "achieved_goal": self.pos.copy(),
-                "desired_goal": np.array([3.0, -1.0])}
+        return {
+            "observation": np.array([float(self.t), 0.5]),
+            "achieved_goal": self.pos.copy(),
+            "desired_goal": np.array([3.0, -1.0]),
+        }
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
@@ -66,8 +69,16 @@ def test_subgoals_from_achieved_goal_hand_checked():
     """Low-level rows ``[observation, g] -> [observation', ag + g - ag']`` with reward ``-||ag + g - ag'||``; the
     high level's states (start, segment steps, end) are ``[observation, achieved_goal]``."""
     env = HiddenXYEnv(7)
-    model = HierarchicalSAC("GoalMlp", DummyVecEnv([lambda: env]), subgoal_freq=3, learning_starts=10**6, buffer_size=50,
-                            policy_kwargs=dict(net_arch=[8]), seed=0, **ACHIEVED)
+    model = HierarchicalSAC(
+        "GoalMlp",
+        DummyVecEnv([lambda: env]),
+        subgoal_freq=3,
+        learning_starts=10**6,
+        buffer_size=50,
+        policy_kwargs=dict(net_arch=[8]),
+        seed=0,
+        **ACHIEVED,
+    )
     assert model.subgoal_indices == [0, 1], "default: every dim of achieved_goal"
     assert model.policy.high.obs_dim == 2 + 2 + 2, "the high level reads observation, achieved_goal and desired_goal"
     assert model.policy.low.obs_dim == 2 + 2, "the low level reads observation and subgoal"
@@ -91,8 +102,16 @@ def test_subgoals_from_achieved_goal_hand_checked():
 
 
 def test_predict_carries_the_subgoal_on_achieved_goal():
-    model = HierarchicalSAC("GoalMlp", HiddenXYEnv(), subgoal_freq=3, learning_starts=5, buffer_size=50,
-                            policy_kwargs=dict(net_arch=[8]), seed=0, **ACHIEVED)
+    model = HierarchicalSAC(
+        "GoalMlp",
+        HiddenXYEnv(),
+        subgoal_freq=3,
+        learning_starts=5,
+        buffer_size=50,
+        policy_kwargs=dict(net_arch=[8]),
+        seed=0,
+        **ACHIEVED,
+    )
     model.learn(20)
     obs = {"observation": np.array([0.0, 0.5]), "achieved_goal": np.array([1.0, 2.0]), "desired_goal": np.array([3.0, -1.0])}
     _, state = model.predict(obs, deterministic=True)
@@ -131,8 +150,16 @@ def _position_warnings(model, steps) -> list[str]:
 
 def test_warns_once_when_observation_dims_are_no_position():
     """AntMaze's mistake: subgoal_indices [0, 1] of an observation holding no x, y (here a clock and a constant)."""
-    model = HierarchicalSAC("GoalMlp", HiddenXYEnv(), subgoal_indices=[0, 1], subgoal_limits=[5, 5], learning_starts=20,
-                            buffer_size=100, policy_kwargs=dict(net_arch=[8]), seed=0)
+    model = HierarchicalSAC(
+        "GoalMlp",
+        HiddenXYEnv(),
+        subgoal_indices=[0, 1],
+        subgoal_limits=[5, 5],
+        learning_starts=20,
+        buffer_size=100,
+        policy_kwargs=dict(net_arch=[8]),
+        seed=0,
+    )
     found = _position_warnings(model, 40)
     assert len(found) == 1, found
     assert "dims [1] stayed nearly constant" in found[0] and "achieved_goal" in found[0] and "subgoal_key" in found[0]
@@ -141,8 +168,16 @@ def test_warns_once_when_observation_dims_are_no_position():
 
 def test_warns_on_antmaze_with_observation_indices():
     """The issue's case: AntMaze_UMaze-v5 with subgoal_indices [0, 1] of observation (torso height, a quaternion entry)."""
-    model = HierarchicalSAC("GoalMlp", "AntMaze_UMaze-v5", subgoal_indices=[0, 1], subgoal_limits=[5, 5], learning_starts=200,
-                            buffer_size=300, policy_kwargs=dict(net_arch=[8]), seed=0)
+    model = HierarchicalSAC(
+        "GoalMlp",
+        "AntMaze_UMaze-v5",
+        subgoal_indices=[0, 1],
+        subgoal_limits=[5, 5],
+        learning_starts=200,
+        buffer_size=300,
+        policy_kwargs=dict(net_arch=[8]),
+        seed=0,
+    )
     (found,) = _position_warnings(model, 201)
     assert "no subgoal dim ever equalled a dim of 'achieved_goal'" in found and "subgoal_key='achieved_goal'" in found
 
@@ -162,9 +197,20 @@ MAZES = [("PointMaze_UMaze-v3", [1.0, 1.0], 60), ("AntMaze_UMaze-v5", [5.0, 5.0]
 def test_gymnasium_robotics_maze_trains_saves_and_evaluates(env_id, limits, episode, tmp_path):
     make = dict(max_episode_steps=episode)
     env = make_vec_env(env_id, n_envs=1, seed=0, env_kwargs=make)
-    model = HierarchicalSAC("GoalMlp", env, variant="shiro-bl-learned", subgoal_key="achieved_goal", subgoal_limits=limits,
-                            learning_starts=100, batch_size=16, buffer_size=1000, subgoal_freq=5, kl_probe_size=16,
-                            policy_kwargs=dict(net_arch=[16]), seed=0)
+    model = HierarchicalSAC(
+        "GoalMlp",
+        env,
+        variant="shiro-bl-learned",
+        subgoal_key="achieved_goal",
+        subgoal_limits=limits,
+        learning_starts=100,
+        batch_size=16,
+        buffer_size=1000,
+        subgoal_freq=5,
+        kl_probe_size=16,
+        policy_kwargs=dict(net_arch=[16]),
+        seed=0,
+    )
     model.learn(300)
     assert model.policy.low.n_updates == 200 and model.high_replay_buffer.size() >= 300 // 5
     low = model.replay_buffer
@@ -213,15 +259,18 @@ def test_fetch_reach_builds_and_steps():
 
 
 def test_importing_the_package_prints_no_adroit_notice():
-    proc = subprocess.run([sys.executable, "-c", "import sb3_shiro, gymnasium_robotics"], capture_output=True, text=True,
-                          timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-c", "import sb3_shiro, gymnasium_robotics"], capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode == 0, proc.stderr
     assert "Adroit" not in proc.stderr and "Adroit" not in proc.stdout, proc.stderr
 
 
 def test_only_the_adroit_notice_is_dropped():
-    notice = ("AdroitHandRelocateDense-v1, AdroitHandHammerDense-v1, AdroitHandDoorDense-v1 environment's reward functions "
-              "were updated in v1.2.1 without an environment version update.\n")
+    notice = (
+        "AdroitHandRelocateDense-v1, AdroitHandHammerDense-v1, AdroitHandDoorDense-v1 environment's reward functions "
+        "were updated in v1.2.1 without an environment version update.\n"
+    )
     other = "gymnasium_robotics: some other warning\n"
     assert drop_adroit_notice(other + notice + other) == other + other
     assert drop_adroit_notice("a line mentioning AdroitHand only\n") == "a line mentioning AdroitHand only\n"

@@ -91,16 +91,31 @@ def point_vec(n_envs: int = 2, seed: int = 0, vec_env_cls=DummyVecEnv, env_id: s
 
 def point_model(variant: str = DEFAULT_VARIANT, env=None, **kw) -> HierarchicalSAC:
     opts = dict(
-        variant=variant, learning_starts=100, batch_size=32, buffer_size=2000, subgoal_freq=5, kl_interval=1,
-        kl_probe_size=32, policy_kwargs=TINY, seed=0,
+        variant=variant,
+        learning_starts=100,
+        batch_size=32,
+        buffer_size=2000,
+        subgoal_freq=5,
+        kl_interval=1,
+        kl_probe_size=32,
+        policy_kwargs=TINY,
+        seed=0,
     )
     opts.update(kw)
     return HierarchicalSAC("GoalMlp", env if env is not None else point_vec(), **opts)
 
 
 def toy_model(env=None, **kw) -> HierarchicalSAC:
-    opts = dict(TOY_KW, learning_starts=20, batch_size=16, buffer_size=500, subgoal_freq=4, kl_probe_size=16,
-                policy_kwargs=dict(net_arch=[8]), seed=0)
+    opts = dict(
+        TOY_KW,
+        learning_starts=20,
+        batch_size=16,
+        buffer_size=500,
+        subgoal_freq=4,
+        kl_probe_size=16,
+        policy_kwargs=dict(net_arch=[8]),
+        seed=0,
+    )
     opts.update(kw)
     return HierarchicalSAC("GoalMlp", env if env is not None else OpenPlaneGoalEnv(max_steps=20), **opts)
 
@@ -119,9 +134,17 @@ def _obs(x, y, t, goal=(3.0, -1.0)):
 def test_goal_transition_and_rewards_hand_computed(warm_up):
     """Drive _sample_action/_store_transition by hand: c=3, low scale 2, high scale 0.5."""
     model = HierarchicalSAC(
-        "GoalMlp", DummyVecEnv([ScriptEnv]), variant="shiro-bl", subgoal_freq=3, low_reward_scale=2.0,
-        high_reward_scale=0.5, learning_starts=10**6 if warm_up else 0, buffer_size=50, policy_kwargs=dict(net_arch=[8]),
-        seed=0, **TOY_KW,
+        "GoalMlp",
+        DummyVecEnv([ScriptEnv]),
+        variant="shiro-bl",
+        subgoal_freq=3,
+        low_reward_scale=2.0,
+        high_reward_scale=0.5,
+        learning_starts=10**6 if warm_up else 0,
+        buffer_size=50,
+        policy_kwargs=dict(net_arch=[8]),
+        seed=0,
+        **TOY_KW,
     )
     decisions = [np.array([[1.0, -2.0]]), np.array([[2.0, 2.0]]), np.array([[-1.0, 1.0]])]
     queue = list(decisions)
@@ -155,8 +178,13 @@ def test_goal_transition_and_rewards_hand_computed(warm_up):
 
     # low level: input [s, g], next input [s', s + g - s'], reward -2 ||s + g - s'||
     exp_obs = [[0, 0, 0, 1, -2], [0.5, 0.25, 1, 0.5, -2.25], [1.5, -1, 2, -0.5, -1], [1, -1, 3, 2, 2], [0, 0, 0, -1, 1]]
-    exp_next = [[0.5, 0.25, 1, 0.5, -2.25], [1.5, -1, 2, -0.5, -1], [1, -1, 3, 0, -1], [2, -1.5, 4, 1, 2.5],
-                [0.5, 0.5, 1, -1.5, 0.5]]
+    exp_next = [
+        [0.5, 0.25, 1, 0.5, -2.25],
+        [1.5, -1, 2, -0.5, -1],
+        [1, -1, 3, 0, -1],
+        [2, -1.5, 4, 1, 2.5],
+        [0.5, 0.5, 1, -1.5, 0.5],
+    ]
     exp_reward = [-2 * math.hypot(*row[3:]) for row in exp_next]
     assert low.size() == 5
     np.testing.assert_allclose(_np(low.obs[:5]), exp_obs, atol=1e-6)
@@ -204,8 +232,16 @@ def test_segments_through_learn(max_steps, term_at, seg_lens, seg_rewards, seg_d
     episode end, keep their true length, sum the env rewards (t = 1, 2, ...) and mark terminations."""
     ep_len = term_at or max_steps
     model = HierarchicalSAC(
-        "GoalMlp", DummyVecEnv([lambda: ScriptEnv(max_steps, term_at)]), subgoal_freq=3, high_reward_scale=0.5,
-        low_reward_scale=1.5, learning_starts=10**6, buffer_size=100, policy_kwargs=dict(net_arch=[8]), seed=0, **TOY_KW,
+        "GoalMlp",
+        DummyVecEnv([lambda: ScriptEnv(max_steps, term_at)]),
+        subgoal_freq=3,
+        high_reward_scale=0.5,
+        low_reward_scale=1.5,
+        learning_starts=10**6,
+        buffer_size=100,
+        policy_kwargs=dict(net_arch=[8]),
+        seed=0,
+        **TOY_KW,
     )
     model.learn(2 * ep_len)
     low, high = model.replay_buffer, model.high_replay_buffer
@@ -222,8 +258,8 @@ def test_segments_through_learn(max_steps, term_at, seg_lens, seg_rewards, seg_d
     # segment contents match the low-level rows; the subgoal is carried between rows inside a segment
     row = 0
     for j, length in enumerate(seg_lens):
-        np.testing.assert_allclose(_np(high.seg_obs[j, :length]), lo[row: row + length, :3])
-        np.testing.assert_allclose(_np(high.seg_actions[j, :length]), la[row: row + length])
+        np.testing.assert_allclose(_np(high.seg_obs[j, :length]), lo[row : row + length, :3])
+        np.testing.assert_allclose(_np(high.seg_actions[j, :length]), la[row : row + length])
         assert (_np(high.seg_obs[j, length:]) == 0).all() and (_np(high.seg_actions[j, length:]) == 0).all()
         np.testing.assert_allclose(_np(high.subgoals[j]), lo[row, 3:], err_msg="segment subgoal = low-level input")
         np.testing.assert_allclose(_np(high.obs[j]), lo[row, :3])
@@ -236,25 +272,43 @@ def test_segments_through_learn(max_steps, term_at, seg_lens, seg_rewards, seg_d
 
 def test_segments_two_envs_are_independent():
     env = DummyVecEnv([lambda: ScriptEnv(7), lambda: ScriptEnv(5, term_at=4)])
-    model = HierarchicalSAC("GoalMlp", env, subgoal_freq=3, learning_starts=10**6, buffer_size=100,
-                            policy_kwargs=dict(net_arch=[8]), seed=0, **TOY_KW)
+    model = HierarchicalSAC(
+        "GoalMlp",
+        env,
+        subgoal_freq=3,
+        learning_starts=10**6,
+        buffer_size=100,
+        policy_kwargs=dict(net_arch=[8]),
+        seed=0,
+        **TOY_KW,
+    )
     model.learn(28)  # 14 steps per env: env 0 = 7 + 7, env 1 = 4 + 4 + 4 + 2 (open)
     high = model.high_replay_buffer
     lens = high.seg_len[: high.size()].tolist()
     assert sorted(lens) == sorted([3, 3, 1] * 2 + [3, 1] * 3)
     assert high.size() == 12
-    np.testing.assert_allclose(np.sort(_np(high.rewards[:12])), np.sort(0.1 * np.array([6, 15, 7] * 2 + [6, 4] * 3)),
-                               rtol=1e-6)
+    np.testing.assert_allclose(
+        np.sort(_np(high.rewards[:12])), np.sort(0.1 * np.array([6, 15, 7] * 2 + [6, 4] * 3)), rtol=1e-6
+    )
     assert int(_np(high.dones[:12]).sum()) == 3
-    _check_low_rows(_np(model.replay_buffer.obs[:28]), _np(model.replay_buffer.next_obs[:28]),
-                    _np(model.replay_buffer.rewards[:28]), 1.0)
+    _check_low_rows(
+        _np(model.replay_buffer.obs[:28]), _np(model.replay_buffer.next_obs[:28]), _np(model.replay_buffer.rewards[:28]), 1.0
+    )
 
 
 def test_new_learn_with_env_reset_starts_fresh_segments():
     """``learn`` (reset_num_timesteps=True) resets the env; no high-level segment may span that reset and the
     first step after it must get a new subgoal chosen at the reset observation."""
-    model = HierarchicalSAC("GoalMlp", DummyVecEnv([lambda: ScriptEnv(7)]), subgoal_freq=3, learning_starts=10**6,
-                            buffer_size=100, policy_kwargs=dict(net_arch=[8]), seed=0, **TOY_KW)
+    model = HierarchicalSAC(
+        "GoalMlp",
+        DummyVecEnv([lambda: ScriptEnv(7)]),
+        subgoal_freq=3,
+        learning_starts=10**6,
+        buffer_size=100,
+        policy_kwargs=dict(net_arch=[8]),
+        seed=0,
+        **TOY_KW,
+    )
     model.learn(5)  # stops in the middle of the second segment (t = 5 of 7)
     model.learn(7)  # resets the env: a fresh episode of 7 steps
     high = model.high_replay_buffer
@@ -355,8 +409,12 @@ def test_subproc_vec_env_point_maze():
         model.learn(300)
         assert model.num_timesteps == 300 and model.replay_buffer.size() == 300
         assert model.policy.low.n_updates == 100 and model.high_replay_buffer.size() == 60
-        _check_low_rows(_np(model.replay_buffer.obs[:300]), _np(model.replay_buffer.next_obs[:300]),
-                        _np(model.replay_buffer.rewards[:300]), 1.0)
+        _check_low_rows(
+            _np(model.replay_buffer.obs[:300]),
+            _np(model.replay_buffer.next_obs[:300]),
+            _np(model.replay_buffer.rewards[:300]),
+            1.0,
+        )
     finally:
         env.close()
 

@@ -24,8 +24,16 @@ def point_env(seed: int = 0):
 
 
 def model_for(variant: str = "shiro-bl-learned", env=None, **kw) -> HierarchicalSAC:
-    opts = dict(variant=variant, learning_starts=100, batch_size=32, buffer_size=5000, kl_interval=3, kl_probe_size=16,
-                policy_kwargs=dict(net_arch=[16, 16]), seed=0)
+    opts = dict(
+        variant=variant,
+        learning_starts=100,
+        batch_size=32,
+        buffer_size=5000,
+        kl_interval=3,
+        kl_probe_size=16,
+        policy_kwargs=dict(net_arch=[16, 16]),
+        seed=0,
+    )
     opts.update(kw)
     return HierarchicalSAC("GoalMlp", env if env is not None else point_env(), **opts)
 
@@ -123,7 +131,9 @@ def test_resume_with_a_constraint_is_exact(tmp_path, variant, kw):
     b.learn(total, callback=[HierarchyCheckpointCallback(200, str(tmp_path / "b")), StopAt()])
     resumed = load_checkpoint(latest_checkpoint(str(tmp_path / "b")), point_env(seed=123), variant=variant)
     assert resumed.num_timesteps == 200 and (resumed.low_kl_coef, resumed.low_kl_target) == (
-        kw.get("low_kl_coef", 0.0), kw.get("low_kl_target"))
+        kw.get("low_kl_coef", 0.0),
+        kw.get("low_kl_target"),
+    )
     resumed.learn(total - 200, reset_num_timesteps=False, callback=HierarchyCheckpointCallback(200, str(tmp_path / "b")))
     pa, pr = params(a), params(resumed)
     assert set(pa) == set(pr)
@@ -150,12 +160,15 @@ def test_save_load_keeps_the_multiplier_and_its_optimiser(tmp_path):
     loaded.learn(50, reset_num_timesteps=False)  # and it trains on
 
 
-@pytest.mark.parametrize("kw, match", [
-    (dict(low_kl_coef=-1.0), "kl_coef must be a non-negative"),
-    (dict(low_kl_target=0.0), "kl_target must be a positive"),
-    (dict(low_kl_coef=1.0, low_kl_target=1e-3), "alternatives"),
-    (dict(low_kl_target=1e-3, low_kl_multiplier_lr=-1.0), "kl_multiplier_lr"),
-])
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        (dict(low_kl_coef=-1.0), "kl_coef must be a non-negative"),
+        (dict(low_kl_target=0.0), "kl_target must be a positive"),
+        (dict(low_kl_coef=1.0, low_kl_target=1e-3), "alternatives"),
+        (dict(low_kl_target=1e-3, low_kl_multiplier_lr=-1.0), "kl_multiplier_lr"),
+    ],
+)
 def test_bad_constraint_options(kw, match):
     with pytest.raises(ValueError, match=match):
         model_for(**kw)
@@ -167,9 +180,37 @@ def test_cli_flags_reach_the_model_and_the_run_label(tmp_path):
     from sb3_shiro.plotting import find_runs
 
     out = tmp_path / "run"
-    assert main(["train", "--env", POINT, "--variant", "shiro-bl", "--low-ent-coef", "1.0", "--low-kl-target", "1e-4",
-                 "--log-dir", str(out), "--timesteps", "150", "--learning-starts", "50", "--net-arch", "16", "16",
-                 "--eval-freq", "150", "--eval-episodes", "1", "--log-interval", "1"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--env",
+                POINT,
+                "--variant",
+                "shiro-bl",
+                "--low-ent-coef",
+                "1.0",
+                "--low-kl-target",
+                "1e-4",
+                "--log-dir",
+                str(out),
+                "--timesteps",
+                "150",
+                "--learning-starts",
+                "50",
+                "--net-arch",
+                "16",
+                "16",
+                "--eval-freq",
+                "150",
+                "--eval-episodes",
+                "1",
+                "--log-interval",
+                "1",
+            ]
+        )
+        == 0
+    )
     cfg = json.loads((out / "config.json").read_text())
     assert (cfg["low_ent_coef"], cfg["low_kl_coef"], cfg["low_kl_target"]) == (1.0, 0.0, 1e-4)
     model = HierarchicalSAC.load(out / "model.zip", device="cpu")
@@ -180,12 +221,15 @@ def test_cli_flags_reach_the_model_and_the_run_label(tmp_path):
     assert [r.variant for r in find_runs([str(tmp_path)])] == ["shiro-bl, alpha_low 1.0, KL <= 0.0001"]
 
 
-@pytest.mark.parametrize("argv, match", [
-    (["flat-sac", "--low-kl-coef", "1"], "--low-kl-coef is for HierarchicalSAC"),
-    (["flat-sac", "--low-ent-coef", "auto"], "--low-ent-coef is for HierarchicalSAC"),
-    (["train", "--low-kl-coef", "-2"], "kl_coef must be a non-negative"),
-    (["train", "--low-kl-coef", "1", "--low-kl-target", "0.1"], "alternatives"),
-])
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["flat-sac", "--low-kl-coef", "1"], "--low-kl-coef is for HierarchicalSAC"),
+        (["flat-sac", "--low-ent-coef", "auto"], "--low-ent-coef is for HierarchicalSAC"),
+        (["train", "--low-kl-coef", "-2"], "kl_coef must be a non-negative"),
+        (["train", "--low-kl-coef", "1", "--low-kl-target", "0.1"], "alternatives"),
+    ],
+)
 def test_cli_constraint_errors(tmp_path, argv, match):
     from sb3_shiro.cli import main
 
@@ -204,8 +248,9 @@ def test_cli_refuses_a_bad_temperature():
 
 
 # ------------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("base, tuned", [({}, None), (dict(low_kl_target=1e-4), "low_kl_target"),
-                                         (dict(low_kl_coef=3.0), "low_kl_coef")])
+@pytest.mark.parametrize(
+    "base, tuned", [({}, None), (dict(low_kl_target=1e-4), "low_kl_target"), (dict(low_kl_coef=3.0), "low_kl_coef")]
+)
 def test_sampler_tunes_the_configured_constraint(base, tuned):
     optuna = pytest.importorskip("optuna")
     import sb3_shiro.zoo as bridge
@@ -239,10 +284,17 @@ def test_diagnostics_draw_kl_and_multiplier_on_log_axes(tmp_path, monkeypatch):
     run = tmp_path / "run"
     run.mkdir()
     (run / "config.json").write_text(json.dumps({"env": POINT, "variant": "shiro-bl", "seed": 0, "low_kl_target": 1e-4}))
-    np.savez(run / "evaluations.npz", timesteps=np.array([100]), successes=np.zeros((1, 2)), final_xy=np.zeros((1, 2, 2)),
-             subgoals_xy=np.zeros((1, 2, 1, 2)))
-    (run / "progress.csv").write_text("time/total_timesteps,train/low_kl,train/low_kl_multiplier,train/low_actor_loss\n"
-                                      "100,1e-4,2.0,-1.0\n200,2e-5,30.0,-2.0\n")
+    np.savez(
+        run / "evaluations.npz",
+        timesteps=np.array([100]),
+        successes=np.zeros((1, 2)),
+        final_xy=np.zeros((1, 2, 2)),
+        subgoals_xy=np.zeros((1, 2, 1, 2)),
+    )
+    (run / "progress.csv").write_text(
+        "time/total_timesteps,train/low_kl,train/low_kl_multiplier,train/low_actor_loss\n"
+        "100,1e-4,2.0,-1.0\n200,2e-5,30.0,-2.0\n"
+    )
     scales = {}
     original = matplotlib.axes.Axes.set_yscale
 
@@ -261,5 +313,7 @@ def test_run_label_names_the_overrides():
     assert run_label({"variant": "hiro"}) == "hiro"
     assert run_label({"variant": "hiro", "low_kl_coef": 0.0, "low_kl_target": None}) == "hiro"
     assert run_label({"variant": "shiro-ll", "low_kl_coef": 2.5}) == "shiro-ll, KL coef 2.5"
-    assert run_label({"variant": "shiro-bl", "low_ent_coef": "auto_1.0", "low_kl_target": 3e-5}) == \
-        "shiro-bl, alpha_low auto_1.0, KL <= 3e-05"
+    assert (
+        run_label({"variant": "shiro-bl", "low_ent_coef": "auto_1.0", "low_kl_target": 3e-5})
+        == "shiro-bl, alpha_low auto_1.0, KL <= 3e-05"
+    )

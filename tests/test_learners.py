@@ -31,7 +31,13 @@ def _sac(**kw) -> SACLearner:
 
 def _td3(half_range=(1.0, 1.0), **kw) -> TD3Learner:
     opts = dict(
-        obs_dim=OBS_DIM, action_dim=ACT_DIM, net_arch=[16, 16], gamma=0.99, tau=0.005, actor_lr=1e-3, critic_lr=1e-3,
+        obs_dim=OBS_DIM,
+        action_dim=ACT_DIM,
+        net_arch=[16, 16],
+        gamma=0.99,
+        tau=0.005,
+        actor_lr=1e-3,
+        critic_lr=1e-3,
         half_range=th.tensor(half_range),
     )
     opts.update(kw)
@@ -206,8 +212,15 @@ def test_make_learner_and_critic_loss_errors():
         make_learner("ppo", obs_dim=3, action_dim=1, net_arch=[8], gamma=0.9, tau=0.1, actor_lr=1e-3, critic_lr=1e-3)
     with pytest.raises(ValueError, match="critic_loss"):
         _sac(critic_loss="l1")
-    assert isinstance(make_learner("td3", **dict(obs_dim=3, action_dim=1, net_arch=[8], gamma=0.9, tau=0.1, actor_lr=1e-3,
-                                                critic_lr=1e-3, half_range=th.ones(1))), TD3Learner)
+    assert isinstance(
+        make_learner(
+            "td3",
+            **dict(
+                obs_dim=3, action_dim=1, net_arch=[8], gamma=0.9, tau=0.1, actor_lr=1e-3, critic_lr=1e-3, half_range=th.ones(1)
+            ),
+        ),
+        TD3Learner,
+    )
 
 
 @pytest.mark.parametrize("critic_loss", ["huber", "mse"])
@@ -310,7 +323,6 @@ def test_log_likelihood_matches_normal_and_is_finite_at_edges():
         ref = Normal(mean, log_std.exp()).log_prob(pre).sum(-1)
     assert th.isfinite(ll).all()
     assert th.allclose(ll, ref, rtol=1e-4, atol=1e-4)
-
 
 
 # ------------------------------------------------------------------------------------------------

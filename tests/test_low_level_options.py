@@ -43,15 +43,27 @@ def _scripted_low_level(model: HierarchicalSAC, rule) -> None:
     model.policy.low.act = lambda x, deterministic: rule(x[:, obs_dim:])
 
 
-@pytest.mark.parametrize("rule, expected", [
-    (lambda g: th.zeros_like(g), 0.0),  # a still point closes nothing
-    (lambda g: th.clamp(g, -1.0, 1.0), 1.0),  # 1 unit per axis and step toward the subgoal: all of it
-])
+@pytest.mark.parametrize(
+    "rule, expected",
+    [
+        (lambda g: th.zeros_like(g), 0.0),  # a still point closes nothing
+        (lambda g: th.clamp(g, -1.0, 1.0), 1.0),  # 1 unit per axis and step toward the subgoal: all of it
+    ],
+)
 def test_subgoal_progress_of_scripted_low_levels(tmp_path, rule, expected):
     # open plane, subgoals within +-5 and 10 steps a period: the greedy point reaches every subgoal;
     # 20-step episodes (two periods) keep it off the plane's +-10 border
-    model = HierarchicalSAC("GoalMlp", OpenPlaneGoalEnv(max_steps=20), variant="hiro", seed=0, policy_kwargs=TINY,
-                            subgoal_indices=[0, 1], subgoal_limits=[5, 5], learning_starts=0, batch_size=16)
+    model = HierarchicalSAC(
+        "GoalMlp",
+        OpenPlaneGoalEnv(max_steps=20),
+        variant="hiro",
+        seed=0,
+        policy_kwargs=TINY,
+        subgoal_indices=[0, 1],
+        subgoal_limits=[5, 5],
+        learning_starts=0,
+        batch_size=16,
+    )
     _scripted_low_level(model, rule)
     model.set_logger(configure(str(tmp_path), ["csv"]))
     model.learn(200, log_interval=1)  # a dump per episode
@@ -75,8 +87,15 @@ def test_subgoal_progress_in_the_point_maze_is_between_zero_and_one(tmp_path):
 def test_subgoal_progress_hand_computed():
     """Start distances ||g|| = 5 and 10; what is left: 1 and 10 (one moved away on a third dim):
     all dims (4 + 0) / 15, x, y alone: ((5 - 1) + (10 - 8)) / 15."""
-    model = HierarchicalSAC("GoalMlp", OpenPlaneGoalEnv(), variant="hiro", seed=0, policy_kwargs=TINY,
-                            subgoal_indices=[0, 1, 2], subgoal_limits=[5, 5, 1])
+    model = HierarchicalSAC(
+        "GoalMlp",
+        OpenPlaneGoalEnv(),
+        variant="hiro",
+        seed=0,
+        policy_kwargs=TINY,
+        subgoal_indices=[0, 1, 2],
+        subgoal_limits=[5, 5, 1],
+    )
     start = np.array([[3.0, 4.0, 0.0], [6.0, 8.0, 0.0]])
     end = np.array([[0.6, 0.8, 0.0], [4.8, 6.4, 6.0]])
     model._add_subgoal_progress(start, end)
@@ -130,8 +149,15 @@ def test_low_zero_xy_actor_ignores_x_y(tmp_path):
 
 def test_low_zero_xy_needs_two_subgoal_dims():
     with pytest.raises(ValueError, match="low_zero_xy needs at least two subgoal dimensions"):
-        HierarchicalSAC("GoalMlp", OpenPlaneGoalEnv(), seed=0, policy_kwargs=TINY, subgoal_indices=[0],
-                        subgoal_limits=[5], low_zero_xy=True)
+        HierarchicalSAC(
+            "GoalMlp",
+            OpenPlaneGoalEnv(),
+            seed=0,
+            policy_kwargs=TINY,
+            subgoal_indices=[0],
+            subgoal_limits=[5],
+            low_zero_xy=True,
+        )
 
 
 # ------------------------------------------------------------------------------------------------
@@ -146,8 +172,9 @@ class FlushProbe(BaseCallback):
         return True
 
 
-@pytest.mark.skipif(not th.backends.cpu.get_cpu_capability() or not th.set_flush_denormal(False),
-                    reason="this CPU cannot flush subnormals")
+@pytest.mark.skipif(
+    not th.backends.cpu.get_cpu_capability() or not th.set_flush_denormal(False), reason="this CPU cannot flush subnormals"
+)
 @pytest.mark.parametrize("flush", [True, False])
 def test_learn_flushes_subnormals_and_restores(flush):
     model = point_model(flush_denormal=flush, learning_starts=10)

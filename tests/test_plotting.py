@@ -40,12 +40,27 @@ def write_run(folder, variant, seed, successes, with_subgoals=True, progress=Tru
     subgoals = rng.uniform(-4, 20, size=(E, M, d, 2))
     if d:
         subgoals[:, 0, -2:] = np.nan  # a shorter episode: NaN padding
-    np.savez(os.path.join(folder, "evaluations.npz"), timesteps=100 * np.arange(1, E + 1), successes=succ,
-             final_distance=np.linalg.norm(final_xy - [0, 16], axis=-1), final_xy=final_xy, subgoals_xy=subgoals,
-             results=-rng.uniform(0, 100, size=(E, M)), ep_lengths=np.full((E, M), 100))
+    np.savez(
+        os.path.join(folder, "evaluations.npz"),
+        timesteps=100 * np.arange(1, E + 1),
+        successes=succ,
+        final_distance=np.linalg.norm(final_xy - [0, 16], axis=-1),
+        final_xy=final_xy,
+        subgoals_xy=subgoals,
+        results=-rng.uniform(0, 100, size=(E, M)),
+        ep_lengths=np.full((E, M), 100),
+    )
     if progress:
-        keys = ["time/total_timesteps", "train/low_kl", "train/high_temperature", "train/low_temperature",
-                "train/low_actor_loss", "train/high_critic_loss", "rollout/subgoal_dist", "eval/success_rate"]
+        keys = [
+            "time/total_timesteps",
+            "train/low_kl",
+            "train/high_temperature",
+            "train/low_temperature",
+            "train/low_actor_loss",
+            "train/high_critic_loss",
+            "rollout/subgoal_dist",
+            "eval/success_rate",
+        ]
         with open(os.path.join(folder, "progress.csv"), "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(keys)
@@ -145,8 +160,9 @@ def test_plot_flat_runs_without_subgoals_or_progress(tmp_path):
     write_run(str(top / "sac" / "seed_0"), "sac", 0, [[0, 1, 0, 0], [1, 1, 0, 0]], with_subgoals=False, progress=False)
     write_run(str(top / "sac" / "seed_1"), "sac", 1, [[0, 0, 0, 0], [0, 1, 0, 0]], with_subgoals=False, progress=False)
     paths = plot_all([str(top)])
-    assert sorted(os.path.basename(p) for p in paths) == sorted(["success_rate.png", f"final_xy_{ENV}.png",
-                                                                 f"subgoals_xy_{ENV}.png"])
+    assert sorted(os.path.basename(p) for p in paths) == sorted(
+        ["success_rate.png", f"final_xy_{ENV}.png", f"subgoals_xy_{ENV}.png"]
+    )
     assert all(is_png(p) for p in paths)
     assert not os.path.exists(top / f"diagnostics_{ENV}.png"), "no diagnostics without progress.csv"
 
@@ -174,9 +190,16 @@ def write_goal_run(folder, variant, seed, per_goal):
     with open(os.path.join(folder, "config.json"), "w") as f:
         json.dump({"env": ENV, "variant": variant, "seed": seed}, f)
     xy = np.broadcast_to(np.repeat(goals, n // len(goals), axis=0), (E, n, 2)).copy()  # each episode ends on its goal
-    np.savez(os.path.join(folder, "evaluations.npz"), timesteps=100 * np.arange(1, E + 1), successes=succ,
-             final_distance=np.ones((E, n)), final_xy=xy, subgoals_xy=np.zeros((E, n, 1, 2)), results=np.zeros((E, n)),
-             goals=goals)
+    np.savez(
+        os.path.join(folder, "evaluations.npz"),
+        timesteps=100 * np.arange(1, E + 1),
+        successes=succ,
+        final_distance=np.ones((E, n)),
+        final_xy=xy,
+        subgoals_xy=np.zeros((E, n, 1, 2)),
+        results=np.zeros((E, n)),
+        goals=goals,
+    )
 
 
 def test_success_by_goal_curves(tmp_path, monkeypatch):

@@ -44,8 +44,25 @@ from sb3_shiro.log_formats import resumed_rows
 th.set_num_threads(1)
 POINT = "ShiroPointMaze-v0"
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-TINY = ["--env", POINT, "--variant", "hiro", "--timesteps", "150", "--learning-starts", "50", "--net-arch", "16", "16",
-        "--eval-freq", "75", "--eval-episodes", "1", "--log-interval", "1"]
+TINY = [
+    "--env",
+    POINT,
+    "--variant",
+    "hiro",
+    "--timesteps",
+    "150",
+    "--learning-starts",
+    "50",
+    "--net-arch",
+    "16",
+    "16",
+    "--eval-freq",
+    "75",
+    "--eval-episodes",
+    "1",
+    "--log-interval",
+    "1",
+]
 CLI = [sys.executable, "-m", "sb3_shiro"]
 
 
@@ -54,8 +71,16 @@ def point_env(seed=0):
 
 
 def small_model(env=None, **kw):
-    opts = dict(variant="hiro", learning_starts=50, batch_size=16, buffer_size=2000, kl_interval=3, kl_probe_size=8,
-                policy_kwargs=dict(net_arch=[8]), seed=0)
+    opts = dict(
+        variant="hiro",
+        learning_starts=50,
+        batch_size=16,
+        buffer_size=2000,
+        kl_interval=3,
+        kl_probe_size=8,
+        policy_kwargs=dict(net_arch=[8]),
+        seed=0,
+    )
     opts.update(kw)
     return HierarchicalSAC("GoalMlp", point_env() if env is None else env, **opts)
 
@@ -91,8 +116,9 @@ def params(path) -> dict[str, th.Tensor]:
 def ckpts(tmp_path_factory):
     root = tmp_path_factory.mktemp("ckpts")
     small_model().learn(500, callback=HierarchyCheckpointCallback(200, str(root), keep_last=3))
-    assert [s for s, _ in complete_checkpoints(str(root))] == [200, 400, 500] or \
-        [s for s, _ in complete_checkpoints(str(root))] == [200, 400], os.listdir(root)
+    assert [s for s, _ in complete_checkpoints(str(root))] == [200, 400, 500] or [
+        s for s, _ in complete_checkpoints(str(root))
+    ] == [200, 400], os.listdir(root)
     return root
 
 
@@ -115,7 +141,7 @@ def flip(path, offset, mask=0xFF):
 
 def make_legacy(ckpt):
     """What the code before manifests wrote: COMPLETE holds the step, state.pkl no buffer positions."""
-    step = int(os.path.basename(ckpt)[len("step_"):])
+    step = int(os.path.basename(ckpt)[len("step_") :])
     (ckpt / COMPLETE).write_text(str(step))
     state = pickle.loads((ckpt / "state.pkl").read_bytes())
     del state["buffer_positions"]
@@ -157,15 +183,18 @@ def test_manifest_describes_every_file(folder):
     assert load_checkpoint(path, point_env()).num_timesteps == manifest["step"]
 
 
-@pytest.mark.parametrize("kind, match", [
-    ("truncate", r"buffers.pkl' has \d+ bytes, but \d+ were written"),
-    ("header", r"buffers.pkl' changed since it was written"),
-    ("data", r"buffers.pkl' changed since it was written"),
-    ("state_frame", r"state.pkl' changed since it was written"),
-    ("swap_older", r"buffers.pkl' has \d+ bytes|buffers.pkl' changed"),
-    ("missing", r"buffers.pkl' is missing"),
-    ("only_complete", r"model.zip' is missing"),
-])
+@pytest.mark.parametrize(
+    "kind, match",
+    [
+        ("truncate", r"buffers.pkl' has \d+ bytes, but \d+ were written"),
+        ("header", r"buffers.pkl' changed since it was written"),
+        ("data", r"buffers.pkl' changed since it was written"),
+        ("state_frame", r"state.pkl' changed since it was written"),
+        ("swap_older", r"buffers.pkl' has \d+ bytes|buffers.pkl' changed"),
+        ("missing", r"buffers.pkl' is missing"),
+        ("only_complete", r"model.zip' is missing"),
+    ],
+)
 def test_corrupt_checkpoint_is_named_and_skipped(folder, kind, match):
     (_, path), (older_step, older) = newest(folder), complete_checkpoints(str(folder))[-2]
     damage(folder / os.path.basename(path), kind, older)
@@ -177,14 +206,17 @@ def test_corrupt_checkpoint_is_named_and_skipped(folder, kind, match):
     assert [p for p, _ in point.corrupt] == [path]
 
 
-@pytest.mark.parametrize("kind, match", [
-    ("truncate", r"buffers.pkl' is not a readable replay buffer file: truncated or corrupt \((EOFError|UnpicklingError)"),
-    ("header", r"buffers.pkl' is not a readable replay buffer file"),
-    ("swap_older", r"buffers.pkl' does not belong to this checkpoint of step \d+: its buffers hold \d+ low-level"),
-    ("missing", r"no replay buffer file at '.*buffers.pkl'$"),
-    ("state_frame", r"state.pkl': unreadable checkpoint state \((MemoryError|UnpicklingError|OverflowError|ValueError)"),
-    ("nan_data", r"non-finite values .* in 'obs'"),
-])
+@pytest.mark.parametrize(
+    "kind, match",
+    [
+        ("truncate", r"buffers.pkl' is not a readable replay buffer file: truncated or corrupt \((EOFError|UnpicklingError)"),
+        ("header", r"buffers.pkl' is not a readable replay buffer file"),
+        ("swap_older", r"buffers.pkl' does not belong to this checkpoint of step \d+: its buffers hold \d+ low-level"),
+        ("missing", r"no replay buffer file at '.*buffers.pkl'$"),
+        ("state_frame", r"state.pkl': unreadable checkpoint state \((MemoryError|UnpicklingError|OverflowError|ValueError)"),
+        ("nan_data", r"non-finite values .* in 'obs'"),
+    ],
+)
 def test_legacy_checkpoint_loads_with_the_remaining_checks(folder, kind, match):
     (step, path), (older_step, older) = newest(folder), complete_checkpoints(str(folder))[-2]
     ckpt = folder / os.path.basename(path)
@@ -281,8 +313,9 @@ def test_pruning_renames_before_deleting_and_everything_is_fsynced(tmp_path, mon
     names = sorted(os.listdir(tmp_path))
     assert names == [f".tmp_del_step_60_{pid}", "step_100"], names
     new = str(tmp_path / "step_100")
-    assert {os.path.join(new, n) for n in ("model.zip", "buffers.pkl", "state.pkl", COMPLETE)} <= \
-        {p.replace(f".tmp_step_100_{pid}", "step_100") for p in synced}
+    assert {os.path.join(new, n) for n in ("model.zip", "buffers.pkl", "state.pkl", COMPLETE)} <= {
+        p.replace(f".tmp_step_100_{pid}", "step_100") for p in synced
+    }
     assert str(tmp_path) in synced and any(p.endswith(f".tmp_step_100_{pid}") for p in synced), synced
 
 
@@ -334,12 +367,15 @@ def test_more_steps_without_a_final_state_are_refused(tmp_path):
     assert snapshot(old, skip=[LOCK_FILE]) == {k: v for k, v in before.items() if k != LOCK_FILE}
 
 
-@pytest.mark.parametrize("flags, refused", [
-    (["--timesteps", "2600", "--seed", "5"], "--seed \\(the run's: 0\\)"),
-    (["--net-arch", "8"], "--net-arch \\(the run's: \\[16, 16\\]\\)"),
-    (["--checkpoint-every", "0"], "--checkpoint-every"),
-    (["--seed", "0"], "--seed"),  # given, even if equal to the default
-])
+@pytest.mark.parametrize(
+    "flags, refused",
+    [
+        (["--timesteps", "2600", "--seed", "5"], "--seed \\(the run's: 0\\)"),
+        (["--net-arch", "8"], "--net-arch \\(the run's: \\[16, 16\\]\\)"),
+        (["--checkpoint-every", "0"], "--checkpoint-every"),
+        (["--seed", "0"], "--seed"),  # given, even if equal to the default
+    ],
+)
 def test_resume_refuses_options_it_cannot_honour(tmp_path, flags, refused):
     run = tmp_path / "run"
     main(["train", *TINY, "--checkpoint-every", "50", "--log-dir", str(run)])
@@ -402,8 +438,23 @@ def test_a_second_writer_is_refused(tmp_path):
         os.makedirs(folder)
         with RunLock(str(folder)):
             with pytest.raises(SystemExit, match=r"(?s)1 of the grid's runs were not run.*seed_1"):
-                main(["ablate", "--envs", POINT, "--variants", "hiro", "--seeds", "0", "1", "--workers", "1",
-                      "--log-dir", str(grid), *TINY[4:]])
+                main(
+                    [
+                        "ablate",
+                        "--envs",
+                        POINT,
+                        "--variants",
+                        "hiro",
+                        "--seeds",
+                        "0",
+                        "1",
+                        "--workers",
+                        "1",
+                        "--log-dir",
+                        str(grid),
+                        *TINY[4:],
+                    ]
+                )
         assert (grid / POINT / "hiro" / "seed_0" / "done.json").exists(), "the other runs ran"
     main(["train", *TINY, "--log-dir", str(run)])  # the lock is released
     assert (run / "done.json").exists()
@@ -411,8 +462,22 @@ def test_a_second_writer_is_refused(tmp_path):
 
 def test_ablate_resumes_with_the_run_config_and_refuses_other_options(tmp_path, capsys):
     grid = tmp_path / "grid"
-    argv = ["ablate", "--envs", POINT, "--variants", "hiro", "--seeds", "0", "--workers", "1", "--log-dir", str(grid),
-            *TINY[4:], "--checkpoint-every", "50"]
+    argv = [
+        "ablate",
+        "--envs",
+        POINT,
+        "--variants",
+        "hiro",
+        "--seeds",
+        "0",
+        "--workers",
+        "1",
+        "--log-dir",
+        str(grid),
+        *TINY[4:],
+        "--checkpoint-every",
+        "50",
+    ]
     main(argv)
     run = grid / POINT / "hiro" / "seed_0"
     (run / "done.json").unlink()  # as if killed during the final save
@@ -429,16 +494,28 @@ def test_ablate_resumes_with_the_run_config_and_refuses_other_options(tmp_path, 
 def test_a_killed_writer_never_blocks_and_a_live_one_always_does(tmp_path):
     run = tmp_path / "run"
     env = {**os.environ, "PYTHONHASHSEED": "0"}
-    first = subprocess.Popen([*CLI, "train", *TINY, "--timesteps", "100000", "--log-dir", str(run)], cwd=ROOT, env=env,
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    first = subprocess.Popen(
+        [*CLI, "train", *TINY, "--timesteps", "100000", "--log-dir", str(run)],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         deadline = time.time() + 60
         while not (run / "config.json").exists() and time.time() < deadline:
             time.sleep(0.05)
-        second = subprocess.run([*CLI, "train", *TINY, "--seed", "5", "--log-dir", str(run)], cwd=ROOT, env=env,
-                                capture_output=True, text=True, timeout=120)
-        assert second.returncode != 0 and f"in use by another sb3-shiro process (pid {first.pid}" in second.stderr, \
+        second = subprocess.run(
+            [*CLI, "train", *TINY, "--seed", "5", "--log-dir", str(run)],
+            cwd=ROOT,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert second.returncode != 0 and f"in use by another sb3-shiro process (pid {first.pid}" in second.stderr, (
             second.stderr[-1000:]
+        )
         first.send_signal(signal.SIGKILL)
     finally:
         first.wait(timeout=30)
@@ -478,13 +555,24 @@ def test_legacy_evaluation_rows_get_their_step_and_are_deduplicated():
     """progress.csv as the code before this one left it: evaluation rows without a step, and the rows of
     evaluations made after the checkpoint by a killed run kept when it was resumed."""
     header = ["eval/success_rate", "time/total_timesteps", "train/x"]
-    body = [["", "100", "a"], ["0.5", "", "b"], ["", "200", "c"],  # an evaluation at 200, before the dump of 200
-            ["", "300", "d"],  # the checkpoint at 300
-            ["0.1", "", "e"],  # the evaluation at 400 of the run killed at 450 (its dump of 400 was dropped)
-            ["0.2", "", "f"], ["", "400", "g"]]  # the resumed run: the evaluation at 400 again, its dump
+    body = [
+        ["", "100", "a"],
+        ["0.5", "", "b"],
+        ["", "200", "c"],  # an evaluation at 200, before the dump of 200
+        ["", "300", "d"],  # the checkpoint at 300
+        ["0.1", "", "e"],  # the evaluation at 400 of the run killed at 450 (its dump of 400 was dropped)
+        ["0.2", "", "f"],
+        ["", "400", "g"],
+    ]  # the resumed run: the evaluation at 400 again, its dump
     kept = resumed_rows(header, body, resume_step=450, eval_period=200)
-    assert kept == [["", "100", "a"], ["0.5", "200", "b"], ["", "200", "c"], ["", "300", "d"], ["0.2", "400", "f"],
-                    ["", "400", "g"]]
+    assert kept == [
+        ["", "100", "a"],
+        ["0.5", "200", "b"],
+        ["", "200", "c"],
+        ["", "300", "d"],
+        ["0.2", "400", "f"],
+        ["", "400", "g"],
+    ]
     assert resumed_rows(header, body, resume_step=300, eval_period=200)[-1] == ["", "300", "d"]
     many = [["", "400", "a"], ["0.1", "", "b"], ["0.2", "", "c"], ["0.3", "", "d"], ["", "800", "e"]]
     assert [r[1] for r in resumed_rows(header, many, resume_step=1000, eval_period=100)] == ["400", "500", "600", "700", "800"]
@@ -509,13 +597,16 @@ class SetAt(gym.Wrapper):
 
 
 @pytest.mark.filterwarnings("ignore:overflow encountered")
-@pytest.mark.parametrize("key, value, match", [
-    ("desired_goal", np.nan, r"non-finite desired goal \(NaN or inf\) at step 10"),  # a segment boundary (c = 10)
-    ("achieved_goal", np.inf, r"non-finite achieved goal .* at step 10"),
-    ("observation", np.nan, r"non-finite observation .* at step 10"),
-    ("observation", np.inf, r"non-finite observation .* at step 10"),
-    ("observation", 1e30, r"observation at step 10 with values up to 1e\+30 .* overflows float32"),
-])
+@pytest.mark.parametrize(
+    "key, value, match",
+    [
+        ("desired_goal", np.nan, r"non-finite desired goal \(NaN or inf\) at step 10"),  # a segment boundary (c = 10)
+        ("achieved_goal", np.inf, r"non-finite achieved goal .* at step 10"),
+        ("observation", np.nan, r"non-finite observation .* at step 10"),
+        ("observation", np.inf, r"non-finite observation .* at step 10"),
+        ("observation", 1e30, r"observation at step 10 with values up to 1e\+30 .* overflows float32"),
+    ],
+)
 def test_bad_env_values_are_named(key, value, match):
     env = make_vec_env(POINT, n_envs=1, seed=0, wrapper_class=SetAt, wrapper_kwargs=dict(key=key, value=value, at=10))
     model = small_model(env)
@@ -526,9 +617,18 @@ def test_bad_env_values_are_named(key, value, match):
 
 def test_high_level_buffer_checks_the_end_goal():
     buf = HighLevelBuffer(4, 3, 2, 2, 2, 3)
-    row = dict(obs=np.zeros((1, 3)), goals=np.zeros((1, 2)), subgoals=np.zeros((1, 2)), rewards=np.zeros(1),
-               next_obs=np.zeros((1, 3)), next_goals=np.array([[np.nan, 0.0]]), dones=np.zeros(1), seg_len=np.ones(1),
-               seg_obs=np.zeros((1, 3, 3)), seg_actions=np.zeros((1, 3, 2)))
+    row = dict(
+        obs=np.zeros((1, 3)),
+        goals=np.zeros((1, 2)),
+        subgoals=np.zeros((1, 2)),
+        rewards=np.zeros(1),
+        next_obs=np.zeros((1, 3)),
+        next_goals=np.array([[np.nan, 0.0]]),
+        dones=np.zeros(1),
+        seg_len=np.ones(1),
+        seg_obs=np.zeros((1, 3, 3)),
+        seg_actions=np.zeros((1, 3, 2)),
+    )
     with pytest.raises(ValueError, match=r"'next_goals' \(desired goal at the segment's end\)"):
         buf.add(**row)
 
@@ -539,8 +639,11 @@ class WrongShape(gym.ObservationWrapper):
 
 
 def test_wrong_observation_shape_names_env_and_expected_shape():
-    with pytest.raises(ValueError, match=r"ShiroPointMaze-v0 returned observation\['observation'\] of shape \(5,\) "
-                                         r"from (reset|step)\(\), but its observation space expects shape \(3,\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"ShiroPointMaze-v0 returned observation\['observation'\] of shape \(5,\) "
+        r"from (reset|step)\(\), but its observation space expects shape \(3,\)",
+    ):
         small_model(WrongShape(gym.make(POINT))).learn(20)
     venv = point_env()
     obs = {"observation": np.zeros((1, 4)), "achieved_goal": np.zeros((1, 2)), "desired_goal": np.zeros((1, 2))}

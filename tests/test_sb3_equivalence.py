@@ -59,8 +59,9 @@ def test_sac_matches_sb3(ent_coef, steps):
     -dim(action)) or constant temperature."""
     learned = ent_coef == "auto"
     theirs = sb3_model(SAC, ent_coef=ent_coef, tau=TAU, learning_starts=0, policy_kwargs=dict(net_arch=ARCH))
-    ours = SACLearner(OBS, ACT, ARCH, GAMMA, TAU, actor_lr=LR, critic_lr=LR, ent_coef=ent_coef, ent_coef_lr=LR,
-                      critic_loss="mse")
+    ours = SACLearner(
+        OBS, ACT, ARCH, GAMMA, TAU, actor_lr=LR, critic_lr=LR, ent_coef=ent_coef, ent_coef_lr=LR, critic_loss="mse"
+    )
     assert ours.target_entropy == theirs.target_entropy == -ACT
     their_temperature = (lambda: float(theirs.log_ent_coef.detach().exp())) if learned else (lambda: 0.3)
     assert ours.temperature == pytest.approx(their_temperature(), rel=1e-6)
@@ -99,10 +100,29 @@ def test_td3_matches_sb3(steps):
     after the last), target noise 0.3 clipped at 0.4 (the clip binds on ~18% of draws), MSE critic loss (SB3's
     sum over critics of their MSEs). SB3 takes the target noise in the scaled action box, ours in the level's
     own units over ``half_range``: the env's box is [-1, 1], so ``half_range`` 1 makes them the same numbers."""
-    theirs = sb3_model(TD3, tau=TAU, policy_delay=3, target_policy_noise=0.3, target_noise_clip=0.4, learning_starts=0,
-                       policy_kwargs=dict(net_arch=ARCH))
-    ours = TD3Learner(OBS, ACT, ARCH, GAMMA, TAU, actor_lr=LR, critic_lr=LR, half_range=th.ones(ACT), target_noise=0.3,
-                      target_noise_clip=0.4, policy_delay=3, critic_loss="mse")
+    theirs = sb3_model(
+        TD3,
+        tau=TAU,
+        policy_delay=3,
+        target_policy_noise=0.3,
+        target_noise_clip=0.4,
+        learning_starts=0,
+        policy_kwargs=dict(net_arch=ARCH),
+    )
+    ours = TD3Learner(
+        OBS,
+        ACT,
+        ARCH,
+        GAMMA,
+        TAU,
+        actor_lr=LR,
+        critic_lr=LR,
+        half_range=th.ones(ACT),
+        target_noise=0.3,
+        target_noise_clip=0.4,
+        policy_delay=3,
+        critic_loss="mse",
+    )
     copy_td3_actor(ours.actor, theirs.actor)
     copy_td3_actor(ours.actor_target, theirs.actor_target)
     copy_critics(ours, theirs)

@@ -19,8 +19,13 @@ TOL = dict(rtol=1e-4, atol=1e-5)
 
 def batch(seed: int = 0) -> LevelBatch:
     g = th.Generator().manual_seed(seed)
-    return LevelBatch(th.randn(B, OBS, generator=g), th.rand(B, ACT, generator=g) * 2 - 1, th.randn(B, generator=g),
-                      th.randn(B, OBS, generator=g), (th.rand(B, generator=g) < 0.2).float())
+    return LevelBatch(
+        th.randn(B, OBS, generator=g),
+        th.rand(B, ACT, generator=g) * 2 - 1,
+        th.randn(B, generator=g),
+        th.randn(B, OBS, generator=g),
+        (th.rand(B, generator=g) < 0.2).float(),
+    )
 
 
 def plain_critics(ens) -> list[nn.Sequential]:
@@ -123,8 +128,21 @@ def test_sac_update_matches_plain_sac(learned):
 def test_td3_update_matches_plain_td3():
     th.manual_seed(0)
     half = th.tensor([2.0, 1.0, 0.5])
-    td3 = TD3Learner(OBS, ACT, ARCH, GAMMA, 0.005, 1e-4, 1e-3, half_range=half, noise_std=1.0, target_noise=0.2,
-                     target_noise_clip=0.5, policy_delay=2, critic_loss="mse")
+    td3 = TD3Learner(
+        OBS,
+        ACT,
+        ARCH,
+        GAMMA,
+        0.005,
+        1e-4,
+        1e-3,
+        half_range=half,
+        noise_std=1.0,
+        target_noise=0.2,
+        target_noise_clip=0.5,
+        policy_delay=2,
+        critic_loss="mse",
+    )
     critics, targets = plain_critics(td3.critic), plain_critics(td3.critic_target)
     actor_target = __import__("copy").deepcopy(td3.actor_target)
     actor = __import__("copy").deepcopy(td3.actor)

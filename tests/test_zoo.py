@@ -60,8 +60,27 @@ def trained(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("zoo_train")
     conf = tmp / "tiny.yml"
     conf.write_text(TINY_YAML)
-    zoo("train", "--algo", "hsac", "--env", POINT, "-conf", str(conf), "--variant", "shiro-bl", "-f", str(tmp / "logs"),
-        "-tb", str(tmp / "tb"), "--eval-freq", "200", "--eval-episodes", "2", "--seed", "0")
+    zoo(
+        "train",
+        "--algo",
+        "hsac",
+        "--env",
+        POINT,
+        "-conf",
+        str(conf),
+        "--variant",
+        "shiro-bl",
+        "-f",
+        str(tmp / "logs"),
+        "-tb",
+        str(tmp / "tb"),
+        "--eval-freq",
+        "200",
+        "--eval-episodes",
+        "2",
+        "--seed",
+        "0",
+    )
     return tmp
 
 
@@ -89,8 +108,9 @@ def test_train_writes_model_evaluations_config_and_callback_scalars(trained):
 
 
 def test_enjoy_loads_the_model_and_runs_an_episode(trained):
-    out = zoo("enjoy", "--algo", "hsac", "--env", POINT, "-f", str(trained / "logs"), "-n", "120", "--no-render",
-              "--deterministic").stdout
+    out = zoo(
+        "enjoy", "--algo", "hsac", "--env", POINT, "-f", str(trained / "logs"), "-n", "120", "--no-render", "--deterministic"
+    ).stdout
     assert "Episode Length 100" in out and "Success rate" in out, out[-2000:]
 
 
@@ -113,13 +133,33 @@ def test_rl_zoo3_all_plots_reads_a_cli_run(tmp_path):
     from sb3_shiro.cli import main
 
     run_dir = tmp_path / "exp" / "hsac" / f"{POINT}_1"
-    main(["train", "--env", POINT, "--timesteps", "200", "--learning-starts", "50", "--net-arch", "8", "--eval-freq", "100",
-          "--eval-episodes", "1", "--status-every", "0", "--log-dir", str(run_dir)])
-    script = ("import sys; from rl_zoo3.plots.all_plots import all_plots; sys.argv = ['all_plots'] + sys.argv[1:]; "
-              "all_plots()")
+    main(
+        [
+            "train",
+            "--env",
+            POINT,
+            "--timesteps",
+            "200",
+            "--learning-starts",
+            "50",
+            "--net-arch",
+            "8",
+            "--eval-freq",
+            "100",
+            "--eval-episodes",
+            "1",
+            "--status-every",
+            "0",
+            "--log-dir",
+            str(run_dir),
+        ]
+    )
+    script = "import sys; from rl_zoo3.plots.all_plots import all_plots; sys.argv = ['all_plots'] + sys.argv[1:]; all_plots()"
     out = tmp_path / "aggregate"
-    run(["-c", script, "-a", "hsac", "-e", POINT, "-f", str(tmp_path / "exp"), "--no-display", "--no-million",
-         "-o", str(out)], timeout=300)
+    run(
+        ["-c", script, "-a", "hsac", "-e", POINT, "-f", str(tmp_path / "exp"), "--no-display", "--no-million", "-o", str(out)],
+        timeout=300,
+    )
     import pickle
 
     with open(f"{out}.pkl", "rb") as f:
@@ -217,15 +257,56 @@ def test_optimize_two_trials_with_sqlite_storage_then_reload_a_trial(tmp_path):
     conf = tmp_path / "tiny.yml"
     conf.write_text(TINY_YAML)
     storage = f"sqlite:///{tmp_path / 'study.db'}"
-    zoo("train", "--algo", "hsac", "--env", POINT, "-conf", str(conf), "-f", str(tmp_path / "logs"), "-optimize",
-        "--n-trials", "2", "--n-jobs", "1", "--no-optim-plots", "--storage", storage, "--study-name", "hsac-test",
-        "-n", "300", "--n-evaluations", "1", "--eval-episodes", "1", "--sampler", "random", "--pruner", "none",
-        "--optimization-log-path", str(tmp_path / "trials"), "--seed", "1")
+    zoo(
+        "train",
+        "--algo",
+        "hsac",
+        "--env",
+        POINT,
+        "-conf",
+        str(conf),
+        "-f",
+        str(tmp_path / "logs"),
+        "-optimize",
+        "--n-trials",
+        "2",
+        "--n-jobs",
+        "1",
+        "--no-optim-plots",
+        "--storage",
+        storage,
+        "--study-name",
+        "hsac-test",
+        "-n",
+        "300",
+        "--n-evaluations",
+        "1",
+        "--eval-episodes",
+        "1",
+        "--sampler",
+        "random",
+        "--pruner",
+        "none",
+        "--optimization-log-path",
+        str(tmp_path / "trials"),
+        "--seed",
+        "1",
+    )
     study = optuna.load_study(study_name="hsac-test", storage=storage)
     trials = study.get_trials(states=[optuna.trial.TrialState.COMPLETE])
     assert len(trials) == 2
-    assert {"subgoal_freq", "learning_rate", "actor_learning_rate", "high_reward_scale", "low_reward_scale", "high_net",
-            "low_net", "high_ent_coef_init", "low_noise_std", "ent_coef_learning_rate"} == set(trials[0].params)
+    assert {
+        "subgoal_freq",
+        "learning_rate",
+        "actor_learning_rate",
+        "high_reward_scale",
+        "low_reward_scale",
+        "high_net",
+        "low_net",
+        "high_ent_coef_init",
+        "low_noise_std",
+        "ent_coef_learning_rate",
+    } == set(trials[0].params)
     assert list((tmp_path / "logs" / "hsac").glob("report_*.csv"))  # pandas wrote the report
 
     from sb3_shiro import HierarchicalSAC
@@ -241,14 +322,34 @@ def test_optimize_two_trials_with_sqlite_storage_then_reload_a_trial(tmp_path):
     assert model.level_options["high"]["ent_coef"] == f"auto_{trials[0].params['high_ent_coef_init']}"
 
     # reload trial 1 from the storage (the zoo ignores --trial-id 0): converted and merged the same way
-    zoo("train", "--algo", "hsac", "--env", POINT, "-conf", str(conf), "-f", str(tmp_path / "reload"), "--storage", storage,
-        "--study-name", "hsac-test", "--trial-id", "1", "-n", "60", "--eval-freq", "-1")
+    zoo(
+        "train",
+        "--algo",
+        "hsac",
+        "--env",
+        POINT,
+        "-conf",
+        str(conf),
+        "-f",
+        str(tmp_path / "reload"),
+        "--storage",
+        storage,
+        "--study-name",
+        "hsac-test",
+        "--trial-id",
+        "1",
+        "-n",
+        "60",
+        "--eval-freq",
+        "-1",
+    )
     config = load_yaml(tmp_path / "reload" / "hsac" / f"{POINT}_1" / POINT / "config.yml")
     p = trials[1].params
     assert config["subgoal_freq"] == p["subgoal_freq"] and config["high_ent_coef"] == f"auto_{p['high_ent_coef_init']}"
     merged = eval(config["policy_kwargs"], {"nn": nn})
-    assert merged == dict(net_arch=[16, 16], activation_fn=nn.Tanh, high_net_arch=NET_ARCHS[p["high_net"]],
-                          low_net_arch=NET_ARCHS[p["low_net"]])
+    assert merged == dict(
+        net_arch=[16, 16], activation_fn=nn.Tanh, high_net_arch=NET_ARCHS[p["high_net"]], low_net_arch=NET_ARCHS[p["low_net"]]
+    )
 
 
 # ------------------------------------------------------------------------------------------------
@@ -269,16 +370,40 @@ def test_prepare_train_args_variant_and_default_config():
     args = prepare_train_args(["--algo", "hsac", "--env", POINT, "--variant", "hiro"])
     assert args == ["-conf", shipped, "--algo", "hsac", "--env", POINT, "--hyperparams", "variant:'hiro'"]
     # merged into the user's (last) --hyperparams, whose other entries stay; an explicit -conf is kept
-    args = prepare_train_args(["--algo", "hsac", "--variant=shiro-bl", "-conf", "x.yml", "--hyperparams=learning_starts:10",
-                               "batch_size:64", "--seed", "1"])
-    assert args == ["--algo", "hsac", "-conf", "x.yml", "--hyperparams", "variant:'shiro-bl'", "learning_starts:10",
-                    "batch_size:64", "--seed", "1"]
+    args = prepare_train_args(
+        [
+            "--algo",
+            "hsac",
+            "--variant=shiro-bl",
+            "-conf",
+            "x.yml",
+            "--hyperparams=learning_starts:10",
+            "batch_size:64",
+            "--seed",
+            "1",
+        ]
+    )
+    assert args == [
+        "--algo",
+        "hsac",
+        "-conf",
+        "x.yml",
+        "--hyperparams",
+        "variant:'shiro-bl'",
+        "learning_starts:10",
+        "batch_size:64",
+        "--seed",
+        "1",
+    ]
     for algo in ("sac", "tqc", "crossq"):
         conf = str(ROOT / "sb3_shiro" / "zoo_configs" / f"{algo}.yml")
         assert prepare_train_args(["--algo", algo, "--env", POINT])[:2] == ["-conf", conf]
     assert prepare_train_args(["--algo", "sac", "--env", "Pendulum-v1"]) == ["--algo", "sac", "--env", "Pendulum-v1"]
-    for bad in (["--algo", "hsac", "--variant", "nope"], ["--algo", "sac", "--variant", "hiro"],
-                ["--algo", "hsac", "--variant", "hiro", "-params", "variant:'shiro-hl'"]):
+    for bad in (
+        ["--algo", "hsac", "--variant", "nope"],
+        ["--algo", "sac", "--variant", "hiro"],
+        ["--algo", "hsac", "--variant", "hiro", "-params", "variant:'shiro-hl'"],
+    ):
         with pytest.raises(SystemExit):
             prepare_train_args(bad)
 
@@ -314,6 +439,7 @@ def test_sampler_merges_policy_kwargs_and_converter_reproduces_it(variant):
     # the converter (used when a trial is reloaded) gives the same keywords from trial.params
     converted = bridge.convert_hsac_params(trial.params)
     assert converted["policy_kwargs"] == {k: pk[k] for k in ("high_net_arch", "low_net_arch")}
+
     def flat(d):
         return {k: v for k, v in d.items() if k != "policy_kwargs"}
 
@@ -322,8 +448,14 @@ def test_sampler_merges_policy_kwargs_and_converter_reproduces_it(variant):
     assert model.policy.high_net_arch == pk["high_net_arch"] and model.subgoal_freq == sampled["subgoal_freq"]
 
 
-@pytest.mark.parametrize("kinds", [dict(low_learner="crossq"), dict(variant="hiro", high_learner="tqc", low_learner="crossq"),
-                                   dict(variant="shiro-bl", low_learner="tqc")])
+@pytest.mark.parametrize(
+    "kinds",
+    [
+        dict(low_learner="crossq"),
+        dict(variant="hiro", high_learner="tqc", low_learner="crossq"),
+        dict(variant="shiro-bl", low_learner="tqc"),
+    ],
+)
 def test_sampler_treats_crossq_and_tqc_levels_as_sac_levels(kinds):
     """A CrossQ or TQC level has SAC's temperature: the sampler samples it (constant or initial value), not a
     TD3 noise, and the sampled keywords build the model."""
@@ -353,8 +485,26 @@ def test_sampler_treats_crossq_and_tqc_levels_as_sac_levels(kinds):
 
 def test_flat_crossq_trains_and_evaluates_on_flattened_observations(tmp_path):
     """The shipped crossq.yml through the zoo: FlattenObservation on the training and the evaluation env."""
-    zoo("train", "--algo", "crossq", "--env", POINT, "-f", str(tmp_path / "logs"), "-n", "300", "--eval-freq", "150",
-        "--eval-episodes", "1", "--seed", "0", "--hyperparams", "learning_starts:100", "buffer_size:1000")
+    zoo(
+        "train",
+        "--algo",
+        "crossq",
+        "--env",
+        POINT,
+        "-f",
+        str(tmp_path / "logs"),
+        "-n",
+        "300",
+        "--eval-freq",
+        "150",
+        "--eval-episodes",
+        "1",
+        "--seed",
+        "0",
+        "--hyperparams",
+        "learning_starts:100",
+        "buffer_size:1000",
+    )
     run_dir = tmp_path / "logs" / "crossq" / f"{POINT}_1"
     assert (run_dir / f"{POINT}.zip").is_file()
     assert np.load(run_dir / "evaluations.npz")["timesteps"].tolist() == [150, 300]

@@ -38,8 +38,14 @@ from sb3_shiro.common.learners import DEFAULT_KL_MULTIPLIER_LR, LevelBatch, SACL
 from sb3_shiro.common.networks import EnsembleCritic, SquashedGaussianActor, eval_mode, polyak_update_
 
 
-def batch_renorm_mlp(in_dim: int, out_dim: int, net_arch: Sequence[int], activation_fn: type[nn.Module],
-                     norm: partial, normalize_output: bool = False) -> nn.Sequential:
+def batch_renorm_mlp(
+    in_dim: int,
+    out_dim: int,
+    net_arch: Sequence[int],
+    activation_fn: type[nn.Module],
+    norm: partial,
+    normalize_output: bool = False,
+) -> nn.Sequential:
     """sb3-contrib's CrossQ layout: ``create_mlp`` with a BatchRenorm layer before every linear layer
     (``out_dim`` -1: no output layer), and, with ``normalize_output``, one more after the last hidden layer
     (the actor's, before its heads)."""
@@ -53,8 +59,15 @@ class BatchRenormCritic(nn.Module):
     """CrossQ's ``n_critics`` Q-networks (sb3-contrib's ``CrossQCritic`` layout); ``forward`` returns
     ``(n_critics, batch)``. Separate networks, since a BatchRenorm layer normalises over the first dimension."""
 
-    def __init__(self, obs_dim: int, action_dim: int, net_arch: Sequence[int], n_critics: int,
-                 activation_fn: type[nn.Module], norm: partial) -> None:
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        net_arch: Sequence[int],
+        n_critics: int,
+        activation_fn: type[nn.Module],
+        norm: partial,
+    ) -> None:
         super().__init__()
         self.n_critics = n_critics
         self.q_networks = nn.ModuleList(
@@ -140,12 +153,30 @@ class CrossQLearner(SACLearner):
         if len(betas) != 2 or not all(0.0 <= b < 1.0 for b in betas):
             raise ValueError(f"adam_betas must be two numbers in [0, 1), got {adam_betas!r}")
         self.adam_betas = betas
-        self.critic_net_arch = None if critic_net_arch is None else [_check_positive_int("critic_net_arch", w) for w in critic_net_arch]
+        self.critic_net_arch = (
+            None if critic_net_arch is None else [_check_positive_int("critic_net_arch", w) for w in critic_net_arch]
+        )
         self.norm = partial(BatchRenorm1d, momentum=float(batch_norm_momentum), eps=float(batch_norm_eps), warmup_steps=warmup)
         # tau is unused: sb3-contrib's CrossQ sets it to 1.0, as there is no target network
-        super().__init__(obs_dim, action_dim, net_arch, gamma, 1.0, actor_lr, critic_lr, ent_coef, target_entropy,
-                         ent_coef_lr, n_critics, critic_loss, activation_fn, actor_net_arch,
-                         kl_coef=kl_coef, kl_target=kl_target, kl_multiplier_lr=kl_multiplier_lr)
+        super().__init__(
+            obs_dim,
+            action_dim,
+            net_arch,
+            gamma,
+            1.0,
+            actor_lr,
+            critic_lr,
+            ent_coef,
+            target_entropy,
+            ent_coef_lr,
+            n_critics,
+            critic_loss,
+            activation_fn,
+            actor_net_arch,
+            kl_coef=kl_coef,
+            kl_target=kl_target,
+            kl_multiplier_lr=kl_multiplier_lr,
+        )
         self._actor_norms = tuple(m for m in self.actor.modules() if isinstance(m, BatchRenorm))
         self._critic_norms = tuple(m for m in self.critic.modules() if isinstance(m, BatchRenorm))
 
@@ -242,12 +273,30 @@ class TQCLearner(SACLearner):
         self.n_quantiles = _check_positive_int("n_quantiles", n_quantiles)
         drop = _check_positive_int("top_quantiles_to_drop_per_net", top_quantiles_to_drop_per_net, minimum=0)
         if drop >= self.n_quantiles:
-            raise ValueError(f"top_quantiles_to_drop_per_net ({drop}) must be below n_quantiles ({self.n_quantiles}): "
-                             "the target needs at least one quantile per critic")
+            raise ValueError(
+                f"top_quantiles_to_drop_per_net ({drop}) must be below n_quantiles ({self.n_quantiles}): "
+                "the target needs at least one quantile per critic"
+            )
         self.top_quantiles_to_drop_per_net = drop
-        super().__init__(obs_dim, action_dim, net_arch, gamma, tau, actor_lr, critic_lr, ent_coef, target_entropy,
-                         ent_coef_lr, n_critics, "quantile_huber", activation_fn, actor_net_arch,
-                         kl_coef=kl_coef, kl_target=kl_target, kl_multiplier_lr=kl_multiplier_lr)
+        super().__init__(
+            obs_dim,
+            action_dim,
+            net_arch,
+            gamma,
+            tau,
+            actor_lr,
+            critic_lr,
+            ent_coef,
+            target_entropy,
+            ent_coef_lr,
+            n_critics,
+            "quantile_huber",
+            activation_fn,
+            actor_net_arch,
+            kl_coef=kl_coef,
+            kl_target=kl_target,
+            kl_multiplier_lr=kl_multiplier_lr,
+        )
         self.n_target_quantiles = (self.n_quantiles - drop) * n_critics
 
     def _make_critic(self, obs_dim, action_dim, net_arch, n_critics, activation_fn) -> nn.Module:
@@ -266,8 +315,9 @@ class TQCLearner(SACLearner):
             next_actions, next_log_prob = self.actor.sample(batch.next_obs)
             pooled = self.critic_target(batch.next_obs, next_actions).permute(1, 0, 2).reshape(batch.obs.shape[0], -1)
             kept = pooled.sort(dim=1).values[:, : self.n_target_quantiles]
-            target = (batch.rewards.unsqueeze(1)
-                      + (1.0 - batch.dones).unsqueeze(1) * self.gamma * (kept - ent_coef * next_log_prob.unsqueeze(1)))
+            target = batch.rewards.unsqueeze(1) + (1.0 - batch.dones).unsqueeze(1) * self.gamma * (
+                kept - ent_coef * next_log_prob.unsqueeze(1)
+            )
         out["critic_loss"] = self._fit_critic(self.critic(batch.obs, batch.actions), target)
 
         q_pi = self.critic(batch.obs, actions_pi, detach_params=True).mean(dim=(0, 2))

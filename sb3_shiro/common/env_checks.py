@@ -30,10 +30,14 @@ def _expected_shapes(space: spaces.Space) -> dict[str | None, tuple[int, ...]]:
 
 def _shape_error(name: str, key: str | None, got: Any, expected: tuple[int, ...], where: str) -> ValueError:
     field = "the observation" if key is None else f"observation[{key!r}]"
-    return ValueError(f"{name} returned {field} of shape {got} from {where}, but its observation space expects shape {expected}")
+    return ValueError(
+        f"{name} returned {field} of shape {got} from {where}, but its observation space expects shape {expected}"
+    )
 
 
-def check_observation(obs: Any, shapes: dict[str | None, tuple[int, ...]], name: str, where: str, n_envs: int | None = None) -> None:
+def check_observation(
+    obs: Any, shapes: dict[str | None, tuple[int, ...]], name: str, where: str, n_envs: int | None = None
+) -> None:
     """ValueError naming the env, key and expected shape where ``obs`` does not match ``shapes``
     (``n_envs``: a VecEnv's batch, one leading row per env)."""
     lead = () if n_envs is None else (n_envs,)
@@ -42,7 +46,7 @@ def check_observation(obs: Any, shapes: dict[str | None, tuple[int, ...]], name:
             raise ValueError(f"{name} returned an observation without the key {key!r} from {where} (keys: {list(obs)})")
         got = np.shape(obs if key is None else obs[key])
         if got != (*lead, *shape):
-            raise _shape_error(name, key, got[len(lead):] if got[: len(lead)] == lead else got, shape, where)
+            raise _shape_error(name, key, got[len(lead) :] if got[: len(lead)] == lead else got, shape, where)
 
 
 def check_vec_observation(obs: Any, space: spaces.Space, env: VecEnv) -> None:

@@ -81,7 +81,7 @@ def parse_ent_coef(ent_coef: float | str) -> tuple[float, bool]:
             return 1.0, True
         if ent_coef.startswith("auto_"):
             try:
-                init = float(ent_coef[len("auto_"):])
+                init = float(ent_coef[len("auto_") :])
             except ValueError:
                 raise ValueError(f"ent_coef {ent_coef!r}: expected 'auto', 'auto_<float>' or a float") from None
             learned = True
@@ -105,8 +105,10 @@ def check_kl_options(coef: float, target: float | None, multiplier_lr: float) ->
     if target is not None and not (isinstance(target, (int, float)) and math.isfinite(target) and target > 0):
         raise ValueError(f"kl_target must be a positive finite number or None, got {target!r}")
     if coef > 0 and target is not None:
-        raise ValueError(f"kl_coef ({coef}) and kl_target ({target}) are alternatives: a fixed penalty coefficient "
-                         "or a multiplier learned to meet the target; set one of them")
+        raise ValueError(
+            f"kl_coef ({coef}) and kl_target ({target}) are alternatives: a fixed penalty coefficient "
+            "or a multiplier learned to meet the target; set one of them"
+        )
     if not (isinstance(multiplier_lr, (int, float)) and math.isfinite(multiplier_lr) and multiplier_lr > 0):
         raise ValueError(f"kl_multiplier_lr must be a positive finite number, got {multiplier_lr!r}")
 
@@ -152,7 +154,9 @@ class KLConstraint(nn.Module):
     not a backtracking line search, since at these step sizes the model's error is far below the margin.
     """
 
-    def __init__(self, coef: float = 0.0, target: float | None = None, multiplier_lr: float = DEFAULT_KL_MULTIPLIER_LR) -> None:
+    def __init__(
+        self, coef: float = 0.0, target: float | None = None, multiplier_lr: float = DEFAULT_KL_MULTIPLIER_LR
+    ) -> None:
         super().__init__()
         check_kl_options(coef, target, multiplier_lr)
         self.coef, self.multiplier_lr = float(coef), float(multiplier_lr)
@@ -172,8 +176,13 @@ class KLConstraint(nn.Module):
         return self.coef if self.log_multiplier is None else float(self.log_multiplier.detach().exp())
 
     @th.no_grad()
-    def shorten(self, optimizer: th.optim.Optimizer, params: Sequence[nn.Parameter], before: Sequence[th.Tensor],
-                kl_to_old: Callable[[], th.Tensor]) -> dict[str, th.Tensor]:
+    def shorten(
+        self,
+        optimizer: th.optim.Optimizer,
+        params: Sequence[nn.Parameter],
+        before: Sequence[th.Tensor],
+        kl_to_old: Callable[[], th.Tensor],
+    ) -> dict[str, th.Tensor]:
         """Shorten the step the optimiser just took from ``before`` to ``params`` (see the class docstring),
         then update the multiplier; returns the applied step's ``kl``, the ``kl_multiplier`` used and the
         ``kl_step_scale`` t."""
@@ -264,8 +273,9 @@ class LevelLearner(nn.Module):
             self.kl_constraint = KLConstraint(kl_coef, kl_target, kl_multiplier_lr)
 
     # -- building blocks a kind may replace ------------------------------------------------
-    def _make_critic(self, obs_dim: int, action_dim: int, net_arch: Sequence[int], n_critics: int,
-                     activation_fn: type[nn.Module]) -> nn.Module:
+    def _make_critic(
+        self, obs_dim: int, action_dim: int, net_arch: Sequence[int], n_critics: int, activation_fn: type[nn.Module]
+    ) -> nn.Module:
         """The critic: ``n_critics`` stacked Q-networks (``EnsembleCritic``)."""
         return EnsembleCritic(obs_dim, action_dim, net_arch, n_critics, activation_fn)
 
@@ -387,8 +397,21 @@ class SACLearner(LevelLearner):
         kl_target: float | None = None,
         kl_multiplier_lr: float = DEFAULT_KL_MULTIPLIER_LR,
     ) -> None:
-        super().__init__(obs_dim, action_dim, net_arch, gamma, tau, actor_lr, critic_lr, n_critics, critic_loss, activation_fn,
-                         kl_coef, kl_target, kl_multiplier_lr)
+        super().__init__(
+            obs_dim,
+            action_dim,
+            net_arch,
+            gamma,
+            tau,
+            actor_lr,
+            critic_lr,
+            n_critics,
+            critic_loss,
+            activation_fn,
+            kl_coef,
+            kl_target,
+            kl_multiplier_lr,
+        )
         actor_arch = net_arch if actor_net_arch is None else actor_net_arch
         self.actor = self._make_actor(obs_dim, action_dim, actor_arch, activation_fn)
         self.actor_optimizer = self._make_optimizer(self.actor.parameters(), actor_lr)
@@ -400,8 +423,9 @@ class SACLearner(LevelLearner):
         self.ent_coef_optimizer = make_adam([self.log_ent_coef], ent_coef_lr) if self.learn_ent_coef else None
         self.ent_coef_lr = ent_coef_lr
 
-    def _make_actor(self, obs_dim: int, action_dim: int, net_arch: Sequence[int],
-                    activation_fn: type[nn.Module]) -> SquashedGaussianActor:
+    def _make_actor(
+        self, obs_dim: int, action_dim: int, net_arch: Sequence[int], activation_fn: type[nn.Module]
+    ) -> SquashedGaussianActor:
         """The actor: a squashed Gaussian over an MLP trunk."""
         return SquashedGaussianActor(obs_dim, action_dim, net_arch, activation_fn)
 
@@ -504,9 +528,26 @@ class TD3Learner(LevelLearner):
         kl_target: float | None = None,
         kl_multiplier_lr: float = DEFAULT_KL_MULTIPLIER_LR,
     ) -> None:
-        super().__init__(obs_dim, action_dim, net_arch, gamma, tau, actor_lr, critic_lr, n_critics, critic_loss, activation_fn,
-                         kl_coef, kl_target, kl_multiplier_lr)
-        for name, value in (("noise_std", noise_std), ("target_noise", target_noise), ("target_noise_clip", target_noise_clip)):
+        super().__init__(
+            obs_dim,
+            action_dim,
+            net_arch,
+            gamma,
+            tau,
+            actor_lr,
+            critic_lr,
+            n_critics,
+            critic_loss,
+            activation_fn,
+            kl_coef,
+            kl_target,
+            kl_multiplier_lr,
+        )
+        for name, value in (
+            ("noise_std", noise_std),
+            ("target_noise", target_noise),
+            ("target_noise_clip", target_noise_clip),
+        ):
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be a non-negative finite number, got {value!r}")
         if int(policy_delay) < 1:

@@ -25,13 +25,19 @@ from sb3_shiro.common.learners import LevelBatch
 #: What each stored field holds, for error messages (the env's field a bad value most likely came from).
 FIELD_NAMES = {
     "low-level transition": {
-        "obs": "low-level input: observation and subgoal", "actions": "action",
-        "rewards": "intrinsic reward -||s + g - s'||", "next_obs": "next low-level input: next observation and subgoal",
+        "obs": "low-level input: observation and subgoal",
+        "actions": "action",
+        "rewards": "intrinsic reward -||s + g - s'||",
+        "next_obs": "next low-level input: next observation and subgoal",
     },
     "high-level segment": {
-        "obs": "observation at the segment's start", "goals": "desired goal at the segment's start", "subgoals": "subgoal",
-        "rewards": "reward: the env's rewards summed over the segment", "next_obs": "observation at the segment's end",
-        "next_goals": "desired goal at the segment's end", "seg_obs": "observations inside the segment",
+        "obs": "observation at the segment's start",
+        "goals": "desired goal at the segment's start",
+        "subgoals": "subgoal",
+        "rewards": "reward: the env's rewards summed over the segment",
+        "next_obs": "observation at the segment's end",
+        "next_goals": "desired goal at the segment's end",
+        "seg_obs": "observations inside the segment",
         "seg_actions": "actions inside the segment",
     },
 }
@@ -40,8 +46,9 @@ FIELD_NAMES = {
 def _check_finite(name: str, **arrays: np.ndarray) -> None:
     for key, value in arrays.items():
         if not np.isfinite(value).all():
-            raise ValueError(f"{name}: non-finite values (NaN or inf) in {key!r} ({FIELD_NAMES[name][key]}) "
-                             "reached the replay buffer")
+            raise ValueError(
+                f"{name}: non-finite values (NaN or inf) in {key!r} ({FIELD_NAMES[name][key]}) reached the replay buffer"
+            )
 
 
 def check_env_step(new_obs: dict[str, np.ndarray], rewards: np.ndarray | None, step: int) -> None:
@@ -57,9 +64,11 @@ def check_env_step(new_obs: dict[str, np.ndarray], rewards: np.ndarray | None, s
 def check_intrinsic_reward(distances: np.ndarray, observation: np.ndarray, step: int) -> None:
     """Refuse finite observations too large for float32 arithmetic, where the intrinsic reward overflows."""
     if np.isinf(distances).any():
-        raise ValueError(f"the env returned an observation at step {step} with values up to "
-                         f"{float(np.max(np.abs(observation))):.3g} in magnitude: the intrinsic reward -||s + g - s'|| "
-                         "overflows float32 (inf); refused before it reached the replay buffers")
+        raise ValueError(
+            f"the env returned an observation at step {step} with values up to "
+            f"{float(np.max(np.abs(observation))):.3g} in magnitude: the intrinsic reward -||s + g - s'|| "
+            "overflows float32 (inf); refused before it reached the replay buffers"
+        )
 
 
 def _bad_env_value(field: str, values: np.ndarray, step: int) -> str:
@@ -211,8 +220,15 @@ class HighLevelBuffer(_RingBuffer):
         if np.any(seg_len < 1) or np.any(seg_len > self.segment_len):
             raise ValueError(f"segment lengths must lie in [1, {self.segment_len}], got {seg_len.tolist()}")
         _check_finite(
-            "high-level segment", obs=obs, goals=goals, subgoals=subgoals, rewards=rewards, next_obs=next_obs,
-            next_goals=next_goals, seg_obs=seg_obs, seg_actions=seg_actions,
+            "high-level segment",
+            obs=obs,
+            goals=goals,
+            subgoals=subgoals,
+            rewards=rewards,
+            next_obs=next_obs,
+            next_goals=next_goals,
+            seg_obs=seg_obs,
+            seg_actions=seg_actions,
         )
         rows = self._rows(len(obs))
         self.obs[rows] = self._tensor(obs)
@@ -234,6 +250,14 @@ class HighLevelBuffer(_RingBuffer):
         idx = self._sample_indices(batch_size)
         take = functools.partial(th.index_select, dim=0, index=idx)
         return HighLevelSamples(
-            take(self.obs), take(self.goals), take(self.subgoals), take(self.rewards), take(self.next_obs),
-            take(self.next_goals), take(self.dones), take(self.seg_len), take(self.seg_obs), take(self.seg_actions),
+            take(self.obs),
+            take(self.goals),
+            take(self.subgoals),
+            take(self.rewards),
+            take(self.next_obs),
+            take(self.next_goals),
+            take(self.dones),
+            take(self.seg_len),
+            take(self.seg_obs),
+            take(self.seg_actions),
         )

@@ -78,7 +78,9 @@ def resolve_fitness(fitness: str, low: LevelLearner) -> str:
     if fitness not in FITNESSES:
         raise ValueError(f"correction_fitness {fitness!r} unknown; choose 'auto' or one of {FITNESSES}")
     if fitness == "log_prob" and not soft:
-        raise ValueError("correction_fitness 'log_prob' needs a SAC, CrossQ or TQC low level; a TD3 low level has no likelihood")
+        raise ValueError(
+            "correction_fitness 'log_prob' needs a SAC, CrossQ or TQC low level; a TD3 low level has no likelihood"
+        )
     return fitness
 
 
@@ -228,7 +230,9 @@ def fast_scores(
     ``(B,)`` and the mask of re-scored segments.
     """
     with th.autocast(device_type=seg_obs.device.type, dtype=th.bfloat16):
-        approx = score_candidates(low, candidates, seg_obs, seg_actions, seg_len, subgoal_indices, fitness, obs_mask, low_obs_dim)
+        approx = score_candidates(
+            low, candidates, seg_obs, seg_actions, seg_len, subgoal_indices, fitness, obs_mask, low_obs_dim
+        )
     top2 = approx.topk(2, dim=1)
     best = top2.indices[:, 0].clone()
     gap = top2.values[:, 0] - top2.values[:, 1]
@@ -275,9 +279,11 @@ def relabel_subgoals(
     end = next_obs.index_select(-1, subgoal_indices)
     cands = candidate_subgoals(subgoals, start, end, subgoal_low, subgoal_high, n_candidates)
     if precision == "bfloat16":
-        best, _ = fast_scores(low, cands, seg_obs, seg_actions, seg_len, subgoal_indices, fitness, obs_mask=obs_mask,
-                              low_obs_dim=low_obs_dim)
+        best, _ = fast_scores(
+            low, cands, seg_obs, seg_actions, seg_len, subgoal_indices, fitness, obs_mask=obs_mask, low_obs_dim=low_obs_dim
+        )
     else:
-        best = score_candidates(low, cands, seg_obs, seg_actions, seg_len, subgoal_indices, fitness, obs_mask,
-                                low_obs_dim).argmax(dim=1)
+        best = score_candidates(
+            low, cands, seg_obs, seg_actions, seg_len, subgoal_indices, fitness, obs_mask, low_obs_dim
+        ).argmax(dim=1)
     return CorrectionResult(cands[th.arange(cands.shape[0], device=cands.device), best], best)

@@ -70,13 +70,34 @@ _KIND_NAMES = {"sac": "SAC", "td3": "TD3", "crossq": "CrossQ", "tqc": "TQC"}
 #: and TQC keep sb3-contrib's (``{level}_learner_kwargs`` changes them)
 _HIERARCHY_CRITIC_KINDS = ("sac", "td3")
 #: learner arguments that HierarchicalSAC sets from its own keywords (not through ``{level}_learner_kwargs``)
-_HIERARCHY_SET = ("obs_dim", "action_dim", "net_arch", "actor_net_arch", "gamma", "tau", "actor_lr", "critic_lr", "activation_fn",
-                  "ent_coef", "target_entropy", "ent_coef_lr", "half_range", "noise_std", "target_noise",
-                  "target_noise_clip", "kl_coef", "kl_target", "kl_multiplier_lr")
+_HIERARCHY_SET = (
+    "obs_dim",
+    "action_dim",
+    "net_arch",
+    "actor_net_arch",
+    "gamma",
+    "tau",
+    "actor_lr",
+    "critic_lr",
+    "activation_fn",
+    "ent_coef",
+    "target_entropy",
+    "ent_coef_lr",
+    "half_range",
+    "noise_std",
+    "target_noise",
+    "target_noise_clip",
+    "kl_coef",
+    "kl_target",
+    "kl_multiplier_lr",
+)
 
 #: the per-level keywords of ``HierarchicalSAC`` that override its variant preset (``resolve_levels``)
-LEVEL_KEYWORDS = tuple(f"{level}_{name}" for level in ("high", "low")
-                       for name in ("learner", "learner_kwargs", "ent_coef", "target_entropy", "noise_std"))
+LEVEL_KEYWORDS = tuple(
+    f"{level}_{name}"
+    for level in ("high", "low")
+    for name in ("learner", "learner_kwargs", "ent_coef", "target_entropy", "noise_std")
+)
 
 HierarchyState = tuple[np.ndarray, np.ndarray, np.ndarray]
 
@@ -280,18 +301,26 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self.level_options = resolve_levels(
             variant,
             dict(
-                high_learner=high_learner, low_learner=low_learner, high_learner_kwargs=high_learner_kwargs,
-                low_learner_kwargs=low_learner_kwargs, high_ent_coef=high_ent_coef, low_ent_coef=low_ent_coef,
-                high_target_entropy=high_target_entropy, low_target_entropy=low_target_entropy,
-                high_noise_std=high_noise_std, low_noise_std=low_noise_std,
+                high_learner=high_learner,
+                low_learner=low_learner,
+                high_learner_kwargs=high_learner_kwargs,
+                low_learner_kwargs=low_learner_kwargs,
+                high_ent_coef=high_ent_coef,
+                low_ent_coef=low_ent_coef,
+                high_target_entropy=high_target_entropy,
+                low_target_entropy=low_target_entropy,
+                high_noise_std=high_noise_std,
+                low_noise_std=low_noise_std,
             ),
         )
         self._refuse_vec_normalize()
         if _init_setup_model:  # ``load`` restores the subgoal space from the saved data instead
             self._check_observation_space(self.observation_space, subgoal_key)
             if self.low_zero_xy and subgoal_key == "achieved_goal":
-                raise ValueError("low_zero_xy hides the subgoal's x, y in the low level's observation; with "
-                                 "subgoal_key='achieved_goal' they are not part of that observation (it sees no x, y already)")
+                raise ValueError(
+                    "low_zero_xy hides the subgoal's x, y in the low level's observation; with "
+                    "subgoal_key='achieved_goal' they are not part of that observation (it sees no x, y already)"
+                )
             self.subgoal_indices, self.subgoal_low, self.subgoal_high = self._resolve_subgoal_space(
                 subgoal_indices, subgoal_limits
             )
@@ -368,16 +397,24 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 "(the half-range of each subgoal dimension)"
             )
         else:
-            where = ("the env declares no subgoal space (no subgoal_indices / subgoal_space)" if key == "observation"
-                     else "an env's own subgoal_space declares 'observation' dims, not 'achieved_goal' ones")
-            raise ValueError(f"subgoal_limits is missing for subgoal_indices {indices} ({index_source}): {where}; pass "
-                             "subgoal_limits=[...] (the symmetric half-range of each subgoal dimension)")
+            where = (
+                "the env declares no subgoal space (no subgoal_indices / subgoal_space)"
+                if key == "observation"
+                else "an env's own subgoal_space declares 'observation' dims, not 'achieved_goal' ones"
+            )
+            raise ValueError(
+                f"subgoal_limits is missing for subgoal_indices {indices} ({index_source}): {where}; pass "
+                "subgoal_limits=[...] (the symmetric half-range of each subgoal dimension)"
+            )
         if len(high) != len(indices):
-            raise ValueError(f"subgoal limits from {source} have {len(high)} entries but subgoal_indices has {len(indices)} "
-                             f"({index_source}: {indices})")
+            raise ValueError(
+                f"subgoal limits from {source} have {len(high)} entries but subgoal_indices has {len(indices)} "
+                f"({index_source}: {indices})"
+            )
         if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(high > low)):
-            raise ValueError(f"subgoal limits from {source} must be finite with high > low, got low={low.tolist()} "
-                             f"high={high.tolist()}")
+            raise ValueError(
+                f"subgoal limits from {source} must be finite with high > low, got low={low.tolist()} high={high.tolist()}"
+            )
         return indices, low.tolist(), high.tolist()
 
     def _level_spec(self, level: str) -> dict[str, Any]:
@@ -385,8 +422,9 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         opts = dict(self.level_options[level])
         kind = opts.pop("kind")
         learner_kwargs = opts.pop("learner_kwargs", {})
-        spec: dict[str, Any] = dict(kind=kind, gamma=self.gamma, actor_lr=self.actor_lr_schedule(1.0),
-                                    critic_lr=self.lr_schedule(1.0))
+        spec: dict[str, Any] = dict(
+            kind=kind, gamma=self.gamma, actor_lr=self.actor_lr_schedule(1.0), critic_lr=self.lr_schedule(1.0)
+        )
         if learner_class(kind).has_target_critic:
             spec["tau"] = self.tau
         if kind in _HIERARCHY_CRITIC_KINDS:
@@ -395,7 +433,9 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             spec.update(opts, ent_coef_lr=self.ent_coef_learning_rate)
         else:
             spec.update(
-                opts, target_noise=self.target_policy_noise, target_noise_clip=self.target_noise_clip,
+                opts,
+                target_noise=self.target_policy_noise,
+                target_noise_clip=self.target_noise_clip,
                 policy_delay=self.policy_delay,
             )
         spec.update(learner_kwargs)
@@ -507,9 +547,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
 
     # ------------------------------------------------------------------------------------------
     # rollouts
-    def _sample_action(
-        self, learning_starts: int, action_noise: Any = None, n_envs: int = 1
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def _sample_action(self, learning_starts: int, action_noise: Any = None, n_envs: int = 1) -> tuple[np.ndarray, np.ndarray]:
         """New subgoals where a period starts, then the low level's action (random during warm-up)."""
         obs = np.asarray(self._last_obs["observation"], dtype=np.float32)
         goal = np.asarray(self._last_obs["desired_goal"], dtype=np.float32)
@@ -619,8 +657,11 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self._subgoal_dist_sum += float(dist.sum())
         self._subgoal_dist_n += len(dist)
         replay_buffer.add(
-            self._last_low_input, buffer_action, -self.low_reward_scale * dist,
-            self._np_low_input(next_obs, next_subgoal), terminated,
+            self._last_low_input,
+            buffer_action,
+            -self.low_reward_scale * dist,
+            self._np_low_input(next_obs, next_subgoal),
+            terminated,
         )
 
         rows = np.arange(len(dones))
@@ -663,9 +704,16 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         """Store the segments of the envs in ``close`` (the other arguments hold those envs' rows only; ``next_obs``
         are high-level states) and start them afresh, with zeroed padding."""
         self.high_replay_buffer.add(
-            self._seg_obs[close, 0], self._seg_goal[close], self._seg_subgoal[close],
-            self.high_reward_scale * self._seg_reward[close], next_obs, next_goal, terminated,
-            self._seg_len[close], self._seg_obs[close], self._seg_actions[close],
+            self._seg_obs[close, 0],
+            self._seg_goal[close],
+            self._seg_subgoal[close],
+            self.high_reward_scale * self._seg_reward[close],
+            next_obs,
+            next_goal,
+            terminated,
+            self._seg_len[close],
+            self._seg_obs[close],
+            self._seg_actions[close],
         )
         self._seg_len[close] = 0
         self._seg_obs[close] = 0.0
@@ -716,9 +764,19 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         if self.off_policy_correction:
             policy = self.policy
             res = relabel_subgoals(
-                policy.low, s.subgoals, s.seg_obs, s.seg_actions, s.seg_len, s.next_obs,
-                policy.state_subgoal_indices, policy.subgoal_low, policy.subgoal_high,
-                self.n_candidates, self._correction_fitness, self._correction_precision, policy.low_obs_mask,
+                policy.low,
+                s.subgoals,
+                s.seg_obs,
+                s.seg_actions,
+                s.seg_len,
+                s.next_obs,
+                policy.state_subgoal_indices,
+                policy.subgoal_low,
+                policy.subgoal_high,
+                self.n_candidates,
+                self._correction_fitness,
+                self._correction_precision,
+                policy.low_obs_mask,
                 low_obs_dim=policy.obs_dim if policy.extra_dim else None,
             )
             subgoals = res.subgoals
@@ -815,11 +873,14 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         goal, _ = as_rows("observation['desired_goal']", observation["desired_goal"], space["desired_goal"].shape[0])
         rows = {"observation": obs}
         if self._subgoal_key != "observation":
-            rows[self._subgoal_key], _ = as_rows(f"observation[{self._subgoal_key!r}]", observation[self._subgoal_key],
-                                                 space[self._subgoal_key].shape[0])
+            rows[self._subgoal_key], _ = as_rows(
+                f"observation[{self._subgoal_key!r}]", observation[self._subgoal_key], space[self._subgoal_key].shape[0]
+            )
         n, k = obs.shape[0], len(self.subgoal_indices)
         if any(len(r) != n for r in (goal, *rows.values())):
-            raise ValueError(f"the observation's entries have different numbers of rows: {[len(r) for r in (goal, *rows.values())]}")
+            raise ValueError(
+                f"the observation's entries have different numbers of rows: {[len(r) for r in (goal, *rows.values())]}"
+            )
         if state is None:
             subgoal, count, prev = np.zeros((n, k), np.float32), np.zeros(n, np.int64), np.zeros((n, k), np.float32)
         else:
@@ -833,8 +894,9 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         subgoal = np.where(decide[:, None], subgoal, prev + subgoal - current).astype(np.float32)
         if decide.any():
             achieved = rows.get("achieved_goal")
-            subgoal[decide] = self.high_policy.predict(obs[decide], goal[decide], None if achieved is None else achieved[decide],
-                                                       deterministic)
+            subgoal[decide] = self.high_policy.predict(
+                obs[decide], goal[decide], None if achieved is None else achieved[decide], deterministic
+            )
         actions = self.low_policy.predict(obs, subgoal, deterministic)
         if not vectorized:
             actions = actions[0]
@@ -855,9 +917,26 @@ class HierarchicalSAC(OffPolicyAlgorithm):
     def _excluded_save_params(self) -> list[str]:
         return [
             *super()._excluded_save_params(),
-            "high_replay_buffer", "actor_lr_schedule", "_kl_probe", "_subgoal", "_seg_len", "_seg_goal", "_seg_subgoal",
-            "_seg_reward", "_seg_obs", "_seg_actions", "_last_low_input", "last_train_stats", "_sub_idx_np", "_sub_low_np", "_sub_high_np",
-            "_low_zero_np", "_last_obs_arr", "_progress_sums", "_last_state", "_last_sub",
+            "high_replay_buffer",
+            "actor_lr_schedule",
+            "_kl_probe",
+            "_subgoal",
+            "_seg_len",
+            "_seg_goal",
+            "_seg_subgoal",
+            "_seg_reward",
+            "_seg_obs",
+            "_seg_actions",
+            "_last_low_input",
+            "last_train_stats",
+            "_sub_idx_np",
+            "_sub_low_np",
+            "_sub_high_np",
+            "_low_zero_np",
+            "_last_obs_arr",
+            "_progress_sums",
+            "_last_state",
+            "_last_sub",
             "_subgoal_watch",
         ]
 
@@ -881,8 +960,15 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         """SB3's ``load``, refusing with a clear message: a missing, truncated or foreign file, or one of
         another ``variant`` than a ``variant=`` keyword asks for."""
         _check_model_file(path, kwargs.get("variant"))
-        return super().load(path, env=env, device=device, custom_objects=custom_objects,
-                            print_system_info=print_system_info, force_reset=force_reset, **kwargs)
+        return super().load(
+            path,
+            env=env,
+            device=device,
+            custom_objects=custom_objects,
+            print_system_info=print_system_info,
+            force_reset=force_reset,
+            **kwargs,
+        )
 
     def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
         """Pickle both levels' buffers to one file."""
@@ -902,16 +988,22 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         try:
             data = load_from_pkl(path, self.verbose)
         except Exception as err:  # unpickling a damaged file raises almost anything (EOFError, MemoryError, ...)
-            raise ValueError(f"{name} is not a readable replay buffer file: truncated or corrupt "
-                             f"({type(err).__name__}: {err})") from None
+            raise ValueError(
+                f"{name} is not a readable replay buffer file: truncated or corrupt ({type(err).__name__}: {err})"
+            ) from None
         if not isinstance(data, dict) or set(data) != {"low", "high"}:
             raise ValueError(f"{name} is not a HierarchicalSAC replay buffer file (expected 'low' and 'high' buffers)")
         low, high = data["low"], data["high"]
         if not isinstance(low, LowLevelBuffer) or not isinstance(high, HighLevelBuffer):
             raise ValueError(f"{name} holds {type(low).__name__}/{type(high).__name__}, not HIRO buffers")
         expect_low = (self.replay_buffer.input_dim, self.replay_buffer.action_dim)
-        expect_high = (self.high_replay_buffer.obs_dim, self.high_replay_buffer.goal_dim, self.high_replay_buffer.subgoal_dim,
-                       self.high_replay_buffer.action_dim, self.high_replay_buffer.segment_len)
+        expect_high = (
+            self.high_replay_buffer.obs_dim,
+            self.high_replay_buffer.goal_dim,
+            self.high_replay_buffer.subgoal_dim,
+            self.high_replay_buffer.action_dim,
+            self.high_replay_buffer.segment_len,
+        )
         got_low = (low.input_dim, low.action_dim)
         got_high = (high.obs_dim, high.goal_dim, high.subgoal_dim, high.action_dim, high.segment_len)
         if got_low != expect_low or got_high != expect_high:
@@ -967,11 +1059,15 @@ def _checked_learner_kwargs(level: str, kind: str, kwargs: Any) -> dict[str, Any
     accepted = set(inspect.signature(learner_class(kind)).parameters) - reserved
     for key in kwargs:
         if key in reserved:
-            raise ValueError(f"{level}_learner_kwargs sets {key!r}, which HierarchicalSAC sets from its own keywords "
-                             f"for a {_KIND_NAMES[kind]} level")
+            raise ValueError(
+                f"{level}_learner_kwargs sets {key!r}, which HierarchicalSAC sets from its own keywords "
+                f"for a {_KIND_NAMES[kind]} level"
+            )
         if key not in accepted:
-            raise ValueError(f"{level}_learner_kwargs: {key!r} is not an option of the {_KIND_NAMES[kind]} learner; "
-                             f"its options: {sorted(accepted)}")
+            raise ValueError(
+                f"{level}_learner_kwargs: {key!r} is not an option of the {_KIND_NAMES[kind]} learner; "
+                f"its options: {sorted(accepted)}"
+            )
     return dict(kwargs)
 
 
@@ -1014,14 +1110,18 @@ class SubgoalDimensionWatch:
         problems = []
         flat = [i for i, r, w in zip(self.indices, self.high - self.low, self.widths) if r < self.CONSTANT_SHARE * w]
         if flat:
-            problems.append(f"observation dims {flat} stayed nearly constant (range below {self.CONSTANT_SHARE:.0%} of the "
-                            "subgoal box) during the warm-up")
+            problems.append(
+                f"observation dims {flat} stayed nearly constant (range below {self.CONSTANT_SHARE:.0%} of the "
+                "subgoal box) during the warm-up"
+            )
         if self.matches is not None and not self.matches.any():
             problems.append("no subgoal dim ever equalled a dim of 'achieved_goal' (the env's position)")
         if not problems:
             return None
-        return (f"subgoal_indices {self.indices} of 'observation' may not be a position: {'; '.join(problems)}. If the "
-                "position lives in 'achieved_goal' (as in gymnasium-robotics' mazes), pass subgoal_key='achieved_goal'")
+        return (
+            f"subgoal_indices {self.indices} of 'observation' may not be a position: {'; '.join(problems)}. If the "
+            "position lives in 'achieved_goal' (as in gymnasium-robotics' mazes), pass subgoal_key='achieved_goal'"
+        )
 
 
 def flush_denormal_enabled() -> bool:
@@ -1046,8 +1146,10 @@ def _check_model_file(path: str | pathlib.Path | io.BufferedIOBase, variant: str
             names = set(archive.namelist())
             if "data" not in names or "policy.pth" not in names:
                 # a cut-off model zip can look like the (nested) zip of one of its members
-                raise ValueError(f"{name} is not a readable SB3 model zip: truncated or corrupt, or not a model "
-                                 f"(no 'data' / 'policy.pth' inside; found {sorted(names)[:5]})")
+                raise ValueError(
+                    f"{name} is not a readable SB3 model zip: truncated or corrupt, or not a model "
+                    f"(no 'data' / 'policy.pth' inside; found {sorted(names)[:5]})"
+                )
             bad = archive.testzip()
             if bad is not None:
                 raise ValueError(f"{name} is corrupt (bad CRC in {bad!r})")

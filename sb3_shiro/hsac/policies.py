@@ -33,14 +33,18 @@ def split_net_arch(net_arch: NetArch, name: str = "net_arch") -> tuple[list[int]
     """``(actor layers, critic layers)`` from a list (both) or SB3's ``dict(pi=[...], qf=[...])``."""
     if isinstance(net_arch, dict):
         if set(net_arch) != {"pi", "qf"}:
-            raise ValueError(f"{name} as a dict needs exactly the keys 'pi' (actor) and 'qf' (critics), got {sorted(net_arch)}")
+            raise ValueError(
+                f"{name} as a dict needs exactly the keys 'pi' (actor) and 'qf' (critics), got {sorted(net_arch)}"
+            )
         pi, qf = net_arch["pi"], net_arch["qf"]
     else:
         pi = qf = net_arch
     layers = []
     for part, value in (("pi", pi), ("qf", qf)):
         if isinstance(value, (str, bytes)) or not all(isinstance(w, (int, np.integer)) and w > 0 for w in value):
-            raise ValueError(f"{name}{'' if pi is qf else f'[{part!r}]'} must be a list of positive layer widths, got {value!r}")
+            raise ValueError(
+                f"{name}{'' if pi is qf else f'[{part!r}]'} must be a list of positive layer widths, got {value!r}"
+            )
         layers.append([int(w) for w in value])
     return layers[0], layers[1]
 
@@ -145,7 +149,12 @@ class GoalMlpPolicy(BasePolicy):
 
         common = dict(n_critics=n_critics, activation_fn=activation_fn)
         self.high: LevelLearner = self._build(
-            self.high_spec, self.state_dim + goal_dim, k, high_arch, (self.subgoal_high - self.subgoal_low) / 2, common,
+            self.high_spec,
+            self.state_dim + goal_dim,
+            k,
+            high_arch,
+            (self.subgoal_high - self.subgoal_low) / 2,
+            common,
         )
         self.low: LevelLearner = self._build(
             self.low_spec, obs_dim + k, action_space.shape[0], low_arch, (act_high - act_low) / 2, common
@@ -157,20 +166,24 @@ class GoalMlpPolicy(BasePolicy):
         name = "net_arch" if level_net_arch is None else f"{level}_net_arch"
         arch = self.net_arch if level_net_arch is None else level_net_arch
         if isinstance(arch, dict) and spec.get("critic_net_arch") is not None:
-            raise ValueError(f"the {level} level's critics are sized twice: by {name}['qf'] and by {level}_learner_kwargs' "
-                             "critic_net_arch; give one of them")
+            raise ValueError(
+                f"the {level} level's critics are sized twice: by {name}['qf'] and by {level}_learner_kwargs' "
+                "critic_net_arch; give one of them"
+            )
         return split_net_arch(arch, name)
 
     @staticmethod
-    def _build(spec: dict[str, Any], in_dim: int, out_dim: int, arch: tuple[list[int], list[int]], half_range: th.Tensor,
-               common) -> LevelLearner:
+    def _build(
+        spec: dict[str, Any], in_dim: int, out_dim: int, arch: tuple[list[int], list[int]], half_range: th.Tensor, common
+    ) -> LevelLearner:
         spec = dict(spec)
         kind = spec.pop("kind")
         if kind == "td3":
             spec["half_range"] = half_range
         actor_arch, critic_arch = arch
-        return make_learner(kind, obs_dim=in_dim, action_dim=out_dim, net_arch=critic_arch, actor_net_arch=actor_arch,
-                            **{**common, **spec})
+        return make_learner(
+            kind, obs_dim=in_dim, action_dim=out_dim, net_arch=critic_arch, actor_net_arch=actor_arch, **{**common, **spec}
+        )
 
     # -- scaling between the subgoal box and the high level's [-1, 1] actions ----------------
     def subgoal_from_scaled(self, scaled: th.Tensor) -> th.Tensor:
@@ -278,7 +291,9 @@ class HighLevelPolicy:
             raise ValueError(f"goal has {len(goals)} rows but observation has {len(obs)}")
         if p.extra_dim:
             if achieved_goal is None:
-                raise ValueError("this model's subgoals live in 'achieved_goal' (subgoal_key='achieved_goal'): pass achieved_goal")
+                raise ValueError(
+                    "this model's subgoals live in 'achieved_goal' (subgoal_key='achieved_goal'): pass achieved_goal"
+                )
             achieved, _ = as_rows("achieved_goal", achieved_goal, p.extra_dim)
             obs = p.state_rows(obs, achieved)
         p.set_training_mode(False)
