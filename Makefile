@@ -1,6 +1,7 @@
 # Two entry points on a fresh machine (see README.md):
 #   make demo   set up .venv, train the default variant on the point maze for a few minutes, plot it
 #   make test   set up .venv and run the test suite
+#   make lint   ruff check and ruff format --check (CI runs it after the tests)
 VENV ?= .venv
 PYTHON ?= python3
 PY := $(VENV)/bin/python
@@ -9,8 +10,11 @@ STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 DEMO_DIR ?= runs/demo
 DEMO_STEPS ?= 30000
+# where torch comes from: empty for pip's configured index; https://download.pytorch.org/whl/cpu for the CPU
+# build where that index serves CUDA builds (PyPI's Linux torch is a CUDA build of several GB)
+TORCH_INDEX ?=
 
-.PHONY: demo test setup clean
+.PHONY: demo test lint setup clean
 
 setup: $(STAMP)
 
@@ -18,7 +22,7 @@ $(STAMP): pyproject.toml constraints.txt scripts/system-deps.sh
 	bash scripts/system-deps.sh
 	$(PYTHON) -m venv $(VENV)
 	# the CPU torch wheel first: an unpinned torch would pull a CUDA build of several GB
-	$(PY) -m pip install -q -c constraints.txt torch==2.13.0
+	$(PY) -m pip install -q -c constraints.txt $(if $(TORCH_INDEX),--index-url $(TORCH_INDEX)) torch==2.13.0
 	# mujoco 4 splits into mujoco-core / mujoco-studio, which share mujoco's folder: remove them before the
 	# pinned mujoco 3 goes in, or their files would shadow it in a venv made before the pin
 	$(PY) -m pip uninstall -q -y mujoco-core mujoco-studio mujoco-studio-wasm 2>/dev/null || true
@@ -32,6 +36,11 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# what CI checks besides the tests: ruff's lint rules and its formatting (pyproject.toml [tool.ruff])
+lint: $(STAMP)
+	$(VENV)/bin/ruff check sb3_shiro tests benchmarks scripts
+	$(VENV)/bin/ruff format --check sb3_shiro tests benchmarks scripts
 
 clean:
 	rm -rf $(VENV) runs
