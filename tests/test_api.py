@@ -177,6 +177,7 @@ def test_level_policies_match_predict_numpy_in_numpy_out():
     np.testing.assert_array_equal(model.subgoal_values(obs), obs["observation"][[0, 1]])
 
 
+@pytest.mark.slow  # over 8 s on a loaded 2-core machine
 def test_low_level_alone_walks_to_a_target():
     """The README's example: drive the low level toward a fixed target, recomputing the relative subgoal."""
     env = OpenPlaneGoalEnv(max_steps=30)

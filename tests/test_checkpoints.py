@@ -76,6 +76,7 @@ def params(model) -> dict[str, th.Tensor]:
         ("hiro", dict(high_learner="crossq", low_learner="tqc")),
     ],
 )
+@pytest.mark.slow  # over 8 s on a loaded 2-core machine
 def test_resumed_run_equals_uninterrupted(tmp_path, variant, kw):
     """Parameters, optimiser states, counters and (CrossQ) BatchRenorm running statistics included."""
     total = 900
@@ -131,6 +132,7 @@ def _progress_steps(path):
     return [s for s, e in zip(steps, is_eval) if not e], [s for s, e in zip(steps, is_eval) if e]
 
 
+@pytest.mark.slow  # over 8 s on a loaded 2-core machine
 def test_sigkill_then_resume_loses_no_transition(tmp_path):
     run = tmp_path / "run"
     cmd = [

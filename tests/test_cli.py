@@ -131,6 +131,7 @@ def test_ablate_sequential_resumes(tmp_path):
     assert mtimes(folders[1])["model.zip"] > before[folders[1]]["model.zip"]
 
 
+@pytest.mark.slow  # over 8 s on a loaded 2-core machine
 def test_ablate_two_workers(tmp_path):
     log = str(tmp_path / "grid")
     argv = ["ablate", "--envs", ENV, "--variants", "hiro", "--seeds", "0", "1", "--workers", "2", "--log-dir", log, *TINY]

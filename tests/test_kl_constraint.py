@@ -88,6 +88,7 @@ def test_options_off_are_bit_identical_to_the_default():
     assert "low_kl_multiplier" not in b.last_train_stats
 
 
+@pytest.mark.slow  # over 8 s on a loaded 2-core machine
 def test_target_holds_the_mean_kl_of_a_point_maze_run():
     """The issue's criterion: over the last updates of a short run the mean KL per actor update is within 20%
     of epsilon (or below) with the target, above it without; both measured the same way, from outside."""
@@ -115,6 +116,7 @@ def test_td3_low_level_logs_every_delayed_actor_update():
     assert 0 < model.last_train_stats["low_kl_step_scale"] < 1
 
 
+@pytest.mark.slow  # over 8 s on a loaded 2-core machine
 @pytest.mark.parametrize("variant, kw", [("shiro-bl-learned", dict(low_kl_target=1e-4)), ("hiro", dict(low_kl_coef=5.0))])
 def test_resume_with_a_constraint_is_exact(tmp_path, variant, kw):
     """tests/test_checkpoints.py's pattern: a run stopped after its checkpoint at 200 steps and resumed from it

@@ -491,6 +491,7 @@ def test_ablate_resumes_with_the_run_config_and_refuses_other_options(tmp_path, 
     assert data["timesteps"].tolist() == [75, 150] and data["goals"].tolist() == [[16, 0], [16, 16], [0, 16]]
 
 
+@pytest.mark.slow  # over 8 s on a loaded 2-core machine
 def test_a_killed_writer_never_blocks_and_a_live_one_always_does(tmp_path):
     run = tmp_path / "run"
     env = {**os.environ, "PYTHONHASHSEED": "0"}

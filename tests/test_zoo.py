@@ -245,6 +245,7 @@ BUILD_SCRIPT = textwrap.dedent(
 )
 
 
+@pytest.mark.slow  # over 8 s on a loaded 2-core machine
 def test_every_shipped_entry_and_variant_builds_a_model(tmp_path):
     out = run(["-c", BUILD_SCRIPT, str(tmp_path / "logs")]).stdout
     assert "ALL OK" in out and out.count("built hsac") == 6 * 10
@@ -253,6 +254,7 @@ def test_every_shipped_entry_and_variant_builds_a_model(tmp_path):
 
 # ------------------------------------------------------------------------------------------------
 # Optuna
+@pytest.mark.slow  # over 8 s on a loaded 2-core machine
 def test_optimize_two_trials_with_sqlite_storage_then_reload_a_trial(tmp_path):
     conf = tmp_path / "tiny.yml"
     conf.write_text(TINY_YAML)
