@@ -176,12 +176,7 @@ def _set_rng_state(state: dict[str, Any]) -> None:
 
 def restart_episodes(model, env_seed: int) -> None:
     """Close open segments, reseed and reset the training env: the common start of run and resumption."""
-    model.flush_open_segments()
-    env = model.get_env()
-    env.seed(env_seed)
-    model._last_obs = env.reset()
-    model._last_episode_starts = np.ones((env.num_envs,), dtype=bool)
-    model._reset_rollout_state()
+    model.restart_episodes(env_seed)
 
 
 def save_checkpoint(model, root: str, keep_last: int = 3) -> str:

@@ -21,7 +21,7 @@ import math
 import pathlib
 import warnings
 from collections import defaultdict
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar, NamedTuple, TypeVar
 
 import numpy as np
 import torch as th
@@ -46,6 +46,7 @@ from sb3_shiro.common.learners import (
 from sb3_shiro.hsac.buffers import HighLevelBuffer, LowLevelBuffer, check_env_step, check_intrinsic_reward
 from sb3_shiro.hsac.correction import relabel_subgoals, resolve_fitness, resolve_precision
 from sb3_shiro.hsac.policies import SUBGOAL_KEYS, GoalMlpPolicy, HighLevelPolicy, LowLevelPolicy, as_rows
+from sb3_shiro.hsac.segments import SegmentTracker
 
 SelfHierarchicalSAC = TypeVar("SelfHierarchicalSAC", bound="HierarchicalSAC")
 
@@ -99,7 +100,19 @@ LEVEL_KEYWORDS = tuple(
     for name in ("learner", "learner_kwargs", "ent_coef", "target_entropy", "noise_std")
 )
 
-HierarchyState = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+class HierarchyState(NamedTuple):
+    """``predict``'s state per env: the subgoal pursued, the steps taken since the env's last subgoal
+    decision began counting (a new subgoal is chosen where ``steps % subgoal_freq == 0``), and the subgoal
+    dims' values at the previous step (for the subgoal transition ``h``)."""
+
+    subgoal: np.ndarray
+    steps: np.ndarray
+    previous: np.ndarray
+
+    def decided(self, subgoal_freq: int) -> np.ndarray:
+        """Envs whose last ``predict`` call chose a new subgoal."""
+        return (self.steps - 1) % subgoal_freq == 0
 
 
 class HierarchicalSAC(OffPolicyAlgorithm):
@@ -512,17 +525,10 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         goal_dim = self.observation_space["desired_goal"].shape[0]
         k, act_dim, c = len(self.subgoal_indices), self.action_space.shape[0], self.subgoal_freq
         state_dim = obs_dim + (self.observation_space["achieved_goal"].shape[0] if self._subgoal_key == "achieved_goal" else 0)
-        self._subgoal = np.zeros((n, k), dtype=np.float32)
-        self._seg_len = np.zeros(n, dtype=np.int64)  # 0: a new subgoal is due
-        self._seg_goal = np.zeros((n, goal_dim), dtype=np.float32)
-        self._seg_subgoal = np.zeros((n, k), dtype=np.float32)
-        self._seg_reward = np.zeros(n, dtype=np.float64)
-        self._seg_obs = np.zeros((n, c, state_dim), dtype=np.float32)  # the high level's states
-        self._seg_actions = np.zeros((n, c, act_dim), dtype=np.float32)
+        self._segments = SegmentTracker(n, state_dim, goal_dim, k, act_dim, c)
         self._last_low_input = np.zeros((n, obs_dim + k), dtype=np.float32)
-        self._last_obs_arr = np.zeros((n, obs_dim), dtype=np.float32)  # the observation that input was made from
-        self._last_state = np.zeros((n, state_dim), dtype=np.float32)  # its high-level state
-        self._last_sub = np.zeros((n, k), dtype=np.float32)  # its subgoal-dim values
+        self._last_state = np.zeros((n, state_dim), dtype=np.float32)  # the last step's high-level state
+        self._last_sub = np.zeros((n, k), dtype=np.float32)  # and its subgoal-dim values
 
     def _setup_learn(
         self,
@@ -555,7 +561,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         warm_up = self.num_timesteps < learning_starts
         if self._subgoal_watch is not None:
             self._watch_subgoal_dims(warm_up, sub)
-        decide = self._seg_len == 0
+        segments = self._segments
+        decide = segments.due
         if decide.any():
             if warm_up:
                 new = self.np_random_subgoals(int(decide.sum()))
@@ -563,18 +570,15 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 with th.no_grad():
                     o, g = self.policy.obs_to_arrays({"observation": state[decide], "desired_goal": goal[decide]})
                     new = self.policy.choose_subgoal(o, g, deterministic=False).cpu().numpy()
-            self._subgoal[decide] = new
-            self._seg_subgoal[decide] = new
-            self._seg_goal[decide] = goal[decide]
-            self._seg_reward[decide] = 0.0
-        low_input = self._np_low_input(obs, self._subgoal)
+            segments.start(decide, new, goal[decide])
+        low_input = self._np_low_input(obs, segments.subgoal)
         if warm_up:
             scaled = np.random.uniform(-1.0, 1.0, size=(n_envs, self.action_space.shape[0])).astype(np.float32)
         else:
             with th.no_grad():
                 x = th.as_tensor(low_input, device=self.device)
                 scaled = self.policy.low.act(x, deterministic=False).cpu().numpy()
-        self._last_low_input, self._last_obs_arr, self._last_state, self._last_sub = low_input, obs, state, sub
+        self._last_low_input, self._last_state, self._last_sub = low_input, state, sub
         return self.policy.unscale_actions(scaled), scaled
 
     def _np_state(self, observation: dict[str, np.ndarray], obs: np.ndarray) -> np.ndarray:
@@ -651,7 +655,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             for i in np.flatnonzero(dones):
                 next_key[i] = infos[i]["terminal_observation"][self._subgoal_key]
             next_sub = next_key[:, self._sub_idx_np]
-        next_subgoal = self._last_sub + self._subgoal - next_sub
+        segments = self._segments
+        next_subgoal = self._last_sub + segments.subgoal - next_sub
         dist = np.linalg.norm(next_subgoal, axis=1)
         check_intrinsic_reward(dist, next_obs, self.num_timesteps)
         self._subgoal_dist_sum += float(dist.sum())
@@ -664,17 +669,14 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             terminated,
         )
 
-        rows = np.arange(len(dones))
-        self._seg_obs[rows, self._seg_len] = self._last_state
-        self._seg_actions[rows, self._seg_len] = buffer_action
-        self._seg_reward += reward
-        self._seg_len += 1
-        close = (self._seg_len >= self.subgoal_freq) | np.asarray(dones, dtype=bool)
+        close = segments.record(self._last_state, buffer_action, reward, dones)
         if close.any():
-            self._add_subgoal_progress(self._seg_subgoal[close], next_subgoal[close])
+            self._add_subgoal_progress(segments.start_subgoal[close], next_subgoal[close])
             next_state = next_obs if self._subgoal_key == "observation" else np.concatenate([next_obs, next_key], axis=1)
-            self._close_segments(close, next_state[close], next_goal[close], terminated[close])
-        self._subgoal = next_subgoal.astype(np.float32)
+            segments.close(
+                close, next_state[close], next_goal[close], terminated[close], self.high_replay_buffer, self.high_reward_scale
+            )
+        segments.subgoal = next_subgoal.astype(np.float32)
         self._last_obs = new_obs
         self._last_original_obs = new_obs
 
@@ -689,35 +691,33 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             d1 = np.linalg.norm(end[:, dims], axis=1)
             self._progress_sums[key] += np.array([float((d0 - d1).sum()), float(d0.sum())])
 
+    def restart_episodes(self, env_seed: int) -> None:
+        """Store the open segments as truncated ones, reseed and reset the training env, and start every env's
+        hierarchy afresh: where a run starts or resumes from a checkpoint."""
+        self.flush_open_segments()
+        env = self.get_env()
+        env.seed(env_seed)
+        self._last_obs = env.reset()
+        self._last_episode_starts = np.ones((env.num_envs,), dtype=bool)
+        self._reset_rollout_state()
+
     def flush_open_segments(self) -> int:
         """Store every open high-level segment as a truncated (bootstrapped) one ending at the current
         observation, before the envs are reset mid-episode; returns how many were stored."""
-        open_ = self._seg_len > 0
+        open_ = self._segments.open
         n = int(open_.sum())
         if n:
             obs = np.asarray(self._last_obs["observation"], dtype=np.float32)
             next_goal = np.asarray(self._last_obs["desired_goal"], dtype=np.float32)[open_]
-            self._close_segments(open_, self._np_state(self._last_obs, obs)[open_], next_goal, np.zeros(n, np.float32))
+            self._segments.close(
+                open_,
+                self._np_state(self._last_obs, obs)[open_],
+                next_goal,
+                np.zeros(n, np.float32),
+                self.high_replay_buffer,
+                self.high_reward_scale,
+            )
         return n
-
-    def _close_segments(self, close: np.ndarray, next_obs: np.ndarray, next_goal: np.ndarray, terminated: np.ndarray) -> None:
-        """Store the segments of the envs in ``close`` (the other arguments hold those envs' rows only; ``next_obs``
-        are high-level states) and start them afresh, with zeroed padding."""
-        self.high_replay_buffer.add(
-            self._seg_obs[close, 0],
-            self._seg_goal[close],
-            self._seg_subgoal[close],
-            self.high_reward_scale * self._seg_reward[close],
-            next_obs,
-            next_goal,
-            terminated,
-            self._seg_len[close],
-            self._seg_obs[close],
-            self._seg_actions[close],
-        )
-        self._seg_len[close] = 0
-        self._seg_obs[close] = 0.0
-        self._seg_actions[close] = 0.0
 
     # ------------------------------------------------------------------------------------------
     # training
@@ -861,8 +861,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
     ) -> tuple[np.ndarray, HierarchyState]:
         """Env action(s) for ``observation``, carrying the subgoal state between calls.
 
-        ``state`` is ``(subgoal, steps_since_decision, previous_subgoal_dims)`` per env, as returned by
-        the previous call (``None`` at the start); where ``episode_start`` is true a new subgoal is
+        ``state`` is the ``HierarchyState`` (a tuple: subgoal, steps, previous subgoal dims) per env returned
+        by the previous call (``None`` at the start); where ``episode_start`` is true a new subgoal is
         chosen. SB3's ``evaluate_policy`` and ``EvalCallback`` feed both back automatically.
         """
         keys = dict.fromkeys(("observation", "desired_goal", self._subgoal_key))
@@ -900,7 +900,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         actions = self.low_policy.predict(obs, subgoal, deterministic)
         if not vectorized:
             actions = actions[0]
-        return actions, (subgoal, count + 1, current)
+        return actions, HierarchyState(subgoal, count + 1, current)
 
     @property
     def high_policy(self) -> HighLevelPolicy:
@@ -920,20 +920,13 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             "high_replay_buffer",
             "actor_lr_schedule",
             "_kl_probe",
-            "_subgoal",
-            "_seg_len",
-            "_seg_goal",
-            "_seg_subgoal",
-            "_seg_reward",
-            "_seg_obs",
-            "_seg_actions",
+            "_segments",
             "_last_low_input",
             "last_train_stats",
             "_sub_idx_np",
             "_sub_low_np",
             "_sub_high_np",
             "_low_zero_np",
-            "_last_obs_arr",
             "_progress_sums",
             "_last_state",
             "_last_sub",

@@ -1,0 +1,92 @@
+"""The rollout's high-level segments: per env, the subgoal the low level pursues and the open segment of up to
+c steps that becomes one high-level transition when it closes."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sb3_shiro.hsac.buffers import HighLevelBuffer
+
+
+class SegmentTracker:
+    """Per env: the current subgoal and the open segment (its goal, its starting subgoal, the summed env
+    reward, and the high-level states and low-level actions of its steps so far).
+
+    ``HierarchicalSAC`` asks which envs need a new subgoal (``due``), starts their segments (``start``),
+    records every step (``record``, which says which segments end there) and stores ending segments in the
+    high-level buffer (``close``). A closed segment's padding rows are zeroed, so stored segments shorter than
+    c (episode ends) hold zeros past their length.
+
+    :param n_envs: number of envs
+    :param state_dim: size of a high-level state row
+    :param goal_dim: size of the env's goal
+    :param subgoal_dim: number of subgoal dims
+    :param action_dim: size of a low-level action
+    :param subgoal_freq: c, the steps of a full segment
+    """
+
+    def __init__(
+        self, n_envs: int, state_dim: int, goal_dim: int, subgoal_dim: int, action_dim: int, subgoal_freq: int
+    ) -> None:
+        self.subgoal_freq = subgoal_freq
+        self.subgoal = np.zeros((n_envs, subgoal_dim), dtype=np.float32)
+        self.length = np.zeros(n_envs, dtype=np.int64)  # 0: a new subgoal is due
+        self.goal = np.zeros((n_envs, goal_dim), dtype=np.float32)
+        self.start_subgoal = np.zeros((n_envs, subgoal_dim), dtype=np.float32)
+        self.reward = np.zeros(n_envs, dtype=np.float64)
+        self.states = np.zeros((n_envs, subgoal_freq, state_dim), dtype=np.float32)
+        self.actions = np.zeros((n_envs, subgoal_freq, action_dim), dtype=np.float32)
+
+    @property
+    def due(self) -> np.ndarray:
+        """Envs whose next step starts a segment (a new subgoal is due)."""
+        return self.length == 0
+
+    @property
+    def open(self) -> np.ndarray:
+        """Envs with a segment of at least one step."""
+        return self.length > 0
+
+    def start(self, envs: np.ndarray, subgoals: np.ndarray, goals: np.ndarray) -> None:
+        """Open segments for ``envs`` (a mask) with their new subgoals and the env goals they serve."""
+        self.subgoal[envs] = subgoals
+        self.start_subgoal[envs] = subgoals
+        self.goal[envs] = goals
+        self.reward[envs] = 0.0
+
+    def record(self, states: np.ndarray, actions: np.ndarray, rewards: np.ndarray, dones: np.ndarray) -> np.ndarray:
+        """Append one step of every env (the high-level state the step started from, the low-level action, the
+        env reward); returns the mask of segments that end with it (c steps, or the episode's end)."""
+        rows = np.arange(len(self.length))
+        self.states[rows, self.length] = states
+        self.actions[rows, self.length] = actions
+        self.reward += rewards
+        self.length += 1
+        return (self.length >= self.subgoal_freq) | np.asarray(dones, dtype=bool)
+
+    def close(
+        self,
+        envs: np.ndarray,
+        next_states: np.ndarray,
+        next_goals: np.ndarray,
+        terminated: np.ndarray,
+        buffer: HighLevelBuffer,
+        reward_scale: float,
+    ) -> None:
+        """Store the segments of ``envs`` (a mask; the other arrays hold those envs' rows only) as high-level
+        transitions, their reward the summed env reward times ``reward_scale``, and start them afresh."""
+        buffer.add(
+            self.states[envs, 0],
+            self.goal[envs],
+            self.start_subgoal[envs],
+            reward_scale * self.reward[envs],
+            next_states,
+            next_goals,
+            terminated,
+            self.length[envs],
+            self.states[envs],
+            self.actions[envs],
+        )
+        self.length[envs] = 0
+        self.states[envs] = 0.0
+        self.actions[envs] = 0.0
