@@ -194,8 +194,8 @@ class HierarchyEvalCallback(BaseCallback):
             action, new_state = model.predict(
                 self._model_obs(obs), state=state, episode_start=start, deterministic=self.deterministic
             )
-            if hierarchical and (new_state[1][0] - 1) % model.subgoal_freq == 0:  # the high level decided
-                subgoals.append(model.subgoal_values(obs)[0, :n_xy] + new_state[0][0, :n_xy])
+            if hierarchical and new_state.decided(model.subgoal_freq)[0]:
+                subgoals.append(model.subgoal_values(obs)[0, :n_xy] + new_state.subgoal[0, :n_xy])
             state = new_state
             obs, reward, done, info = env.step(action)
             ret, length = ret + float(reward[0]), length + 1
