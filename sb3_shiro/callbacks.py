@@ -314,13 +314,7 @@ class KLDivergenceCallback(BaseCallback):
     def _init_callback(self) -> None:
         if not hasattr(self.model, "n_kl_measurements"):
             raise TypeError(f"KLDivergenceCallback needs a HierarchicalSAC model, got {type(self.model).__name__}")
-        if self.interval is not None:
-            self.model.kl_interval = self.interval
-        if self.probe_size is not None:
-            self.model.kl_probe_size = self.probe_size
-            probe = self.model._kl_probe
-            if probe is not None and len(probe) != self.probe_size:  # keep a restored probe of the right size
-                self.model._kl_probe = None
+        self.model.set_kl_measurement(self.interval, self.probe_size)
         self._seen = self.model.n_kl_measurements
 
     def _on_step(self) -> bool:

@@ -769,3 +769,19 @@ def test_set_training_mode_reaches_every_submodule():
         assert policy.training is mode
         assert all(m.training is mode for m in policy.modules())
     assert recorder.calls == [False, True, False]
+
+
+def test_set_kl_measurement_keeps_a_probe_of_the_asked_size_only():
+    model = point_model().learn(150)
+    probe = model._kl_probe
+    assert probe is not None and len(probe) == 32
+    model.set_kl_measurement(interval=4, probe_size=32)
+    assert model.kl_interval == 4 and model._kl_probe is probe
+    model.set_kl_measurement(probe_size=16)
+    assert model._kl_probe is None and model.kl_probe_size == 16 and model.kl_interval == 4
+    with pytest.raises(ValueError, match="kl_interval must be >= 0, got -1"):
+        model.set_kl_measurement(interval=-1)
+    with pytest.raises(ValueError, match="kl_probe_size must be >= 1, got 0"):
+        model.set_kl_measurement(probe_size=0)
+    model.learn(150, reset_num_timesteps=False)
+    assert len(model._kl_probe) == 16

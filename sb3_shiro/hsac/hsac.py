@@ -691,6 +691,21 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             d1 = np.linalg.norm(end[:, dims], axis=1)
             self._progress_sums[key] += np.array([float((d0 - d1).sum()), float(d0.sum())])
 
+    def set_kl_measurement(self, interval: int | None = None, probe_size: int | None = None) -> None:
+        """Change how the low-level KL is measured (``kl_interval``, ``kl_probe_size``; None keeps a setting).
+        A probe batch of another size is dropped and drawn afresh at the next measurement; one of the
+        asked size (e.g. restored by a resume) is kept."""
+        if interval is not None:
+            if interval < 0:
+                raise ValueError(f"kl_interval must be >= 0, got {interval}")
+            self.kl_interval = int(interval)
+        if probe_size is not None:
+            if probe_size < 1:
+                raise ValueError(f"kl_probe_size must be >= 1, got {probe_size}")
+            self.kl_probe_size = int(probe_size)
+            if self._kl_probe is not None and len(self._kl_probe) != self.kl_probe_size:
+                self._kl_probe = None
+
     def restart_episodes(self, env_seed: int) -> None:
         """Store the open segments as truncated ones, reseed and reset the training env, and start every env's
         hierarchy afresh: where a run starts or resumes from a checkpoint."""
