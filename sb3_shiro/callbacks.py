@@ -293,8 +293,9 @@ class HierarchyEvalCallback(BaseCallback):
 
 
 class KLDivergenceCallback(BaseCallback):
-    """Records the low-level KL between consecutive policy snapshots (the quantity SHIRO's theory needs
-    small): ``kl/low`` (latest), ``kl/low_mean`` (running mean over the run) and ``kl/low_max``.
+    """Records the run-long summary of the low-level KL between consecutive policy snapshots (the quantity
+    SHIRO's theory needs small): ``kl/low_mean`` (running mean of the model's measurements) and ``kl/low_max``. The
+    measurements themselves are the model's ``train/low_kl``.
 
     The model measures the KL across one update on a fixed probe batch every ``interval`` low-level
     updates; ``interval`` and ``probe_size`` (None: keep the model's settings) are applied to it here.
@@ -323,7 +324,6 @@ class KLDivergenceCallback(BaseCallback):
             self._seen = self.model.n_kl_measurements
             self._sum, self._count = self._sum + kl, self._count + 1
             self.max_kl = max(self.max_kl, kl)
-            self.logger.record("kl/low", kl)
             self.logger.record("kl/low_mean", self._sum / self._count)
             self.logger.record("kl/low_max", self.max_kl)
         return True
@@ -334,9 +334,9 @@ class KLDivergenceCallback(BaseCallback):
 
 
 class TemperatureCallback(BaseCallback):
-    """Records each SAC level's temperature, target entropy and the policy's measured entropy (the
-    mean of -log pi over the last update's batch): ``temperature/{high,low}``,
-    ``temperature/{level}_target_entropy``, ``temperature/{level}_entropy``."""
+    """Records each SAC-family level's target entropy, ``temperature/{level}_target_entropy``, beside what the
+    model logs itself: the temperature ``train/{level}_ent_coef`` and the policy's measured entropy
+    ``train/{level}_entropy`` (the mean of -log pi over the update's batch)."""
 
     def _init_callback(self) -> None:
         if not hasattr(self.model, "last_train_stats"):
@@ -347,11 +347,7 @@ class TemperatureCallback(BaseCallback):
             learner = getattr(self.model.policy, level)
             if learner.temperature is None:
                 continue
-            self.logger.record(f"temperature/{level}", learner.temperature)
             self.logger.record(f"temperature/{level}_target_entropy", learner.target_entropy)
-            entropy = self.model.last_train_stats.get(f"{level}_entropy")
-            if entropy is not None:
-                self.logger.record(f"temperature/{level}_entropy", entropy)
         return True
 
 

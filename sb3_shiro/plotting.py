@@ -304,7 +304,7 @@ def _density_contour(ax, pts: np.ndarray, bins: int = 24) -> None:
 DIAGNOSTICS = (
     ("low-level KL between updates", (("train/low_kl", ""), ("train/low_kl_probe", "probe"))),
     ("low-level KL multiplier (constrained runs)", (("train/low_kl_multiplier", ""),)),
-    ("temperatures", (("train/high_temperature", "high"), ("train/low_temperature", "low"))),
+    ("temperatures", (("train/high_ent_coef", "high"), ("train/low_ent_coef", "low"))),
     ("low-level policy loss", (("train/low_actor_loss", ""),)),
     ("high-level Q loss", (("train/high_critic_loss", ""),)),
     ("distance to subgoal", (("rollout/subgoal_dist", ""),)),

@@ -140,7 +140,8 @@ def test_kl_callback_records_and_configures(tmp_path):
     assert actor_updates > 0
     assert model.n_kl_measurements == math.ceil(actor_updates / 3), (model.n_kl_measurements, actor_updates)
     cols = read_csv(os.path.join(tmp_path, "progress.csv"))
-    kl, kl_mean, kl_max = values(cols, "kl/low"), values(cols, "kl/low_mean"), values(cols, "kl/low_max")
+    assert "kl/low" not in cols, "the KL itself is logged once, by the model (train/low_kl)"
+    kl, kl_mean, kl_max = values(cols, "train/low_kl"), values(cols, "kl/low_mean"), values(cols, "kl/low_max")
     assert np.all(kl >= 0) and np.all(np.isfinite(kl))
     assert np.all(np.diff(kl_max) >= 0), "kl/low_max is a running maximum"
     assert np.all(kl_max >= kl) and np.all(kl_max + 1e-12 >= kl_mean)
@@ -160,15 +161,18 @@ def test_temperature_callback_keys(tmp_path, variant):
     if variant == "hiro":
         assert temp_keys == [], f"TD3 levels have no temperature, got {temp_keys}"
         return
+    assert temp_keys == sorted(
+        f"temperature/{lv}_target_entropy" for lv in ("high", "low") if lv == "high" or variant == "shiro-bl"
+    )
     assert values(cols, "temperature/high_target_entropy")[-1] == -3.0
-    high = values(cols, "temperature/high")
+    high = values(cols, "train/high_ent_coef")  # the temperature itself: the model's, logged once
     assert np.all(high > 0)
-    assert np.all(np.isfinite(values(cols, "temperature/high_entropy")))
+    assert np.all(np.isfinite(values(cols, "train/high_entropy")))
     if variant == "shiro-bl":  # constant temperatures 1.0 (high) and 0.1 (low)
         assert np.allclose(high, 1.0)
-        assert np.allclose(values(cols, "temperature/low"), 0.1)
+        assert np.allclose(values(cols, "train/low_ent_coef"), 0.1)
         assert values(cols, "temperature/low_target_entropy")[-1] == -2.0
-        assert np.all(np.isfinite(values(cols, "temperature/low_entropy")))
+        assert np.all(np.isfinite(values(cols, "train/low_entropy")))
     else:  # low level TD3
         assert not [k for k in temp_keys if k.startswith("temperature/low")], temp_keys
 

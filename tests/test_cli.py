@@ -79,7 +79,7 @@ def test_train_writes_a_run_folder(tmp_path):
     assert main(["train", "--env", ENV, "--variant", "hiro", "--seed", "3", "--log-dir", out, *TINY]) == 0
     data, cols = check_run_folder(out, "hiro", seed=3)
     assert data["subgoals_xy"].shape == (2, 3, 10, 2)  # 100-step episodes, a decision every 10 steps
-    assert {"kl/low", "train/low_kl", "rollout/subgoal_dist"} <= cols  # the hierarchical callbacks ran
+    assert {"kl/low_mean", "train/low_kl", "rollout/subgoal_dist"} <= cols  # the hierarchical callbacks ran
     model = HierarchicalSAC.load(os.path.join(out, "model.zip"), device="cpu")
     assert model.variant == "hiro" and model.num_timesteps == 150
 

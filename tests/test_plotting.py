@@ -54,8 +54,8 @@ def write_run(folder, variant, seed, successes, with_subgoals=True, progress=Tru
         keys = [
             "time/total_timesteps",
             "train/low_kl",
-            "train/high_temperature",
-            "train/low_temperature",
+            "train/high_ent_coef",
+            "train/low_ent_coef",
             "train/low_actor_loss",
             "train/high_critic_loss",
             "rollout/subgoal_dist",
@@ -100,7 +100,7 @@ def test_find_runs_reads_what_was_written(grid):
 
 def test_read_progress_empty_cells_are_nan(grid):
     cols = read_progress(str(grid / ENV / "hiro" / "seed_0" / "progress.csv"))
-    assert np.isnan(cols["train/low_temperature"]).all()
+    assert np.isnan(cols["train/low_ent_coef"]).all()
     assert cols["time/total_timesteps"][::2].tolist() == [100, 200, 300]
     assert np.isnan(cols["time/total_timesteps"][1::2]).all()
 

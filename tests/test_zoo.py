@@ -103,8 +103,16 @@ def test_train_writes_model_evaluations_config_and_callback_scalars(trained):
     acc = EventAccumulator(str(events[0]))
     acc.Reload()
     tags = set(acc.Tags()["scalars"])
-    assert {"kl/low", "kl/low_mean", "temperature/high", "temperature/low", "eval/success_rate"} <= tags, sorted(tags)
-    assert all(np.isfinite(e.value) and e.value >= 0 for e in acc.Scalars("kl/low"))
+    expected = {
+        "train/low_kl",
+        "kl/low_mean",
+        "train/high_ent_coef",
+        "train/low_ent_coef",
+        "temperature/high_target_entropy",
+        "eval/success_rate",
+    }
+    assert expected <= tags, sorted(tags)
+    assert all(np.isfinite(e.value) and e.value >= 0 for e in acc.Scalars("kl/low_mean"))
 
 
 def test_enjoy_loads_the_model_and_runs_an_episode(trained):

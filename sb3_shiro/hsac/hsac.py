@@ -823,10 +823,6 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 self.last_low_kl = value
                 self.n_kl_measurements += len(values)
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        for level in ("high", "low"):
-            temperature = getattr(self.policy, level).temperature
-            if temperature is not None:
-                self.logger.record(f"train/{level}_temperature", temperature)
 
     def dump_logs(self) -> None:
         if self._subgoal_dist_n:
