@@ -303,14 +303,12 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self.low_kl_coef, self.low_kl_target = float(low_kl_coef), None if low_kl_target is None else float(low_kl_target)
         self.low_kl_multiplier_lr = float(low_kl_multiplier_lr)
         self.flush_denormal = bool(flush_denormal)
-        self.kl_interval, self.kl_probe_size = int(kl_interval), int(kl_probe_size)
-        for name in ("subgoal_freq", "high_train_freq", "high_gradient_steps", "n_candidates", "kl_probe_size", "batch_size"):
+        for name in ("subgoal_freq", "high_train_freq", "high_gradient_steps", "n_candidates", "batch_size"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.n_candidates < 2:
             raise ValueError(f"n_candidates must be >= 2 (the stored subgoal and s_(t+c) - s_t), got {self.n_candidates}")
-        if self.kl_interval < 0:
-            raise ValueError(f"kl_interval must be >= 0, got {self.kl_interval}")
+        self.set_kl_measurement(kl_interval, kl_probe_size)
         self.level_options = resolve_levels(
             variant,
             dict(
@@ -703,7 +701,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             if probe_size < 1:
                 raise ValueError(f"kl_probe_size must be >= 1, got {probe_size}")
             self.kl_probe_size = int(probe_size)
-            if self._kl_probe is not None and len(self._kl_probe) != self.kl_probe_size:
+            probe = getattr(self, "_kl_probe", None)  # none yet while the model is being built
+            if probe is not None and len(probe) != self.kl_probe_size:
                 self._kl_probe = None
 
     def restart_episodes(self, env_seed: int) -> None:
