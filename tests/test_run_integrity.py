@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 import torch as th
 from stable_baselines3.common.env_util import make_vec_env
+from test_cli import TINY as CLI_TINY
 
 import sb3_shiro  # noqa: F401  (registers the env ids)
 from sb3_shiro.callbacks import HierarchyEvalCallback
@@ -44,25 +45,7 @@ from sb3_shiro.log_formats import resumed_rows
 th.set_num_threads(1)
 POINT = "ShiroPointMaze-v0"
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-TINY = [
-    "--env",
-    POINT,
-    "--variant",
-    "hiro",
-    "--timesteps",
-    "150",
-    "--learning-starts",
-    "50",
-    "--net-arch",
-    "16",
-    "16",
-    "--eval-freq",
-    "75",
-    "--eval-episodes",
-    "1",
-    "--log-interval",
-    "1",
-]
+TINY = ["--env", POINT, "--variant", "hiro", *CLI_TINY]  # test_cli's tiny run, on the point maze with hiro
 CLI = [sys.executable, "-m", "sb3_shiro"]
 
 
