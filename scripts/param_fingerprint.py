@@ -5,7 +5,8 @@
 
 Each variant (the seven presets, and a CrossQ and a TQC low level) trains on ShiroPointMaze-v0 for
 ``--steps`` env steps from seed 3 with small nets; the fingerprint is a SHA-256 of every parameter, buffer
-and optimiser state of both levels, in a fixed order.
+and optimiser state of both levels, in a fixed order, and of what ``predict`` then does: the actions and
+subgoal states of 25 deterministic and 25 stochastic steps on two seeded envs (episode starts included).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import sys
 
 import numpy as np
 import torch as th
+from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
@@ -43,6 +45,21 @@ def fingerprint(model: HierarchicalSAC) -> str:
     return h.hexdigest()
 
 
+def predict_fingerprint(model: HierarchicalSAC, steps: int = 25) -> str:
+    """SHA-256 of ``predict``'s actions and subgoal states over ``steps`` deterministic, then ``steps``
+    stochastic steps on two seeded envs (each reset counted as an episode start)."""
+    h = hashlib.sha256()
+    env = make_vec_env("ShiroPointMaze-v0", n_envs=2, seed=11)
+    obs, state, starts = env.reset(), None, np.ones(2, dtype=bool)
+    th.manual_seed(5)
+    for i in range(2 * steps):
+        actions, state = model.predict(obs, state, episode_start=starts, deterministic=i < steps)
+        for value in (actions, *state):
+            h.update(np.ascontiguousarray(value).tobytes())
+        obs, _, starts, _ = env.step(actions)
+    return h.hexdigest()
+
+
 def run(variant: str, steps: int) -> str:
     preset, learners = parse_variant(variant)
     th.set_num_threads(1)
@@ -56,7 +73,7 @@ def run(variant: str, steps: int) -> str:
         **learners,
     )
     model.learn(steps)
-    return fingerprint(model)
+    return f"{fingerprint(model)}:{predict_fingerprint(model)}"
 
 
 def main() -> None:
