@@ -323,19 +323,12 @@ def train_run(config: dict[str, Any], resume: bool = False, timesteps: int | Non
 
 
 def _train_locked(config: dict[str, Any], resume: bool, timesteps: int | None) -> str:
+    """``train_run`` under the run's lock: check everything, then build or load the model, train, and record."""
     import gymnasium as gym
     import torch
 
     import sb3_shiro
-    from sb3_shiro.callbacks import HierarchyEvalCallback, KLDivergenceCallback, StatusLineCallback, TemperatureCallback
-    from sb3_shiro.checkpoints import (
-        HierarchyCheckpointCallback,
-        checkpoint_now,
-        complete_checkpoints,
-        load_latest_checkpoint,
-        remove_stale_temporaries,
-        set_aside,
-    )
+    from sb3_shiro.checkpoints import complete_checkpoints, remove_stale_temporaries, set_aside
 
     log_dir = config["log_dir"]
     done_path, config_path = os.path.join(log_dir, DONE_FILE), os.path.join(log_dir, "config.json")
@@ -356,16 +349,7 @@ def _train_locked(config: dict[str, Any], resume: bool, timesteps: int | None) -
     if not resume:  # the goals are recorded resolved, so that a resume evaluates on the same ones
         config = {**config, "eval_goals": resolve_eval_goals(config.get("eval_goals"), eval_env)}
     env = build_env(config)
-    model, checkpoint, corrupt = None, None, []
-    if resume:
-        try:
-            model, checkpoint, corrupt = load_latest_checkpoint(
-                ckpt_dir, env, variant=parse_variant(config["variant"])[0], device=config["device"]
-            )
-        except (ValueError, FileNotFoundError) as err:
-            raise SystemExit(f"cannot resume {log_dir}: {err}") from None
-        for path, reason in corrupt:
-            print(f"skipping checkpoint {path}: {reason}", flush=True)
+    model, checkpoint, corrupt = _latest_checkpoint(config, env) if resume else (None, None, [])
     if done is not None and (model is None or model.num_timesteps != done["timesteps"]):
         raise SystemExit(f"cannot continue: the final checkpoint of {log_dir} (step {done['timesteps']}) is corrupt")
     total = config["timesteps"] if timesteps is None else timesteps
@@ -378,11 +362,8 @@ def _train_locked(config: dict[str, Any], resume: bool, timesteps: int | None) -
     if model is None:
         if resume:
             moved = _set_aside_logs(log_dir)
-            print(
-                f"no intact checkpoint under {ckpt_dir}: starting {log_dir} from scratch"
-                + (f" (the earlier logs moved to {moved})" if moved else ""),
-                flush=True,
-            )
+            moved_note = f" (the earlier logs moved to {moved})" if moved else ""
+            print(f"no intact checkpoint under {ckpt_dir}: starting {log_dir} from scratch{moved_note}", flush=True)
         model = build_model(config, env)
     else:
         print(f"resuming {log_dir} from {checkpoint} ({model.num_timesteps} steps)", flush=True)
@@ -398,28 +379,7 @@ def _train_locked(config: dict[str, Any], resume: bool, timesteps: int | None) -
             log_dir, config.get("verbose", False), model.num_timesteps if checkpoint else None, eval_period * config["n_envs"]
         )
     )
-    callbacks = [
-        HierarchyEvalCallback(
-            eval_env,
-            eval_freq=eval_period,
-            n_eval_episodes=config["eval_episodes"],
-            log_path=log_dir,
-            seed=config["seed"] + 10_000,
-            resume=checkpoint is not None,
-            eval_goals=config.get("eval_goals"),
-            verbose=0,
-        )
-    ]
-    progress_bar = config.get("progress_bar", False) or sys.stdout.isatty()
-    if not progress_bar and config.get("status_every", 0):  # not a terminal: one line every N steps instead of a bar
-        callbacks.append(StatusLineCallback(config["status_every"], eval_callback=callbacks[0]))
-    hierarchical = config["variant"] not in FLAT_BASELINES
-    checkpointing = hierarchical and config.get("checkpoint_every")
-    keep = config.get("keep_checkpoints", 3)
-    if hierarchical:
-        callbacks += [KLDivergenceCallback(), TemperatureCallback()]
-        if checkpointing:
-            callbacks.append(HierarchyCheckpointCallback(config["checkpoint_every"], ckpt_dir, keep))
+    callbacks, progress_bar = _run_callbacks(config, eval_env, eval_period, resumed=checkpoint is not None)
     start = time.time()
     model.learn(
         total - model.num_timesteps,
@@ -428,22 +388,81 @@ def _train_locked(config: dict[str, Any], resume: bool, timesteps: int | None) -
         log_interval=config["log_interval"],
         reset_num_timesteps=checkpoint is None,
     )
+    _finish_run(config, model, callbacks[0], time.time() - start, total)
+    return log_dir
+
+
+def _latest_checkpoint(config: dict[str, Any], env) -> tuple[Any, str | None, list[tuple[str, str]]]:
+    """The newest intact checkpoint of the run: (model, its path, the corrupt ones skipped); (None, None, [...])
+    where none is intact. Unreadable checkpoint folders end the run with a message."""
+    from sb3_shiro.checkpoints import load_latest_checkpoint
+
+    ckpt_dir = os.path.join(config["log_dir"], "checkpoints")
+    try:
+        model, checkpoint, corrupt = load_latest_checkpoint(
+            ckpt_dir, env, variant=parse_variant(config["variant"])[0], device=config["device"]
+        )
+    except (ValueError, FileNotFoundError) as err:
+        raise SystemExit(f"cannot resume {config['log_dir']}: {err}") from None
+    for path, reason in corrupt:
+        print(f"skipping checkpoint {path}: {reason}", flush=True)
+    return model, checkpoint, corrupt
+
+
+def _run_callbacks(config: dict[str, Any], eval_env, eval_period: int, resumed: bool) -> tuple[list, bool]:
+    """The run's callbacks (evaluation first; a status line, KL, temperatures and checkpoints as configured)
+    and whether to show a progress bar."""
+    from sb3_shiro.callbacks import HierarchyEvalCallback, KLDivergenceCallback, StatusLineCallback, TemperatureCallback
+    from sb3_shiro.checkpoints import HierarchyCheckpointCallback
+
+    callbacks = [
+        HierarchyEvalCallback(
+            eval_env,
+            eval_freq=eval_period,
+            n_eval_episodes=config["eval_episodes"],
+            log_path=config["log_dir"],
+            seed=config["seed"] + 10_000,
+            resume=resumed,
+            eval_goals=config.get("eval_goals"),
+            verbose=0,
+        )
+    ]
+    progress_bar = config.get("progress_bar", False) or sys.stdout.isatty()
+    if not progress_bar and config.get("status_every", 0):  # not a terminal: one line every N steps instead of a bar
+        callbacks.append(StatusLineCallback(config["status_every"], eval_callback=callbacks[0]))
+    if config["variant"] not in FLAT_BASELINES:
+        callbacks += [KLDivergenceCallback(), TemperatureCallback()]
+        if config.get("checkpoint_every"):
+            ckpt_dir = os.path.join(config["log_dir"], "checkpoints")
+            callbacks.append(
+                HierarchyCheckpointCallback(config["checkpoint_every"], ckpt_dir, config.get("keep_checkpoints", 3))
+            )
+    return callbacks, progress_bar
+
+
+def _finish_run(config: dict[str, Any], model, eval_callback, seconds: float, total: int) -> None:
+    """Save the trained model and a final checkpoint (hierarchies with checkpoints on), write ``done.json`` and
+    print the run's summary."""
+    from sb3_shiro.checkpoints import checkpoint_now, complete_checkpoints
+
+    log_dir = config["log_dir"]
+    ckpt_dir = os.path.join(log_dir, "checkpoints")
     model.logger.close()  # flushes the TensorBoard events still queued
     model.save(os.path.join(log_dir, "model"))
+    checkpointing = config["variant"] not in FLAT_BASELINES and config.get("checkpoint_every")
     if checkpointing and not any(step == model.num_timesteps for step, _ in complete_checkpoints(ckpt_dir)):
-        checkpoint_now(model, ckpt_dir, keep)  # the final state, from which more steps can continue exactly
-    seconds = time.time() - start
+        checkpoint_now(model, ckpt_dir, config.get("keep_checkpoints", 3))  # the final state, to continue from exactly
     done = {"timesteps": model.num_timesteps, "seconds": seconds}
     if hasattr(model, "high_replay_buffer"):
         done.update(low_transitions=model.replay_buffer.size(), high_segments=model.high_replay_buffer.size())
-    _write_json(done_path, done)
-    final = callbacks[0].results["successes"][-1].mean() if callbacks[0].results["successes"] else float("nan")
+    _write_json(os.path.join(log_dir, DONE_FILE), done)
+    results = eval_callback.results["successes"]
+    final = results[-1].mean() if results else float("nan")
     print(
         f"{config['variant']} on {config['env']} (seed {config['seed']}): {total} steps in {seconds:.0f} s, "
         f"final success {final:.2f} -> {log_dir}",
         flush=True,
     )
-    return log_dir
 
 
 def _run_config(args: argparse.Namespace, env: str, variant: str, seed: int, log_dir: str) -> dict[str, Any]:
@@ -647,6 +666,7 @@ def cmd_plot(args: argparse.Namespace) -> list[str]:
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
+    """The options every training command shares (one ``add_argument`` a line, hence its length)."""
     p.add_argument("--timesteps", type=int, default=30_000)
     p.add_argument("--n-envs", type=int, default=1)
     p.add_argument("--learning-starts", type=int, default=2500)
