@@ -7,7 +7,8 @@
     python benchmarks/point_maze_learning.py --variants shiro-hl-learned shiro-hl-learned+low=crossq \
         shiro-hl-learned+low=tqc tqc crossq --seeds 0 1 2 --timesteps 60000 --workers 1 --out runs/bench_point_maze_kinds
 
-Runs through ``sb3-shiro ablate`` (resumable: finished runs are not rerun), one worker process and
+Runs through ``sb3-shiro ablate`` (resumable: finished runs are not rerun, and with ``--checkpoint-every N``
+interrupted hierarchies continue from their last checkpoint), one worker process and
 one torch thread per run; ``--variants`` takes the CLI's names (presets, ``PRESET+low=KIND``, flat
 baselines). Evaluation is the paper's protocol (deterministic episodes, success = distance
 < 5 on the last step) on ``ablate``'s evaluation goals, for the point maze HIRO's three AntMaze goals
@@ -166,6 +167,13 @@ def main() -> None:
     parser.add_argument("--net-arch", type=int, nargs="+", default=[64, 64])
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--out", default="runs/bench_point_maze")
+    parser.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=0,
+        help="passed to ablate: checkpoint the hierarchies every N steps, so that a rerun of the same command "
+        "resumes interrupted runs where they were (finished runs are always skipped)",
+    )
     parser.add_argument("--low-ent-coef", default=None, help="passed to ablate (the low level's SAC temperature)")
     parser.add_argument("--low-kl-coef", type=float, default=None, help="passed to ablate (soft KL constraint)")
     parser.add_argument("--low-kl-target", type=float, default=None, help="passed to ablate (hard KL constraint)")
@@ -228,6 +236,8 @@ def main() -> None:
             str(args.workers),
             "--log-dir",
             out,
+            "--checkpoint-every",
+            str(args.checkpoint_every),
             *flags,
         ]
         grid = build_parser().parse_args(argv)
