@@ -52,10 +52,10 @@ def step_scores(
     with th.no_grad():
         for _ in range(batches):
             s = model.high_replay_buffer.sample(model.high_batch_size)
-            start = s.seg_obs[:, 0].index_select(-1, p.subgoal_indices)
-            end = s.next_obs.index_select(-1, p.subgoal_indices)
-            cands = correction.candidate_subgoals(s.subgoals, start, end, p.subgoal_low, p.subgoal_high, model.n_candidates)
-            args = (p.low, cands, s.seg_obs, s.seg_actions, s.seg_len, p.subgoal_indices, model._correction_fitness)
+            layout = p.low_layout
+            start, end = layout.subgoal_values(s.seg_obs[:, 0]), layout.subgoal_values(s.next_obs)
+            cands = correction.candidate_subgoals(s.subgoals, start, end, *p.subgoal_bounds, model.n_candidates)
+            args = (p.low, layout, cands, s, model._correction_fitness)
             exact.append(correction.step_scores(*args).numpy())
             with th.autocast(device_type="cpu", dtype=th.bfloat16):
                 approx.append(correction.step_scores(*args).float().numpy())
@@ -65,18 +65,7 @@ def step_scores(
             for precision in times:
                 t0 = time.perf_counter()
                 correction.relabel_subgoals(
-                    p.low,
-                    s.subgoals,
-                    s.seg_obs,
-                    s.seg_actions,
-                    s.seg_len,
-                    s.next_obs,
-                    p.subgoal_indices,
-                    p.subgoal_low,
-                    p.subgoal_high,
-                    model.n_candidates,
-                    model._correction_fitness,
-                    precision,
+                    p.low, layout, s, p.subgoal_bounds, model.n_candidates, model._correction_fitness, precision
                 )
                 times[precision] += time.perf_counter() - t0
     return (

@@ -31,7 +31,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
-from sb3_shiro.hsac.hsac import flush_denormal_enabled
+from sb3_shiro.common.denormals import flush_denormal_enabled
 
 TINY = th.finfo(th.float32).tiny  # the smallest normal float32
 

@@ -203,18 +203,7 @@ def agreement(model: HierarchicalSAC, batches: int) -> None:
                 th.manual_seed(b)  # the same candidates for both
                 start = time.perf_counter()
                 res = correction.relabel_subgoals(
-                    p.low,
-                    s.subgoals,
-                    s.seg_obs,
-                    s.seg_actions,
-                    s.seg_len,
-                    s.next_obs,
-                    p.subgoal_indices,
-                    p.subgoal_low,
-                    p.subgoal_high,
-                    model.n_candidates,
-                    model._correction_fitness,
-                    precision,
+                    p.low, p.low_layout, s, p.subgoal_bounds, model.n_candidates, model._correction_fitness, precision
                 )
                 times[precision] += time.perf_counter() - start
             winners[precision] = res.best_index

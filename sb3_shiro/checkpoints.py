@@ -323,7 +323,7 @@ def load_checkpoint(path: str, env, variant: str | None = None, device: str = "a
     differ from ``env``'s) a plain ``ValueError``. ``variant`` (if given) must match the checkpoint's.
     """
     from sb3_shiro.hsac import HierarchicalSAC
-    from sb3_shiro.hsac.hsac import _check_model_file
+    from sb3_shiro.hsac.model_file import check_model_file
 
     if not os.path.isdir(path):
         raise FileNotFoundError(f"no checkpoint folder at {path!r}")
@@ -343,7 +343,7 @@ def load_checkpoint(path: str, env, variant: str | None = None, device: str = "a
         raise ValueError(f"{path!r} is a checkpoint of variant {state['variant']!r}, not {variant!r}")
     model_file = os.path.join(path, "model.zip")
     try:
-        _check_model_file(model_file, None)
+        check_model_file(model_file, None)
     except (ValueError, FileNotFoundError) as err:
         raise unreadable(str(err)) from None
     try:

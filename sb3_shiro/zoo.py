@@ -35,7 +35,7 @@ import sb3_shiro  # noqa: F401  (registers the env ids before the zoo validates 
 from sb3_shiro.common.learners import learner_family
 from sb3_shiro.envs import ENV_IDS
 from sb3_shiro.hsac import VARIANTS, HierarchicalSAC
-from sb3_shiro.hsac.hsac import LEVEL_KEYWORDS, resolve_levels
+from sb3_shiro.hsac.levels import LEVEL_KEYWORDS, resolve_levels
 
 #: rl_zoo3 key of the algorithm.
 ALGO_KEY = "hsac"

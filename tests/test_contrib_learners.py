@@ -17,7 +17,7 @@ from sb3_contrib.crossq.policies import CrossQPolicy
 from sb3_contrib.tqc.policies import TQCPolicy
 from sb3_contrib.tqc.tqc import TQC
 from stable_baselines3.common.env_util import make_vec_env
-from test_correction import IDX, _random_batch, _ref_candidates, _ref_scores
+from test_correction import IDX, LAYOUT, _random_batch, _ref_candidates, _ref_scores
 from test_hsac import _rollout_actions, point_model, point_vec
 from toy_env import OpenPlaneGoalEnv
 
@@ -26,7 +26,8 @@ from sb3_shiro.common.contrib_learners import CrossQLearner, TQCLearner
 from sb3_shiro.common.learners import LEARNER_KINDS, LevelBatch, learner_family, make_learner
 from sb3_shiro.common.networks import eval_mode
 from sb3_shiro.hsac import HierarchicalSAC, correction
-from sb3_shiro.hsac.correction import relabel_subgoals, resolve_fitness, score_candidates
+from sb3_shiro.hsac.correction import SegmentBatch, SegmentRows, relabel_subgoals, resolve_fitness, score_candidates
+from sb3_shiro.hsac.policies import LowInputLayout
 
 th.set_num_threads(1)
 
@@ -229,7 +230,7 @@ def test_crossq_correction_equals_loop_reference(fitness, chunk_rows, monkeypatc
     subgoals, seg_obs, seg_actions, seg_len, next_obs = _random_batch(b=5)
     cands = _ref_candidates(subgoals, seg_obs[:, 0, IDX], next_obs[:, IDX], correction_low(), correction_high(), 7, seed=3)
     before = _norm_state(low)
-    batched = score_candidates(low, cands, seg_obs, seg_actions, seg_len, IDX, fitness)
+    batched = score_candidates(low, LAYOUT, cands, SegmentRows(seg_obs, seg_actions, seg_len), fitness)
     assert _same(before, _norm_state(low)) and all(m.training for m in low.modules())
     with eval_mode(low.actor):
         ref = _ref_scores(low, cands, seg_obs, seg_actions, seg_len, fitness)
@@ -239,8 +240,10 @@ def test_crossq_correction_equals_loop_reference(fitness, chunk_rows, monkeypatc
     for m in _norms(fresh.actor):
         m.ra_mean.zero_()
         m.ra_var.fill_(1.0)
-    assert not th.allclose(batched, score_candidates(fresh, cands, seg_obs, seg_actions, seg_len, IDX, fitness), rtol=1e-3)
-    best, _ = correction.fast_scores(low, cands, seg_obs, seg_actions, seg_len, IDX, fitness)
+    assert not th.allclose(
+        batched, score_candidates(fresh, LAYOUT, cands, SegmentRows(seg_obs, seg_actions, seg_len), fitness), rtol=1e-3
+    )
+    best, _ = correction.fast_scores(low, LAYOUT, cands, SegmentRows(seg_obs, seg_actions, seg_len), fitness)
     assert best.tolist() == ref.argmax(1).tolist()
 
 
@@ -258,7 +261,12 @@ def test_tqc_correction_equals_loop_reference():
     subgoals, seg_obs, seg_actions, seg_len, next_obs = _random_batch(b=6, seed=4)
     th.manual_seed(11)
     res = relabel_subgoals(
-        low, subgoals, seg_obs, seg_actions, seg_len, next_obs, IDX, correction_low(), correction_high(), 10, "log_prob"
+        low,
+        LAYOUT,
+        SegmentBatch(subgoals, seg_obs, seg_actions, seg_len, next_obs),
+        (correction_low(), correction_high()),
+        10,
+        "log_prob",
     )
     cands = _ref_candidates(subgoals, seg_obs[:, 0, IDX], next_obs[:, IDX], correction_low(), correction_high(), 10, seed=11)
     ref = _ref_scores(low, cands, seg_obs, seg_actions, seg_len, "log_prob")
@@ -431,7 +439,7 @@ def test_correction_with_subgoal_dims_outside_the_low_observation(kind):
     cands = _ref_candidates(subgoals, achieved[:, 0], next_achieved, lo, hi, 7, seed=3)
     with eval_mode(low.actor):
         ref = _ref_scores(low, cands, states, seg_actions, seg_len, "log_prob", idx=idx, low_obs_dim=CORR_OBS)
-    scores = score_candidates(low, cands, states, seg_actions, seg_len, idx, "log_prob", low_obs_dim=CORR_OBS)
+    scores = score_candidates(low, LowInputLayout(idx, CORR_OBS), cands, SegmentRows(states, seg_actions, seg_len), "log_prob")
     assert th.allclose(scores.double(), ref, rtol=1e-4, atol=1e-3)
     th.manual_seed(11)
     ref_cands = _ref_candidates(subgoals, achieved[:, 0], next_achieved, lo, hi, 10, seed=11)
@@ -441,7 +449,12 @@ def test_correction_with_subgoal_dims_outside_the_low_observation(kind):
         )
     th.manual_seed(11)
     res = relabel_subgoals(
-        low, subgoals, states, seg_actions, seg_len, next_states, idx, lo, hi, 10, "log_prob", low_obs_dim=CORR_OBS
+        low,
+        LowInputLayout(idx, CORR_OBS),
+        SegmentBatch(subgoals, states, seg_actions, seg_len, next_states),
+        (lo, hi),
+        10,
+        "log_prob",
     )
     assert res.best_index.tolist() == ref_best.tolist()
 

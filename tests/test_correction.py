@@ -10,6 +10,8 @@ from torch.distributions import Normal
 from sb3_shiro.common.learners import SACLearner, TD3Learner
 from sb3_shiro.hsac import correction
 from sb3_shiro.hsac.correction import (
+    SegmentBatch,
+    SegmentRows,
     candidate_subgoals,
     fast_scores,
     relabel_subgoals,
@@ -18,6 +20,7 @@ from sb3_shiro.hsac.correction import (
     score_candidates,
     segment_goals,
 )
+from sb3_shiro.hsac.policies import LowInputLayout
 
 th.set_num_threads(1)
 
@@ -25,6 +28,7 @@ OBS_DIM, K, ACT_DIM, C = 3, 2, 2, 4
 IDX = th.tensor([0, 1])
 LOW, HIGH = th.tensor([-5.0, -5.0]), th.tensor([5.0, 5.0])
 GAIN = 0.1  # the known low-level policy: mu(s, g) = tanh(GAIN * g)
+LAYOUT = LowInputLayout(IDX, OBS_DIM)  # stored states are the observation; the low level reads [s, g]
 
 
 def _common(net_arch):
@@ -160,13 +164,13 @@ def test_relabel_picks_candidate_reproducing_actions(make, fitness):
     low = make()
     seg_obs, actions, lens, next_obs, true_sub = _known_segments()
     stored = (true_sub + th.tensor([3.0, -3.0])).clamp(LOW, HIGH)
-    res = relabel_subgoals(low, stored, seg_obs, actions, lens, next_obs, IDX, LOW, HIGH, 10, fitness)
+    res = relabel_subgoals(low, LAYOUT, SegmentBatch(stored, seg_obs, actions, lens, next_obs), (LOW, HIGH), 10, fitness)
     assert res.best_index.tolist() == [1, 1, 1]
     assert th.allclose(res.subgoals, true_sub)
     # the winning candidate reproduces the actions exactly (mean fitness 0)
     if fitness == "mean":
         cands = th.stack([stored, true_sub], dim=1)
-        scores = score_candidates(low, cands, seg_obs, actions, lens, IDX, "mean")
+        scores = score_candidates(low, LAYOUT, cands, SegmentRows(seg_obs, actions, lens), "mean")
         assert th.allclose(scores[:, 1], th.zeros(3), atol=1e-10)
         assert (scores[:, 0] < -1e-4).all()
 
@@ -179,7 +183,7 @@ def test_relabel_keeps_stored_subgoal_when_it_explains_actions(make, fitness):
     # move s_(t+c) away so that the 'loc' candidate is wrong; the stored one is the true subgoal
     far = next_obs.clone()
     far[:, IDX] = seg_obs[:, 0, IDX] + true_sub + th.tensor([2.5, -2.5])
-    res = relabel_subgoals(low, true_sub, seg_obs, actions, lens, far, IDX, LOW, HIGH, 10, fitness)
+    res = relabel_subgoals(low, LAYOUT, SegmentBatch(true_sub, seg_obs, actions, lens, far), (LOW, HIGH), 10, fitness)
     assert res.best_index.tolist() == [0, 0, 0]
     assert th.allclose(res.subgoals, true_sub)
 
@@ -218,7 +222,9 @@ def test_relabelled_subgoals_inside_box():
     subgoals, seg_obs, seg_actions, seg_len, next_obs = _random_batch(b=16)
     subgoals = subgoals * 10  # far outside the box
     next_obs = next_obs * 20
-    res = relabel_subgoals(low, subgoals, seg_obs, seg_actions, seg_len, next_obs, IDX, LOW, HIGH, 10, "mean")
+    res = relabel_subgoals(
+        low, LAYOUT, SegmentBatch(subgoals, seg_obs, seg_actions, seg_len, next_obs), (LOW, HIGH), 10, "mean"
+    )
     assert (res.subgoals >= LOW).all() and (res.subgoals <= HIGH).all()
     assert res.best_index.shape == (16,) and (res.best_index >= 0).all() and (res.best_index < 10).all()
 
@@ -230,18 +236,18 @@ def test_padding_is_masked(kind, fitness):
     subgoals, seg_obs, seg_actions, seg_len, next_obs = _random_batch(b=6)
     seg_len = th.tensor([4, 1, 2, 3, 1, 2])
     cands = candidate_subgoals(subgoals, seg_obs[:, 0, IDX], next_obs[:, IDX], LOW, HIGH, 6)
-    base = score_candidates(low, cands, seg_obs, seg_actions, seg_len, IDX, fitness)
+    base = score_candidates(low, LAYOUT, cands, SegmentRows(seg_obs, seg_actions, seg_len), fitness)
     pad = th.arange(C)[None, :] >= seg_len[:, None]  # (B, C)
     g = th.Generator().manual_seed(9)
     actions2, obs2 = seg_actions.clone(), seg_obs.clone()
     actions2[pad] = th.rand(int(pad.sum()), ACT_DIM, generator=g) * 2 - 1
     obs2[pad] = th.randn(int(pad.sum()), OBS_DIM, generator=g) * 30
-    changed = score_candidates(low, cands, obs2, actions2, seg_len, IDX, fitness)
+    changed = score_candidates(low, LAYOUT, cands, SegmentRows(obs2, actions2, seg_len), fitness)
     assert th.equal(base, changed), "actions / observations past seg_len must not change the scores"
     # a real step does count
     actions3 = seg_actions.clone()
     actions3[:, 0] = -actions3[:, 0]
-    assert not th.allclose(base, score_candidates(low, cands, seg_obs, actions3, seg_len, IDX, fitness))
+    assert not th.allclose(base, score_candidates(low, LAYOUT, cands, SegmentRows(seg_obs, actions3, seg_len), fitness))
 
 
 @pytest.mark.parametrize("chunk_rows", [1, 60, 10_000])  # a segment per block, 2 per block, all at once
@@ -253,7 +259,7 @@ def test_batched_scores_equal_loop_reference(kind, fitness, chunk_rows, monkeypa
     low = _td3((16, 8)) if kind == "td3" else _sac((16, 8))
     subgoals, seg_obs, seg_actions, seg_len, next_obs = _random_batch(b=5)
     cands = _ref_candidates(subgoals, seg_obs[:, 0, IDX], next_obs[:, IDX], LOW, HIGH, 7, seed=3)
-    batched = score_candidates(low, cands, seg_obs, seg_actions, seg_len, IDX, fitness)
+    batched = score_candidates(low, LAYOUT, cands, SegmentRows(seg_obs, seg_actions, seg_len), fitness)
     ref = _ref_scores(low, cands, seg_obs, seg_actions, seg_len, fitness)
     assert batched.shape == (5, 7)
     assert th.allclose(batched.double(), ref, rtol=1e-4, atol=1e-3)
@@ -271,13 +277,15 @@ def test_masked_scores_equal_loop_reference(kind, fitness, chunk_rows, net_arch,
     subgoals, seg_obs, seg_actions, seg_len, next_obs = _random_batch(b=5)
     cands = _ref_candidates(subgoals, seg_obs[:, 0, IDX], next_obs[:, IDX], LOW, HIGH, 7, seed=3)
     mask = th.tensor([0.0, 0.0, 1.0])
-    masked = score_candidates(low, cands, seg_obs, seg_actions, seg_len, IDX, fitness, obs_mask=mask)
+    masked = score_candidates(
+        low, LowInputLayout(IDX, OBS_DIM, mask), cands, SegmentRows(seg_obs, seg_actions, seg_len), fitness
+    )
     ref = _ref_scores(low, cands, seg_obs, seg_actions, seg_len, fitness, obs_mask=mask)
     assert th.allclose(masked.double(), ref, rtol=1e-4, atol=1e-3)
-    unmasked = score_candidates(low, cands, seg_obs, seg_actions, seg_len, IDX, fitness)
+    unmasked = score_candidates(low, LAYOUT, cands, SegmentRows(seg_obs, seg_actions, seg_len), fitness)
     assert not th.allclose(masked, unmasked, rtol=1e-3), "the mask must change what the actor sees"
     # the bf16 path takes the mask too: it picks the exact masked winner on these well-separated scores
-    best, _ = fast_scores(low, cands, seg_obs, seg_actions, seg_len, IDX, fitness, obs_mask=mask)
+    best, _ = fast_scores(low, LowInputLayout(IDX, OBS_DIM, mask), cands, SegmentRows(seg_obs, seg_actions, seg_len), fitness)
     assert best.tolist() == ref.argmax(1).tolist()
 
 
@@ -291,7 +299,9 @@ def test_relabel_equals_loop_reference(kind, fitness):
     ref_scores = _ref_scores(low, ref_cands, seg_obs, seg_actions, seg_len, fitness)
     ref_best = ref_scores.argmax(1)
     th.manual_seed(11)
-    res = relabel_subgoals(low, subgoals, seg_obs, seg_actions, seg_len, next_obs, IDX, LOW, HIGH, n_cand, fitness)
+    res = relabel_subgoals(
+        low, LAYOUT, SegmentBatch(subgoals, seg_obs, seg_actions, seg_len, next_obs), (LOW, HIGH), n_cand, fitness
+    )
     assert res.best_index.tolist() == ref_best.tolist()
     assert th.allclose(res.subgoals, ref_cands[th.arange(8), ref_best], atol=1e-6)
 
@@ -302,9 +312,11 @@ def test_log_prob_fitness_finite_for_edge_actions():
     subgoals, seg_obs, seg_actions, seg_len, next_obs = _random_batch(b=6, edge_actions=True)
     assert (seg_actions.abs() == 1.0).all()
     cands = candidate_subgoals(subgoals, seg_obs[:, 0, IDX], next_obs[:, IDX], LOW, HIGH, 10)
-    scores = score_candidates(low, cands, seg_obs, seg_actions, seg_len, IDX, "log_prob")
+    scores = score_candidates(low, LAYOUT, cands, SegmentRows(seg_obs, seg_actions, seg_len), "log_prob")
     assert th.isfinite(scores).all()
-    res = relabel_subgoals(low, subgoals, seg_obs, seg_actions, seg_len, next_obs, IDX, LOW, HIGH, 10, "log_prob")
+    res = relabel_subgoals(
+        low, LAYOUT, SegmentBatch(subgoals, seg_obs, seg_actions, seg_len, next_obs), (LOW, HIGH), 10, "log_prob"
+    )
     assert th.isfinite(res.subgoals).all()
 
 
@@ -348,7 +360,7 @@ def test_bfloat16_correction_picks_the_exact_winner(make, fitness):
     for precision in ("float32", "bfloat16"):
         th.manual_seed(5)
         out[precision] = relabel_subgoals(
-            low, stored, seg_obs, actions, lens, next_obs, IDX, LOW, HIGH, 10, fitness, precision
+            low, LAYOUT, SegmentBatch(stored, seg_obs, actions, lens, next_obs), (LOW, HIGH), 10, fitness, precision
         )
     assert out["bfloat16"].best_index.tolist() == out["float32"].best_index.tolist() == [1, 1, 1]
     assert th.equal(out["bfloat16"].subgoals, out["float32"].subgoals)
@@ -362,15 +374,15 @@ def test_fast_scores_rechecks_near_ties_in_float32():
     subgoals, seg_obs, seg_actions, seg_len, next_obs = _random_batch(b=6, seed=2)
     base = subgoals.unsqueeze(1)
     cands = th.cat([base, base + 1e-4], dim=1).clamp(LOW, HIGH)  # the two nearly tie
-    exact = score_candidates(low, cands, seg_obs, seg_actions, seg_len, IDX, "mean").argmax(1)
-    best, rechecked = fast_scores(low, cands, seg_obs, seg_actions, seg_len, IDX, "mean", margin=0.01)
+    exact = score_candidates(low, LAYOUT, cands, SegmentRows(seg_obs, seg_actions, seg_len), "mean").argmax(1)
+    best, rechecked = fast_scores(low, LAYOUT, cands, SegmentRows(seg_obs, seg_actions, seg_len), "mean", margin=0.01)
     assert rechecked.all(), "a relative gap of ~1e-5 must be re-checked"
     assert best.tolist() == exact.tolist()
     # clearly separated candidates are decided by the bf16 scores alone
     far = th.cat([base, base - 4.0], dim=1).clamp(LOW, HIGH)
-    exact_far = score_candidates(low, far, seg_obs, seg_actions, seg_len, IDX, "mean")
+    exact_far = score_candidates(low, LAYOUT, far, SegmentRows(seg_obs, seg_actions, seg_len), "mean")
     gap = (exact_far[:, 0] - exact_far[:, 1]).abs() / exact_far.max(1).values.abs()
-    best_far, rechecked_far = fast_scores(low, far, seg_obs, seg_actions, seg_len, IDX, "mean", margin=0.01)
+    best_far, rechecked_far = fast_scores(low, LAYOUT, far, SegmentRows(seg_obs, seg_actions, seg_len), "mean", margin=0.01)
     assert (gap > 0.05).any() and not rechecked_far[gap > 0.05].any()
     assert best_far.tolist() == exact_far.argmax(1).tolist()
 
@@ -403,16 +415,21 @@ def test_subgoal_dims_outside_the_low_observation(kind, fitness, net_arch):
     idx = th.tensor([OBS_DIM, OBS_DIM + 1])  # the achieved goal's dims within a state
     cands = _ref_candidates(subgoals, achieved[:, 0], next_achieved, LOW, HIGH, 7, seed=3)
     ref = _ref_scores(low, cands, states, seg_actions, seg_len, fitness, idx=idx, low_obs_dim=OBS_DIM)
-    scores = score_candidates(low, cands, states, seg_actions, seg_len, idx, fitness, low_obs_dim=OBS_DIM)
+    scores = score_candidates(low, LowInputLayout(idx, OBS_DIM), cands, SegmentRows(states, seg_actions, seg_len), fitness)
     assert th.allclose(scores.double(), ref, rtol=1e-4, atol=1e-3)
-    best, _ = fast_scores(low, cands, states, seg_actions, seg_len, idx, fitness, low_obs_dim=OBS_DIM)
+    best, _ = fast_scores(low, LowInputLayout(idx, OBS_DIM), cands, SegmentRows(states, seg_actions, seg_len), fitness)
     assert best.tolist() == ref.argmax(1).tolist()
     th.manual_seed(11)
     ref_cands = _ref_candidates(subgoals, achieved[:, 0], next_achieved, LOW, HIGH, 10, seed=11)
     ref_best = _ref_scores(low, ref_cands, states, seg_actions, seg_len, fitness, idx=idx, low_obs_dim=OBS_DIM).argmax(1)
     th.manual_seed(11)
     res = relabel_subgoals(
-        low, subgoals, states, seg_actions, seg_len, next_states, idx, LOW, HIGH, 10, fitness, low_obs_dim=OBS_DIM
+        low,
+        LowInputLayout(idx, OBS_DIM),
+        SegmentBatch(subgoals, states, seg_actions, seg_len, next_states),
+        (LOW, HIGH),
+        10,
+        fitness,
     )
     assert res.best_index.tolist() == ref_best.tolist()
     assert th.allclose(res.subgoals, ref_cands[th.arange(6), ref_best], atol=1e-6)

@@ -15,8 +15,8 @@ from stable_baselines3.common.logger import configure
 from toy_env import OpenPlaneGoalEnv
 
 import sb3_shiro  # noqa: F401  (registers the envs)
+from sb3_shiro.common.denormals import flush_denormal_enabled
 from sb3_shiro.hsac import HierarchicalSAC
-from sb3_shiro.hsac.hsac import flush_denormal_enabled
 
 th.set_num_threads(1)
 
@@ -98,11 +98,10 @@ def test_subgoal_progress_hand_computed():
     )
     start = np.array([[3.0, 4.0, 0.0], [6.0, 8.0, 0.0]])
     end = np.array([[0.6, 0.8, 0.0], [4.8, 6.4, 6.0]])
-    model._add_subgoal_progress(start, end)
-    closed, total = model._progress_sums["all"]
-    assert np.isclose(closed / total, 4.0 / 15.0)
-    closed, total = model._progress_sums["xy"]
-    assert np.isclose(closed / total, 6.0 / 15.0)
+    stats = model._subgoal_stats
+    stats.add_progress(start, end)
+    assert np.isclose(stats.progress_share("all"), 4.0 / 15.0)
+    assert np.isclose(stats.progress_share("xy"), 6.0 / 15.0)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -62,7 +62,7 @@ def test_predict_state_is_a_named_hierarchy_state():
     then every ``subgoal_freq``-th, and again after an episode start."""
     from test_hsac import point_model
 
-    from sb3_shiro.hsac.hsac import HierarchyState
+    from sb3_shiro.hsac.policies import HierarchyState
 
     model = point_model(subgoal_freq=3)
     obs = model.get_env().reset()

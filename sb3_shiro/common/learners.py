@@ -17,6 +17,7 @@ batches and random draws and finds the same losses, temperatures and parameters.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import math
 from collections.abc import Callable, Sequence
@@ -31,6 +32,7 @@ from sb3_shiro.common.networks import (
     DeterministicActor,
     EnsembleCritic,
     SquashedGaussianActor,
+    eval_mode,
     gaussian_log_likelihood,
     polyak_update_,
 )
@@ -340,6 +342,34 @@ class LevelLearner(nn.Module):
 
     def forward(self, obs: th.Tensor) -> th.Tensor:  # nn.Module protocol: the deterministic action
         return self.actor(obs)
+
+    # -- what the off-policy correction asks of a low level ----------------------------------
+    def actor_layers(self) -> tuple[nn.Linear | None, nn.Module]:
+        """The actor's first hidden layer where it is linear, and the hidden layers after it; ``(None, all hidden
+        layers)`` where it is not (CrossQ's BatchRenorm) or there is none. The correction splits a linear first
+        layer to score many subgoals at once."""
+        trunk = self.actor.trunk
+        if len(trunk) > 0 and isinstance(trunk[0], nn.Linear):
+            return trunk[0], trunk[1:]
+        return None, trunk
+
+    def scoring(self) -> contextlib.AbstractContextManager:
+        """The mode the actor is scored in: eval (a BatchRenorm layer applies its running statistics)."""
+        return eval_mode(self.actor)
+
+    def fitness_targets(self, actions: th.Tensor, fitness: str) -> th.Tensor:
+        """What ``fitness_from_features`` compares: the stored scaled actions (``"mean"``) or their pre-tanh
+        values (``"log_prob"``), computed once for all candidates."""
+        return pre_tanh_actions(actions) if fitness == "log_prob" else actions
+
+    def fitness_from_features(self, features: th.Tensor, targets: th.Tensor, fitness: str) -> th.Tensor:
+        """Per-row score of the stored actions ``targets`` given the actor's hidden features: minus the squared
+        error of the mean action (``"mean"``), or their log-likelihood (``"log_prob"``, SAC family only)."""
+        if fitness == "mean":
+            return -(targets - self.actor.action_from_features(features).float()).pow(2).sum(-1)
+        if self.family != "sac":
+            raise ValueError(f"fitness 'log_prob' needs a SAC-family learner; this one is {type(self).__name__}")
+        return self.log_likelihood_from_features(features, targets)
 
     # -- to be provided by the kinds ---------------------------------------------------------
     def act(self, obs: th.Tensor, deterministic: bool) -> th.Tensor:

@@ -57,7 +57,8 @@ def build_maze_xml(
     ant_xml_path: str = ANT_XML,
     goal_marker: bool = True,
 ) -> str:
-    """The MJCF of the ant in ``structure``, as a string (TF ``MazeEnv.__init__``).
+    """The MJCF of the ant in ``structure``, as a string (TF ``MazeEnv.__init__``; one function, as there, because
+    it is one XML document built top to bottom).
 
     - fixed block (code 1): box, half-size (S/2, S/2, h S/2), centre z = height_offset + h S/2;
     - chasm (code -1) anywhere -> elevated maze: height_offset = h S, a platform box under every

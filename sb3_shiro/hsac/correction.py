@@ -7,9 +7,10 @@ the stored subgoal, ``s_{t+c} - s_t`` and ``n_candidates - 2`` Gaussian draws ar
 segment with the multi-step transition ``g_{t+i} = g + s_t - s_{t+i}`` and scored over the segment's
 real steps (padding past ``seg_len`` is masked) in one batched pass over batch x candidates x c.
 
-``seg_obs`` rows are the hierarchy's stored states and ``subgoal_indices`` index into them. A state may hold
-more than the low level's observation (``[observation, achieved_goal]`` when the subgoal dims live in the
-achieved goal): ``low_obs_dim`` then says how many leading dims the low level reads (None: all of them).
+The correction reads a sample of stored segments (``SegmentSample``: the high-level buffer's samples are
+one), asks the policy's ``LowInputLayout`` how the low level reads a stored state (its observation part,
+its subgoal dims, zeroed dims) and asks the low-level learner for its actor's layers and per-row fitness
+(``LevelLearner.actor_layers``, ``fitness_from_features``); it knows neither the network nor the input order.
 
 Fitness:
 * ``"mean"``: ``-sum_i ||a_i - mu(s_i, g_i)||^2`` in the scaled action box, i.e. the squared error
@@ -24,14 +25,14 @@ mode (a CrossQ actor's BatchRenorm layers then apply their running statistics an
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 import torch as th
 from torch import nn
 from torch.nn import functional as F
 
-from sb3_shiro.common.learners import LevelLearner, pre_tanh_actions
-from sb3_shiro.common.networks import eval_mode
+from sb3_shiro.common.learners import LevelLearner
+from sb3_shiro.hsac.policies import LowInputLayout
 
 FITNESSES = ("mean", "log_prob")
 PRECISIONS = ("float32", "bfloat16")
@@ -40,6 +41,40 @@ RESCORE_MARGIN = 0.01
 #: (segment, candidate, step) rows scored per block on a CPU: ~1000 rows of 300-wide activations fit in
 #: L2, where float32 matmuls run 1.6x and bf16 ones 1.1x faster than on 10,000 rows at once
 CPU_CHUNK_ROWS = 1000
+
+
+class Segments(Protocol):
+    """Stored segments: high-level states ``seg_obs`` ``(B, c, d)``, scaled low-level actions ``seg_actions``
+    ``(B, c, A)`` and real lengths ``seg_len`` ``(B,)`` (rows past a length are padding)."""
+
+    seg_obs: th.Tensor
+    seg_actions: th.Tensor
+    seg_len: th.Tensor
+
+
+class SegmentSample(Segments, Protocol):
+    """``Segments`` with their stored subgoals ``(B, k)`` and the states that ended them ``next_obs`` ``(B, d)``."""
+
+    subgoals: th.Tensor
+    next_obs: th.Tensor
+
+
+class SegmentBatch(NamedTuple):
+    """A ``SegmentSample`` built from tensors (the high-level buffer's samples carry the same fields)."""
+
+    subgoals: th.Tensor
+    seg_obs: th.Tensor
+    seg_actions: th.Tensor
+    seg_len: th.Tensor
+    next_obs: th.Tensor
+
+
+class SegmentRows(NamedTuple):
+    """``Segments`` built from tensors (a subset of a sample's rows)."""
+
+    seg_obs: th.Tensor
+    seg_actions: th.Tensor
+    seg_len: th.Tensor
 
 
 class CorrectionResult(NamedTuple):
@@ -110,117 +145,81 @@ def segment_goals(candidates: th.Tensor, seg_sub: th.Tensor) -> th.Tensor:
     return candidates.unsqueeze(2) + drift.unsqueeze(1)
 
 
-def low_observations(seg_obs: th.Tensor, obs_mask: th.Tensor | None, low_obs_dim: int | None) -> th.Tensor:
-    """What the low level reads of the stored states: the first ``low_obs_dim`` dims, ``obs_mask`` applied."""
-    seen = seg_obs if low_obs_dim is None else seg_obs[..., :low_obs_dim]
-    return seen if obs_mask is None else seen * obs_mask
-
-
 def first_layer_parts(
-    first: nn.Linear,
-    candidates: th.Tensor,
-    seg_obs: th.Tensor,
-    subgoal_indices: th.Tensor,
-    obs_mask: th.Tensor | None = None,
-    low_obs_dim: int | None = None,
+    first: nn.Linear, layout: LowInputLayout, candidates: th.Tensor, seg_obs: th.Tensor
 ) -> tuple[th.Tensor, th.Tensor]:
     """The low-level actor's first layer on every (segment, candidate, step) input, in two parts.
 
     Its input is ``[s_i, g + s_0 - s_i]``, so ``W [s_i, g_i] + b = (W_s s_i + W_g (s_0 - s_i) + b) + W_g g``:
     a ``(B, c, H)`` part per step and a ``(B, K, H)`` part per candidate, which broadcast to the
     ``(B, K, c, H)`` pre-activations at the cost of one addition instead of a matmul per row.
-    ``obs_mask`` (the policy's ``low_obs_mask``) zeroes observation dims in ``s_i``, not in the goal drift.
+    The layout's zeroed dims are zeroed in ``s_i``, not in the goal drift.
     """
-    seen = low_observations(seg_obs, obs_mask, low_obs_dim)
-    obs_dim = seen.shape[-1]
-    w_obs, w_goal = first.weight[:, :obs_dim], first.weight[:, obs_dim:]
-    sub = seg_obs.index_select(-1, subgoal_indices)
-    per_step = F.linear(seen, w_obs, first.bias) + F.linear(sub[:, :1] - sub, w_goal)
+    w_obs, w_goal = layout.split_weight(first.weight)
+    sub = layout.subgoal_values(seg_obs)
+    per_step = F.linear(layout.observation(seg_obs), w_obs, first.bias) + F.linear(sub[:, :1] - sub, w_goal)
     return per_step, F.linear(candidates, w_goal)
 
 
 def step_scores(
-    low: LevelLearner,
-    candidates: th.Tensor,
-    seg_obs: th.Tensor,
-    seg_actions: th.Tensor,
-    seg_len: th.Tensor,
-    subgoal_indices: th.Tensor,
-    fitness: str,
-    obs_mask: th.Tensor | None = None,
-    low_obs_dim: int | None = None,
+    low: LevelLearner, layout: LowInputLayout, candidates: th.Tensor, segments: Segments, fitness: str
 ) -> th.Tensor:
     """Fitness ``(B, K, c)`` of every candidate at every step, zero past each segment's ``seg_len``.
 
     The actor's first layer, where it is a linear layer, is split (``first_layer_parts``) and the rest of
     the network runs over blocks of ``CPU_CHUNK_ROWS`` rows on a CPU (all rows at once elsewhere), so that a
     block's activations stay in cache; the float32 result equals scoring the concatenated inputs row by row.
-    The actor runs in eval mode.
+    The actor runs in the learner's scoring (eval) mode.
     """
-    with eval_mode(low.actor):
-        return _step_scores(low, candidates, seg_obs, seg_actions, seg_len, subgoal_indices, fitness, obs_mask, low_obs_dim)
+    with low.scoring():
+        return _step_scores(low, layout, candidates, segments, fitness)
 
 
-def _step_scores(low, candidates, seg_obs, seg_actions, seg_len, subgoal_indices, fitness, obs_mask, low_obs_dim) -> th.Tensor:
+def _step_scores(
+    low: LevelLearner, layout: LowInputLayout, candidates: th.Tensor, segments: Segments, fitness: str
+) -> th.Tensor:
+    seg_obs, seg_len = segments.seg_obs, segments.seg_len
     batch, n_cand, _ = candidates.shape
     c = seg_obs.shape[1]
-    actor = low.actor
-    trunk = actor.trunk
-    split = len(trunk) > 0 and isinstance(trunk[0], nn.Linear)
-    if split:
-        per_step_pre, per_cand_pre = first_layer_parts(trunk[0], candidates, seg_obs, subgoal_indices, obs_mask, low_obs_dim)
-        rest = trunk[1:]
+    first, rest = low.actor_layers()
+    if first is not None:
+        per_step_pre, per_cand_pre = first_layer_parts(first, layout, candidates, seg_obs)
     else:
         # the network reads the concatenated inputs: it has no hidden layer, or its first layer is not linear
         # (CrossQ's BatchRenorm: in eval mode a per-feature affine map, which broadcasts over the extra dims)
-        goals = segment_goals(candidates, seg_obs.index_select(-1, subgoal_indices))  # (B, K, c, k)
-        seen = low_observations(seg_obs, obs_mask, low_obs_dim)
+        goals = segment_goals(candidates, layout.subgoal_values(seg_obs))  # (B, K, c, k)
+        seen = layout.observation(seg_obs)
         inputs = th.cat([seen.unsqueeze(1).expand(-1, n_cand, -1, -1), goals], dim=-1)
-    targets = pre_tanh_actions(seg_actions) if fitness == "log_prob" else seg_actions  # (B, c, A)
+    targets = low.fitness_targets(segments.seg_actions, fitness)  # (B, c, A)
     step = batch if seg_obs.device.type != "cpu" else max(1, CPU_CHUNK_ROWS // (n_cand * c))
     blocks = []
     for s in range(0, batch, step):
         e = min(s + step, batch)
-        if split:
+        if first is not None:
             features = rest(per_cand_pre[s:e].unsqueeze(2) + per_step_pre[s:e].unsqueeze(1))
         else:
-            features = trunk(inputs[s:e])
-        target = targets[s:e].unsqueeze(1)  # broadcast over candidates
-        if fitness == "mean":
-            blocks.append(-(target - actor.action_from_features(features).float()).pow(2).sum(-1))
-        else:
-            blocks.append(low.log_likelihood_from_features(features, target))
+            features = rest(inputs[s:e])
+        # targets broadcast over candidates
+        blocks.append(low.fitness_from_features(features, targets[s:e].unsqueeze(1), fitness))
     scores = th.cat(blocks)
     mask = th.arange(c, device=seg_len.device).unsqueeze(0) < seg_len.unsqueeze(1)  # (B, c)
     return scores * mask.unsqueeze(1).to(scores.dtype)
 
 
 def score_candidates(
-    low: LevelLearner,
-    candidates: th.Tensor,
-    seg_obs: th.Tensor,
-    seg_actions: th.Tensor,
-    seg_len: th.Tensor,
-    subgoal_indices: th.Tensor,
-    fitness: str,
-    obs_mask: th.Tensor | None = None,
-    low_obs_dim: int | None = None,
+    low: LevelLearner, layout: LowInputLayout, candidates: th.Tensor, segments: Segments, fitness: str
 ) -> th.Tensor:
     """Fitness ``(B, K)`` of every candidate, summed over each segment's real steps."""
-    return step_scores(low, candidates, seg_obs, seg_actions, seg_len, subgoal_indices, fitness, obs_mask, low_obs_dim).sum(-1)
+    return step_scores(low, layout, candidates, segments, fitness).sum(-1)
 
 
 def fast_scores(
     low: LevelLearner,
+    layout: LowInputLayout,
     candidates: th.Tensor,
-    seg_obs: th.Tensor,
-    seg_actions: th.Tensor,
-    seg_len: th.Tensor,
-    subgoal_indices: th.Tensor,
+    segments: Segments,
     fitness: str,
     margin: float = RESCORE_MARGIN,
-    obs_mask: th.Tensor | None = None,
-    low_obs_dim: int | None = None,
 ) -> tuple[th.Tensor, th.Tensor]:
     """Winner per segment from bfloat16 scores, re-checked in float32 where bf16 cannot tell.
 
@@ -229,10 +228,8 @@ def fast_scores(
     other, the top two are re-scored in float32 and the better one wins. Returns the winning index
     ``(B,)`` and the mask of re-scored segments.
     """
-    with th.autocast(device_type=seg_obs.device.type, dtype=th.bfloat16):
-        approx = score_candidates(
-            low, candidates, seg_obs, seg_actions, seg_len, subgoal_indices, fitness, obs_mask, low_obs_dim
-        )
+    with th.autocast(device_type=segments.seg_obs.device.type, dtype=th.bfloat16):
+        approx = score_candidates(low, layout, candidates, segments, fitness)
     top2 = approx.topk(2, dim=1)
     best = top2.indices[:, 0].clone()
     gap = top2.values[:, 0] - top2.values[:, 1]
@@ -242,9 +239,8 @@ def fast_scores(
         pair = top2.indices[rows]  # (n, 2)
         k = candidates.shape[-1]
         pair_cands = candidates[rows].gather(1, pair.unsqueeze(-1).expand(-1, -1, k))
-        exact = score_candidates(
-            low, pair_cands, seg_obs[rows], seg_actions[rows], seg_len[rows], subgoal_indices, fitness, obs_mask, low_obs_dim
-        )
+        some = SegmentRows(segments.seg_obs[rows], segments.seg_actions[rows], segments.seg_len[rows])
+        exact = score_candidates(low, layout, pair_cands, some, fitness)
         best[rows] = pair.gather(1, exact.argmax(1, keepdim=True)).squeeze(1)
     return best, close
 
@@ -252,38 +248,27 @@ def fast_scores(
 @th.no_grad()
 def relabel_subgoals(
     low: LevelLearner,
-    subgoals: th.Tensor,
-    seg_obs: th.Tensor,
-    seg_actions: th.Tensor,
-    seg_len: th.Tensor,
-    next_obs: th.Tensor,
-    subgoal_indices: th.Tensor,
-    subgoal_low: th.Tensor,
-    subgoal_high: th.Tensor,
+    layout: LowInputLayout,
+    sample: SegmentSample,
+    bounds: tuple[th.Tensor, th.Tensor],
     n_candidates: int = 10,
     fitness: str = "mean",
     precision: str = "float32",
-    obs_mask: th.Tensor | None = None,
-    low_obs_dim: int | None = None,
 ) -> CorrectionResult:
-    """Pick, per segment, the candidate subgoal that best explains the stored low-level actions.
+    """Pick, per segment of ``sample``, the candidate subgoal that best explains the stored low-level actions.
 
-    ``next_obs`` is the observation that ended the segment (``s_{t+c}``, or the last one of a short
-    segment); ``seg_obs[:, 0]`` is ``s_t``. ``precision="bfloat16"`` scores with ``fast_scores``
-    (bf16 with a float32 re-check of near-ties), ``"float32"`` scores every row in float32, ``"auto"``
-    as ``resolve_precision`` decides. ``obs_mask`` is the policy's ``low_obs_mask`` (None: none);
-    ``low_obs_dim``: the low level reads that many leading dims of each stored state (None: all).
+    ``layout`` is the policy's ``low_layout`` and ``bounds`` its subgoal box ``(low, high)``. ``sample.next_obs``
+    is the state that ended each segment (``s_{t+c}``, or the last one of a short segment);
+    ``seg_obs[:, 0]`` is ``s_t``. ``precision="bfloat16"`` scores with ``fast_scores`` (bf16 with a float32
+    re-check of near-ties), ``"float32"`` scores every row in float32, ``"auto"`` as ``resolve_precision``
+    decides.
     """
-    precision = resolve_precision(precision, seg_obs.device)
-    start = seg_obs[:, 0].index_select(-1, subgoal_indices)
-    end = next_obs.index_select(-1, subgoal_indices)
-    cands = candidate_subgoals(subgoals, start, end, subgoal_low, subgoal_high, n_candidates)
+    precision = resolve_precision(precision, sample.seg_obs.device)
+    start = layout.subgoal_values(sample.seg_obs[:, 0])
+    end = layout.subgoal_values(sample.next_obs)
+    cands = candidate_subgoals(sample.subgoals, start, end, *bounds, n_candidates)
     if precision == "bfloat16":
-        best, _ = fast_scores(
-            low, cands, seg_obs, seg_actions, seg_len, subgoal_indices, fitness, obs_mask=obs_mask, low_obs_dim=low_obs_dim
-        )
+        best, _ = fast_scores(low, layout, cands, sample, fitness)
     else:
-        best = score_candidates(
-            low, cands, seg_obs, seg_actions, seg_len, subgoal_indices, fitness, obs_mask, low_obs_dim
-        ).argmax(dim=1)
+        best = score_candidates(low, layout, cands, sample, fitness).argmax(dim=1)
     return CorrectionResult(cands[th.arange(cands.shape[0], device=cands.device), best], best)

@@ -15,13 +15,12 @@ updates the low level every call and the high level (with the off-policy correct
 
 from __future__ import annotations
 
-import inspect
 import io
 import math
 import pathlib
 import warnings
 from collections import defaultdict
-from typing import Any, ClassVar, NamedTuple, TypeVar
+from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
@@ -34,85 +33,18 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import FloatSchedule
 from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
 
+from sb3_shiro.common.denormals import flush_denormal_enabled
 from sb3_shiro.common.env_checks import ObservationShapeCheck, check_vec_observation
-from sb3_shiro.common.learners import (
-    DEFAULT_KL_MULTIPLIER_LR,
-    LEARNER_KINDS,
-    LevelBatch,
-    check_kl_options,
-    learner_class,
-    learner_family,
-)
+from sb3_shiro.common.learners import DEFAULT_KL_MULTIPLIER_LR, LevelBatch, check_kl_options, learner_class, learner_family
 from sb3_shiro.hsac.buffers import HighLevelBuffer, LowLevelBuffer, check_env_step, check_intrinsic_reward
 from sb3_shiro.hsac.correction import relabel_subgoals, resolve_fitness, resolve_precision
-from sb3_shiro.hsac.policies import SUBGOAL_KEYS, GoalMlpPolicy, HighLevelPolicy, LowLevelPolicy, as_rows
-from sb3_shiro.hsac.segments import SegmentTracker
+from sb3_shiro.hsac.levels import DEFAULT_VARIANT, HIERARCHY_CRITIC_KINDS, VARIANTS, resolve_levels
+from sb3_shiro.hsac.model_file import check_model_file
+from sb3_shiro.hsac.policies import GoalMlpPolicy, HierarchyState, HighLevelPolicy, LowLevelPolicy
+from sb3_shiro.hsac.segments import SegmentTracker, SubgoalStats
+from sb3_shiro.hsac.subgoal_space import SUBGOAL_KEYS, SubgoalDimensionWatch, resolve_subgoal_space
 
 SelfHierarchicalSAC = TypeVar("SelfHierarchicalSAC", bound="HierarchicalSAC")
-
-#: The paper's variants: learner kind per level and the temperatures of the SAC levels.
-VARIANTS: dict[str, dict[str, Any]] = {
-    "hiro": dict(high_learner="td3", low_learner="td3"),
-    "shiro-hl": dict(high_learner="sac", high_ent_coef=1.0, low_learner="td3"),
-    "shiro-hl-learned": dict(high_learner="sac", high_ent_coef="auto_1.0", low_learner="td3"),
-    "shiro-ll": dict(high_learner="td3", low_learner="sac", low_ent_coef=0.1),
-    "shiro-ll-learned": dict(high_learner="td3", low_learner="sac", low_ent_coef="auto_0.1"),
-    "shiro-bl": dict(high_learner="sac", high_ent_coef=1.0, low_learner="sac", low_ent_coef=0.1),
-    "shiro-bl-learned": dict(high_learner="sac", high_ent_coef="auto_1.0", low_learner="sac", low_ent_coef="auto_0.1"),
-}
-DEFAULT_VARIANT = "shiro-hl-learned"
-#: per-level options of the SAC family (SAC, CrossQ, TQC: a temperature) and of TD3 (exploration noise)
-_SAC_ONLY = ("ent_coef", "target_entropy")
-_TD3_ONLY = ("noise_std",)
-_TD3_DEFAULTS = dict(noise_std=1.0)
-_SAC_DEFAULTS = dict(ent_coef="auto", target_entropy="auto")
-_KIND_NAMES = {"sac": "SAC", "td3": "TD3", "crossq": "CrossQ", "tqc": "TQC"}
-#: the kinds whose critic loss (and, for TD3, policy delay) come from ``critic_loss`` / ``policy_delay``; CrossQ
-#: and TQC keep sb3-contrib's (``{level}_learner_kwargs`` changes them)
-_HIERARCHY_CRITIC_KINDS = ("sac", "td3")
-#: learner arguments that HierarchicalSAC sets from its own keywords (not through ``{level}_learner_kwargs``)
-_HIERARCHY_SET = (
-    "obs_dim",
-    "action_dim",
-    "net_arch",
-    "actor_net_arch",
-    "gamma",
-    "tau",
-    "actor_lr",
-    "critic_lr",
-    "activation_fn",
-    "ent_coef",
-    "target_entropy",
-    "ent_coef_lr",
-    "half_range",
-    "noise_std",
-    "target_noise",
-    "target_noise_clip",
-    "kl_coef",
-    "kl_target",
-    "kl_multiplier_lr",
-)
-
-#: the per-level keywords of ``HierarchicalSAC`` that override its variant preset (``resolve_levels``)
-LEVEL_KEYWORDS = tuple(
-    f"{level}_{name}"
-    for level in ("high", "low")
-    for name in ("learner", "learner_kwargs", "ent_coef", "target_entropy", "noise_std")
-)
-
-
-class HierarchyState(NamedTuple):
-    """``predict``'s state per env: the subgoal pursued, the steps taken since the env's last subgoal
-    decision began counting (a new subgoal is chosen where ``steps % subgoal_freq == 0``), and the subgoal
-    dims' values at the previous step (for the subgoal transition ``h``)."""
-
-    subgoal: np.ndarray
-    steps: np.ndarray
-    previous: np.ndarray
-
-    def decided(self, subgoal_freq: int) -> np.ndarray:
-        """Envs whose last ``predict`` call chose a new subgoal."""
-        return (self.steps - 1) % subgoal_freq == 0
 
 
 class HierarchicalSAC(OffPolicyAlgorithm):
@@ -193,6 +125,9 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         thread that calls ``learn``, which runs every op with one torch thread
     :param policy_kwargs: ``net_arch``, ``high_net_arch``, ``low_net_arch`` (each a list, or SB3's
         ``dict(pi=[...], qf=[...])``), ``activation_fn``, ``n_critics``
+
+    The constructor is long in its signature only (SB3's keywords and the hierarchy's, one a line); its body
+    stores them and leaves checks and set-up to the methods below, as SB3's ``SAC`` does.
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"GoalMlp": GoalMlpPolicy, "MultiInputPolicy": GoalMlpPolicy}
@@ -279,10 +214,6 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             support_multi_env=True,
             supported_action_spaces=(spaces.Box,),
         )
-        if variant not in VARIANTS:
-            raise ValueError(f"variant {variant!r} unknown; choose one of {sorted(VARIANTS)}")
-        if subgoal_key not in SUBGOAL_KEYS:
-            raise ValueError(f"subgoal_key {subgoal_key!r} unknown; choose one of {SUBGOAL_KEYS}")
         self.variant = variant
         self.subgoal_key = subgoal_key
         self.actor_learning_rate = actor_learning_rate
@@ -303,11 +234,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self.low_kl_coef, self.low_kl_target = float(low_kl_coef), None if low_kl_target is None else float(low_kl_target)
         self.low_kl_multiplier_lr = float(low_kl_multiplier_lr)
         self.flush_denormal = bool(flush_denormal)
-        for name in ("subgoal_freq", "high_train_freq", "high_gradient_steps", "n_candidates", "batch_size"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.n_candidates < 2:
-            raise ValueError(f"n_candidates must be >= 2 (the stored subgoal and s_(t+c) - s_t), got {self.n_candidates}")
+        self._check_options()
         self.set_kl_measurement(kl_interval, kl_probe_size)
         self.level_options = resolve_levels(
             variant,
@@ -327,18 +254,33 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self._refuse_vec_normalize()
         if _init_setup_model:  # ``load`` restores the subgoal space from the saved data instead
             self._check_observation_space(self.observation_space, subgoal_key)
-            if self.low_zero_xy and subgoal_key == "achieved_goal":
-                raise ValueError(
-                    "low_zero_xy hides the subgoal's x, y in the low level's observation; with "
-                    "subgoal_key='achieved_goal' they are not part of that observation (it sees no x, y already)"
-                )
-            self.subgoal_indices, self.subgoal_low, self.subgoal_high = self._resolve_subgoal_space(
-                subgoal_indices, subgoal_limits
-            )
+            self._resolve_subgoal_space(subgoal_indices, subgoal_limits)
             self._setup_model()
 
     # ------------------------------------------------------------------------------------------
     # configuration
+    def _check_options(self) -> None:
+        """Refuse option values that cannot work, naming the option."""
+        if self.subgoal_key not in SUBGOAL_KEYS:
+            raise ValueError(f"subgoal_key {self.subgoal_key!r} unknown; choose one of {SUBGOAL_KEYS}")
+        for name in ("subgoal_freq", "high_train_freq", "high_gradient_steps", "n_candidates", "batch_size"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.n_candidates < 2:
+            raise ValueError(f"n_candidates must be >= 2 (the stored subgoal and s_(t+c) - s_t), got {self.n_candidates}")
+        if self.low_zero_xy and self.subgoal_key == "achieved_goal":
+            raise ValueError(
+                "low_zero_xy hides the subgoal's x, y in the low level's observation; with "
+                "subgoal_key='achieved_goal' they are not part of that observation (it sees no x, y already)"
+            )
+
+    def _resolve_subgoal_space(self, indices: list[int] | None, limits: list[float] | None) -> None:
+        """Set ``subgoal_indices``, ``subgoal_low`` and ``subgoal_high`` from the keywords or the env's declaration."""
+        key = self.subgoal_key
+        declared, box = self._env_subgoal_declaration() if key == "observation" else (None, None)
+        self.subgoal_indices, self.subgoal_low, self.subgoal_high = resolve_subgoal_space(
+            key, self.observation_space[key].shape[0], indices, limits, declared, box
+        )
     def _refuse_vec_normalize(self, env: GymEnv | None = None) -> None:
         """VecNormalize is refused (on ``env``, or on the model's own env)."""
         found = self._vec_normalize_env if env is None else (unwrap_vec_normalize(env) if isinstance(env, VecEnv) else None)
@@ -372,62 +314,6 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 found.append(None)
         return (None if found[0] is None else [int(i) for i in found[0]]), found[1]
 
-    def _resolve_subgoal_space(
-        self, indices: list[int] | None, limits: list[float] | None
-    ) -> tuple[list[int], list[float], list[float]]:
-        """Subgoal dimensions (of ``observation[subgoal_key]``) and box: from the keywords, else declared by the env
-        (its declaration is about ``observation``), else all dims of the key; errors say where each came from."""
-        key = self.subgoal_key
-        key_dim = self.observation_space[key].shape[0]
-        declared, box = self._env_subgoal_declaration() if key == "observation" else (None, None)
-        if indices is not None:
-            indices, index_source = integer_indices(indices), "subgoal_indices"
-        elif declared is not None:
-            indices, index_source = declared, "the env's subgoal_indices"
-        else:
-            indices, index_source = list(range(key_dim)), f"all dims of {key!r}"
-        if not indices:
-            raise ValueError("subgoal_indices is empty")
-        bad = [i for i in indices if not 0 <= i < key_dim]
-        if bad:
-            raise ValueError(f"subgoal_indices {bad} out of range for observation[{key!r}] of {key_dim} dims")
-        if len(set(indices)) != len(indices):
-            raise ValueError(f"subgoal_indices has duplicates: {indices}")
-        if limits is not None:
-            high, source = np.asarray(limits, dtype=np.float64).reshape(-1), "subgoal_limits"
-            low = -high
-        elif box is not None and declared is not None and set(indices) <= set(declared):
-            rows = [declared.index(i) for i in indices]  # the declared box's entries of these dims
-            low = np.asarray(box.low, np.float64).reshape(-1)[rows]
-            high = np.asarray(box.high, np.float64).reshape(-1)[rows]
-            source = "the env's subgoal_space"
-        elif box is not None and declared is not None:
-            raise ValueError(
-                f"subgoal_limits is missing: the env's subgoal_space covers observation dims {declared}, not "
-                f"{sorted(set(indices) - set(declared))} of subgoal_indices {indices}; pass subgoal_limits=[...] "
-                "(the half-range of each subgoal dimension)"
-            )
-        else:
-            where = (
-                "the env declares no subgoal space (no subgoal_indices / subgoal_space)"
-                if key == "observation"
-                else "an env's own subgoal_space declares 'observation' dims, not 'achieved_goal' ones"
-            )
-            raise ValueError(
-                f"subgoal_limits is missing for subgoal_indices {indices} ({index_source}): {where}; pass "
-                "subgoal_limits=[...] (the symmetric half-range of each subgoal dimension)"
-            )
-        if len(high) != len(indices):
-            raise ValueError(
-                f"subgoal limits from {source} have {len(high)} entries but subgoal_indices has {len(indices)} "
-                f"({index_source}: {indices})"
-            )
-        if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(high > low)):
-            raise ValueError(
-                f"subgoal limits from {source} must be finite with high > low, got low={low.tolist()} high={high.tolist()}"
-            )
-        return indices, low.tolist(), high.tolist()
-
     def _level_spec(self, level: str) -> dict[str, Any]:
         """The level's learner arguments: the hierarchy's shared settings, the level's options, its learner kwargs."""
         opts = dict(self.level_options[level])
@@ -438,7 +324,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         )
         if learner_class(kind).has_target_critic:
             spec["tau"] = self.tau
-        if kind in _HIERARCHY_CRITIC_KINDS:
+        if kind in HIERARCHY_CRITIC_KINDS:
             spec["critic_loss"] = self.critic_loss
         if learner_family(kind) == "sac":
             spec.update(opts, ent_coef_lr=self.ent_coef_learning_rate)
@@ -486,6 +372,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             subgoal_high=self.subgoal_high,
             low_zero_dims=self._low_zero_dims(),
             subgoal_key=self._subgoal_key,
+            subgoal_freq=self.subgoal_freq,
             **self.policy_kwargs,
         ).to(self.device)
         self._correction_fitness = resolve_fitness(self.correction_fitness, self.policy.low)
@@ -500,10 +387,6 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 self.high_buffer_size, self.policy.state_dim, goal_dim, k, act_dim, self.subgoal_freq, self.device
             )
         self._convert_train_freq()
-        self._sub_idx_np = np.asarray(self.subgoal_indices)
-        self._low_zero_np = np.asarray(self._low_zero_dims(), dtype=np.int64)
-        self._sub_low_np = np.asarray(self.subgoal_low, dtype=np.float32)
-        self._sub_high_np = np.asarray(self.subgoal_high, dtype=np.float32)
         self._reset_rollout_state()
         self._kl_probe: th.Tensor | None = None
         # counters survive ``load`` (restored into __dict__ before this runs)
@@ -511,22 +394,17 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self.last_low_kl: float | None = getattr(self, "last_low_kl", None)
         self.n_kl_measurements = getattr(self, "n_kl_measurements", 0)
         self.last_train_stats: dict[str, float] = {}
-        self._subgoal_dist_sum, self._subgoal_dist_n = 0.0, 0
-        self._progress_sums = {"all": np.zeros(2), "xy": np.zeros(2)}  # (closed distance, start distance)
+        self._subgoal_stats = SubgoalStats()
         watch = self._subgoal_key == "observation" and self.num_timesteps < self.learning_starts
-        self._subgoal_watch = SubgoalDimensionWatch(self._sub_idx_np, self._sub_high_np - self._sub_low_np) if watch else None
+        box = self.policy.subgoal_box
+        self._subgoal_watch = SubgoalDimensionWatch(box.indices, box.high - box.low) if watch else None
 
     def _reset_rollout_state(self) -> None:
         """Per-env hierarchical state: current subgoal and the open high-level segment."""
-        n = self.n_envs
-        obs_dim = self.observation_space["observation"].shape[0]
-        goal_dim = self.observation_space["desired_goal"].shape[0]
-        k, act_dim, c = len(self.subgoal_indices), self.action_space.shape[0], self.subgoal_freq
-        state_dim = obs_dim + (self.observation_space["achieved_goal"].shape[0] if self._subgoal_key == "achieved_goal" else 0)
-        self._segments = SegmentTracker(n, state_dim, goal_dim, k, act_dim, c)
-        self._last_low_input = np.zeros((n, obs_dim + k), dtype=np.float32)
-        self._last_state = np.zeros((n, state_dim), dtype=np.float32)  # the last step's high-level state
-        self._last_sub = np.zeros((n, k), dtype=np.float32)  # and its subgoal-dim values
+        goal_dim, k = self.observation_space["desired_goal"].shape[0], self.policy.subgoal_box.dim
+        self._segments = SegmentTracker(
+            self.n_envs, self.policy.state_dim, goal_dim, k, self.action_space.shape[0], self.subgoal_freq
+        )
 
     def _setup_learn(
         self,
@@ -555,7 +433,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         """New subgoals where a period starts, then the low level's action (random during warm-up)."""
         obs = np.asarray(self._last_obs["observation"], dtype=np.float32)
         goal = np.asarray(self._last_obs["desired_goal"], dtype=np.float32)
-        state, sub = self._np_state(self._last_obs, obs), self._np_subgoal_values(self._last_obs, obs)
+        state = self._np_state(self._last_obs, obs)
+        sub = self.policy.subgoal_box.values(self._last_obs).astype(np.float32, copy=False)
         warm_up = self.num_timesteps < learning_starts
         if self._subgoal_watch is not None:
             self._watch_subgoal_dims(warm_up, sub)
@@ -569,32 +448,26 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                     o, g = self.policy.obs_to_arrays({"observation": state[decide], "desired_goal": goal[decide]})
                     new = self.policy.choose_subgoal(o, g, deterministic=False).cpu().numpy()
             segments.start(decide, new, goal[decide])
-        low_input = self._np_low_input(obs, segments.subgoal)
+        low_input = self.policy.low_input_rows(obs, segments.subgoal)
         if warm_up:
             scaled = np.random.uniform(-1.0, 1.0, size=(n_envs, self.action_space.shape[0])).astype(np.float32)
         else:
             with th.no_grad():
                 x = th.as_tensor(low_input, device=self.device)
                 scaled = self.policy.low.act(x, deterministic=False).cpu().numpy()
-        self._last_low_input, self._last_state, self._last_sub = low_input, state, sub
+        segments.last_low_input, segments.last_state, segments.last_values = low_input, state, sub
         return self.policy.unscale_actions(scaled), scaled
 
     def _np_state(self, observation: dict[str, np.ndarray], obs: np.ndarray) -> np.ndarray:
         """The high level's state rows (float32) of a dict observation whose ``observation`` rows are ``obs``."""
         return self.policy.state_rows(obs, observation.get("achieved_goal"))
 
-    def _np_subgoal_values(self, observation: dict[str, np.ndarray], obs: np.ndarray) -> np.ndarray:
-        """The subgoal dims' values (float32 rows) of a dict observation whose ``observation`` rows are ``obs``."""
-        if self._subgoal_key == "observation":
-            return obs[:, self._sub_idx_np]
-        return np.asarray(observation[self._subgoal_key], dtype=np.float32)[:, self._sub_idx_np]
-
     def subgoal_values(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """Current values of the subgoal dims (``observation[subgoal_key][..., subgoal_indices]``): a subgoal
         ``g`` from ``high_policy`` or ``predict``'s state targets ``subgoal_values(obs) + g``."""
         if not isinstance(observation, dict) or self._subgoal_key not in observation:
             raise ValueError(f"subgoal_values needs a dict observation with a {self._subgoal_key!r} key")
-        return np.asarray(observation[self._subgoal_key])[..., self._sub_idx_np]
+        return self.policy.subgoal_box.values(observation)
 
     def _watch_subgoal_dims(self, warm_up: bool, sub: np.ndarray) -> None:
         """Feed the warm-up's subgoal values to the dimension check; at its end, warn (once) about dims that
@@ -607,16 +480,9 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         if message:
             warnings.warn(message, UserWarning, stacklevel=2)
 
-    def _np_low_input(self, obs: np.ndarray, subgoal: np.ndarray) -> np.ndarray:
-        """``GoalMlpPolicy.low_input`` on numpy rows: ``[observation, subgoal]``, ``low_zero_xy`` applied."""
-        if self._low_zero_np.size:
-            obs = obs.copy()
-            obs[:, self._low_zero_np] = 0.0
-        return np.concatenate([obs, subgoal], axis=1)
-
     def np_random_subgoals(self, n: int) -> np.ndarray:
         """Uniform random subgoals in the subgoal box (warm-up exploration)."""
-        return np.random.uniform(self._sub_low_np, self._sub_high_np, size=(n, len(self._sub_low_np))).astype(np.float32)
+        return self.policy.subgoal_box.sample(n)
 
     @staticmethod
     def _wrap_env(env: GymEnv, verbose: int = 0, monitor_wrapper: bool = True) -> VecEnv:
@@ -646,30 +512,28 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             next_obs[i] = terminal["observation"]
             next_goal[i] = terminal["desired_goal"]
             terminated[i] = 0.0 if infos[i].get("TimeLimit.truncated", False) else 1.0
-        if self._subgoal_key == "observation":
-            next_sub = next_obs[:, self._sub_idx_np]
-        else:
-            next_key = np.array(new_obs[self._subgoal_key], dtype=np.float32)
+        next_rows = {"observation": next_obs}
+        if self._subgoal_key != "observation":
+            next_rows[self._subgoal_key] = next_key = np.array(new_obs[self._subgoal_key], dtype=np.float32)
             for i in np.flatnonzero(dones):
                 next_key[i] = infos[i]["terminal_observation"][self._subgoal_key]
-            next_sub = next_key[:, self._sub_idx_np]
+        next_sub = self.policy.subgoal_box.values(next_rows)
         segments = self._segments
-        next_subgoal = self._last_sub + segments.subgoal - next_sub
+        next_subgoal = segments.last_values + segments.subgoal - next_sub
         dist = np.linalg.norm(next_subgoal, axis=1)
         check_intrinsic_reward(dist, next_obs, self.num_timesteps)
-        self._subgoal_dist_sum += float(dist.sum())
-        self._subgoal_dist_n += len(dist)
+        self._subgoal_stats.add_distances(dist)
         replay_buffer.add(
-            self._last_low_input,
+            segments.last_low_input,
             buffer_action,
             -self.low_reward_scale * dist,
-            self._np_low_input(next_obs, next_subgoal),
+            self.policy.low_input_rows(next_obs, next_subgoal),
             terminated,
         )
 
-        close = segments.record(self._last_state, buffer_action, reward, dones)
+        close = segments.record(segments.last_state, buffer_action, reward, dones)
         if close.any():
-            self._add_subgoal_progress(segments.start_subgoal[close], next_subgoal[close])
+            self._subgoal_stats.add_progress(segments.start_subgoal[close], next_subgoal[close])
             next_state = next_obs if self._subgoal_key == "observation" else np.concatenate([next_obs, next_key], axis=1)
             segments.close(
                 close, next_state[close], next_goal[close], terminated[close], self.high_replay_buffer, self.high_reward_scale
@@ -677,33 +541,6 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         segments.subgoal = next_subgoal.astype(np.float32)
         self._last_obs = new_obs
         self._last_original_obs = new_obs
-
-    def _add_subgoal_progress(self, start: np.ndarray, end: np.ndarray) -> None:
-        """Accumulate how much of each ending period's start distance to its subgoal the low level closed:
-        ``start`` is the subgoal chosen at the period's start (its distance from there), ``end`` what is
-        left of it at the period's end (s_0 + g - s_c), on all subgoal dims and on x, y (the first two)."""
-        for key, dims in (("all", slice(None)), ("xy", slice(0, 2))):
-            if key == "xy" and start.shape[1] < 2:
-                continue
-            d0 = np.linalg.norm(start[:, dims], axis=1)
-            d1 = np.linalg.norm(end[:, dims], axis=1)
-            self._progress_sums[key] += np.array([float((d0 - d1).sum()), float(d0.sum())])
-
-    def set_kl_measurement(self, interval: int | None = None, probe_size: int | None = None) -> None:
-        """Change how the low-level KL is measured (``kl_interval``, ``kl_probe_size``; None keeps a setting).
-        A probe batch of another size is dropped and drawn afresh at the next measurement; one of the
-        asked size (e.g. restored by a resume) is kept."""
-        if interval is not None:
-            if interval < 0:
-                raise ValueError(f"kl_interval must be >= 0, got {interval}")
-            self.kl_interval = int(interval)
-        if probe_size is not None:
-            if probe_size < 1:
-                raise ValueError(f"kl_probe_size must be >= 1, got {probe_size}")
-            self.kl_probe_size = int(probe_size)
-            probe = getattr(self, "_kl_probe", None)  # none yet while the model is being built
-            if probe is not None and len(probe) != self.kl_probe_size:
-                self._kl_probe = None
 
     def restart_episodes(self, env_seed: int) -> None:
         """Store the open segments as truncated ones, reseed and reset the training env, and start every env's
@@ -743,6 +580,22 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self.logger.record("train/learning_rate", critic_lr)
         self.logger.record("train/actor_learning_rate", actor_lr)
 
+    def set_kl_measurement(self, interval: int | None = None, probe_size: int | None = None) -> None:
+        """Change how the low-level KL is measured (``kl_interval``, ``kl_probe_size``; None keeps a setting).
+        A probe batch of another size is dropped and drawn afresh at the next measurement; one of the
+        asked size (e.g. restored by a resume) is kept."""
+        if interval is not None:
+            if interval < 0:
+                raise ValueError(f"kl_interval must be >= 0, got {interval}")
+            self.kl_interval = int(interval)
+        if probe_size is not None:
+            if probe_size < 1:
+                raise ValueError(f"kl_probe_size must be >= 1, got {probe_size}")
+            self.kl_probe_size = int(probe_size)
+            probe = getattr(self, "_kl_probe", None)  # none yet while the model is being built
+            if probe is not None and len(probe) != self.kl_probe_size:
+                self._kl_probe = None
+
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         self.policy.set_training_mode(True)
         self._update_learning_rates()
@@ -779,19 +632,12 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             policy = self.policy
             res = relabel_subgoals(
                 policy.low,
-                s.subgoals,
-                s.seg_obs,
-                s.seg_actions,
-                s.seg_len,
-                s.next_obs,
-                policy.state_subgoal_indices,
-                policy.subgoal_low,
-                policy.subgoal_high,
+                policy.low_layout,
+                s,
+                policy.subgoal_bounds,
                 self.n_candidates,
                 self._correction_fitness,
                 self._correction_precision,
-                policy.low_obs_mask,
-                low_obs_dim=policy.obs_dim if policy.extra_dim else None,
             )
             subgoals = res.subgoals
             stats["corr_orig_frac"].append((res.best_index == 0).float().mean())
@@ -824,14 +670,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
 
     def dump_logs(self) -> None:
-        if self._subgoal_dist_n:
-            self.logger.record("rollout/subgoal_dist", self._subgoal_dist_sum / self._subgoal_dist_n)
-            self._subgoal_dist_sum, self._subgoal_dist_n = 0.0, 0
-        for key, name in (("all", "rollout/subgoal_progress"), ("xy", "rollout/subgoal_progress_xy")):
-            closed, start = self._progress_sums[key]
-            if start > 0:
-                self.logger.record(name, closed / start)
-            self._progress_sums[key][:] = 0.0
+        self._subgoal_stats.record(self.logger)
         super().dump_logs()
 
     def learn(
@@ -862,56 +701,6 @@ class HierarchicalSAC(OffPolicyAlgorithm):
 
     # ------------------------------------------------------------------------------------------
     # evaluation
-    def predict(
-        self,
-        observation: dict[str, np.ndarray],
-        state: HierarchyState | None = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = False,
-    ) -> tuple[np.ndarray, HierarchyState]:
-        """Env action(s) for ``observation``, carrying the subgoal state between calls.
-
-        ``state`` is the ``HierarchyState`` (a tuple: subgoal, steps, previous subgoal dims) per env returned
-        by the previous call (``None`` at the start); where ``episode_start`` is true a new subgoal is
-        chosen. SB3's ``evaluate_policy`` and ``EvalCallback`` feed both back automatically.
-        """
-        keys = dict.fromkeys(("observation", "desired_goal", self._subgoal_key))
-        if not isinstance(observation, dict) or any(key not in observation for key in keys):
-            raise ValueError(f"predict needs a dict observation with the keys {list(keys)}")
-        space = self.observation_space
-        obs, vectorized = as_rows("observation['observation']", observation["observation"], space["observation"].shape[0])
-        goal, _ = as_rows("observation['desired_goal']", observation["desired_goal"], space["desired_goal"].shape[0])
-        rows = {"observation": obs}
-        if self._subgoal_key != "observation":
-            rows[self._subgoal_key], _ = as_rows(
-                f"observation[{self._subgoal_key!r}]", observation[self._subgoal_key], space[self._subgoal_key].shape[0]
-            )
-        n, k = obs.shape[0], len(self.subgoal_indices)
-        if any(len(r) != n for r in (goal, *rows.values())):
-            raise ValueError(
-                f"the observation's entries have different numbers of rows: {[len(r) for r in (goal, *rows.values())]}"
-            )
-        if state is None:
-            subgoal, count, prev = np.zeros((n, k), np.float32), np.zeros(n, np.int64), np.zeros((n, k), np.float32)
-        else:
-            subgoal, count, prev = (np.array(x) for x in state)
-            if subgoal.shape != (n, k):
-                raise ValueError(f"state subgoal has shape {subgoal.shape}, expected {(n, k)}")
-        if episode_start is not None:
-            count[np.asarray(episode_start, dtype=bool).reshape(-1)] = 0
-        current = self._np_subgoal_values(rows, obs)
-        decide = count % self.subgoal_freq == 0
-        subgoal = np.where(decide[:, None], subgoal, prev + subgoal - current).astype(np.float32)
-        if decide.any():
-            achieved = rows.get("achieved_goal")
-            subgoal[decide] = self.high_policy.predict(
-                obs[decide], goal[decide], None if achieved is None else achieved[decide], deterministic
-            )
-        actions = self.low_policy.predict(obs, subgoal, deterministic)
-        if not vectorized:
-            actions = actions[0]
-        return actions, HierarchyState(subgoal, count + 1, current)
-
     @property
     def high_policy(self) -> HighLevelPolicy:
         """The high level alone: ``high_policy.predict(obs, goal) -> subgoal`` (numpy, env units)."""
@@ -931,15 +720,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             "actor_lr_schedule",
             "_kl_probe",
             "_segments",
-            "_last_low_input",
+            "_subgoal_stats",
             "last_train_stats",
-            "_sub_idx_np",
-            "_sub_low_np",
-            "_sub_high_np",
-            "_low_zero_np",
-            "_progress_sums",
-            "_last_state",
-            "_last_sub",
             "_subgoal_watch",
         ]
 
@@ -962,7 +744,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
     ) -> HierarchicalSAC:
         """SB3's ``load``, refusing with a clear message: a missing, truncated or foreign file, or one of
         another ``variant`` than a ``variant=`` keyword asks for."""
-        _check_model_file(path, kwargs.get("variant"))
+        check_model_file(path, kwargs.get("variant"))
         return super().load(
             path,
             env=env,
@@ -1019,158 +801,4 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self.replay_buffer, self.high_replay_buffer = low, high
 
 
-def resolve_levels(variant: str, explicit: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """Per-level learner options (``kind``, the kind's temperature or noise, ``learner_kwargs``): the
-    ``variant`` preset overridden by the explicit per-level keywords (``LEVEL_KEYWORDS``; None: the
-    preset's), checked for sense. The one merge of presets and keywords: the zoo bridge uses it too."""
-    if variant not in VARIANTS:
-        raise ValueError(f"variant {variant!r} unknown; choose one of {sorted(VARIANTS)}")
-    unknown = sorted(set(explicit) - set(LEVEL_KEYWORDS))
-    if unknown:
-        raise ValueError(f"not per-level keywords: {unknown}; they are {LEVEL_KEYWORDS}")
-    merged = dict(VARIANTS[variant])
-    merged.update({k: v for k, v in explicit.items() if v is not None})
-    levels: dict[str, dict[str, Any]] = {}
-    for level in ("high", "low"):
-        kind = merged[f"{level}_learner"]
-        if kind not in LEARNER_KINDS:
-            raise ValueError(f"{level}_learner {kind!r} unknown; choose one of {LEARNER_KINDS}")
-        soft = learner_family(kind) == "sac"
-        for option in _TD3_ONLY if soft else _SAC_ONLY:
-            if explicit.get(f"{level}_{option}") is not None:
-                target = "TD3 level" if soft else "SAC level (SAC, CrossQ or TQC)"
-                raise ValueError(f"{level}_{option} applies to a {target}, but the {level} level is {_KIND_NAMES[kind]}")
-        opts: dict[str, Any] = {"kind": kind}
-        for option, default in (_SAC_DEFAULTS if soft else _TD3_DEFAULTS).items():
-            value = merged.get(f"{level}_{option}")
-            opts[option] = default if value is None else value
-        if f"{level}_learner_kwargs" in merged:
-            learner_kwargs = _checked_learner_kwargs(level, kind, merged[f"{level}_learner_kwargs"])
-            if learner_kwargs:
-                opts["learner_kwargs"] = learner_kwargs
-        levels[level] = opts
-    return levels
-
-
-def _checked_learner_kwargs(level: str, kind: str, kwargs: Any) -> dict[str, Any]:
-    """``{level}_learner_kwargs`` as a dict of options the kind's learner takes and the hierarchy leaves open."""
-    if not isinstance(kwargs, dict):
-        raise ValueError(f"{level}_learner_kwargs must be a dict of learner options, got {kwargs!r}")
-    reserved = set(_HIERARCHY_SET)
-    if kind in _HIERARCHY_CRITIC_KINDS:
-        reserved |= {"critic_loss", "policy_delay"}
-    accepted = set(inspect.signature(learner_class(kind)).parameters) - reserved
-    for key in kwargs:
-        if key in reserved:
-            raise ValueError(
-                f"{level}_learner_kwargs sets {key!r}, which HierarchicalSAC sets from its own keywords "
-                f"for a {_KIND_NAMES[kind]} level"
-            )
-        if key not in accepted:
-            raise ValueError(
-                f"{level}_learner_kwargs: {key!r} is not an option of the {_KIND_NAMES[kind]} learner; "
-                f"its options: {sorted(accepted)}"
-            )
-    return dict(kwargs)
-
-
-def integer_indices(indices: Any) -> list[int]:
-    """``indices`` as a list of ints; floats, strings, bools and other non-integers are refused (not rounded)."""
-    if isinstance(indices, (str, bytes)) or not hasattr(indices, "__iter__"):
-        raise ValueError(f"subgoal_indices must be a list of integers, got {indices!r}")
-    values = list(indices)
-    bad = [v for v in values if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer))]
-    if bad:
-        raise ValueError(f"subgoal_indices must be integers, got {bad} in {values!r}")
-    return [int(v) for v in values]
-
-
-class SubgoalDimensionWatch:
-    """Watches the subgoal dims of ``observation`` over the warm-up for signs that they are no position:
-    a dim that is nearly constant (its range below ``CONSTANT_SHARE`` of the subgoal box's width), or no
-    dim ever equal to a dim of ``achieved_goal`` (the env's position, e.g. gymnasium-robotics' AntMaze, whose
-    ``observation`` starts with the torso's height and orientation)."""
-
-    CONSTANT_SHARE = 0.01
-
-    def __init__(self, indices: np.ndarray, widths: np.ndarray) -> None:
-        self.indices, self.widths = [int(i) for i in indices], np.asarray(widths, np.float64)
-        self.low = np.full(len(self.indices), np.inf)
-        self.high = np.full(len(self.indices), -np.inf)
-        self.matches: np.ndarray | None = None  # (k, achieved dims): equal on every step so far
-
-    def add(self, sub: np.ndarray, achieved: np.ndarray | None) -> None:
-        """One step's subgoal-dim values ``(n_envs, k)`` and achieved goals ``(n_envs, a)`` (None: the env has none)."""
-        self.low, self.high = np.minimum(self.low, sub.min(0)), np.maximum(self.high, sub.max(0))
-        if achieved is not None:
-            same = np.isclose(sub[:, :, None], np.asarray(achieved, np.float32)[:, None, :], rtol=1e-5, atol=1e-5).all(0)
-            self.matches = same if self.matches is None else self.matches & same
-
-    def report(self) -> str | None:
-        """The warning to give, or None when nothing looks wrong (or nothing was watched)."""
-        if not np.all(np.isfinite(self.low)):
-            return None
-        problems = []
-        flat = [i for i, r, w in zip(self.indices, self.high - self.low, self.widths) if r < self.CONSTANT_SHARE * w]
-        if flat:
-            problems.append(
-                f"observation dims {flat} stayed nearly constant (range below {self.CONSTANT_SHARE:.0%} of the "
-                "subgoal box) during the warm-up"
-            )
-        if self.matches is not None and not self.matches.any():
-            problems.append("no subgoal dim ever equalled a dim of 'achieved_goal' (the env's position)")
-        if not problems:
-            return None
-        return (
-            f"subgoal_indices {self.indices} of 'observation' may not be a position: {'; '.join(problems)}. If the "
-            "position lives in 'achieved_goal' (as in gymnasium-robotics' mazes), pass subgoal_key='achieved_goal'"
-        )
-
-
-def flush_denormal_enabled() -> bool:
-    """Whether this thread flushes subnormal floats to zero now (torch has a setter, no getter)."""
-    return float((th.tensor([1e-39], dtype=th.float32) * 1.0).item()) == 0.0
-
-
-def _check_model_file(path: str | pathlib.Path | io.BufferedIOBase, variant: str | None) -> None:
-    """A readable HierarchicalSAC zip (of ``variant``, if given), else ValueError / FileNotFoundError."""
-    import json
-    import zipfile
-
-    if isinstance(path, (str, pathlib.Path)):
-        path = pathlib.Path(path)
-        if not path.exists() and path.suffix != ".zip":
-            path = path.with_suffix(".zip")
-        if not path.exists():
-            raise FileNotFoundError(f"no model file at {str(path)!r}")
-    name = repr(str(path)) if isinstance(path, pathlib.Path) else "the model stream"
-    try:
-        with zipfile.ZipFile(path) as archive:
-            names = set(archive.namelist())
-            if "data" not in names or "policy.pth" not in names:
-                # a cut-off model zip can look like the (nested) zip of one of its members
-                raise ValueError(
-                    f"{name} is not a readable SB3 model zip: truncated or corrupt, or not a model "
-                    f"(no 'data' / 'policy.pth' inside; found {sorted(names)[:5]})"
-                )
-            bad = archive.testzip()
-            if bad is not None:
-                raise ValueError(f"{name} is corrupt (bad CRC in {bad!r})")
-            data = json.loads(archive.read("data"))
-    except zipfile.BadZipFile:
-        raise ValueError(f"{name} is not a readable model zip (truncated or corrupt)") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise ValueError(f"{name} is corrupt: its 'data' entry is not valid JSON ({err})") from None
-    finally:
-        if hasattr(path, "seek"):
-            path.seek(0)
-    if not isinstance(data, dict):
-        raise ValueError(f"{name} is corrupt: its 'data' entry holds a {type(data).__name__}, not the model's attributes")
-    if "level_options" not in data or "subgoal_indices" not in data:
-        kind = data.get("policy_class", {}).get("__module__", "an unknown algorithm")
-        raise ValueError(f"{name} is not a HierarchicalSAC model (its policy comes from {kind})")
-    if variant is not None and data.get("variant") != variant:
-        raise ValueError(f"{name} holds variant {data.get('variant')!r}, not the requested {variant!r}")
-
-
-__all__ = ["DEFAULT_VARIANT", "VARIANTS", "HierarchicalSAC", "SubgoalDimensionWatch"]
+__all__ = ["DEFAULT_VARIANT", "VARIANTS", "HierarchicalSAC", "HierarchyState"]

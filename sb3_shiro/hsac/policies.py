@@ -11,7 +11,7 @@ and outputs the env action (scaled to [-1, 1] in the action box, unscaled by SB3
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch as th
@@ -21,10 +21,9 @@ from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
 from sb3_shiro.common.learners import LevelLearner, make_learner
+from sb3_shiro.hsac.subgoal_space import SubgoalBox
 
 DEFAULT_NET_ARCH = (300, 300)
-#: Observation keys the subgoal dimensions can index into.
-SUBGOAL_KEYS = ("observation", "achieved_goal")
 
 NetArch = Sequence[int] | dict[str, Sequence[int]]
 
@@ -61,6 +60,54 @@ def as_rows(name: str, value: Any, dim: int) -> tuple[np.ndarray, bool]:
     return array.reshape(-1, dim), array.ndim == 2
 
 
+class HierarchyState(NamedTuple):
+    """``predict``'s state per env: the subgoal pursued, the steps taken since the env's last subgoal
+    decision began counting (a new subgoal is chosen where ``steps % subgoal_freq == 0``), and the subgoal
+    dims' values at the previous step (for the subgoal transition ``h``)."""
+
+    subgoal: np.ndarray
+    steps: np.ndarray
+    previous: np.ndarray
+
+    def decided(self, subgoal_freq: int) -> np.ndarray:
+        """Envs whose last ``predict`` call chose a new subgoal."""
+        return (self.steps - 1) % subgoal_freq == 0
+
+
+class LowInputLayout(NamedTuple):
+    """The low level's input ``[observation, subgoal]`` and how it is read off the high level's state rows
+    (``observation``, or ``[observation, achieved_goal]``): the one definition of that layout, which the
+    policy and the off-policy correction use.
+
+    :param state_subgoal_indices: the subgoal dims as indices into a state row
+    :param obs_dim: how many leading dims of a state row are the observation
+    :param obs_mask: 1 where the low level sees the observation, 0 on its zeroed dims (None: it sees all)
+    """
+
+    state_subgoal_indices: th.Tensor
+    obs_dim: int
+    obs_mask: th.Tensor | None = None
+
+    def observation(self, states: th.Tensor) -> th.Tensor:
+        """What the low level reads of state rows (any leading shape): the observation, zeroed dims zeroed."""
+        seen = states[..., : self.obs_dim]
+        return seen if self.obs_mask is None else seen * self.obs_mask
+
+    def subgoal_values(self, states: th.Tensor) -> th.Tensor:
+        """The subgoal dims' values in state rows."""
+        return states.index_select(-1, self.state_subgoal_indices)
+
+    def join(self, observation: th.Tensor, subgoal: th.Tensor) -> th.Tensor:
+        """The low level's input from an observation (zeroed dims are zeroed here) and a subgoal."""
+        if self.obs_mask is not None:
+            observation = observation * self.obs_mask
+        return th.cat([observation, subgoal], dim=-1)
+
+    def split_weight(self, weight: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """A first layer's weight ``(H, obs_dim + k)`` as its observation and its subgoal columns."""
+        return weight[:, : self.obs_dim], weight[:, self.obs_dim :]
+
+
 class GoalMlpPolicy(BasePolicy):
     """Two level learners (SAC, TD3, CrossQ or TQC each) and the subgoal box that links them.
 
@@ -83,6 +130,10 @@ class GoalMlpPolicy(BasePolicy):
         e.g. x, y as HIRO's official code does (its ``ZERO_OBS``); empty: the low level sees everything
     :param subgoal_key: ``"observation"`` or ``"achieved_goal"``: the key ``subgoal_indices`` index into; with
         ``"achieved_goal"`` the high level also reads ``achieved_goal`` (its state is ``[observation, achieved_goal]``)
+    :param subgoal_freq: the high level's decision period c, for ``predict``
+
+    The constructor builds both levels and registers the subgoal box and the low level's input mask as
+    buffers, so they move with ``.to(device)``: one set-up, hence its length.
     """
 
     def __init__(
@@ -102,10 +153,12 @@ class GoalMlpPolicy(BasePolicy):
         n_critics: int = 2,
         low_zero_dims: Sequence[int] = (),
         subgoal_key: str = "observation",
+        subgoal_freq: int = 10,
     ) -> None:
         super().__init__(observation_space, action_space, squash_output=True)
-        if subgoal_key not in SUBGOAL_KEYS:
-            raise ValueError(f"subgoal_key {subgoal_key!r} unknown; choose one of {SUBGOAL_KEYS}")
+        #: the subgoal space; the tensors ``subgoal_indices``, ``subgoal_low`` and ``subgoal_high`` are its device copy
+        self.subgoal_box = SubgoalBox(subgoal_key, subgoal_indices, subgoal_low, subgoal_high)
+        self.subgoal_freq = int(subgoal_freq)
         obs_dim = observation_space["observation"].shape[0]
         goal_dim = observation_space["desired_goal"].shape[0]
         self.subgoal_key = subgoal_key
@@ -113,7 +166,7 @@ class GoalMlpPolicy(BasePolicy):
         # the high level's state: the observation, and the achieved goal where the subgoal dims live there
         self.extra_dim = observation_space["achieved_goal"].shape[0] if subgoal_key == "achieved_goal" else 0
         self.state_dim = obs_dim + self.extra_dim
-        k = len(subgoal_indices)
+        k = self.subgoal_box.dim
         self.high_spec, self.low_spec = dict(high_spec), dict(low_spec)
         self.net_arch = _copy_arch(net_arch)
         self.high_net_arch = None if high_net_arch is None else _copy_arch(high_net_arch)
@@ -121,20 +174,17 @@ class GoalMlpPolicy(BasePolicy):
         high_arch = self._level_arch("high", self.high_net_arch, self.high_spec)
         low_arch = self._level_arch("low", self.low_net_arch, self.low_spec)
         self.activation_fn, self.n_critics = activation_fn, n_critics
-        self.subgoal_indices_list = [int(i) for i in subgoal_indices]
-        self.subgoal_low_list = [float(v) for v in subgoal_low]
-        self.subgoal_high_list = [float(v) for v in subgoal_high]
         self.low_zero_dims = [int(i) for i in low_zero_dims]
         bad = [i for i in self.low_zero_dims if not 0 <= i < obs_dim]
         if bad:
             raise ValueError(f"low_zero_dims {bad} out of range for an observation of {obs_dim} dims")
 
-        self.register_buffer("subgoal_indices", th.as_tensor(self.subgoal_indices_list, dtype=th.long))
+        self.register_buffer("subgoal_indices", th.as_tensor(self.subgoal_box.indices, dtype=th.long))
         # the subgoal dims as indices into the high level's state rows (what the high-level buffer stores)
         offset = obs_dim if self.extra_dim else 0
         self.register_buffer("state_subgoal_indices", self.subgoal_indices + offset, persistent=False)
-        self.register_buffer("subgoal_low", th.as_tensor(self.subgoal_low_list, dtype=th.float32))
-        self.register_buffer("subgoal_high", th.as_tensor(self.subgoal_high_list, dtype=th.float32))
+        self.register_buffer("subgoal_low", th.as_tensor(self.subgoal_box.low))
+        self.register_buffer("subgoal_high", th.as_tensor(self.subgoal_box.high))
         # 1 where the low level sees the observation, 0 on ``low_zero_dims``; None when it sees everything
         mask = None
         if self.low_zero_dims:
@@ -196,11 +246,26 @@ class GoalMlpPolicy(BasePolicy):
     def high_input(obs: th.Tensor, goal: th.Tensor) -> th.Tensor:
         return th.cat([obs, goal], dim=-1)
 
+    @property
+    def subgoal_bounds(self) -> tuple[th.Tensor, th.Tensor]:
+        """The subgoal box ``(low, high)`` as tensors on this policy's device."""
+        return self.subgoal_low, self.subgoal_high
+
+    @property
+    def low_layout(self) -> LowInputLayout:
+        """The low level's input layout, on this policy's device."""
+        return LowInputLayout(self.state_subgoal_indices, self.obs_dim, self.low_obs_mask)
+
     def low_input(self, obs: th.Tensor, subgoal: th.Tensor) -> th.Tensor:
         """The low level's input ``[observation, subgoal]``, with ``low_zero_dims`` of the observation zeroed."""
-        if self.low_obs_mask is not None:
-            obs = obs * self.low_obs_mask
-        return th.cat([obs, subgoal], dim=-1)
+        return self.low_layout.join(obs, subgoal)
+
+    def low_input_rows(self, obs: np.ndarray, subgoal: np.ndarray) -> np.ndarray:
+        """``low_input`` on numpy rows (the rollout's, float32)."""
+        if self.low_zero_dims:
+            obs = obs.copy()
+            obs[:, self.low_zero_dims] = 0.0
+        return np.concatenate([obs, subgoal], axis=1)
 
     def choose_subgoal(self, state: th.Tensor, goal: th.Tensor, deterministic: bool) -> th.Tensor:
         """A new subgoal in absolute units from the high level (``state``: see ``state_rows``)."""
@@ -234,10 +299,65 @@ class GoalMlpPolicy(BasePolicy):
             else:
                 module.train(mode)
 
+    def predict(
+        self,
+        observation: dict[str, np.ndarray],
+        state: HierarchyState | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, HierarchyState]:
+        """Env action(s) for ``observation``, carrying the subgoal state between calls (the recurrent
+        ``predict`` of sb3-contrib's policies: the algorithm's ``predict`` calls this).
+
+        ``state`` is the ``HierarchyState`` per env returned by the previous call (``None`` at the start);
+        where ``episode_start`` is true a new subgoal is chosen, and every ``subgoal_freq`` steps after that.
+        SB3's ``evaluate_policy`` and ``EvalCallback`` feed both back automatically.
+        """
+        rows, goal, vectorized = self._observation_rows(observation)
+        obs, n, k = rows["observation"], len(goal), self.subgoal_box.dim
+        if state is None:
+            subgoal, count, prev = np.zeros((n, k), np.float32), np.zeros(n, np.int64), np.zeros((n, k), np.float32)
+        else:
+            subgoal, count, prev = (np.array(x) for x in state)
+            if subgoal.shape != (n, k):
+                raise ValueError(f"state subgoal has shape {subgoal.shape}, expected {(n, k)}")
+        if episode_start is not None:
+            count[np.asarray(episode_start, dtype=bool).reshape(-1)] = 0
+        current = self.subgoal_box.values(rows)
+        decide = count % self.subgoal_freq == 0
+        subgoal = np.where(decide[:, None], subgoal, prev + subgoal - current).astype(np.float32)
+        if decide.any():
+            achieved = rows.get("achieved_goal")
+            subgoal[decide] = HighLevelPolicy(self).predict(
+                obs[decide], goal[decide], None if achieved is None else achieved[decide], deterministic
+            )
+        actions = LowLevelPolicy(self).predict(obs, subgoal, deterministic)
+        if not vectorized:
+            actions = actions[0]
+        return actions, HierarchyState(subgoal, count + 1, current)
+
+    def _observation_rows(self, observation: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], np.ndarray, bool]:
+        """``predict``'s input as float32 rows: the ``observation`` (and subgoal key) entries, the desired goals,
+        and whether the input was batched; wrong keys, shapes or row counts are refused."""
+        keys = dict.fromkeys(("observation", "desired_goal", self.subgoal_key))
+        if not isinstance(observation, dict) or any(key not in observation for key in keys):
+            raise ValueError(f"predict needs a dict observation with the keys {list(keys)}")
+        space = self.observation_space
+        rows, vectorized = {}, False
+        for key in keys:
+            rows[key], batched = as_rows(f"observation[{key!r}]", observation[key], space[key].shape[0])
+            vectorized = vectorized or (key == "observation" and batched)
+        goal = rows.pop("desired_goal")
+        if any(len(r) != len(goal) for r in rows.values()):
+            raise ValueError(
+                f"the observation's entries have different numbers of rows: {[len(r) for r in (goal, *rows.values())]}"
+            )
+        return rows, goal, vectorized
+
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         """Stateless one-step action: a fresh subgoal, then the low level's scaled action.
 
-        The algorithm's ``predict`` carries the subgoal between decisions; this is SB3's policy API.
+        ``predict`` carries the subgoal between decisions; this is SB3's stateless policy API.
         """
         obs = observation["observation"].float()
         state = th.cat([obs, observation["achieved_goal"].float()], dim=-1) if self.extra_dim else obs
@@ -256,9 +376,9 @@ class GoalMlpPolicy(BasePolicy):
             action_space=self.action_space,
             high_spec=self.high_spec,
             low_spec=self.low_spec,
-            subgoal_indices=self.subgoal_indices_list,
-            subgoal_low=self.subgoal_low_list,
-            subgoal_high=self.subgoal_high_list,
+            subgoal_indices=self.subgoal_box.indices.tolist(),
+            subgoal_low=self.subgoal_box.low.tolist(),
+            subgoal_high=self.subgoal_box.high.tolist(),
             net_arch=self.net_arch,
             high_net_arch=self.high_net_arch,
             low_net_arch=self.low_net_arch,
@@ -266,6 +386,7 @@ class GoalMlpPolicy(BasePolicy):
             n_critics=self.n_critics,
             low_zero_dims=self.low_zero_dims,
             subgoal_key=self.subgoal_key,
+            subgoal_freq=self.subgoal_freq,
             lr_schedule=self._dummy_schedule,
         )
 
@@ -317,7 +438,7 @@ class LowLevelPolicy:
         """Env action(s) for ``observation`` (its ``observation`` entry) and ``subgoal``."""
         p = self.policy
         obs, batched = as_rows("observation", observation, p.obs_dim)
-        subgoals, _ = as_rows("subgoal", subgoal, len(p.subgoal_indices_list))
+        subgoals, _ = as_rows("subgoal", subgoal, p.subgoal_box.dim)
         if len(subgoals) != len(obs):
             raise ValueError(f"subgoal has {len(subgoals)} rows but observation has {len(obs)}")
         p.set_training_mode(False)

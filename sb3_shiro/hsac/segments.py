@@ -1,5 +1,6 @@
-"""The rollout's high-level segments: per env, the subgoal the low level pursues and the open segment of up to
-c steps that becomes one high-level transition when it closes."""
+"""The rollout's hierarchy state: per env, the subgoal the low level pursues and the open segment of up to c
+steps that becomes one high-level transition when it closes (``SegmentTracker``), and the subgoal statistics
+logged under ``rollout/`` (``SubgoalStats``)."""
 
 from __future__ import annotations
 
@@ -36,6 +37,10 @@ class SegmentTracker:
         self.reward = np.zeros(n_envs, dtype=np.float64)
         self.states = np.zeros((n_envs, subgoal_freq, state_dim), dtype=np.float32)
         self.actions = np.zeros((n_envs, subgoal_freq, action_dim), dtype=np.float32)
+        # the step in flight: what ``_sample_action`` acted on, read back by ``_store_transition``
+        self.last_state = np.zeros((n_envs, state_dim), dtype=np.float32)  # its high-level state
+        self.last_values = np.zeros((n_envs, subgoal_dim), dtype=np.float32)  # its subgoal dims' values
+        self.last_low_input = np.zeros((n_envs, 0), dtype=np.float32)  # the low level's input (set each step)
 
     @property
     def due(self) -> np.ndarray:
@@ -90,3 +95,48 @@ class SegmentTracker:
         self.length[envs] = 0
         self.states[envs] = 0.0
         self.actions[envs] = 0.0
+
+
+class SubgoalStats:
+    """The rollout's subgoal statistics between two log dumps: the mean distance ``||s + g - s'||`` the
+    intrinsic reward penalises (``rollout/subgoal_dist``), and the share of each ended period's start distance
+    to its subgoal that the low level closed, on all subgoal dims and on x, y (``rollout/subgoal_progress``,
+    ``rollout/subgoal_progress_xy``)."""
+
+    def __init__(self) -> None:
+        self.clear()
+
+    def clear(self) -> None:
+        """Forget what was gathered (after a dump)."""
+        self.dist_sum, self.dist_n = 0.0, 0
+        self.progress = {"all": np.zeros(2), "xy": np.zeros(2)}  # (closed distance, start distance)
+
+    def add_distances(self, dist: np.ndarray) -> None:
+        """One step's distances to the subgoal, one per env."""
+        self.dist_sum += float(dist.sum())
+        self.dist_n += len(dist)
+
+    def add_progress(self, start: np.ndarray, end: np.ndarray) -> None:
+        """Ending periods: ``start`` is the subgoal chosen at each one's start (its distance from there), ``end``
+        what is left of it at the end (s_0 + g - s_c), on all subgoal dims and on x, y (the first two)."""
+        for key, dims in (("all", slice(None)), ("xy", slice(0, 2))):
+            if key == "xy" and start.shape[1] < 2:
+                continue
+            d0 = np.linalg.norm(start[:, dims], axis=1)
+            d1 = np.linalg.norm(end[:, dims], axis=1)
+            self.progress[key] += np.array([float((d0 - d1).sum()), float(d0.sum())])
+
+    def progress_share(self, key: str) -> float | None:
+        """The closed share of the start distance on ``"all"`` dims or ``"xy"`` (None: no period ended)."""
+        closed, start = self.progress[key]
+        return closed / start if start > 0 else None
+
+    def record(self, logger) -> None:
+        """Record the statistics gathered since the last call on an SB3 logger, and start afresh."""
+        if self.dist_n:
+            logger.record("rollout/subgoal_dist", self.dist_sum / self.dist_n)
+        for key, name in (("all", "rollout/subgoal_progress"), ("xy", "rollout/subgoal_progress_xy")):
+            share = self.progress_share(key)
+            if share is not None:
+                logger.record(name, share)
+        self.clear()

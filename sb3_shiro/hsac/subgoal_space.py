@@ -1,0 +1,167 @@
+"""The subgoal space: which observation dims a subgoal moves, and the box its (relative) values lie in.
+
+``SubgoalBox`` is the one definition the rollout, ``predict`` and the policy's tensors are built from;
+``resolve_subgoal_space`` finds it from the keywords or the env's declaration, and ``SubgoalDimensionWatch``
+warns when the chosen dims do not look like a position.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+#: Observation keys the subgoal dimensions can index into.
+SUBGOAL_KEYS = ("observation", "achieved_goal")
+
+
+class SubgoalBox:
+    """Subgoal dims ``indices`` of ``observation[key]`` and the box ``[low, high]`` of subgoals (float32).
+
+    A subgoal ``g`` is relative: it targets ``values(obs) + g``.
+    """
+
+    def __init__(self, key: str, indices: Any, low: Any, high: Any) -> None:
+        if key not in SUBGOAL_KEYS:
+            raise ValueError(f"subgoal_key {key!r} unknown; choose one of {SUBGOAL_KEYS}")
+        self.key = key
+        self.indices = np.asarray(indices, dtype=np.int64).reshape(-1)
+        self.low = np.asarray(low, dtype=np.float32).reshape(-1)
+        self.high = np.asarray(high, dtype=np.float32).reshape(-1)
+        if not len(self.indices) == len(self.low) == len(self.high):
+            raise ValueError(
+                f"subgoal box sizes differ: {len(self.indices)} indices, {len(self.low)} low, {len(self.high)} high bounds"
+            )
+
+    @property
+    def dim(self) -> int:
+        """Number of subgoal dims."""
+        return len(self.indices)
+
+    def values(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        """The subgoal dims' current values, ``observation[key][..., indices]`` (dtype kept)."""
+        return np.asarray(observation[self.key])[..., self.indices]
+
+    def sample(self, n: int) -> np.ndarray:
+        """``n`` uniform random subgoals in the box (float32; NumPy's global generator, which SB3 seeds)."""
+        return np.random.uniform(self.low, self.high, size=(n, self.dim)).astype(np.float32)
+
+
+def integer_indices(indices: Any) -> list[int]:
+    """``indices`` as a list of ints; floats, strings, bools and other non-integers are refused (not rounded)."""
+    if isinstance(indices, (str, bytes)) or not hasattr(indices, "__iter__"):
+        raise ValueError(f"subgoal_indices must be a list of integers, got {indices!r}")
+    values = list(indices)
+    bad = [v for v in values if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer))]
+    if bad:
+        raise ValueError(f"subgoal_indices must be integers, got {bad} in {values!r}")
+    return [int(v) for v in values]
+
+
+def resolve_subgoal_space(
+    key: str,
+    key_dim: int,
+    indices: list[int] | None,
+    limits: list[float] | None,
+    declared: list[int] | None = None,
+    declared_box: spaces.Box | None = None,
+) -> tuple[list[int], list[float], list[float]]:
+    """Subgoal dims (of ``observation[key]``, ``key_dim`` wide) and box: from the keywords ``indices`` and
+    ``limits``, else the env's declaration (``declared`` indices and ``declared_box``, about ``observation``),
+    else all dims of the key; errors say where each came from."""
+    indices, index_source = _resolve_indices(key, key_dim, indices, declared)
+    if limits is not None:
+        high, source = np.asarray(limits, dtype=np.float64).reshape(-1), "subgoal_limits"
+        low = -high
+    elif declared_box is not None and declared is not None and set(indices) <= set(declared):
+        rows = [declared.index(i) for i in indices]  # the declared box's entries of these dims
+        low = np.asarray(declared_box.low, np.float64).reshape(-1)[rows]
+        high = np.asarray(declared_box.high, np.float64).reshape(-1)[rows]
+        source = "the env's subgoal_space"
+    elif declared_box is not None and declared is not None:
+        raise ValueError(
+            f"subgoal_limits is missing: the env's subgoal_space covers observation dims {declared}, not "
+            f"{sorted(set(indices) - set(declared))} of subgoal_indices {indices}; pass subgoal_limits=[...] "
+            "(the half-range of each subgoal dimension)"
+        )
+    else:
+        where = (
+            "the env declares no subgoal space (no subgoal_indices / subgoal_space)"
+            if key == "observation"
+            else "an env's own subgoal_space declares 'observation' dims, not 'achieved_goal' ones"
+        )
+        raise ValueError(
+            f"subgoal_limits is missing for subgoal_indices {indices} ({index_source}): {where}; pass "
+            "subgoal_limits=[...] (the symmetric half-range of each subgoal dimension)"
+        )
+    if len(high) != len(indices):
+        raise ValueError(
+            f"subgoal limits from {source} have {len(high)} entries but subgoal_indices has {len(indices)} "
+            f"({index_source}: {indices})"
+        )
+    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(high > low)):
+        raise ValueError(
+            f"subgoal limits from {source} must be finite with high > low, got low={low.tolist()} high={high.tolist()}"
+        )
+    return indices, low.tolist(), high.tolist()
+
+
+def _resolve_indices(key: str, key_dim: int, indices: list[int] | None, declared: list[int] | None) -> tuple[list[int], str]:
+    """The subgoal dims and where they came from (the keyword, the env, or all dims of ``key``), checked."""
+    if indices is not None:
+        indices, source = integer_indices(indices), "subgoal_indices"
+    elif declared is not None:
+        indices, source = declared, "the env's subgoal_indices"
+    else:
+        indices, source = list(range(key_dim)), f"all dims of {key!r}"
+    if not indices:
+        raise ValueError("subgoal_indices is empty")
+    bad = [i for i in indices if not 0 <= i < key_dim]
+    if bad:
+        raise ValueError(f"subgoal_indices {bad} out of range for observation[{key!r}] of {key_dim} dims")
+    if len(set(indices)) != len(indices):
+        raise ValueError(f"subgoal_indices has duplicates: {indices}")
+    return indices, source
+
+
+class SubgoalDimensionWatch:
+    """Watches the subgoal dims of ``observation`` over the warm-up for signs that they are no position:
+    a dim that is nearly constant (its range below ``CONSTANT_SHARE`` of the subgoal box's width), or no
+    dim ever equal to a dim of ``achieved_goal`` (the env's position, e.g. gymnasium-robotics' AntMaze, whose
+    ``observation`` starts with the torso's height and orientation)."""
+
+    CONSTANT_SHARE = 0.01
+
+    def __init__(self, indices: np.ndarray, widths: np.ndarray) -> None:
+        self.indices, self.widths = [int(i) for i in indices], np.asarray(widths, np.float64)
+        self.low = np.full(len(self.indices), np.inf)
+        self.high = np.full(len(self.indices), -np.inf)
+        self.matches: np.ndarray | None = None  # (k, achieved dims): equal on every step so far
+
+    def add(self, sub: np.ndarray, achieved: np.ndarray | None) -> None:
+        """One step's subgoal-dim values ``(n_envs, k)`` and achieved goals ``(n_envs, a)`` (None: the env has none)."""
+        self.low, self.high = np.minimum(self.low, sub.min(0)), np.maximum(self.high, sub.max(0))
+        if achieved is not None:
+            same = np.isclose(sub[:, :, None], np.asarray(achieved, np.float32)[:, None, :], rtol=1e-5, atol=1e-5).all(0)
+            self.matches = same if self.matches is None else self.matches & same
+
+    def report(self) -> str | None:
+        """The warning to give, or None when nothing looks wrong (or nothing was watched)."""
+        if not np.all(np.isfinite(self.low)):
+            return None
+        problems = []
+        flat = [i for i, r, w in zip(self.indices, self.high - self.low, self.widths) if r < self.CONSTANT_SHARE * w]
+        if flat:
+            problems.append(
+                f"observation dims {flat} stayed nearly constant (range below {self.CONSTANT_SHARE:.0%} of the "
+                "subgoal box) during the warm-up"
+            )
+        if self.matches is not None and not self.matches.any():
+            problems.append("no subgoal dim ever equalled a dim of 'achieved_goal' (the env's position)")
+        if not problems:
+            return None
+        return (
+            f"subgoal_indices {self.indices} of 'observation' may not be a position: {'; '.join(problems)}. If the "
+            "position lives in 'achieved_goal' (as in gymnasium-robotics' mazes), pass subgoal_key='achieved_goal'"
+        )
