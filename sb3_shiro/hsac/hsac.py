@@ -281,6 +281,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self.subgoal_indices, self.subgoal_low, self.subgoal_high = resolve_subgoal_space(
             key, self.observation_space[key].shape[0], indices, limits, declared, box
         )
+
     def _refuse_vec_normalize(self, env: GymEnv | None = None) -> None:
         """VecNormalize is refused (on ``env``, or on the model's own env)."""
         found = self._vec_normalize_env if env is None else (unwrap_vec_normalize(env) if isinstance(env, VecEnv) else None)
