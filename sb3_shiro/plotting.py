@@ -358,6 +358,10 @@ def plot_diagnostics(runs: list[Run], out: str) -> list[str]:
                 ax.legend(fontsize=6)
                 if any(k in LOG_SCALE_COLUMNS for k, _ in keys) and all((line.get_ydata() > 0).all() for line in ax.lines):
                     ax.set_yscale("log")
+            else:  # e.g. the KL multiplier of unconstrained runs: say so instead of drawing empty axes
+                ax.text(0.5, 0.5, "not logged by these runs", ha="center", va="center", transform=ax.transAxes, fontsize=8)
+                ax.set_xticks([])
+                ax.set_yticks([])
         if drawn:
             paths.append(_save(fig, out, f"diagnostics_{env_id}.png", dpi=110))
         else:

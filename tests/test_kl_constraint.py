@@ -304,9 +304,20 @@ def test_diagnostics_draw_kl_and_multiplier_on_log_axes(tmp_path, monkeypatch):
         scales[ax.get_title()] = value
         return original(ax, value, **kw)
 
+    texts = {}
+    original_text = matplotlib.axes.Axes.text
+
+    def record_text(ax, x, y, s, *args, **kw):
+        texts[ax.get_title()] = s
+        return original_text(ax, x, y, s, *args, **kw)
+
     monkeypatch.setattr(matplotlib.axes.Axes, "set_yscale", record)
+    monkeypatch.setattr(matplotlib.axes.Axes, "text", record_text)
     assert plot_diagnostics(find_runs([str(tmp_path)]), str(tmp_path))
     assert scales == {"low-level KL between updates": "log", "low-level KL multiplier (constrained runs)": "log"}
+    # panels of columns the run did not log say so; the drawn ones carry no such note
+    assert texts.get("temperatures") == texts.get("high-level Q loss") == "not logged by these runs"
+    assert not {"low-level KL between updates", "low-level policy loss"} & set(texts)
 
 
 def test_run_label_names_the_overrides():
