@@ -7,7 +7,9 @@ RUNS (default ``$BENCH/runs/antmaze_long``, ``BENCH`` defaulting to ``/work/benc
 ``OUT/antmaze_long.csv`` (``variant, seed, step, goal_x, goal_y, success, final_distance``: the success
 rate and mean final distance over that goal's episodes), the figures of ``sb3-shiro plot`` under
 ``OUT/antmaze_long/``, and prints, per run, the steps reached, the latest evaluation and the best
-success per goal.
+success per goal, and the mean success per goal over the evaluations from ``--mean-from`` (default 1M: the
+second half of the 2M-step runs) to the last step every run has been evaluated at: one window for all runs,
+so that their means compare side by side.
 """
 
 from __future__ import annotations
@@ -55,11 +57,35 @@ def steps_reached(run: Run) -> int:
     return int(steps.max()) if len(steps) else 0
 
 
+def print_window_means(runs: list[Run], rows: list[dict[str, object]], start: int) -> None:
+    """Mean success per run and goal over the evaluations from ``start`` to the last step all runs reached."""
+    if not runs:
+        return
+    end = min(int(run.timesteps[-1]) for run in runs)
+    if end < start:
+        print(f"mean success from {start:,}: not every run has been evaluated there yet")
+        return
+    print(f"mean success per goal over the evaluations from {start:,} to {end:,} steps:")
+    for run in runs:
+        cells = []
+        for goal in run.goals:
+            window = [
+                r["success"]
+                for r in rows
+                if (r["variant"], r["seed"]) == (run.variant, run.seed)
+                and (r["goal_x"], r["goal_y"]) == (float(goal[0]), float(goal[1]))
+                and start <= r["step"] <= end
+            ]
+            cells.append(f"({goal[0]:g}, {goal[1]:g}) {np.mean(window):.2f} (min {min(window):.1f}, n={len(window)})")
+        print(f"  {run.variant} seed {run.seed}: " + "; ".join(cells))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     default = os.path.join(os.environ.get("BENCH", "/work/bench"), "runs", "antmaze_long")
     parser.add_argument("runs", nargs="?", default=default)
     parser.add_argument("--out", default="docs/results")
+    parser.add_argument("--mean-from", type=int, default=1_000_000, help="first step of the mean-success window")
     args = parser.parse_args()
 
     runs = find_runs([args.runs])
@@ -76,6 +102,7 @@ def main() -> None:
                 f"  goal ({goal[0]:g}, {goal[1]:g}): at {last['step']:,} success {last['success']:.2f}, "
                 f"final distance {last['final_distance']:.2f}; best {best['success']:.2f} at {best['step']:,}"
             )
+    print_window_means(runs, rows, args.mean_from)
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, "antmaze_long.csv")
     with open(path, "w", newline="") as f:
