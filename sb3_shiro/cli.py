@@ -332,7 +332,7 @@ def _train_locked(config: dict[str, Any], resume: bool, timesteps: int | None) -
 
     log_dir = config["log_dir"]
     done_path, config_path = os.path.join(log_dir, DONE_FILE), os.path.join(log_dir, "config.json")
-    ckpt_dir = os.path.join(log_dir, "checkpoints")
+    ckpt_dir = _checkpoint_dir(config)
     done = _read_json(done_path) if resume else None  # again, under the lock
     if done is not None and _nothing_to_do(log_dir, done, timesteps):
         return log_dir
@@ -388,8 +388,18 @@ def _train_locked(config: dict[str, Any], resume: bool, timesteps: int | None) -
         log_interval=config["log_interval"],
         reset_num_timesteps=checkpoint is None,
     )
-    _finish_run(config, model, callbacks[0], time.time() - start, total)
+    _finish_run(config, model, callbacks[0], start, total)
     return log_dir
+
+
+def _checkpoint_dir(config: dict[str, Any]) -> str:
+    """Where the run's checkpoints live."""
+    return os.path.join(config["log_dir"], "checkpoints")
+
+
+def _checkpoints_on(config: dict[str, Any]) -> bool:
+    """Whether the run writes checkpoints (hierarchies with ``checkpoint_every``; flat baselines never do)."""
+    return config["variant"] not in FLAT_BASELINES and bool(config.get("checkpoint_every"))
 
 
 def _latest_checkpoint(config: dict[str, Any], env) -> tuple[Any, str | None, list[tuple[str, str]]]:
@@ -397,10 +407,9 @@ def _latest_checkpoint(config: dict[str, Any], env) -> tuple[Any, str | None, li
     where none is intact. Unreadable checkpoint folders end the run with a message."""
     from sb3_shiro.checkpoints import load_latest_checkpoint
 
-    ckpt_dir = os.path.join(config["log_dir"], "checkpoints")
     try:
         model, checkpoint, corrupt = load_latest_checkpoint(
-            ckpt_dir, env, variant=parse_variant(config["variant"])[0], device=config["device"]
+            _checkpoint_dir(config), env, variant=parse_variant(config["variant"])[0], device=config["device"]
         )
     except (ValueError, FileNotFoundError) as err:
         raise SystemExit(f"cannot resume {config['log_dir']}: {err}") from None
@@ -432,26 +441,23 @@ def _run_callbacks(config: dict[str, Any], eval_env, eval_period: int, resumed: 
         callbacks.append(StatusLineCallback(config["status_every"], eval_callback=callbacks[0]))
     if config["variant"] not in FLAT_BASELINES:
         callbacks += [KLDivergenceCallback(), TemperatureCallback()]
-        if config.get("checkpoint_every"):
-            ckpt_dir = os.path.join(config["log_dir"], "checkpoints")
-            callbacks.append(
-                HierarchyCheckpointCallback(config["checkpoint_every"], ckpt_dir, config.get("keep_checkpoints", 3))
-            )
+    if _checkpoints_on(config):
+        keep = config.get("keep_checkpoints", 3)
+        callbacks.append(HierarchyCheckpointCallback(config["checkpoint_every"], _checkpoint_dir(config), keep))
     return callbacks, progress_bar
 
 
-def _finish_run(config: dict[str, Any], model, eval_callback, seconds: float, total: int) -> None:
-    """Save the trained model and a final checkpoint (hierarchies with checkpoints on), write ``done.json`` and
-    print the run's summary."""
+def _finish_run(config: dict[str, Any], model, eval_callback, start: float, total: int) -> None:
+    """Save the trained model and a final checkpoint (hierarchies with checkpoints on), write ``done.json`` (its
+    ``seconds`` count from ``start``, the training's ``time.time()``, to here) and print the run's summary."""
     from sb3_shiro.checkpoints import checkpoint_now, complete_checkpoints
 
-    log_dir = config["log_dir"]
-    ckpt_dir = os.path.join(log_dir, "checkpoints")
+    log_dir, ckpt_dir = config["log_dir"], _checkpoint_dir(config)
     model.logger.close()  # flushes the TensorBoard events still queued
     model.save(os.path.join(log_dir, "model"))
-    checkpointing = config["variant"] not in FLAT_BASELINES and config.get("checkpoint_every")
-    if checkpointing and not any(step == model.num_timesteps for step, _ in complete_checkpoints(ckpt_dir)):
+    if _checkpoints_on(config) and not any(step == model.num_timesteps for step, _ in complete_checkpoints(ckpt_dir)):
         checkpoint_now(model, ckpt_dir, config.get("keep_checkpoints", 3))  # the final state, to continue from exactly
+    seconds = time.time() - start
     done = {"timesteps": model.num_timesteps, "seconds": seconds}
     if hasattr(model, "high_replay_buffer"):
         done.update(low_transitions=model.replay_buffer.size(), high_segments=model.high_replay_buffer.size())
