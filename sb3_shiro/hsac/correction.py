@@ -188,8 +188,7 @@ def _step_scores(
         # the network reads the concatenated inputs: it has no hidden layer, or its first layer is not linear
         # (CrossQ's BatchRenorm: in eval mode a per-feature affine map, which broadcasts over the extra dims)
         goals = segment_goals(candidates, layout.subgoal_values(seg_obs))  # (B, K, c, k)
-        seen = layout.observation(seg_obs)
-        inputs = th.cat([seen.unsqueeze(1).expand(-1, n_cand, -1, -1), goals], dim=-1)
+        inputs = layout.state_input(seg_obs.unsqueeze(1).expand(-1, n_cand, -1, -1), goals)
     targets = low.fitness_targets(segments.seg_actions, fitness)  # (B, c, A)
     step = batch if seg_obs.device.type != "cpu" else max(1, CPU_CHUNK_ROWS // (n_cand * c))
     blocks = []

@@ -103,6 +103,10 @@ class LowInputLayout(NamedTuple):
             observation = observation * self.obs_mask
         return th.cat([observation, subgoal], dim=-1)
 
+    def state_input(self, states: th.Tensor, subgoal: th.Tensor) -> th.Tensor:
+        """The low level's input from stored state rows and subgoals (any matching leading shape)."""
+        return self.join(states[..., : self.obs_dim], subgoal)
+
     def split_weight(self, weight: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """A first layer's weight ``(H, obs_dim + k)`` as its observation and its subgoal columns."""
         return weight[:, : self.obs_dim], weight[:, self.obs_dim :]
