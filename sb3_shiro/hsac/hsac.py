@@ -42,7 +42,7 @@ from sb3_shiro.hsac.levels import DEFAULT_VARIANT, HIERARCHY_CRITIC_KINDS, VARIA
 from sb3_shiro.hsac.model_file import check_model_file
 from sb3_shiro.hsac.policies import GoalMlpPolicy, HierarchyState, HighLevelPolicy, LowLevelPolicy
 from sb3_shiro.hsac.segments import SegmentTracker, SubgoalStats
-from sb3_shiro.hsac.subgoal_space import SUBGOAL_KEYS, SubgoalDimensionWatch, resolve_subgoal_space
+from sb3_shiro.hsac.subgoal_space import SubgoalDimensionWatch, check_subgoal_key, resolve_subgoal_space
 
 SelfHierarchicalSAC = TypeVar("SelfHierarchicalSAC", bound="HierarchicalSAC")
 
@@ -261,8 +261,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
     # configuration
     def _check_options(self) -> None:
         """Refuse option values that cannot work, naming the option."""
-        if self.subgoal_key not in SUBGOAL_KEYS:
-            raise ValueError(f"subgoal_key {self.subgoal_key!r} unknown; choose one of {SUBGOAL_KEYS}")
+        check_subgoal_key(self.subgoal_key)
         for name in ("subgoal_freq", "high_train_freq", "high_gradient_steps", "n_candidates", "batch_size"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")

@@ -165,7 +165,6 @@ class GoalMlpPolicy(BasePolicy):
         self.subgoal_freq = int(subgoal_freq)
         obs_dim = observation_space["observation"].shape[0]
         goal_dim = observation_space["desired_goal"].shape[0]
-        self.subgoal_key = subgoal_key
         self.obs_dim, self.goal_dim = obs_dim, goal_dim
         # the high level's state: the observation, and the achieved goal where the subgoal dims live there
         self.extra_dim = observation_space["achieved_goal"].shape[0] if subgoal_key == "achieved_goal" else 0
@@ -249,6 +248,11 @@ class GoalMlpPolicy(BasePolicy):
     @staticmethod
     def high_input(obs: th.Tensor, goal: th.Tensor) -> th.Tensor:
         return th.cat([obs, goal], dim=-1)
+
+    @property
+    def subgoal_key(self) -> str:
+        """The observation key the subgoal dims index into (the subgoal box's)."""
+        return self.subgoal_box.key
 
     @property
     def subgoal_bounds(self) -> tuple[th.Tensor, th.Tensor]:

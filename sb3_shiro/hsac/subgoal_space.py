@@ -16,6 +16,12 @@ from gymnasium import spaces
 SUBGOAL_KEYS = ("observation", "achieved_goal")
 
 
+def check_subgoal_key(key: str) -> None:
+    """Refuse a ``subgoal_key`` that is not one of ``SUBGOAL_KEYS``."""
+    if key not in SUBGOAL_KEYS:
+        raise ValueError(f"subgoal_key {key!r} unknown; choose one of {SUBGOAL_KEYS}")
+
+
 class SubgoalBox:
     """Subgoal dims ``indices`` of ``observation[key]`` and the box ``[low, high]`` of subgoals (float32).
 
@@ -23,8 +29,7 @@ class SubgoalBox:
     """
 
     def __init__(self, key: str, indices: Any, low: Any, high: Any) -> None:
-        if key not in SUBGOAL_KEYS:
-            raise ValueError(f"subgoal_key {key!r} unknown; choose one of {SUBGOAL_KEYS}")
+        check_subgoal_key(key)
         self.key = key
         self.indices = np.asarray(indices, dtype=np.int64).reshape(-1)
         self.low = np.asarray(low, dtype=np.float32).reshape(-1)
