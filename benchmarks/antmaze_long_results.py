@@ -57,7 +57,7 @@ def steps_reached(run: Run) -> int:
     return int(steps.max()) if len(steps) else 0
 
 
-def print_window_means(runs: list[Run], rows: list[dict[str, object]], start: int) -> None:
+def print_window_means(runs: list[Run], start: int) -> None:
     """Mean success per run and goal over the evaluations from ``start`` to the last step all runs reached."""
     if not runs:
         return
@@ -67,16 +67,11 @@ def print_window_means(runs: list[Run], rows: list[dict[str, object]], start: in
         return
     print(f"mean success per goal over the evaluations from {start:,} to {end:,} steps:")
     for run in runs:
-        cells = []
-        for goal in run.goals:
-            window = [
-                r["success"]
-                for r in rows
-                if (r["variant"], r["seed"]) == (run.variant, run.seed)
-                and (r["goal_x"], r["goal_y"]) == (float(goal[0]), float(goal[1]))
-                and start <= r["step"] <= end
-            ]
-            cells.append(f"({goal[0]:g}, {goal[1]:g}) {np.mean(window):.2f} (min {min(window):.1f}, n={len(window)})")
+        window = run.success_by_goal()[(run.timesteps >= start) & (run.timesteps <= end)]  # (n, goals)
+        cells = [
+            f"({goal[0]:g}, {goal[1]:g}) {window[:, j].mean():.2f} (min {window[:, j].min():.1f}, n={len(window)})"
+            for j, goal in enumerate(run.goals)
+        ]
         print(f"  {run.variant} seed {run.seed}: " + "; ".join(cells))
 
 
@@ -102,7 +97,7 @@ def main() -> None:
                 f"  goal ({goal[0]:g}, {goal[1]:g}): at {last['step']:,} success {last['success']:.2f}, "
                 f"final distance {last['final_distance']:.2f}; best {best['success']:.2f} at {best['step']:,}"
             )
-    print_window_means(runs, rows, args.mean_from)
+    print_window_means(runs, args.mean_from)
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, "antmaze_long.csv")
     with open(path, "w", newline="") as f:
