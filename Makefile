@@ -1,7 +1,7 @@
 # Two entry points on a fresh machine (see README.md):
 #   make demo   set up .venv, train the default variant on the point maze for a few minutes, plot it
 #   make test   set up .venv and run the test suite
-#   make lint   ruff check and ruff format --check (CI runs it after the tests)
+#   make lint   ruff check and ruff format --check (CI runs it before the tests)
 VENV ?= .venv
 PYTHON ?= python3
 PY := $(VENV)/bin/python
