@@ -15,6 +15,11 @@ Paper settings for the low level: (300, 300) nets, actor lr 1e-4, critic lr 1e-3
 (SHIRO's low level); CrossQ and TQC otherwise with sb3-contrib's defaults. One torch thread. Each kind writes
 ``OUT/KIND.csv`` as it goes (a kind whose CSV is complete is skipped), then ``OUT/probe.png`` and a Markdown
 table of all kinds found under OUT are printed.
+
+Resumable: after each evaluation the kind's model is checkpointed to ``OUT/KIND_checkpoint/`` (the library's
+checkpoints: model, replay buffers, random states; the training episode is cut there, as a resumption cuts
+it), so a rerun of the same command continues an interrupted kind from its last evaluation and gives the
+rows the uninterrupted run would have given. The checkpoint is removed once the kind is complete.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from __future__ import annotations
 import argparse
 import csv
 import os
+import shutil
 import time
 
 import gymnasium as gym
@@ -30,6 +36,7 @@ import torch as th
 
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
+from sb3_shiro.checkpoints import checkpoint_now, complete_checkpoints, load_checkpoint
 from sb3_shiro.common.learners import LEARNER_KINDS
 from sb3_shiro.hsac.policies import GoalMlpPolicy
 
@@ -96,23 +103,42 @@ def read_rows(path: str) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
+def resume_point(kind: str, path: str, ckpt_root: str) -> tuple[HierarchicalSAC | None, list[dict[str, str]]]:
+    """The model checkpointed at the last row of ``path`` and the rows up to it; ``(None, [])`` where there is
+    no such pair (a fresh start: the rows of an earlier, unfinished run without a checkpoint are not kept)."""
+    rows = read_rows(path)
+    found = dict(complete_checkpoints(ckpt_root))
+    if not rows or int(rows[-1]["step"]) not in found:
+        return None, []
+    model = load_checkpoint(found[int(rows[-1]["step"])], gym.make(ENV_ID))
+    print(f"{kind}: resumed at step {model.num_timesteps:,} from {found[int(rows[-1]['step'])]}", flush=True)
+    return model, rows
+
+
 def run_kind(kind: str, args: argparse.Namespace) -> None:
     path = os.path.join(args.out, f"{kind}.csv")
+    ckpt_root = os.path.join(args.out, f"{kind}_checkpoint")
     points = list(range(0, args.timesteps + 1, args.eval_every))
     if len(read_rows(path)) == len(points):
         print(f"{kind}: {path} is complete, skipped", flush=True)
         return
-    model = make_probe(kind, args.seed)
+    model, rows = resume_point(kind, path, ckpt_root)
+    if model is None:
+        model = make_probe(kind, args.seed)
     env = gym.make(ENV_ID)
     zero = period_shares(model, env, args.eval_episodes, args.seed + 1000, zero_torque=True)
-    start = time.time()
+    start = time.time() - (float(rows[-1]["seconds"]) if rows else 0.0)
     with open(path, "w", newline="") as f:
         writer = csv.DictWriter(f, FIELDS)
         writer.writeheader()
-        for step in points:
+        writer.writerows(rows)
+        f.flush()
+        for step in points[len(rows) :]:
             if step > model.num_timesteps:
                 model.learn(step - model.num_timesteps, reset_num_timesteps=False)
             share = period_shares(model, env, args.eval_episodes, args.seed + 1000, zero_torque=False)
+            if step < points[-1]:
+                checkpoint_now(model, ckpt_root, keep_last=1)
             row = dict(
                 kind=kind,
                 step=step,
@@ -130,6 +156,7 @@ def run_kind(kind: str, args: argparse.Namespace) -> None:
                 f"{zero[0]:+.3f} / {zero[1]:+.3f}; {row['seconds']:.0f} s ({rate:.0f} steps/s)",
                 flush=True,
             )
+    shutil.rmtree(ckpt_root, ignore_errors=True)
 
 
 def report(out: str) -> None:
