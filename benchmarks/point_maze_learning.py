@@ -4,6 +4,7 @@
     python benchmarks/point_maze_learning.py --variants shiro-bl-learned --low-kl-target 1e-4 --out runs/kl_hard
     python benchmarks/point_maze_learning.py --study kl-constraint --seeds 0 1 2 --out runs/kl_study
     python benchmarks/point_maze_learning.py --report runs/kl_study          # the table of finished runs only
+    python benchmarks/point_maze_learning.py --report runs/kl_study --figure kl_study.png   # and the figure
     python benchmarks/point_maze_learning.py --variants shiro-hl-learned shiro-hl-learned+low=crossq \
         shiro-hl-learned+low=tqc tqc crossq --seeds 0 1 2 --timesteps 60000 --workers 1 --out runs/bench_point_maze_kinds
 
@@ -95,6 +96,8 @@ def finished_runs(dirs: list[str]) -> list[dict]:
                 probe, update = late_kls(root, bool(cfg.get("low_kl_coef")) or cfg.get("low_kl_target") is not None)
                 runs.append(
                     dict(
+                        path=root,
+                        config=cfg,
                         label=run_label(cfg),
                         seed=cfg["seed"],
                         steps=data["timesteps"],
@@ -142,6 +145,85 @@ def print_table(runs: list[dict]) -> None:
             f"| {label} | {spread(reach[0])} | {spread(reach[1])} | {finals} | "
             f"{np.mean([r['seconds'] for r in members]) / 60:.1f} min |"
         )
+
+
+def constraint_of(config: dict) -> str:
+    """The run's constraint setting, as the study names it: ``unconstrained``, ``soft C`` or ``hard EPS``."""
+    if config.get("low_kl_target") is not None:
+        return f"hard {config['low_kl_target']:g}"
+    if config.get("low_kl_coef"):
+        return f"soft {config['low_kl_coef']:g}"
+    return "unconstrained"
+
+
+def preset_of(config: dict) -> str:
+    """The run's preset, with the low-level temperature where the run sets one (the study's columns)."""
+    alpha = config.get("low_ent_coef")
+    return config["variant"] + ("" if alpha is None else f", alpha_low {alpha}")
+
+
+def kl_curve(run: dict, key: str, grid: np.ndarray, window: int = 5) -> np.ndarray:
+    """A ``progress.csv`` KL column of the run, smoothed (running mean of ``window`` logged values) and
+    interpolated onto ``grid`` env steps (NaN outside the logged range, or where the run does not log it)."""
+    from sb3_shiro.plotting import read_progress
+
+    columns = read_progress(os.path.join(run["path"], "progress.csv"))
+    values, steps = columns.get(key), columns.get("time/total_timesteps")
+    if values is None or steps is None:
+        return np.full(len(grid), np.nan)
+    keep = np.isfinite(values) & np.isfinite(steps)
+    values, steps = values[keep], steps[keep]
+    if len(values) < window:
+        return np.full(len(grid), np.nan)
+    smooth = np.convolve(values, np.ones(window) / window, mode="valid")
+    at = steps[window - 1 :]
+    return np.where((grid >= at[0]) & (grid <= at[-1]), np.interp(grid, at, smooth), np.nan)
+
+
+def plot_study(runs: list[dict], path: str) -> str:
+    """The study's figure: one column per preset (and low temperature), one line per constraint setting, mean
+    over seeds. Top: success rate (band: min-max). Bottom, log axis: the probe's KL across one actor update
+    (solid; every run measures it the same way, so the settings compare) and, for constrained runs, the KL of
+    every actor update on its batch, which the constraint bounds (dashed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    columns = sorted({preset_of(r["config"]) for r in runs})
+    fig, axes = plt.subplots(2, len(columns), figsize=(4.6 * len(columns), 6.4), squeeze=False, sharex=True)
+    for col, name in enumerate(columns):
+        members = [r for r in runs if preset_of(r["config"]) == name]
+        grid = np.linspace(0, max(float(r["steps"][-1]) for r in members), 200)
+        order = {"unconstrained": 0, "soft": 1, "hard": 2}
+        for setting in sorted({constraint_of(r["config"]) for r in members}, key=lambda x: order[x.split()[0]]):
+            group = [r for r in members if constraint_of(r["config"]) == setting]
+            color = f"C{order[setting.split()[0]]}"  # one colour per kind of setting, in every column
+            n = min(len(r["rate"]) for r in group)
+            rates = np.stack([r["rate"][:n] for r in group])
+            axes[0, col].plot(group[0]["steps"][:n], rates.mean(0), color=color, label=f"{setting} (n={len(group)})")
+            axes[0, col].fill_between(group[0]["steps"][:n], rates.min(0), rates.max(0), color=color, alpha=0.15)
+            constrained = setting != "unconstrained"
+            for key, style in (("train/low_kl_probe" if constrained else "train/low_kl", "-"),) + (
+                (("train/low_kl", "--"),) if constrained else ()
+            ):
+                curves = np.stack([kl_curve(r, key, grid) for r in group])
+                ok = np.isfinite(curves).all(axis=0)
+                if ok.any():
+                    axes[1, col].plot(grid[ok], curves[:, ok].mean(0), style, color=color, lw=1.2)
+        axes[0, col].set_title(name, fontsize=10)
+        axes[0, col].set_ylim(-0.02, 1.02)
+        axes[0, col].legend(fontsize=8, loc="upper left")
+        axes[1, col].set_yscale("log")
+        axes[1, col].set_xlabel("environment steps")
+        for ax in axes[:, col]:
+            ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel("success rate (mean, min-max)")
+    axes[1, 0].set_ylabel("low-level KL per actor update\n(solid: probe batch; dashed: constrained batch)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def finite_mean(values: list[float]) -> float:
@@ -192,9 +274,18 @@ def main() -> None:
         metavar="DIR",
         help="train nothing: print the table of the finished runs under these folders",
     )
+    parser.add_argument(
+        "--figure",
+        default=None,
+        metavar="PNG",
+        help="also draw success and low-level KL per preset and constraint setting (the KL study's figure)",
+    )
     args = parser.parse_args()
     if args.report:
-        print_table(finished_runs(args.report))
+        runs = finished_runs(args.report)
+        print_table(runs)
+        if args.figure and runs:
+            print(plot_study(runs, args.figure))
         return
 
     from sb3_shiro.cli import build_parser, cmd_ablate, grid_runs
@@ -244,7 +335,10 @@ def main() -> None:
         cmd_ablate(grid)
         n_runs += len(grid_runs(grid))
     print(f"\n{n_runs} runs done in {time.time() - start:.0f} s wall ({args.workers} workers)\n")
-    print_table(finished_runs([out for out, _, _ in settings]))
+    runs = finished_runs([out for out, _, _ in settings])
+    print_table(runs)
+    if args.figure and runs:
+        print(plot_study(runs, args.figure))
 
 
 if __name__ == "__main__":
