@@ -18,8 +18,9 @@ table of all kinds found under OUT are printed.
 
 Resumable: after each evaluation the kind's model is checkpointed to ``OUT/KIND_checkpoint/`` (the library's
 checkpoints: model, replay buffers, random states; the training episode is cut there, as a resumption cuts
-it), so a rerun of the same command continues an interrupted kind from its last evaluation and gives the
-rows the uninterrupted run would have given. The checkpoint is removed once the kind is complete.
+it), so a rerun of the same command continues an interrupted kind from its last checkpoint and gives the
+rows the uninterrupted run would have given (evaluation leaves the training state as it was, so a row that
+was not written before the kill is written on resumption). The checkpoint is removed once the kind is complete.
 """
 
 from __future__ import annotations
@@ -104,15 +105,15 @@ def read_rows(path: str) -> list[dict[str, str]]:
 
 
 def resume_point(kind: str, path: str, ckpt_root: str) -> tuple[HierarchicalSAC | None, list[dict[str, str]]]:
-    """The model checkpointed at the last row of ``path`` and the rows up to it; ``(None, [])`` where there is
-    no such pair (a fresh start: the rows of an earlier, unfinished run without a checkpoint are not kept)."""
-    rows = read_rows(path)
-    found = dict(complete_checkpoints(ckpt_root))
-    if not rows or int(rows[-1]["step"]) not in found:
+    """The kind's checkpointed model and the rows up to its step (later rows are dropped: the resumed run
+    writes them again, the same); ``(None, [])`` where there is no checkpoint (a fresh start)."""
+    found = complete_checkpoints(ckpt_root)
+    if not found:
         return None, []
-    model = load_checkpoint(found[int(rows[-1]["step"])], gym.make(ENV_ID))
-    print(f"{kind}: resumed at step {model.num_timesteps:,} from {found[int(rows[-1]['step'])]}", flush=True)
-    return model, rows
+    step, folder = found[-1]
+    model = load_checkpoint(folder, gym.make(ENV_ID))
+    print(f"{kind}: resumed at step {step:,} from {folder}", flush=True)
+    return model, [r for r in read_rows(path) if int(r["step"]) <= step]
 
 
 def run_kind(kind: str, args: argparse.Namespace) -> None:
@@ -137,8 +138,8 @@ def run_kind(kind: str, args: argparse.Namespace) -> None:
             if step > model.num_timesteps:
                 model.learn(step - model.num_timesteps, reset_num_timesteps=False)
             share = period_shares(model, env, args.eval_episodes, args.seed + 1000, zero_torque=False)
-            if step < points[-1]:
-                checkpoint_now(model, ckpt_root, keep_last=1)
+            if step < points[-1] and step not in dict(complete_checkpoints(ckpt_root)):
+                checkpoint_now(model, ckpt_root, keep_last=1)  # (a resumption at ``step`` has its checkpoint)
             row = dict(
                 kind=kind,
                 step=step,
