@@ -69,20 +69,23 @@ def late_mean(columns: dict[str, np.ndarray], key: str) -> float:
     return float(values[-max(1, len(values) // 4) :].mean())
 
 
-def late_kls(run_dir: str, constrained: bool) -> tuple[float, float]:
-    """The run's late (probe KL, per-update KL); the second is NaN without a constraint."""
-    from sb3_shiro.plotting import read_progress
+def kl_keys(config: dict) -> tuple[str, str | None]:
+    """The run's ``progress.csv`` keys of (the probe's KL, the constrained per-update KL; None without a
+    constraint): under a constraint ``train/low_kl`` is the per-update KL and the probe's is ``train/low_kl_probe``."""
+    if constraint_of(config) == "unconstrained":
+        return "train/low_kl", None
+    return "train/low_kl_probe", "train/low_kl"
 
-    path = os.path.join(run_dir, "progress.csv")
-    columns = read_progress(path) if os.path.exists(path) else {}
-    if constrained:
-        return late_mean(columns, "train/low_kl_probe"), late_mean(columns, "train/low_kl")
-    return late_mean(columns, "train/low_kl"), float("nan")
+
+def late_kls(columns: dict[str, np.ndarray], config: dict) -> tuple[float, float]:
+    """The run's late (probe KL, per-update KL); the second is NaN without a constraint."""
+    probe, update = kl_keys(config)
+    return late_mean(columns, probe), float("nan") if update is None else late_mean(columns, update)
 
 
 def finished_runs(dirs: list[str]) -> list[dict]:
     """Every finished run (``done.json`` beside ``config.json`` and ``evaluations.npz``) under ``dirs``."""
-    from sb3_shiro.plotting import run_label
+    from sb3_shiro.plotting import read_progress, run_label
 
     runs = []
     for top in dirs:
@@ -93,11 +96,13 @@ def finished_runs(dirs: list[str]) -> list[dict]:
                 with open(os.path.join(root, "done.json")) as f:
                     secs = json.load(f)["seconds"]
                 data = np.load(os.path.join(root, "evaluations.npz"))
-                probe, update = late_kls(root, bool(cfg.get("low_kl_coef")) or cfg.get("low_kl_target") is not None)
+                progress = os.path.join(root, "progress.csv")
+                columns = read_progress(progress) if os.path.exists(progress) else {}
+                probe, update = late_kls(columns, cfg)
                 runs.append(
                     dict(
-                        path=root,
                         config=cfg,
+                        progress=columns,
                         label=run_label(cfg),
                         seed=cfg["seed"],
                         steps=data["timesteps"],
@@ -162,12 +167,9 @@ def preset_of(config: dict) -> str:
     return config["variant"] + ("" if alpha is None else f", alpha_low {alpha}")
 
 
-def kl_curve(run: dict, key: str, grid: np.ndarray, window: int = 5) -> np.ndarray:
-    """A ``progress.csv`` KL column of the run, smoothed (running mean of ``window`` logged values) and
-    interpolated onto ``grid`` env steps (NaN outside the logged range, or where the run does not log it)."""
-    from sb3_shiro.plotting import read_progress
-
-    columns = read_progress(os.path.join(run["path"], "progress.csv"))
+def kl_curve(columns: dict[str, np.ndarray], key: str, grid: np.ndarray, window: int = 5) -> np.ndarray:
+    """A KL column of a run's ``progress.csv`` (``columns``), smoothed (running mean of ``window`` logged
+    values) and interpolated onto ``grid`` env steps (NaN outside the logged range, or where it is not logged)."""
     values, steps = columns.get(key), columns.get("time/total_timesteps")
     if values is None or steps is None:
         return np.full(len(grid), np.nan)
@@ -203,11 +205,10 @@ def plot_study(runs: list[dict], path: str) -> str:
             rates = np.stack([r["rate"][:n] for r in group])
             axes[0, col].plot(group[0]["steps"][:n], rates.mean(0), color=color, label=f"{setting} (n={len(group)})")
             axes[0, col].fill_between(group[0]["steps"][:n], rates.min(0), rates.max(0), color=color, alpha=0.15)
-            constrained = setting != "unconstrained"
-            for key, style in (("train/low_kl_probe" if constrained else "train/low_kl", "-"),) + (
-                (("train/low_kl", "--"),) if constrained else ()
-            ):
-                curves = np.stack([kl_curve(r, key, grid) for r in group])
+            for key, style in zip(kl_keys(group[0]["config"]), ("-", "--")):
+                if key is None:
+                    continue
+                curves = np.stack([kl_curve(r["progress"], key, grid) for r in group])
                 ok = np.isfinite(curves).all(axis=0)
                 if ok.any():
                     axes[1, col].plot(grid[ok], curves[:, ok].mean(0), style, color=color, lw=1.2)
