@@ -124,6 +124,7 @@ def run_kind(kind: str, args: argparse.Namespace) -> None:
         print(f"{kind}: {path} is complete, skipped", flush=True)
         return
     model, rows = resume_point(kind, path, ckpt_root)
+    resumed_at = -1 if model is None else model.num_timesteps  # that step's checkpoint exists
     if model is None:
         model = make_probe(kind, args.seed)
     env = gym.make(ENV_ID)
@@ -138,8 +139,8 @@ def run_kind(kind: str, args: argparse.Namespace) -> None:
             if step > model.num_timesteps:
                 model.learn(step - model.num_timesteps, reset_num_timesteps=False)
             share = period_shares(model, env, args.eval_episodes, args.seed + 1000, zero_torque=False)
-            if step < points[-1] and step not in dict(complete_checkpoints(ckpt_root)):
-                checkpoint_now(model, ckpt_root, keep_last=1)  # (a resumption at ``step`` has its checkpoint)
+            if resumed_at < step < points[-1]:
+                checkpoint_now(model, ckpt_root, keep_last=1)
             row = dict(
                 kind=kind,
                 step=step,
