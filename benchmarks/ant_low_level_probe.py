@@ -9,6 +9,8 @@ subgoal dimensions and on x, y, next to the same episodes (same seeds, same subg
 
     python benchmarks/ant_low_level_probe.py --kinds td3 sac crossq tqc --timesteps 300000 --out runs/ant_probe
     python benchmarks/ant_low_level_probe.py --kinds crossq --timesteps 300000 --out runs/ant_probe   # one kind per process
+    python benchmarks/ant_low_level_probe.py --kinds td3 --seed 1 --out runs/ant_probe_seed1   # another seed
+    python benchmarks/ant_low_level_probe.py --report runs/ant_probe runs/ant_probe_seed1        # tables, summary
 
 Paper settings for the low level: (300, 300) nets, actor lr 1e-4, critic lr 1e-3, batch 100, 200k buffer,
 2,500 warm-up steps; TD3 with exploration std 1.0 (HIRO), the SAC family with a learned temperature from 0.1
@@ -205,6 +207,36 @@ def report(out: str) -> None:
     print(path)
 
 
+def late_means(rows: list[dict[str, str]]) -> tuple[float, float, int]:
+    """Mean shares (all dims, x-y) over the evaluations of the second half of training (step >= half the last
+    step), and their count: one evaluation swings by ~0.03, so a run is summed up by several."""
+    last = int(rows[-1]["step"])
+    late = [r for r in rows if 2 * int(r["step"]) >= last]
+    return (
+        float(np.mean([float(r["share_all"]) for r in late])),
+        float(np.mean([float(r["share_xy"]) for r in late])),
+        len(late),
+    )
+
+
+def summary(outs: list[str]) -> None:
+    """Per kind and output folder (one seed each): the final shares and the second-half means, then their mean
+    over the folders that reached the kind's furthest step; kinds and folders with no rows are left out."""
+    print("\n| kind | run (folder) | last step | final: all dims / x, y | second-half mean: all dims / x, y (evals) |")
+    print("| --- | --- | --- | --- | --- |")
+    for kind in LEARNER_KINDS:
+        done = [(out, rows) for out in outs if (rows := read_rows(os.path.join(out, f"{kind}.csv")))]
+        for out, rows in done:
+            a, xy, n = late_means(rows)
+            final = f"{float(rows[-1]['share_all']):+.3f} / {float(rows[-1]['share_xy']):+.3f}"
+            print(f"| {kind} | {out} | {int(rows[-1]['step']):,} | {final} | {a:+.3f} / {xy:+.3f} ({n}) |")
+        last = max((int(rows[-1]["step"]) for _, rows in done), default=0)
+        full = [rows for _, rows in done if int(rows[-1]["step"]) == last]  # a run still going would skew it
+        if len(full) > 1:
+            means = np.array([late_means(rows)[:2] for rows in full]).mean(axis=0)
+            print(f"| {kind} | mean of {len(full)} | {last:,} | | {means[0]:+.3f} / {means[1]:+.3f} |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--kinds", nargs="+", default=list(LEARNER_KINDS), choices=LEARNER_KINDS)
@@ -213,7 +245,21 @@ def main() -> None:
     parser.add_argument("--eval-episodes", type=int, default=4, help="500-step episodes (50 periods each) per evaluation")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default="runs/ant_probe")
+    parser.add_argument(
+        "--report",
+        nargs="+",
+        metavar="OUT",
+        help="train nothing: print each folder's table and probe.png, then the summary over the folders (one per seed)",
+    )
     args = parser.parse_args()
+    if args.report:
+        missing = [out for out in args.report if not os.path.isdir(out)]
+        if missing:
+            raise SystemExit(f"--report: no such folder: {', '.join(missing)}")
+        for out in args.report:
+            report(out)
+        summary(args.report)
+        return
     if args.eval_every < 1 or args.timesteps < args.eval_every:
         raise SystemExit(f"--eval-every must be >= 1 and at most --timesteps, got {args.eval_every} and {args.timesteps}")
     th.set_num_threads(1)
@@ -221,6 +267,7 @@ def main() -> None:
     for kind in args.kinds:
         run_kind(kind, args)
     report(args.out)
+    summary([args.out])
 
 
 if __name__ == "__main__":
