@@ -194,7 +194,8 @@ def report(out: str) -> None:
         axes, (("share_all", "zero_all", "all 15 subgoal dims"), ("share_xy", "zero_xy", "x, y"))
     ):
         for k in kinds:
-            ax.plot([int(r["step"]) for r in runs[k]], [float(r[col]) for r in runs[k]], marker="o", ms=3, label=k)
+            xs, ys = [int(r["step"]) for r in runs[k]], [float(r[col]) for r in runs[k]]
+            ax.plot(xs, ys, marker="o", ms=3, label=k, color=f"C{LEARNER_KINDS.index(k)}")  # one colour per kind
         ax.axhline(float(first[zero_col]), color="k", ls="--", lw=1, label="zero torque")
         ax.set_title(f"share of the subgoal distance closed per period: {title}", fontsize=9)
         ax.set_xlabel("env steps (low level only)")
