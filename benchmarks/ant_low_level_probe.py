@@ -257,6 +257,9 @@ def main() -> None:
         missing = [out for out in args.report if not os.path.isdir(out)]
         if missing:
             raise SystemExit(f"--report: no such folder: {', '.join(missing)}")
+        empty = [out for out in args.report if not any(read_rows(os.path.join(out, f"{k}.csv")) for k in LEARNER_KINDS)]
+        if empty:
+            raise SystemExit(f"--report: no probe CSV (KIND.csv with rows) in: {', '.join(empty)}")
         for out in args.report:
             report(out)
         summary(args.report)
