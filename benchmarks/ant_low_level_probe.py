@@ -163,10 +163,16 @@ def run_kind(kind: str, args: argparse.Namespace) -> None:
     shutil.rmtree(ckpt_root, ignore_errors=True)
 
 
-def report(out: str) -> None:
-    """The Markdown table (every eval step, one column pair per kind) and ``probe.png`` from the CSVs in ``out``."""
+def probe_runs(out: str) -> dict[str, list[dict[str, str]]]:
+    """The rows of each kind's CSV in ``out``, for the kinds that have any (in ``LEARNER_KINDS`` order)."""
     runs = {k: read_rows(os.path.join(out, f"{k}.csv")) for k in LEARNER_KINDS}
-    runs = {k: rows for k, rows in runs.items() if rows}
+    return {k: rows for k, rows in runs.items() if rows}
+
+
+def report(out: str, runs: dict[str, list[dict[str, str]]] | None = None) -> None:
+    """The Markdown table (every eval step, one column pair per kind) and ``probe.png`` in ``out``, from ``runs``
+    (``probe_runs(out)``, read here when not given)."""
+    runs = probe_runs(out) if runs is None else runs
     if not runs:
         return
     kinds = list(runs)
@@ -220,21 +226,20 @@ def late_means(rows: list[dict[str, str]]) -> tuple[float, float, int]:
     )
 
 
-def summary(outs: list[str]) -> None:
-    """Per kind and output folder (one seed each): the final shares and the second-half means, then their mean
-    over the folders that reached the kind's furthest step; kinds and folders with no rows are left out."""
+def summary(found: dict[str, dict[str, list[dict[str, str]]]]) -> None:
+    """Per kind and output folder (one seed each; ``found`` maps a folder to its ``probe_runs``): the final
+    shares and the second-half means, then their mean over the folders that reached the kind's furthest step."""
     print("\n| kind | run (folder) | last step | final: all dims / x, y | second-half mean: all dims / x, y (evals) |")
     print("| --- | --- | --- | --- | --- |")
     for kind in LEARNER_KINDS:
-        done = [(out, rows) for out in outs if (rows := read_rows(os.path.join(out, f"{kind}.csv")))]
-        for out, rows in done:
-            a, xy, n = late_means(rows)
+        done = [(out, runs[kind], late_means(runs[kind])) for out, runs in found.items() if kind in runs]
+        for out, rows, (a, xy, n) in done:
             final = f"{float(rows[-1]['share_all']):+.3f} / {float(rows[-1]['share_xy']):+.3f}"
             print(f"| {kind} | {out} | {int(rows[-1]['step']):,} | {final} | {a:+.3f} / {xy:+.3f} ({n}) |")
-        last = max((int(rows[-1]["step"]) for _, rows in done), default=0)
-        full = [rows for _, rows in done if int(rows[-1]["step"]) == last]  # a run still going would skew it
+        last = max((int(rows[-1]["step"]) for _, rows, _ in done), default=0)
+        full = [late[:2] for _, rows, late in done if int(rows[-1]["step"]) == last]  # a run still going would skew it
         if len(full) > 1:
-            means = np.array([late_means(rows)[:2] for rows in full]).mean(axis=0)
+            means = np.mean(full, axis=0)
             print(f"| {kind} | mean of {len(full)} | {last:,} | | {means[0]:+.3f} / {means[1]:+.3f} |")
 
 
@@ -257,12 +262,13 @@ def main() -> None:
         missing = [out for out in args.report if not os.path.isdir(out)]
         if missing:
             raise SystemExit(f"--report: no such folder: {', '.join(missing)}")
-        empty = [out for out in args.report if not any(read_rows(os.path.join(out, f"{k}.csv")) for k in LEARNER_KINDS)]
+        found = {out: probe_runs(out) for out in args.report}
+        empty = [out for out, runs in found.items() if not runs]
         if empty:
             raise SystemExit(f"--report: no probe CSV (KIND.csv with rows) in: {', '.join(empty)}")
-        for out in args.report:
-            report(out)
-        summary(args.report)
+        for out, runs in found.items():
+            report(out, runs)
+        summary(found)
         return
     if args.eval_every < 1 or args.timesteps < args.eval_every:
         raise SystemExit(f"--eval-every must be >= 1 and at most --timesteps, got {args.eval_every} and {args.timesteps}")
@@ -270,8 +276,9 @@ def main() -> None:
     os.makedirs(args.out, exist_ok=True)
     for kind in args.kinds:
         run_kind(kind, args)
-    report(args.out)
-    summary([args.out])
+    runs = probe_runs(args.out)
+    report(args.out, runs)
+    summary({args.out: runs})
 
 
 if __name__ == "__main__":
