@@ -2,10 +2,10 @@
 # The five-seed AntMaze study (benchmarks/README.md, "AntMaze, five seeds per arm"): seeds 1-4 of
 # shiro-hl-learned and hiro, 1.5M steps each, from a pinned copy of the code.
 #
-#   scripts/antmaze_seeds.sh start [COMMIT]   pin COMMIT (default 458342e) in a worktree with its own venv, start the lanes
-#   scripts/antmaze_seeds.sh resume           start the lanes again after an interruption (same as start, no set-up)
-#   scripts/antmaze_seeds.sh status           steps reached, latest checkpoint, whether each run is alive
-#   scripts/antmaze_seeds.sh collect DEST     copy each run's config.json, progress.csv.gz, evaluations.npz to DEST
+#   benchmarks/antmaze_seeds.sh start [COMMIT]   pin COMMIT (default 458342e) in a worktree with its own venv, start the lanes
+#   benchmarks/antmaze_seeds.sh resume           start the lanes again after an interruption (same as start, no set-up)
+#   benchmarks/antmaze_seeds.sh status           steps reached, latest checkpoint, whether each run is alive
+#   benchmarks/antmaze_seeds.sh collect DEST     copy each run's config.json, progress.csv.gz, evaluations.npz to DEST
 #
 # One lane per arm, one process and one torch thread per core: a lane runs its seeds in order (1, 2, 3, 4),
 # so both arms advance together. A lane skips finished runs (done.json), resumes an interrupted one from its
