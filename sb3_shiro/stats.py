@@ -1,0 +1,179 @@
+"""Statistics for comparing variants over seeds: time to a success threshold as censored data, and aggregates.
+
+The step at which a run first reaches a success threshold is a time-to-event: a run that never reaches it
+within its budget is *censored* there, not dropped, and not counted as reaching it at the budget. Such data
+are compared with Kaplan-Meier estimates and a log-rank test (``scipy.stats.ecdf`` / ``scipy.stats.logrank``).
+Success at fixed steps is summed up by the interquartile mean with stratified-bootstrap intervals and the
+probability of improvement (Agarwal et al. 2021, the ``rliable`` package: the ``analysis`` extra).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats as sps
+
+
+@dataclass(frozen=True)
+class TimeToEvent:
+    """One run's time to a threshold: ``time`` is the step reached at, or the step it was censored at."""
+
+    time: float
+    observed: bool
+
+
+def first_reach(steps: np.ndarray, values: np.ndarray, threshold: float, strict: bool = False) -> TimeToEvent:
+    """The first of ``steps`` whose value is >= ``threshold`` (> with ``strict``); censored at the last step
+    when none is. ``steps`` must be increasing and as long as ``values``."""
+    steps, values = np.asarray(steps, dtype=float), np.asarray(values, dtype=float)
+    if steps.shape != values.shape or steps.ndim != 1 or len(steps) == 0:
+        raise ValueError(f"steps {steps.shape} and values {values.shape} must be equal, non-empty 1-D arrays")
+    if np.any(np.diff(steps) <= 0):
+        raise ValueError("steps must be strictly increasing")
+    if not np.all(np.isfinite(values)):
+        raise ValueError("values hold NaN or inf")
+    hit = values > threshold if strict else values >= threshold
+    if hit.any():
+        return TimeToEvent(float(steps[np.argmax(hit)]), True)
+    return TimeToEvent(float(steps[-1]), False)
+
+
+def _arrays(events: Sequence[TimeToEvent]) -> tuple[np.ndarray, np.ndarray]:
+    if len(events) == 0:
+        raise ValueError("no runs")
+    return np.array([e.time for e in events], dtype=float), np.array([e.observed for e in events], dtype=bool)
+
+
+def kaplan_meier(events: Sequence[TimeToEvent]) -> tuple[np.ndarray, np.ndarray]:
+    """The Kaplan-Meier estimate of P(not yet reached): ``(times, survival)``, a step function that starts at
+    1 before the first time and takes ``survival[i]`` from ``times[i]`` on (scipy's ``ecdf``)."""
+    times, observed = _arrays(events)
+    if not observed.any():  # scipy's estimate needs one event; with none, nothing has fallen below 1
+        return np.array([times.max()]), np.array([1.0])
+    sf = sps.ecdf(sps.CensoredData(uncensored=times[observed], right=times[~observed])).sf
+    return np.asarray(sf.quantiles, dtype=float), np.asarray(sf.probabilities, dtype=float)
+
+
+def km_median(events: Sequence[TimeToEvent]) -> float:
+    """The Kaplan-Meier median: the first time at which the estimate falls to 0.5 or below; inf where it never
+    does (more than half the runs censored before reaching)."""
+    return _km_median(*_arrays(events))
+
+
+def _km_median(times: np.ndarray, observed: np.ndarray) -> float:
+    """``km_median`` on arrays, the product-limit estimate written out: the bootstrap calls it thousands of
+    times, where scipy's ``ecdf`` costs milliseconds a call (the tests check that both agree)."""
+    survival = 1.0
+    for t in np.unique(times[observed]):
+        survival *= 1.0 - np.count_nonzero(observed & (times == t)) / np.count_nonzero(times >= t)
+        if survival <= 0.5 + 1e-12:
+            return float(t)
+    return float("inf")
+
+
+def logrank_pvalue(a: Sequence[TimeToEvent], b: Sequence[TimeToEvent]) -> float:
+    """The two-sided log-rank test's p-value for equal time-to-event distributions; NaN where no run of
+    either group reached (nothing to compare)."""
+    (ta, oa), (tb, ob) = _arrays(a), _arrays(b)
+    if not (oa.any() or ob.any()):
+        return float("nan")
+    x = sps.CensoredData(uncensored=ta[oa], right=ta[~oa])
+    y = sps.CensoredData(uncensored=tb[ob], right=tb[~ob])
+    return float(sps.logrank(x, y, alternative="two-sided").pvalue)
+
+
+@dataclass(frozen=True)
+class MedianRatio:
+    """``median(slow) / median(fast)`` with a bootstrap percentile interval; an unreached median counts as
+    ``cap``, so that ``estimate`` is a lower bound where ``slow``'s median is unreached (``slow_reached``
+    False), an upper bound where ``fast``'s is."""
+
+    estimate: float
+    low: float
+    high: float
+    slow_median: float
+    fast_median: float
+
+    @property
+    def slow_reached(self) -> bool:
+        return bool(np.isfinite(self.slow_median))
+
+    @property
+    def fast_reached(self) -> bool:
+        return bool(np.isfinite(self.fast_median))
+
+
+def median_ratio(
+    slow: Sequence[TimeToEvent],
+    fast: Sequence[TimeToEvent],
+    cap: float,
+    reps: int = 10_000,
+    seed: int = 0,
+    confidence: float = 0.95,
+) -> MedianRatio:
+    """How many times later ``slow`` reaches than ``fast``, in Kaplan-Meier medians; the interval resamples
+    runs with replacement within each group (``reps`` times, numpy generator ``seed``)."""
+    if cap <= 0:
+        raise ValueError(f"cap must be positive, got {cap}")
+
+    (ts, os_), (tf, of) = _arrays(slow), _arrays(fast)
+    rng = np.random.default_rng(seed)
+    ratios = np.empty(reps)
+    for i in range(reps):
+        s, f = rng.integers(len(ts), size=len(ts)), rng.integers(len(tf), size=len(tf))
+        ratios[i] = min(_km_median(ts[s], os_[s]), cap) / min(_km_median(tf[f], of[f]), cap)
+    tail = (1 - confidence) / 2 * 100
+    low, high = np.percentile(ratios, [tail, 100 - tail])
+    slow_median, fast_median = _km_median(ts, os_), _km_median(tf, of)
+    return MedianRatio(min(slow_median, cap) / min(fast_median, cap), float(low), float(high), slow_median, fast_median)
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A point estimate with its bootstrap interval."""
+
+    estimate: float
+    low: float
+    high: float
+
+
+def _rliable():
+    try:
+        from rliable import library, metrics
+    except ImportError as e:
+        raise ImportError("interquartile means and the probability of improvement need rliable: "
+                          'pip install "sb3-shiro[analysis]"') from e
+    return library, metrics
+
+
+def _interval_estimates(scores: dict, func: Callable, reps: int, seed: int) -> dict[str, Interval]:
+    library, _ = _rliable()
+    with warnings.catch_warnings():  # rliable hands arch a RandomState, which arch 7 deprecates
+        warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
+        points, intervals = library.get_interval_estimates(
+            scores, func, reps=reps, random_state=np.random.RandomState(seed)
+        )
+    return {k: Interval(float(points[k][0]), float(intervals[k][0, 0]), float(intervals[k][1, 0])) for k in scores}
+
+
+def iqm(scores: dict[str, np.ndarray], reps: int = 10_000, seed: int = 0) -> dict[str, Interval]:
+    """Per group, the interquartile mean of a ``(runs, tasks)`` score array, with a 95% stratified-bootstrap
+    interval (runs resampled within each task)."""
+    _, metrics = _rliable()
+    for name, s in scores.items():
+        if np.ndim(s) != 2 or not np.all(np.isfinite(s)):
+            raise ValueError(f"{name}: scores must be a finite (runs, tasks) array, got shape {np.shape(s)}")
+    return _interval_estimates(scores, lambda x: np.array([metrics.aggregate_iqm(x)]), reps, seed)
+
+
+def probability_of_improvement(x: np.ndarray, y: np.ndarray, reps: int = 10_000, seed: int = 0) -> Interval:
+    """P(a run of ``x`` scores above a run of ``y``), averaged over tasks (ties count half), with a 95%
+    stratified-bootstrap interval; both ``(runs, tasks)``, with the same tasks."""
+    _, metrics = _rliable()
+    if np.ndim(x) != 2 or np.ndim(y) != 2 or x.shape[1] != y.shape[1]:
+        raise ValueError(f"x {np.shape(x)} and y {np.shape(y)} must be (runs, tasks) arrays over the same tasks")
+    return _interval_estimates({"p": (x, y)}, lambda a, b: np.array([metrics.probability_of_improvement(a, b)]),
+                               reps, seed)["p"]

@@ -1,0 +1,107 @@
+"""sb3_shiro.stats: time to a threshold as censored data, Kaplan-Meier medians, the median ratio, aggregates."""
+
+import numpy as np
+import pytest
+
+from sb3_shiro.stats import (
+    TimeToEvent,
+    first_reach,
+    iqm,
+    kaplan_meier,
+    km_median,
+    logrank_pvalue,
+    median_ratio,
+    probability_of_improvement,
+)
+
+
+def events(observed=(), censored=()):
+    return [TimeToEvent(t, True) for t in observed] + [TimeToEvent(t, False) for t in censored]
+
+
+def test_first_reach_finds_the_first_step_at_the_threshold_and_censors_at_the_last():
+    steps, values = [50, 100, 150], [0.0, 0.5, 1.0]
+    assert first_reach(steps, values, 0.5) == TimeToEvent(100.0, True)
+    assert first_reach(steps, values, 0.5, strict=True) == TimeToEvent(150.0, True)
+    assert first_reach(steps, values, 0.0, strict=True) == TimeToEvent(100.0, True)
+    assert first_reach(steps, [0.0, 0.2, 0.3], 0.9) == TimeToEvent(150.0, False)
+
+
+@pytest.mark.parametrize(
+    "steps, values, match",
+    [([50, 100], [0.0], "equal"), ([100, 50], [0.0, 1.0], "increasing"), ([50, 100], [0.0, np.nan], "NaN"),
+     ([], [], "non-empty")],
+)
+def test_first_reach_refuses_bad_input(steps, values, match):
+    with pytest.raises(ValueError, match=match):
+        first_reach(steps, values, 0.5)
+
+
+def test_kaplan_meier_matches_the_product_limit_by_hand():
+    # 6 runs: reached at 1, 2, 2, 3; censored at 2.5 and 4.  S(1) = 5/6, S(2) = 5/6 * 3/5, S(3) = 0.5 * 1/2
+    times, survival = kaplan_meier(events([1, 2, 2, 3], [2.5, 4]))
+    at = dict(zip(times, survival))
+    assert at[1] == pytest.approx(5 / 6) and at[2] == pytest.approx(0.5) and at[3] == pytest.approx(0.25)
+    assert km_median(events([1, 2, 2, 3], [2.5, 4])) == 2
+
+
+def test_km_median_agrees_with_scipys_estimate_on_random_censored_samples():
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        n = int(rng.integers(1, 9))
+        times = rng.choice([50.0, 100.0, 150.0, 200.0], size=n)
+        observed = rng.random(n) < 0.6
+        sample = [TimeToEvent(t, bool(o)) for t, o in zip(times, observed)]
+        t, survival = kaplan_meier(sample)
+        below = survival <= 0.5 + 1e-12
+        assert km_median(sample) == (t[np.argmax(below)] if below.any() else float("inf"))
+
+
+def test_km_median_is_inf_when_half_the_runs_never_reach():
+    assert km_median(events([1], [2, 3])) == float("inf")  # S falls to 2/3 only
+    assert km_median(events([], [5, 5])) == float("inf")
+    assert km_median(events([1, 2], [3])) == 2  # S(2) = 1/3
+
+
+def test_logrank_separates_clearly_different_groups_and_not_identical_ones():
+    early, late = events([1, 2, 3, 4, 5]), events([10, 11, 12], [13, 13])
+    assert logrank_pvalue(early, late) < 0.01
+    assert logrank_pvalue(early, late) == pytest.approx(logrank_pvalue(late, early))
+    assert logrank_pvalue(early, early) == pytest.approx(1.0)
+    assert np.isnan(logrank_pvalue(events([], [1]), events([], [2])))
+
+
+def test_median_ratio_of_identical_groups_is_one_with_an_interval_around_it():
+    group = events([100, 200, 300, 400, 500])
+    r = median_ratio(group, group, cap=1000, reps=300)
+    assert r.estimate == 1 and r.low < 1 < r.high
+    assert r == median_ratio(group, group, cap=1000, reps=300)  # seeded: the same interval again
+
+
+def test_median_ratio_of_constant_groups_is_exact():
+    r = median_ratio(events([1000] * 4), events([100] * 4), cap=1500, reps=200)
+    assert (r.estimate, r.low, r.high) == (10, 10, 10) and r.slow_reached and r.fast_reached
+
+
+def test_median_ratio_caps_an_unreached_median_and_says_so():
+    r = median_ratio(events([], [1500] * 3), events([500] * 3), cap=1500, reps=200)
+    assert r.estimate == 3 and not r.slow_reached and r.fast_reached and r.slow_median == float("inf")
+    with pytest.raises(ValueError, match="cap"):
+        median_ratio(events([1]), events([1]), cap=0)
+
+
+def test_iqm_is_the_mean_of_the_middle_half_with_an_interval_around_it():
+    scores = np.arange(1, 9, dtype=float)[:, None]  # 8 runs, 1 task: the middle half is 3, 4, 5, 6
+    out = iqm({"a": scores}, reps=200)["a"]
+    assert out.estimate == pytest.approx(4.5) and out.low <= 4.5 <= out.high
+    with pytest.raises(ValueError, match="finite"):
+        iqm({"a": np.array([[np.nan]])})
+
+
+def test_probability_of_improvement_known_values():
+    x, y = np.ones((5, 3)), np.zeros((4, 3))
+    p = probability_of_improvement(x, y, reps=200)
+    assert (p.estimate, p.low, p.high) == (1.0, 1.0, 1.0)
+    assert probability_of_improvement(x, x, reps=200).estimate == 0.5  # ties count half
+    with pytest.raises(ValueError, match="same tasks"):
+        probability_of_improvement(x, np.zeros((4, 2)))
