@@ -664,7 +664,7 @@ def cmd_plot(args: argparse.Namespace) -> list[str]:
 
     try:
         paths = plot_all(args.dirs, args.out)
-    except FileNotFoundError as err:
+    except (FileNotFoundError, ValueError) as err:  # no runs; runs that cannot be drawn together (it says which)
         raise SystemExit(str(err)) from None
     for p in paths:
         print(p)

@@ -1,5 +1,7 @@
-"""Figures from synthetic run folders: find_runs, every figure written, the success curve's
-mean / min-max over seeds, and clear failures for empty or missing folders."""
+"""Figures from synthetic run folders (written as ``train`` writes them) and from arrays: find_runs, every
+figure written, the multi-seed curve (mean / min-max over the steps all seeds share, a thin line per seed,
+refusals of repeated seeds and of mismatched grids), goal order, success circles, per-goal contours, the
+diagnostics grid, and clear failures for empty or missing folders."""
 
 from __future__ import annotations
 
@@ -7,13 +9,14 @@ import csv
 import json
 import os
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 from matplotlib.axes import Axes
 
 from sb3_shiro import plotting
 from sb3_shiro.cli import main
-from sb3_shiro.plotting import find_runs, plot_all, plot_success, read_progress
+from sb3_shiro.plotting import align_seeds, draw_seed_curves, find_runs, plot_all, plot_success, read_progress
 
 ENV = "ShiroPointMaze-v0"
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -28,7 +31,8 @@ SUCCESSES = {
 }
 
 
-def write_run(folder, variant, seed, successes, with_subgoals=True, progress=True):
+def write_run(folder, variant, seed, successes, with_subgoals=True, progress=True, timesteps=None):
+    """A run folder as ``train`` writes it, evaluated at ``timesteps`` (default every 100 steps)."""
     os.makedirs(folder, exist_ok=True)
     with open(os.path.join(folder, "config.json"), "w") as f:
         json.dump({"env": ENV, "variant": variant, "seed": seed, "timesteps": 300}, f)
@@ -42,7 +46,7 @@ def write_run(folder, variant, seed, successes, with_subgoals=True, progress=Tru
         subgoals[:, 0, -2:] = np.nan  # a shorter episode: NaN padding
     np.savez(
         os.path.join(folder, "evaluations.npz"),
-        timesteps=100 * np.arange(1, E + 1),
+        timesteps=100 * np.arange(1, E + 1) if timesteps is None else np.asarray(timesteps),
         successes=succ,
         final_distance=np.linalg.norm(final_xy - [0, 16], axis=-1),
         final_xy=final_xy,
@@ -105,40 +109,119 @@ def test_read_progress_empty_cells_are_nan(grid):
     assert np.isnan(cols["time/total_timesteps"][1::2]).all()
 
 
-def test_success_curve_is_mean_and_min_max_over_seeds(grid, tmp_path, monkeypatch):
-    lines, fills = {}, []
-    orig_plot, orig_fill = Axes.plot, Axes.fill_between
+@pytest.fixture()
+def drawn(monkeypatch):
+    """The figures the plot functions save, by file name (closed, still inspectable)."""
+    figures = {}
+    save = plotting._save
 
-    def spy_plot(self, *args, **kwargs):
-        lines[kwargs.get("label")] = (np.asarray(args[0]), np.asarray(args[1]))
-        return orig_plot(self, *args, **kwargs)
+    def keep(fig, out, name, dpi=120):
+        figures[name] = fig
+        return save(fig, out, name, dpi=30)  # small PNGs: the tests read the figure objects
 
-    def spy_fill(self, x, y1, y2, **kwargs):
-        fills.append((np.asarray(x), np.asarray(y1), np.asarray(y2)))
-        return orig_fill(self, x, y1, y2, **kwargs)
+    monkeypatch.setattr(plotting, "_save", keep)
+    return figures
 
-    monkeypatch.setattr(Axes, "plot", spy_plot)
-    monkeypatch.setattr(Axes, "fill_between", spy_fill)
+
+def curves(ax):
+    """``{label: (steps, values)}`` of the labelled lines of ``ax``, and the unlabelled (per-seed) lines."""
+    labelled = {ln.get_label(): (ln.get_xdata(), ln.get_ydata()) for ln in ax.lines if not ln.get_label().startswith("_")}
+    thin = [(ln.get_xdata(), ln.get_ydata()) for ln in ax.lines if ln.get_label().startswith("_")]
+    return labelled, thin
+
+
+def test_success_curve_is_mean_and_min_max_over_seeds(grid, tmp_path, drawn):
     out = tmp_path / "out"
     os.makedirs(out)
     path = plot_success(find_runs([str(grid)]), str(out))
     assert path == str(out / "success_rate.png") and is_png(path)
-    assert set(lines) == {"hiro (n=2)", "shiro-hl-learned (n=2)"}
-    expected = {}
-    for variant in ("hiro", "shiro-hl-learned"):
+    ax = drawn["success_rate.png"].axes[0]
+    labelled, thin = curves(ax)
+    # shiro's seed 1 has one evaluation fewer: its mean stops where that seed ends, and says so
+    assert set(labelled) == {"hiro (2 seeds)", "shiro-hl-learned (2 seeds; mean to 200)"}
+    assert len(thin) == 4, "one thin line per run, at its own steps"
+    for variant, label in (("hiro", "hiro (2 seeds)"), ("shiro-hl-learned", "shiro-hl-learned (2 seeds; mean to 200)")):
         rates = [np.array(SUCCESSES[(variant, s)], dtype=float).mean(1) for s in (0, 1)]
-        n = min(len(r) for r in rates)  # seeds are cut to the shortest
+        n = min(len(r) for r in rates)
         stacked = np.stack([r[:n] for r in rates])
-        expected[variant] = (100 * np.arange(1, n + 1), stacked.mean(0), stacked.min(0), stacked.max(0))
-        steps, mean = lines[f"{variant} (n=2)"]
-        assert np.array_equal(steps, expected[variant][0])
-        assert np.allclose(mean, expected[variant][1])
-    assert len(fills) == 2
-    for (x, lo, hi), variant in zip(fills, ("hiro", "shiro-hl-learned")):
-        assert np.array_equal(x, expected[variant][0])
-        assert np.allclose(lo, expected[variant][2]) and np.allclose(hi, expected[variant][3])
+        steps, mean = labelled[label]
+        assert np.array_equal(steps, 100 * np.arange(1, n + 1))
+        assert np.allclose(mean, stacked.mean(0))
+        band = align_seeds([100 * np.arange(1, len(r) + 1) for r in rates], rates, [0, 1])
+        assert np.allclose(band.low, stacked.min(0)) and np.allclose(band.high, stacked.max(0))
+    # every seed's own curve is drawn whole, the longer shiro seed past the mean's end
+    assert sorted(len(x) for x, _ in thin) == [2, 3, 3, 3]
     # hand-checked numbers for hiro: seed rates [0, .25, .5] and [.25, .75, 1]
-    assert np.allclose(expected["hiro"][1], [0.125, 0.5, 0.75])
+    assert np.allclose(labelled["hiro (2 seeds)"][1], [0.125, 0.5, 0.75])
+    assert ax.get_title() == f"{ENV}: success rate"
+
+
+def test_seed_curves_from_arrays():
+    fig, ax = plt.subplots()
+    band = draw_seed_curves(
+        ax, [np.array([10, 20, 30]), np.array([10, 20, 30, 40])], [[0.0, 0.5, 1.0], [1.0, 1.0, 0.0, 0.5]], [3, 7], "arm", "C2"
+    )
+    assert band.steps.tolist() == [10, 20, 30] and band.mean.tolist() == [0.5, 0.75, 0.5]
+    assert band.low.tolist() == [0.0, 0.5, 0.0] and band.high.tolist() == [1.0, 1.0, 1.0]
+    assert band.seeds == (3, 7) and band.ends == (30, 40)
+    labelled, thin = curves(ax)
+    assert list(labelled) == ["arm (2 seeds; mean to 30)"]
+    assert [x.tolist() for x, _ in thin] == [[10, 20, 30], [10, 20, 30, 40]]
+    assert len(ax.collections) == 1, "one min-max band"
+    assert {ln.get_color() for ln in ax.lines} == {"C2"}
+    # one seed: its line alone, no band
+    fig, ax = plt.subplots()
+    draw_seed_curves(ax, [[10, 20]], [[0.0, 1.0]], [0], "arm")
+    assert [ln.get_label() for ln in ax.lines] == ["arm (1 seed)"] and not ax.collections
+    plt.close("all")
+
+
+def test_seed_curves_align_on_the_steps_the_runs_share():
+    # a run whose first evaluation is missing (or started later), on the same grid: the mean starts where
+    # both have been evaluated, and each value is the one at its own step (not shifted onto the other's)
+    band = align_seeds([[100, 200, 300, 400], [200, 300, 400]], [[0.0, 0.1, 0.2, 0.3], [1.0, 0.9, 0.8]], [0, 1])
+    assert band.steps.tolist() == [200, 300, 400]
+    np.testing.assert_allclose(band.mean, [0.55, 0.55, 0.55])
+
+
+def test_seed_curves_refuse_mismatched_grids_naming_them():
+    with pytest.raises(ValueError) as err:
+        align_seeds([[100, 200, 300], [150, 300]], [[0, 0, 1], [0, 1]], [0, 1], names=["runs/a", "runs/b"])
+    message = str(err.value)
+    assert "different steps" in message
+    assert "runs/a has none at 150" in message and "runs/b has none at 200" in message
+    with pytest.raises(ValueError, match="no step at which every run was evaluated: seed 0 100-200, seed 1 300-400"):
+        align_seeds([[100, 200], [300, 400]], [[0, 0], [1, 1]], [0, 1])
+    with pytest.raises(ValueError, match="strictly increasing"):
+        align_seeds([[200, 100]], [[0, 1]], [0])
+    with pytest.raises(ValueError, match="of one length"):
+        align_seeds([[100, 200]], [[0, 1, 1]], [0])
+    with pytest.raises(ValueError, match="one steps array, values array, seed and name per run"):
+        align_seeds([[100]], [[0]], [0, 1])
+
+
+def test_seed_curves_refuse_two_runs_of_one_seed():
+    with pytest.raises(ValueError) as err:
+        align_seeds([[1], [1], [1]], [[0], [1], [1]], [0, 0, 2], names=["x/seed_0", "y/seed_0", "x/seed_2"])
+    assert "seed 0: x/seed_0, y/seed_0" in str(err.value) and "counts each seed once" in str(err.value)
+    assert "seed_2" not in str(err.value)
+
+
+def test_plot_refuses_runs_of_one_seed_or_of_other_grids(tmp_path):
+    top = tmp_path / "runs"
+    first = write_run(str(top / "a" / "hiro" / "seed_0"), "hiro", 0, SUCCESSES[("hiro", 0)])
+    again = write_run(str(top / "b" / "hiro" / "seed_0"), "hiro", 0, SUCCESSES[("hiro", 1)])
+    with pytest.raises(SystemExit) as err:
+        main(["plot", str(top)])
+    assert "more than one run of a seed" in str(err.value) and first in str(err.value) and again in str(err.value)
+    # seeds 0 and 1 of one variant, one evaluated every 100 steps, the other every 150
+    top = tmp_path / "grids"
+    write_run(str(top / "hiro" / "seed_0"), "hiro", 0, SUCCESSES[("hiro", 0)])
+    other = write_run(str(top / "hiro" / "seed_1"), "hiro", 1, SUCCESSES[("hiro", 1)], timesteps=[150, 300, 450])
+    with pytest.raises(SystemExit) as err:
+        main(["plot", str(top)])
+    # within each run's span, the steps the other was evaluated at and it was not
+    assert f"{top / 'hiro' / 'seed_0'} has none at 150;" in str(err.value) and f"{other} has none at 200" in str(err.value)
 
 
 def test_plot_command_writes_every_figure(grid, tmp_path, capsys):
@@ -181,15 +264,19 @@ def test_plot_empty_or_missing_folder_fails_clearly(tmp_path):
         plotting.find_runs([str(empty)])
 
 
-def write_goal_run(folder, variant, seed, per_goal):
-    """A run evaluated on three goals: ``per_goal[e][j]`` = successes of goal j's 2 episodes at evaluation e."""
-    goals = np.array([[16.0, 0.0], [16.0, 16.0], [0.0, 16.0]])
+HIRO_GOALS = ((16.0, 0.0), (16.0, 16.0), (0.0, 16.0))
+
+
+def write_goal_run(folder, variant, seed, per_goal, goals=HIRO_GOALS, env=ENV):
+    """A run evaluated on ``goals`` (in that order): ``per_goal[e][j]`` = successes of goal j's 2 episodes at
+    evaluation e; every episode ends on its goal."""
+    goals = np.array(goals)
     succ = np.array([[s for goal_eps in row for s in goal_eps] for row in per_goal], dtype=bool)  # goal-major
     E, n = succ.shape
     os.makedirs(folder, exist_ok=True)
     with open(os.path.join(folder, "config.json"), "w") as f:
-        json.dump({"env": ENV, "variant": variant, "seed": seed}, f)
-    xy = np.broadcast_to(np.repeat(goals, n // len(goals), axis=0), (E, n, 2)).copy()  # each episode ends on its goal
+        json.dump({"env": env, "variant": variant, "seed": seed, "eval_goals": goals.tolist()}, f)
+    xy = np.broadcast_to(np.repeat(goals, n // len(goals), axis=0), (E, n, 2)).copy()
     np.savez(
         os.path.join(folder, "evaluations.npz"),
         timesteps=100 * np.arange(1, E + 1),
@@ -200,28 +287,33 @@ def write_goal_run(folder, variant, seed, per_goal):
         results=np.zeros((E, n)),
         goals=goals,
     )
+    return folder
 
 
-def test_success_by_goal_curves(tmp_path, monkeypatch):
+def test_success_by_goal_curves_in_the_evaluated_order(tmp_path, drawn):
     top = tmp_path / "g"
     write_goal_run(str(top / "hiro" / "s0"), "hiro", 0, [[[0, 0], [1, 0], [1, 1]], [[1, 0], [1, 1], [1, 1]]])
     write_goal_run(str(top / "hiro" / "s1"), "hiro", 1, [[[0, 0], [0, 0], [1, 0]], [[0, 0], [1, 0], [1, 1]]])
     runs = find_runs([str(top)])
     np.testing.assert_allclose(runs[0].success_by_goal(), [[0, 0.5, 1], [0.5, 1, 1]])
-    lines: dict[str, list] = {}
-    orig_plot = Axes.plot
-
-    def spy_plot(self, *args, **kwargs):
-        lines.setdefault(self.get_title() or "?", []).append((kwargs.get("label"), np.asarray(args[1])))
-        return orig_plot(self, *args, **kwargs)
-
-    monkeypatch.setattr(Axes, "plot", spy_plot)
     paths = plotting.plot_success_by_goal(runs, str(tmp_path))
     assert paths == [str(tmp_path / f"success_by_goal_{ENV}.png")] and is_png(paths[0])
-    drawn = [(label, y.tolist()) for _, group in lines.items() for label, y in group]
-    # panels in sorted goal order: (0, 16), (16, 0), (16, 16); the mean over both seeds
-    assert drawn == [("hiro (n=2)", [0.75, 1.0]), ("hiro (n=2)", [0.0, 0.25]), ("hiro (n=2)", [0.25, 0.75])]
+    fig = drawn[f"success_by_goal_{ENV}.png"]
+    # HIRO's order, as evaluated (not sorted); the mean over both seeds
+    assert [ax.get_title() for ax in fig.axes] == ["goal (16, 0)", "goal (16, 16)", "goal (0, 16)"]
+    means = [curves(ax)[0]["hiro (2 seeds)"][1].tolist() for ax in fig.axes]
+    assert means == [[0.0, 0.25], [0.25, 0.75], [0.75, 1.0]]
+    assert "per evaluation goal" in fig.get_suptitle()
+    plotting.plot_success(runs, str(tmp_path))
+    assert drawn["success_rate.png"].axes[0].get_title() == f"{ENV}: success rate, mean over goals (16, 0), (16, 16), (0, 16)"
     assert f"success_by_goal_{ENV}.png" in [os.path.basename(p) for p in plot_all([str(top)])]
+
+
+def test_goal_order_is_the_recorded_one(tmp_path):
+    top = tmp_path / "g"
+    write_goal_run(str(top / "a"), "hiro", 0, [[[1, 0], [0, 0]]], goals=((0.0, 16.0), (16.0, 0.0)))
+    write_goal_run(str(top / "b"), "hiro", 1, [[[1, 0], [0, 0], [0, 0]]], goals=((0.0, 16.0), (16.0, 16.0), (16.0, 0.0)))
+    assert plotting.goal_order(find_runs([str(top)])) == [(0.0, 16.0), (16.0, 0.0), (16.0, 16.0)]
 
 
 def test_no_goal_figure_without_goals(grid, tmp_path):
