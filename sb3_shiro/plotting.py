@@ -13,12 +13,13 @@ import os
 from collections import defaultdict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
-from matplotlib.patches import Rectangle
+from matplotlib.lines import Line2D
+from matplotlib.patches import Circle, Rectangle
 from numpy.typing import ArrayLike
 
 
@@ -131,10 +132,19 @@ def find_runs(dirs: Sequence[str]) -> list[Run]:
     return sorted(runs, key=lambda r: (r.env_id, r.variant, r.seed))
 
 
+class MazeGeometry(NamedTuple):
+    """What the position figures draw of an env: its fixed walls, its evaluation goal, its success radius."""
+
+    walls: tuple[tuple[float, float, float, float], ...]  # (x_min, y_min, x_max, y_max) each
+    goal: tuple[float, ...] | None  # None: it has no fixed evaluation goal
+    success_radius: float | None  # distance to the goal that counts as success (None: the env does not say)
+
+
 @functools.cache
-def maze_geometry(env_id: str) -> tuple[tuple[tuple[float, float, float, float], ...], tuple[float, ...] | None]:
-    """The env's fixed walls (x_min, y_min, x_max, y_max) and evaluation goal (None: it has none), read once per
-    id: ours declare them; gymnasium-robotics' mazes give their cell map; other envs have no walls."""
+def maze_geometry(env_id: str) -> MazeGeometry:
+    """The env's fixed walls, evaluation goal and success radius, read once per id: ours declare them (the
+    radius is ``envs.goal_utils.SUCCESS_RADIUS``); gymnasium-robotics' mazes give their cell map; other envs
+    have no walls."""
     import gymnasium as gym
 
     import sb3_shiro  # noqa: F401  (registers the ids)
@@ -142,12 +152,14 @@ def maze_geometry(env_id: str) -> tuple[tuple[tuple[float, float, float, float],
     env = gym.make(env_id)
     try:
         u = env.unwrapped
+        radius = getattr(u, "success_radius", None)
+        radius = None if radius is None else float(radius)
         if hasattr(u, "wall_rects"):
             walls = tuple(tuple(float(v) for v in rect) for rect in u.wall_rects())
-            return walls, tuple(float(v) for v in u.eval_goal)
+            return MazeGeometry(walls, tuple(float(v) for v in u.eval_goal), radius)
         maze = getattr(u, "maze", None)
         if maze is None or not hasattr(maze, "maze_map"):
-            return (), None
+            return MazeGeometry((), None, radius)
         half = maze.maze_size_scaling / 2
         walls = []
         for row, cells in enumerate(maze.maze_map):
@@ -155,20 +167,31 @@ def maze_geometry(env_id: str) -> tuple[tuple[tuple[float, float, float, float],
                 if cell == 1:
                     x, y = (float(v) for v in maze.cell_rowcol_to_xy(np.array([row, col])))
                     walls.append((x - half, y - half, x + half, y + half))
-        return tuple(walls), None
+        return MazeGeometry(tuple(walls), None, radius)
     finally:
         env.close()
 
 
-def draw_walls(ax, env_id: str, mark_goal: bool = True) -> None:
+def draw_walls(ax: Axes, env_id: str, mark_goal: bool = True) -> None:
     """The maze's fixed walls as grey rectangles (from the env's own geometry), and its evaluation goal."""
-    walls, goal = maze_geometry(env_id)
-    for x0, y0, x1, y1 in walls:
+    geometry = maze_geometry(env_id)
+    for x0, y0, x1, y1 in geometry.walls:
         ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, color="0.6", zorder=0))
-    if mark_goal and goal is not None:
-        ax.plot(goal[0], goal[1], marker="*", color="gold", markersize=16, markeredgecolor="k", zorder=5)
+    if mark_goal and geometry.goal is not None:
+        draw_goal(ax, geometry.goal, "gold", geometry.success_radius)
     ax.set_aspect("equal")
     ax.autoscale()
+
+
+def draw_goal(ax: Axes, goal: Sequence[float], color, radius: float | None) -> Circle | None:
+    """A goal as a star, and the circle within which an episode's end counts as a success (none if
+    ``radius`` is None); returns the circle."""
+    ax.plot(goal[0], goal[1], marker="*", color=color, markersize=14, markeredgecolor="k", ls="", zorder=6)
+    if radius is None:
+        return None
+    circle = Circle((goal[0], goal[1]), radius, fill=False, ls="--", lw=1.2, edgecolor=color, zorder=5)
+    ax.add_patch(circle)
+    return circle
 
 
 def _save(fig, out: str, name: str, dpi: int = 120) -> str:
@@ -447,57 +470,99 @@ def plot_success_by_goal(runs: list[Run], out: str) -> list[str]:
     return paths
 
 
+def _episode_groups(run: Run) -> list[tuple[tuple[float, ...] | None, slice]]:
+    """(goal, episode slice) per evaluation goal of ``run`` (one group, goal None, when it has none)."""
+    if run.goals is None:
+        return [(None, slice(None))]
+    n = run.final_xy.shape[1] // len(run.goals)
+    return [(tuple(float(v) for v in goal), slice(j * n, (j + 1) * n)) for j, goal in enumerate(run.goals)]
+
+
+def _position_points(runs: list[Run], which: str) -> dict[tuple[float, ...] | None, np.ndarray]:
+    """The finite (x, y) points of each run's last evaluation per goal (pooled over ``runs``): final positions
+    (``which="final"``) or high-level subgoals (``"subgoals"``)."""
+    points: dict[tuple[float, ...] | None, list[np.ndarray]] = defaultdict(list)
+    for r in runs:
+        last = r.final_xy[-1] if which == "final" else r.subgoals_xy[-1]
+        for goal, episodes in _episode_groups(r):
+            pts = last[episodes].reshape(-1, 2)
+            points[goal].append(pts[np.all(np.isfinite(pts), axis=1)])
+    return {goal: np.concatenate(p) for goal, p in points.items()}
+
+
+def _last_steps_text(runs: list[Run]) -> str:
+    """At which step the drawn evaluation was: ``at 1.5M``, or ``at 1.2M-1.5M`` when the seeds' last differ."""
+    ends = sorted({int(r.timesteps[-1]) for r in runs})
+    return f"at {_short_steps(ends[0])}" + (f"-{_short_steps(ends[-1])}" if len(ends) > 1 else "")
+
+
 def plot_positions(runs: list[Run], out: str, which: str = "final") -> list[str]:
-    """Final positions (``which="final"``) or high-level subgoals (``"subgoals"``) of the last
-    evaluation of each run, over the maze walls; one figure per env, one panel per variant."""
+    """Final positions (``which="final"``, with density contours per goal) or high-level subgoals
+    (``"subgoals"``) of the last evaluation of each run, over the maze walls: one figure per env, one panel
+    per variant (its seeds pooled), one colour per evaluation goal, each goal's success circle (the env's
+    success radius), the legend outside the maze. Variants without a point (flat runs have no subgoals) get
+    no panel, an env without any no figure."""
+    if which not in ("final", "subgoals"):
+        raise ValueError(f"which must be 'final' or 'subgoals', got {which!r}")
     paths = []
     for env_id in sorted({r.env_id for r in runs}):
-        variants = sorted({r.variant for r in runs if r.env_id == env_id})
-        fig, axes = plt.subplots(1, len(variants), figsize=(4.2 * len(variants), 4.2), squeeze=False)
-        for ax, variant in zip(axes[0], variants):
-            # runs evaluated on several goals mark each goal in the colour of its episodes instead
-            draw_walls(ax, env_id, mark_goal=not any(r.goals is not None for r in runs if r.env_id == env_id))
-            for r in runs:
-                if r.env_id != env_id or r.variant != variant:
-                    continue
-                for label, episodes, goal in _episode_groups(r):
-                    pts = (r.final_xy[-1] if which == "final" else r.subgoals_xy[-1])[episodes].reshape(-1, 2)
-                    pts = pts[np.all(np.isfinite(pts), axis=1)]
-                    dots = ax.scatter(pts[:, 0], pts[:, 1], s=12, alpha=0.6, label=label, zorder=3)
-                    if goal is not None:  # this group's goal, in its colour
-                        ax.plot(
-                            goal[0],
-                            goal[1],
-                            marker="*",
-                            markersize=13,
-                            color=dots.get_facecolor()[0],
-                            markeredgecolor="k",
-                            alpha=1.0,
-                            zorder=6,
-                        )
-            if which == "final":
-                _density_contour(
-                    ax, np.concatenate([r.final_xy[-1] for r in runs if r.env_id == env_id and r.variant == variant])
-                )
-            ax.set_title(f"{variant}: {'final positions' if which == 'final' else 'subgoals (x, y)'}", fontsize=9)
-            if ax.get_legend_handles_labels()[0]:
-                ax.legend(fontsize=7)
+        geometry = maze_geometry(env_id)
+        panels = []
+        for variant in sorted({r.variant for r in runs if r.env_id == env_id}):
+            members = [r for r in runs if r.env_id == env_id and r.variant == variant]
+            points = _position_points(members, which)
+            if any(len(p) for p in points.values()):
+                panels.append((variant, members, points))
+        if not panels:
+            continue
+        what = "final positions" if which == "final" else "subgoals (x, y)"
+        goals = list(dict.fromkeys(goal for _, _, points in panels for goal in points))
+        cmap = plt.get_cmap("tab10")
+        color = {goal: cmap(j % 10) for j, goal in enumerate(goals)}
+        cols = min(len(panels), 3)
+        rows = -(-len(panels) // cols)
+        fig, axes = plt.subplots(rows, cols, figsize=(4.0 * cols, 4.0 * rows), squeeze=False)
+        for ax in axes.flat[len(panels) :]:
+            ax.remove()
+        for ax, (variant, members, points) in zip(axes.flat, panels):
+            draw_walls(ax, env_id, mark_goal=False)
+            for goal, pts in points.items():
+                ax.scatter(pts[:, 0], pts[:, 1], s=12, alpha=0.6, color=color[goal], zorder=3)
+                if which == "final":
+                    _density_contour(ax, pts, color[goal])
+                target = geometry.goal if goal is None else goal
+                if target is not None:
+                    draw_goal(ax, target, color[goal], geometry.success_radius)
+            n = len({r.seed for r in members})
+            ax.set_title(
+                f"{variant} ({n} seed{'s' if n > 1 else ''}): {what}\nlast evaluation {_last_steps_text(members)}", fontsize=9
+            )
+            ax.autoscale()
+        handles = [
+            Line2D([], [], ls="", marker="o", color=color[goal], label=what if goal is None else f"goal {_goal_text(goal)}")
+            for goal in goals
+        ]
+        handles.append(Line2D([], [], ls="", marker="*", markersize=11, color="0.7", markeredgecolor="k", label="goal"))
+        if geometry.success_radius is not None:
+            handles.append(
+                Line2D([], [], ls="--", color="0.3", label=f"success: within {geometry.success_radius:g} of the goal")
+            )
+        if which == "final":
+            handles.append(Line2D([], [], lw=1.0, color="0.3", label="density of final positions, per goal"))
+        fig.tight_layout()
+        fig.legend(
+            handles=handles,
+            loc="upper center",
+            bbox_to_anchor=(0.5, 0.0),
+            ncol=min(len(handles), 3),
+            fontsize=8,
+            frameon=False,
+        )
         paths.append(_save(fig, out, f"{which}_xy_{env_id}.png"))
     return paths
 
 
-def _episode_groups(run: Run) -> list[tuple[str, slice, np.ndarray | None]]:
-    """(label, episode slice, goal) per evaluation goal of ``run`` (one group when it has none)."""
-    if run.goals is None:
-        return [(f"seed {run.seed}", slice(None), None)]
-    n = run.final_xy.shape[1] // len(run.goals)
-    return [
-        (f"s{run.seed} goal ({', '.join(f'{v:g}' for v in goal)})", slice(j * n, (j + 1) * n), goal)
-        for j, goal in enumerate(run.goals)
-    ]
-
-
-def _density_contour(ax, pts: np.ndarray, bins: int = 24) -> None:
+def _density_contour(ax: Axes, pts: np.ndarray, color, bins: int = 24) -> None:
     """Contours of a smoothed 2-D histogram of the points (where they end up, the paper's Figure 4)."""
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     if len(pts) < 3:
@@ -511,7 +576,7 @@ def _density_contour(ax, pts: np.ndarray, bins: int = 24) -> None:
     if hist.max() <= 0:
         return
     xc, yc = (xe[:-1] + xe[1:]) / 2, (ye[:-1] + ye[1:]) / 2
-    ax.contour(xc, yc, hist.T / hist.max(), levels=[0.1, 0.3, 0.6, 0.9], cmap="viridis", linewidths=1.0, zorder=4)
+    ax.contour(xc, yc, hist.T / hist.max(), levels=[0.15, 0.4, 0.75], colors=[color], linewidths=0.9, zorder=4)
 
 
 #: Appendix panels: (title, ((progress.csv column, line label suffix), ...)).

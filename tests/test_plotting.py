@@ -12,10 +12,11 @@ import os
 import matplotlib.pyplot as plt
 import numpy as np
 import pytest
-from matplotlib.axes import Axes
+from matplotlib.patches import Circle
 
 from sb3_shiro import plotting
 from sb3_shiro.cli import main
+from sb3_shiro.envs import SUCCESS_RADIUS
 from sb3_shiro.plotting import align_seeds, draw_seed_curves, find_runs, plot_all, plot_success, read_progress
 
 ENV = "ShiroPointMaze-v0"
@@ -238,16 +239,15 @@ def test_plot_command_writes_every_figure(grid, tmp_path, capsys):
 
 
 def test_plot_flat_runs_without_subgoals_or_progress(tmp_path):
-    # flat SAC evaluations have no subgoals (D = 0); a run may also lack progress.csv
+    # flat SAC evaluations have no subgoals (D = 0): no subgoal figure; a run may also lack progress.csv
     top = tmp_path / "flat"
     write_run(str(top / "sac" / "seed_0"), "sac", 0, [[0, 1, 0, 0], [1, 1, 0, 0]], with_subgoals=False, progress=False)
     write_run(str(top / "sac" / "seed_1"), "sac", 1, [[0, 0, 0, 0], [0, 1, 0, 0]], with_subgoals=False, progress=False)
     paths = plot_all([str(top)])
-    assert sorted(os.path.basename(p) for p in paths) == sorted(
-        ["success_rate.png", f"final_xy_{ENV}.png", f"subgoals_xy_{ENV}.png"]
-    )
+    assert sorted(os.path.basename(p) for p in paths) == sorted(["success_rate.png", f"final_xy_{ENV}.png"])
     assert all(is_png(p) for p in paths)
     assert not os.path.exists(top / f"diagnostics_{ENV}.png"), "no diagnostics without progress.csv"
+    assert not os.path.exists(top / f"subgoals_xy_{ENV}.png"), "no subgoal figure without subgoals"
 
 
 def test_plot_empty_or_missing_folder_fails_clearly(tmp_path):
@@ -322,18 +322,39 @@ def test_no_goal_figure_without_goals(grid, tmp_path):
         find_runs([str(grid)])[0].success_by_goal()
 
 
-def test_positions_are_grouped_by_goal(tmp_path, monkeypatch):
+def test_positions_per_goal_with_success_circles_and_contours(tmp_path, monkeypatch, drawn):
     top = tmp_path / "g"
     write_goal_run(str(top / "hiro" / "s0"), "hiro", 0, [[[0, 0], [1, 0], [1, 1]]])
-    scattered = {}
-    orig = Axes.scatter
-
-    def spy(self, x, y, **kwargs):
-        scattered[kwargs.get("label")] = np.column_stack([x, y])
-        return orig(self, x, y, **kwargs)
-
-    monkeypatch.setattr(Axes, "scatter", spy)
+    write_goal_run(str(top / "hiro" / "s1"), "hiro", 1, [[[0, 0], [1, 0], [1, 1]]])
+    write_goal_run(str(top / "shiro" / "s0"), "shiro-hl-learned", 0, [[[0, 0], [1, 0], [1, 1]]])
+    contoured = []
+    monkeypatch.setattr(plotting, "_density_contour", lambda ax, pts, color: contoured.append((pts.copy(), color)))
     plotting.plot_positions(find_runs([str(top)]), str(tmp_path), "final")
-    assert sorted(scattered) == ["s0 goal (0, 16)", "s0 goal (16, 0)", "s0 goal (16, 16)"]
-    for label, goal in (("s0 goal (16, 0)", [16, 0]), ("s0 goal (16, 16)", [16, 16]), ("s0 goal (0, 16)", [0, 16])):
-        assert scattered[label].shape == (2, 2) and np.all(scattered[label] == goal)
+    fig = drawn[f"final_xy_{ENV}.png"]
+    assert len(fig.axes) == 2, "one panel per variant"
+    hiro = fig.axes[0]
+    assert hiro.get_title().startswith("hiro (2 seeds): final positions")
+    # one scatter per goal, pooling the seeds' episodes of that goal, in the goal's colour
+    scatters = [c.get_offsets() for c in hiro.collections if c.get_offsets().shape[0]]
+    assert [s.shape for s in scatters] == [(4, 2)] * 3
+    assert [s[0].tolist() for s in scatters] == [list(g) for g in HIRO_GOALS]
+    # a contour per goal (never one over all goals), of that goal's points only
+    assert len(contoured) == 6
+    for (pts, _), goal in zip(contoured[:3], HIRO_GOALS):
+        assert pts.shape == (4, 2) and np.all(pts == goal)
+    # the success circle of the env's radius around each goal, in its colour
+    circles = [p for p in hiro.patches if isinstance(p, Circle)]
+    assert [c.center for c in circles] == list(HIRO_GOALS)
+    assert {c.get_radius() for c in circles} == {SUCCESS_RADIUS}
+    assert [c.get_edgecolor() for c in circles] == [color for _, color in contoured[:3]]
+    # the legend is the figure's, outside the mazes
+    assert all(ax.get_legend() is None for ax in fig.axes) and len(fig.legends) == 1
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels[:3] == ["goal (16, 0)", "goal (16, 16)", "goal (0, 16)"]
+    assert f"success: within {SUCCESS_RADIUS:g} of the goal" in labels
+
+
+def test_positions_without_recorded_goals_circle_the_envs_goal(grid, tmp_path, drawn):
+    plotting.plot_positions(find_runs([str(grid)]), str(tmp_path), "final")
+    circles = [p for p in drawn[f"final_xy_{ENV}.png"].axes[0].patches if isinstance(p, Circle)]
+    assert [(c.center, c.get_radius()) for c in circles] == [((0.0, 16.0), SUCCESS_RADIUS)]

@@ -133,7 +133,9 @@ def test_sb3_shiro_plot_reads_a_zoo_run(trained, tmp_path):
     np.testing.assert_array_equal(runs[0].timesteps, [200, 400])
     np.testing.assert_allclose(runs[0].success_rate, evaluations["successes"].mean(axis=1))
     assert main(["plot", str(trained / "logs"), "--out", str(tmp_path)]) == 0
-    assert (tmp_path / "success_rate.png").is_file() and (tmp_path / f"final_xy_{POINT}.png").is_file()
+    assert (tmp_path / "success_rate.png").is_file()
+    # SB3's EvalCallback records no positions: no maze figure without a point to draw
+    assert "final_xy" not in evaluations and not (tmp_path / f"final_xy_{POINT}.png").exists()
 
 
 def test_rl_zoo3_all_plots_reads_a_cli_run(tmp_path):
