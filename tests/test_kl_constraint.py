@@ -279,9 +279,10 @@ def test_sampler_tunes_the_configured_constraint(base, tuned):
 def test_diagnostics_draw_kl_and_multiplier_on_log_axes(tmp_path, monkeypatch):
     import matplotlib.axes
 
+    from sb3_shiro import plotting
     from sb3_shiro.plotting import DIAGNOSTICS, find_runs, plot_diagnostics
 
-    keys = [k for _, cols in DIAGNOSTICS for k, _ in cols]
+    keys = [k for panel in DIAGNOSTICS for k, _ in panel.columns]
     assert {"train/low_kl", "train/low_kl_multiplier"} <= set(keys)
     run = tmp_path / "run"
     run.mkdir()
@@ -304,20 +305,20 @@ def test_diagnostics_draw_kl_and_multiplier_on_log_axes(tmp_path, monkeypatch):
         scales[ax.get_title()] = value
         return original(ax, value, **kw)
 
-    texts = {}
-    original_text = matplotlib.axes.Axes.text
-
-    def record_text(ax, x, y, s, *args, **kw):
-        texts[ax.get_title()] = s
-        return original_text(ax, x, y, s, *args, **kw)
-
     monkeypatch.setattr(matplotlib.axes.Axes, "set_yscale", record)
-    monkeypatch.setattr(matplotlib.axes.Axes, "text", record_text)
+    drawn = {}
+    save = plotting._save
+
+    def keep(fig, out, name, dpi=120):
+        drawn[name] = fig
+        return save(fig, out, name, dpi)
+
+    monkeypatch.setattr(plotting, "_save", keep)
     assert plot_diagnostics(find_runs([str(tmp_path)]), str(tmp_path))
     assert scales == {"low-level KL between updates": "log", "low-level KL multiplier (constrained runs)": "log"}
-    # panels of columns the run did not log say so; the drawn ones carry no such note
-    assert texts.get("temperatures") == texts.get("high-level Q loss") == "not logged by these runs"
-    assert not {"low-level KL between updates", "low-level policy loss"} & set(texts)
+    # only the panels of columns the run logged: no empty panel for the temperatures or the Q loss
+    titles = [ax.get_title() for ax in drawn[f"diagnostics_{POINT}.png"].axes]
+    assert titles == ["low-level KL between updates", "low-level KL multiplier (constrained runs)", "low-level policy loss"]
 
 
 def test_run_label_names_the_overrides():

@@ -358,3 +358,53 @@ def test_positions_without_recorded_goals_circle_the_envs_goal(grid, tmp_path, d
     plotting.plot_positions(find_runs([str(grid)]), str(tmp_path), "final")
     circles = [p for p in drawn[f"final_xy_{ENV}.png"].axes[0].patches if isinstance(p, Circle)]
     assert [(c.center, c.get_radius()) for c in circles] == [((0.0, 16.0), SUCCESS_RADIUS)]
+
+
+def write_progress(folder, columns):
+    """A ``progress.csv`` of ``columns`` (name: values, one per row) besides ``time/total_timesteps``."""
+    n = len(next(iter(columns.values())))
+    with open(os.path.join(folder, "progress.csv"), "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["time/total_timesteps", *columns])
+        for i in range(n):
+            w.writerow([100 * (i + 1), *(v[i] for v in columns.values())])
+
+
+def test_diagnostics_grid_without_empty_panels(tmp_path, drawn):
+    top = tmp_path / "runs"
+    logged = {  # six of the seven panels' columns: no run logs the KL multiplier
+        "train/low_kl": [1e-3, 1e-4],
+        "train/high_ent_coef": [1.0, 0.9],
+        "train/low_actor_loss": [-1.0, -2.0],
+        "train/high_critic_loss": [3.0, 2.0],
+        "rollout/subgoal_dist": [5.0, 4.0],
+        "rollout/subgoal_progress": [0.1, 0.2],
+    }
+    for variant, seed in (("hiro", 0), ("hiro", 1), ("shiro-hl-learned", 0)):
+        folder = write_run(str(top / variant / f"seed_{seed}"), variant, seed, [[0, 0, 0, 0], [1, 0, 0, 0]], progress=False)
+        write_progress(
+            folder, logged if variant == "hiro" else {k: logged[k] for k in ("train/low_kl", "rollout/subgoal_dist")}
+        )
+    write_run(str(top / "sac" / "seed_0"), "sac", 0, [[0, 0, 0, 0], [1, 0, 0, 0]], progress=False)  # nothing logged
+    assert plotting.plot_diagnostics(find_runs([str(top)]), str(tmp_path)) == [str(tmp_path / f"diagnostics_{ENV}.png")]
+    fig = drawn[f"diagnostics_{ENV}.png"]
+    titles = [ax.get_title() for ax in fig.axes]
+    assert titles == [p.title for p in plotting.DIAGNOSTICS if p.title != "low-level KL multiplier (constrained runs)"]
+    # a grid of three columns, two rows, every panel labelled on both axes
+    assert [ax.get_subplotspec().get_geometry()[:2] for ax in fig.axes] == [(2, 3)] * 6
+    assert all(ax.get_xlabel() == "environment steps" and ax.get_ylabel() for ax in fig.axes)
+    # one colour per run, the same in every panel: hiro's two seeds in each, shiro's in the two it logged
+    colors = [[ln.get_color() for ln in ax.lines] for ax in fig.axes]
+    kl, dist = colors[titles.index("low-level KL between updates")], colors[titles.index("distance to subgoal")]
+    assert len(set(kl)) == 3 and kl == dist
+    assert all(
+        c == kl[:2] for i, c in enumerate(colors) if titles[i] not in ("low-level KL between updates", "distance to subgoal")
+    )
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert sorted(legend) == ["hiro seed 0", "hiro seed 1", "shiro-hl-learned seed 0"], "runs that logged nothing are left out"
+    plt.close("all")
+
+
+@pytest.mark.parametrize("n, columns", [(1, 1), (2, 2), (3, 3), (4, 2), (5, 3), (7, 3)])
+def test_diagnostics_columns(n, columns):
+    assert plotting.diagnostics_columns(n) == columns
