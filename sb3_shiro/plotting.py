@@ -359,8 +359,9 @@ def _success_axes(ax: Axes, title: str) -> None:
 SEED_CURVE_KEY = "mean over seeds, shaded: min-max, thin: each seed"
 
 
-def _legend_below(fig, axes, ncol: int | None = None) -> None:
-    """One legend for ``axes`` (their labelled lines, each label once) below the figure's panels."""
+def _legend_below(fig, axes, runs: Sequence[Run], ncol: int | None = None) -> None:
+    """One legend for ``axes`` (their labelled lines, each label once) below the figure's panels, titled with
+    what a curve's parts are where a variant of ``runs`` has several seeds."""
     handles: dict[str, Any] = {}
     for ax in axes:
         for handle, label in zip(*ax.get_legend_handles_labels()):
@@ -373,7 +374,7 @@ def _legend_below(fig, axes, ncol: int | None = None) -> None:
             bbox_to_anchor=(0.5, 0.0),
             ncol=ncol or min(len(handles), 3),
             fontsize=8,
-            title=SEED_CURVE_KEY,
+            title=SEED_CURVE_KEY if max(Counter((r.env_id, r.variant) for r in runs).values()) > 1 else None,
             title_fontsize=8,
             frameon=False,
         )
@@ -440,7 +441,7 @@ def plot_success(runs: list[Run], out: str) -> str:
             _draw_runs(ax, group, lambda m: m.success_rate, variant, colors[(env_id, variant)])
         _success_axes(ax, _success_title(env_id, members))
     fig.tight_layout()
-    _legend_below(fig, axes[0], ncol=min(len({r.variant for r in runs}), 2))
+    _legend_below(fig, axes[0], runs, ncol=min(len({r.variant for r in runs}), 2))
     return _save(fig, out, "success_rate.png")
 
 
@@ -464,7 +465,7 @@ def plot_success_by_goal(runs: list[Run], out: str) -> list[str]:
             _success_axes(ax, f"goal {_goal_text(goal)}")
         fig.suptitle(f"{env_id}: success rate per evaluation goal", fontsize=11)
         fig.tight_layout()
-        _legend_below(fig, axes[0], ncol=min(len({r.variant for r in members}), 3))
+        _legend_below(fig, axes[0], members, ncol=min(len({r.variant for r in members}), 3))
         paths.append(_save(fig, out, f"success_by_goal_{env_id}.png"))
     return paths
 

@@ -155,6 +155,14 @@ def test_success_curve_is_mean_and_min_max_over_seeds(grid, tmp_path, drawn):
     # hand-checked numbers for hiro: seed rates [0, .25, .5] and [.25, .75, 1]
     assert np.allclose(labelled["hiro (2 seeds)"][1], [0.125, 0.5, 0.75])
     assert ax.get_title() == f"{ENV}: success rate"
+    assert drawn["success_rate.png"].legends[0].get_title().get_text() == plotting.SEED_CURVE_KEY
+
+
+def test_one_seed_legend_does_not_speak_of_seeds(tmp_path, drawn):
+    write_run(str(tmp_path / "r" / "hiro" / "seed_0"), "hiro", 0, SUCCESSES[("hiro", 0)])
+    plot_success(find_runs([str(tmp_path / "r")]), str(tmp_path))
+    legend = drawn["success_rate.png"].legends[0]
+    assert [t.get_text() for t in legend.get_texts()] == ["hiro (1 seed)"] and not legend.get_title().get_text()
 
 
 def test_seed_curves_from_arrays():
