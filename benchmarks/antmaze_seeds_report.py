@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sb3_shiro.plotting import draw_seed_curves, steps_axis
 from sb3_shiro.stats import (
     Interval,
     MedianRatio,
@@ -43,6 +44,7 @@ PRIMARY = (2, ">= 0.5")  # goal (0, 16), first success >= 0.5
 THRESHOLDS = {"> 0": (0.0, True), ">= 0.5": (0.5, False), ">= 0.9": (0.9, False)}  # name: (threshold, strict)
 IQM_STEPS = (500_000, 1_000_000, 1_500_000)
 REPS = 10_000
+Aggregates = dict[int, tuple[dict[str, Interval], Interval | None]]  # step: (IQM per arm, P(improvement))
 FIELDS = ("variant", "seed", "step", "goal_x", "goal_y", "success", "final_distance")
 
 
@@ -74,7 +76,9 @@ def _checked(run: StudyRun) -> StudyRun:
         raise ValueError(f"{run.source}: no evaluation at or before {HORIZON:,} steps")
     expected = np.arange(1, len(steps) + 1) * EVAL_EVERY
     if not np.array_equal(steps, expected):
-        raise ValueError(f"{run.source}: evaluated at {steps.tolist()[:5]}..., not every {EVAL_EVERY:,} steps from {EVAL_EVERY:,}")
+        raise ValueError(
+            f"{run.source}: evaluated at {steps.tolist()[:5]}..., not every {EVAL_EVERY:,} steps from {EVAL_EVERY:,}"
+        )
     return StudyRun(run.arm, run.seed, run.source, steps, run.success[keep], run.final_distance[keep])
 
 
@@ -149,9 +153,17 @@ def write_csv(runs: list[StudyRun], path: str) -> None:
         for run in runs:
             for i, step in enumerate(run.steps):
                 for j, goal in enumerate(GOALS):
-                    writer.writerow(dict(variant=run.arm, seed=run.seed, step=int(step), goal_x=goal[0], goal_y=goal[1],
-                                         success=float(run.success[i, j]),
-                                         final_distance=round(float(run.final_distance[i, j]), 3)))
+                    writer.writerow(
+                        dict(
+                            variant=run.arm,
+                            seed=run.seed,
+                            step=int(step),
+                            goal_x=goal[0],
+                            goal_y=goal[1],
+                            success=float(run.success[i, j]),
+                            final_distance=round(float(run.final_distance[i, j]), 3),
+                        )
+                    )
 
 
 def by_arm(runs: list[StudyRun]) -> dict[str, list[StudyRun]]:
@@ -163,12 +175,12 @@ def is_complete(runs: list[StudyRun]) -> bool:
     return all(sorted(r.seed for r in group if r.last_step == HORIZON) == list(SEEDS) for group in by_arm(runs).values())
 
 
-def time_comparison(runs: list[StudyRun], goal: int, threshold: str) -> tuple[MedianRatio, float]:
+def time_comparison(runs: list[StudyRun], goal: int, threshold: str, reps: int = REPS) -> tuple[MedianRatio, float]:
     """R = median(hiro) / median(shiro-hl-learned) with its bootstrap interval, and the log-rank p-value."""
     groups = by_arm(runs)
     fast = [r.time_to(goal, threshold) for r in groups[ARMS[0]]]
     slow = [r.time_to(goal, threshold) for r in groups[ARMS[1]]]
-    return median_ratio(slow, fast, cap=HORIZON, reps=REPS, seed=0), logrank_pvalue(slow, fast)
+    return median_ratio(slow, fast, cap=HORIZON, reps=reps, seed=0), logrank_pvalue(slow, fast)
 
 
 def verdict(ratio: MedianRatio) -> str:
@@ -199,33 +211,53 @@ def _reached(runs: list[StudyRun], goal: int, threshold: str) -> str:
     return f"{sum(r.time_to(goal, threshold).observed for r in runs)}/{len(runs)}"
 
 
-def report_lines(runs: list[StudyRun]) -> list[str]:
-    """Every table of the protocol, as Markdown lines."""
+def report_lines(runs: list[StudyRun], results: Aggregates, reps: int = REPS) -> list[str]:
+    """Every table of the protocol, as Markdown lines; ``results`` are ``aggregates(runs)``."""
     groups = by_arm(runs)
     complete = is_complete(runs)
-    out = ["## Runs", "", "| arm | seed | last evaluation | (0, 16) first >= 0.5 | source |", "| --- | --- | --- | --- | --- |"]
+    out = [
+        "## Runs",
+        "",
+        "| arm | seed | last evaluation | (0, 16) first >= 0.5 | source |",
+        "| --- | --- | --- | --- | --- |",
+    ]
     for run in runs:
         t = run.time_to(*PRIMARY)
-        out.append(f"| {run.arm} | {run.seed} | {run.last_step:,} | "
-                   f"{_steps(t.time) if t.observed else 'not by ' + _steps(t.time)} | {run.source} |")
-    ratio, p = time_comparison(runs, *PRIMARY)
+        out.append(
+            f"| {run.arm} | {run.seed} | {run.last_step:,} | "
+            f"{_steps(t.time) if t.observed else 'not by ' + _steps(t.time)} | {run.source} |"
+        )
+    ratio, p = time_comparison(runs, *PRIMARY, reps=reps)
     status = "final" if complete else "PROVISIONAL: not every arm has five seeds at 1.5M"
-    out += ["", f"## Primary measure: goal (0, 16), first success >= 0.5 ({status})", "",
-            f"- Kaplan-Meier median: hiro {_steps(ratio.slow_median)} ({_reached(groups[ARMS[1]], *PRIMARY)} runs reached), "
-            f"shiro-hl-learned {_steps(ratio.fast_median)} ({_reached(groups[ARMS[0]], *PRIMARY)} reached)",
-            f"- R = median(hiro) / median(shiro-hl-learned) = {_ratio(ratio)} (95% bootstrap interval, {REPS:,} resamples)",
-            f"- log-rank p = {p:.3f}",
-            f"- verdict on \"two to four times faster\": {verdict(ratio)}" + ("" if complete else " (provisional)"),
-            "", "## Time to a threshold, every goal (Kaplan-Meier medians; R with its 95% interval; log-rank p)", "",
-            "| goal | threshold | hiro | shiro-hl-learned | R | log-rank p |", "| --- | --- | --- | --- | --- | --- |"]
+    out += [
+        "",
+        f"## Primary measure: goal (0, 16), first success >= 0.5 ({status})",
+        "",
+        f"- Kaplan-Meier median: hiro {_steps(ratio.slow_median)} ({_reached(groups[ARMS[1]], *PRIMARY)} runs reached), "
+        f"shiro-hl-learned {_steps(ratio.fast_median)} ({_reached(groups[ARMS[0]], *PRIMARY)} reached)",
+        f"- R = median(hiro) / median(shiro-hl-learned) = {_ratio(ratio)} (95% bootstrap interval, {reps:,} resamples)",
+        f"- log-rank p = {p:.3f}",
+        f'- verdict on "two to four times faster": {verdict(ratio)}' + ("" if complete else " (provisional)"),
+        "",
+        "## Time to a threshold, every goal (Kaplan-Meier medians; R with its 95% interval; log-rank p)",
+        "",
+        "| goal | threshold | hiro | shiro-hl-learned | R | log-rank p |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
     for j, goal in enumerate(GOALS):
         for name in THRESHOLDS:
-            r, p = time_comparison(runs, j, name)
-            out.append(f"| ({goal[0]:g}, {goal[1]:g}) | {name} | {_steps(r.slow_median)} ({_reached(groups[ARMS[1]], j, name)}) | "
-                       f"{_steps(r.fast_median)} ({_reached(groups[ARMS[0]], j, name)}) | {_ratio(r)} | {p:.3f} |")
-    out += ["", "## Area under the success curve (mean success over the evaluations 50k-1.5M; mean, min-max over runs)", "",
-            "| arm | runs at 1.5M | " + " | ".join(f"({g[0]:g}, {g[1]:g})" for g in GOALS) + " |",
-            "| --- | --- |" + " --- |" * len(GOALS)]
+            r, p = time_comparison(runs, j, name, reps=reps)
+            out.append(
+                f"| ({goal[0]:g}, {goal[1]:g}) | {name} | {_steps(r.slow_median)} ({_reached(groups[ARMS[1]], j, name)}) | "
+                f"{_steps(r.fast_median)} ({_reached(groups[ARMS[0]], j, name)}) | {_ratio(r)} | {p:.3f} |"
+            )
+    out += [
+        "",
+        "## Area under the success curve (mean success over the evaluations 50k-1.5M; mean, min-max over runs)",
+        "",
+        "| arm | runs at 1.5M | " + " | ".join(f"({g[0]:g}, {g[1]:g})" for g in GOALS) + " |",
+        "| --- | --- |" + " --- |" * len(GOALS),
+    ]
     for arm in ARMS:
         done = [r for r in groups[arm] if r.last_step == HORIZON]
         if not done:
@@ -234,11 +266,20 @@ def report_lines(runs: list[StudyRun]) -> list[str]:
         area = np.array([r.success.mean(0) for r in done])  # (runs, goals)
         cells = [f"{area[:, j].mean():.2f} ({area[:, j].min():.2f}-{area[:, j].max():.2f})" for j in range(len(GOALS))]
         out.append(f"| {arm} | {len(done)} | " + " | ".join(cells) + " |")
-    out += ["", "## Success at fixed steps: interquartile mean over runs x goals, P(shiro-hl-learned > hiro)", "",
-            "| step | hiro IQM | shiro-hl-learned IQM | P(improvement) |", "| --- | --- | --- | --- |"]
-    for step, (scores, pi) in aggregates(runs).items():
-        cells = [f"{scores[a].estimate:.2f} [{scores[a].low:.2f}, {scores[a].high:.2f}] (n={len(at_step(groups[a], step))})"
-                 if a in scores else "no run yet" for a in (ARMS[1], ARMS[0])]
+    out += [
+        "",
+        "## Success at fixed steps: interquartile mean over runs x goals, P(shiro-hl-learned > hiro)",
+        "",
+        "| step | hiro IQM | shiro-hl-learned IQM | P(improvement) |",
+        "| --- | --- | --- | --- |",
+    ]
+    for step, (scores, pi) in results.items():
+        cells = [
+            f"{scores[a].estimate:.2f} [{scores[a].low:.2f}, {scores[a].high:.2f}] (n={len(at_step(groups[a], step))})"
+            if a in scores
+            else "no run yet"
+            for a in (ARMS[1], ARMS[0])
+        ]
         pi_cell = f"{pi.estimate:.2f} [{pi.low:.2f}, {pi.high:.2f}]" if pi is not None else "-"
         out.append(f"| {step / 1e6:g}M | {cells[0]} | {cells[1]} | {pi_cell} |")
     return out
@@ -250,15 +291,15 @@ def at_step(runs: list[StudyRun], step: int) -> np.ndarray:
     return np.array(rows).reshape(len(rows), len(GOALS))
 
 
-def aggregates(runs: list[StudyRun]) -> dict[int, tuple[dict[str, Interval], Interval | None]]:
+def aggregates(runs: list[StudyRun], reps: int = REPS) -> Aggregates:
     """Per IQM step: each arm's IQM (arms with a run there) and the probability of improvement (both arms)."""
     groups = by_arm(runs)
     out = {}
     for step in IQM_STEPS:
         scores = {arm: at_step(groups[arm], step) for arm in ARMS}
         scores = {arm: s for arm, s in scores.items() if len(s)}
-        pi = probability_of_improvement(scores[ARMS[0]], scores[ARMS[1]], reps=REPS) if len(scores) == 2 else None
-        out[step] = (iqm(scores, reps=REPS) if scores else {}, pi)
+        pi = probability_of_improvement(scores[ARMS[0]], scores[ARMS[1]], reps=reps) if len(scores) == 2 else None
+        out[step] = (iqm(scores, reps=reps) if scores else {}, pi)
     return out
 
 
@@ -272,16 +313,18 @@ def plot_success(runs: list[StudyRun], path: str) -> None:
     fig, axes = plt.subplots(1, len(GOALS), figsize=(13, 3.6), sharey=True)
     for j, (ax, goal) in enumerate(zip(axes, GOALS)):
         for arm, group in by_arm(runs).items():
-            for r in group:
-                ax.plot(r.steps, r.success[:, j], color=COLORS[arm], lw=0.6, alpha=0.45)
-            common = min(r.last_step for r in group) if group else 0
-            grid = np.arange(EVAL_EVERY, common + 1, EVAL_EVERY)
-            if len(grid):
-                stack = np.array([r.success[: len(grid), j] for r in group])
-                ax.plot(grid, stack.mean(0), color=COLORS[arm], lw=2, label=f"{arm} (n={len(group)} seeds)")
-                ax.fill_between(grid, stack.min(0), stack.max(0), color=COLORS[arm], alpha=0.15)
+            if group:
+                draw_seed_curves(
+                    ax,
+                    [r.steps for r in group],
+                    [r.success[:, j] for r in group],
+                    [r.seed for r in group],
+                    arm,
+                    COLORS[arm],
+                    names=[r.source for r in group],
+                )
         ax.set_title(f"goal ({goal[0]:g}, {goal[1]:g})" + (": primary" if j == PRIMARY[0] else ""))
-        ax.set_xlabel("env steps")
+        steps_axis(ax)
         ax.set_xlim(0, HORIZON)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("success rate (10 episodes)")
@@ -307,18 +350,22 @@ def plot_kaplan_meier(runs: list[StudyRun], path: str) -> None:
                 ax.step(np.r_[0, t, HORIZON], np.r_[1, s, s[-1]], where="post", color=COLORS[arm], label=arm)
                 censored = [e.time for e in sample if not e.observed]
                 if censored:  # a censored run: a tick where it left the study
-                    ax.plot(censored, [np.interp(c, np.r_[0, t], np.r_[1, s]) for c in censored], "|",
-                            color=COLORS[arm], ms=10)
+                    ax.plot(
+                        censored, [np.interp(c, np.r_[0, t], np.r_[1, s]) for c in censored], "|", color=COLORS[arm], ms=10
+                    )
             primary = (j, name) == PRIMARY
-            ax.set_title(f"({goal[0]:g}, {goal[1]:g}), first success {name}" + ("  [primary]" if primary else ""),
-                         fontsize=9, fontweight="bold" if primary else "normal")
+            ax.set_title(
+                f"({goal[0]:g}, {goal[1]:g}), first success {name}" + ("  [primary]" if primary else ""),
+                fontsize=9,
+                fontweight="bold" if primary else "normal",
+            )
             ax.set_xlim(0, HORIZON)
             ax.set_ylim(-0.03, 1.03)
             ax.grid(alpha=0.3)
             if j == 0:
                 ax.set_ylabel("P(not reached yet)")
             if i == len(THRESHOLDS) - 1:
-                ax.set_xlabel("env steps")
+                steps_axis(ax)
     axes[0, 0].legend(fontsize=8, loc="lower left")
     fig.suptitle("Kaplan-Meier estimates of the steps to a success threshold (| = run censored)")
     fig.tight_layout()
@@ -326,19 +373,25 @@ def plot_kaplan_meier(runs: list[StudyRun], path: str) -> None:
     plt.close(fig)
 
 
-def plot_aggregates(runs: list[StudyRun], path: str) -> None:
+def plot_aggregates(results: Aggregates, path: str) -> None:
     """IQM of success at each IQM step per arm, and the probability of improvement, with 95% intervals."""
     import matplotlib.pyplot as plt
 
-    results = aggregates(runs)
     fig, (ax, ax_p) = plt.subplots(1, 2, figsize=(11, 3.4), gridspec_kw=dict(width_ratios=[3, 2]))
     for k, arm in enumerate((ARMS[1], ARMS[0])):
         for s, step in enumerate(IQM_STEPS):
             est = results[step][0].get(arm)
             if est is not None:
                 y = s + (0.15 if k else -0.15)
-                ax.errorbar(est.estimate, y, xerr=[[est.estimate - est.low], [est.high - est.estimate]], fmt="o",
-                            color=COLORS[arm], capsize=4, label=arm if s == 0 else None)
+                ax.errorbar(
+                    est.estimate,
+                    y,
+                    xerr=[[est.estimate - est.low], [est.high - est.estimate]],
+                    fmt="o",
+                    color=COLORS[arm],
+                    capsize=4,
+                    label=arm if s == 0 else None,
+                )
     ax.set_yticks(range(len(IQM_STEPS)), [f"{s / 1e6:g}M steps" for s in IQM_STEPS])
     ax.set_xlabel("IQM of success over runs x goals (95% stratified bootstrap)")
     ax.set_xlim(-0.02, 1.02)
@@ -347,7 +400,9 @@ def plot_aggregates(runs: list[StudyRun], path: str) -> None:
     for s, step in enumerate(IQM_STEPS):
         pi = results[step][1]
         if pi is not None:
-            ax_p.errorbar(pi.estimate, s, xerr=[[pi.estimate - pi.low], [pi.high - pi.estimate]], fmt="o", color="k", capsize=4)
+            ax_p.errorbar(
+                pi.estimate, s, xerr=[[pi.estimate - pi.low], [pi.high - pi.estimate]], fmt="o", color="k", capsize=4
+            )
     ax_p.axvline(0.5, color="grey", ls="--", lw=1)
     ax_p.set_yticks(range(len(IQM_STEPS)), [f"{s / 1e6:g}M" for s in IQM_STEPS])
     ax_p.set_xlabel("P(shiro-hl-learned > hiro)")
@@ -363,18 +418,20 @@ def main() -> None:
     parser.add_argument("--runs", default="docs/results/antmaze_seeds", help="VARIANT/seed_N run folders (seeds 1-4)")
     parser.add_argument("--seed0", default="docs/results/antmaze_long.csv", help="the CSV with seed 0's evaluations")
     parser.add_argument("--out", default="docs/results/antmaze_seeds")
+    parser.add_argument("--reps", type=int, default=REPS, help="bootstrap resamples (the protocol: 10,000)")
     args = parser.parse_args()
 
     runs = load_study(args.runs, args.seed0)
     os.makedirs(args.out, exist_ok=True)
     write_csv(runs, os.path.join(args.out, "antmaze_seeds.csv"))
-    lines = report_lines(runs)
+    results = aggregates(runs, args.reps)
+    lines = report_lines(runs, results, args.reps)
     with open(os.path.join(args.out, "report.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
     print("\n".join(lines))
     plot_success(runs, os.path.join(args.out, "success_by_goal.png"))
     plot_kaplan_meier(runs, os.path.join(args.out, "kaplan_meier.png"))
-    plot_aggregates(runs, os.path.join(args.out, "aggregates.png"))
+    plot_aggregates(results, os.path.join(args.out, "aggregates.png"))
     for name in ("antmaze_seeds.csv", "report.md", "success_by_goal.png", "kaplan_meier.png", "aggregates.png"):
         print(os.path.join(args.out, name))
 

@@ -339,7 +339,7 @@ def draw_seed_curves(
     return band
 
 
-def _steps_axis(ax: Axes, fontsize: float | None = None) -> None:
+def steps_axis(ax: Axes, fontsize: float | None = None) -> None:
     """An env-steps x axis with short tick labels (``200k``, ``1.5M``), which stay apart at millions of steps."""
     from matplotlib.ticker import EngFormatter
 
@@ -350,7 +350,7 @@ def _steps_axis(ax: Axes, fontsize: float | None = None) -> None:
 def _success_axes(ax: Axes, title: str) -> None:
     """Title, step axis and a success-rate axis from 0 to 1."""
     ax.set_title(title, fontsize=10)
-    _steps_axis(ax)
+    steps_axis(ax)
     ax.set_ylabel("success rate")
     ax.set_ylim(-0.02, 1.02)
 
@@ -712,7 +712,7 @@ def plot_diagnostics(runs: list[Run], out: str) -> list[str]:
                 ax.legend(handles=[Line2D([], [], color="0.3", ls=s, label=w) for w, s in styles.items()], fontsize=7)
             ax.set_ylabel(panel.ylabel, fontsize=8)
             ax.tick_params(which="both", labelsize=7)
-            _steps_axis(ax, fontsize=8)
+            steps_axis(ax, fontsize=8)
         fig.tight_layout()
         handles = [Line2D([], [], color=c, lw=2, label=f"{r.variant} seed {r.seed}") for c, (r, _) in zip(colors, logs)]
         ncol = min(max(Counter(r.variant for r, _ in logs).values()), 5)  # a row per variant, where it has at most 5 runs

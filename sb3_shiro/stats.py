@@ -144,8 +144,9 @@ def _rliable():
     try:
         from rliable import library, metrics
     except ImportError as e:
-        raise ImportError("interquartile means and the probability of improvement need rliable: "
-                          'pip install "sb3-shiro[analysis]"') from e
+        raise ImportError(
+            'interquartile means and the probability of improvement need rliable: pip install "sb3-shiro[analysis]"'
+        ) from e
     return library, metrics
 
 
@@ -153,9 +154,7 @@ def _interval_estimates(scores: dict, func: Callable, reps: int, seed: int) -> d
     library, _ = _rliable()
     with warnings.catch_warnings():  # rliable hands arch a RandomState, which arch 7 deprecates
         warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
-        points, intervals = library.get_interval_estimates(
-            scores, func, reps=reps, random_state=np.random.RandomState(seed)
-        )
+        points, intervals = library.get_interval_estimates(scores, func, reps=reps, random_state=np.random.RandomState(seed))
     return {k: Interval(float(points[k][0]), float(intervals[k][0, 0]), float(intervals[k][1, 0])) for k in scores}
 
 
@@ -175,5 +174,8 @@ def probability_of_improvement(x: np.ndarray, y: np.ndarray, reps: int = 10_000,
     _, metrics = _rliable()
     if np.ndim(x) != 2 or np.ndim(y) != 2 or x.shape[1] != y.shape[1]:
         raise ValueError(f"x {np.shape(x)} and y {np.shape(y)} must be (runs, tasks) arrays over the same tasks")
-    return _interval_estimates({"p": (x, y)}, lambda a, b: np.array([metrics.probability_of_improvement(a, b)]),
-                               reps, seed)["p"]
+
+    def func(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.array([metrics.probability_of_improvement(a, b)])
+
+    return _interval_estimates({"p": (x, y)}, func, reps, seed)["p"]

@@ -29,8 +29,12 @@ def test_first_reach_finds_the_first_step_at_the_threshold_and_censors_at_the_la
 
 @pytest.mark.parametrize(
     "steps, values, match",
-    [([50, 100], [0.0], "equal"), ([100, 50], [0.0, 1.0], "increasing"), ([50, 100], [0.0, np.nan], "NaN"),
-     ([], [], "non-empty")],
+    [
+        ([50, 100], [0.0], "equal"),
+        ([100, 50], [0.0, 1.0], "increasing"),
+        ([50, 100], [0.0, np.nan], "NaN"),
+        ([], [], "non-empty"),
+    ],
 )
 def test_first_reach_refuses_bad_input(steps, values, match):
     with pytest.raises(ValueError, match=match):
