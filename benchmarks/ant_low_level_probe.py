@@ -40,7 +40,7 @@ import torch as th
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
 from sb3_shiro.checkpoints import checkpoint_now, complete_checkpoints, load_checkpoint
-from sb3_shiro.common.learners import LEARNER_KINDS
+from sb3_shiro.hsac.levels import LEARNER_KINDS
 from sb3_shiro.hsac.policies import GoalMlpPolicy
 
 ENV_ID = "ShiroAntMaze-v0"

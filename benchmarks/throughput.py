@@ -32,8 +32,8 @@ from stable_baselines3 import SAC
 
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
-from sb3_shiro.cli import parse_variant
 from sb3_shiro.hsac import correction
+from sb3_shiro.hsac.levels import parse_variant
 
 try:  # run as ``python benchmarks/throughput.py`` or as ``python -m benchmarks.throughput``
     from subnormals import add_arguments as add_subnormal_arguments

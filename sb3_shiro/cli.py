@@ -21,11 +21,11 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+from sb3_shiro.hsac.levels import FLAT_BASELINES, all_variants, parse_variant  # noqa: F401  (all_variants: the CLI's)
+
 #: The evaluation env of each training env (the paper's fixed goal); the others evaluate on themselves.
 EVAL_IDS = {"ShiroAntMaze-v0": "ShiroAntMazeEval-v0", "ShiroPointMaze-v0": "ShiroPointMazeEval-v0"}
 FLAT_SAC = "sac"
-#: flat (non-hierarchical) baselines: SB3's SAC and sb3-contrib's TQC and CrossQ
-FLAT_BASELINES = (FLAT_SAC, "tqc", "crossq")
 DONE_FILE = "done.json"
 LOCK_FILE = "run.lock"
 #: The logs of a run (besides TensorBoard's events files), moved aside when a resume must start afresh.
@@ -38,36 +38,6 @@ def train_ids() -> list[str]:
     from sb3_shiro.envs import ENV_IDS
 
     return [e for e in ENV_IDS if e not in EVAL_IDS.values()]
-
-
-def all_variants() -> list[str]:
-    """The presets and the flat baselines (a preset also takes ``+high=KIND`` / ``+low=KIND``)."""
-    from sb3_shiro.hsac import VARIANTS
-
-    return [*sorted(VARIANTS), *FLAT_BASELINES]
-
-
-def parse_variant(name: str) -> tuple[str, dict[str, str]]:
-    """``PRESET[+high=KIND][+low=KIND]`` -> (preset, ``{"high_learner": KIND, ...}``); a flat baseline has none.
-    ``ValueError`` names what is wrong."""
-    from sb3_shiro.common.learners import LEARNER_KINDS
-    from sb3_shiro.hsac import VARIANTS
-
-    preset, *overrides = name.split("+")
-    if preset not in VARIANTS and not (preset in FLAT_BASELINES and not overrides):
-        raise ValueError(
-            f"unknown variant {name!r}; choose one of {all_variants()}, a preset optionally followed by "
-            f"+high=KIND and/or +low=KIND (KIND: {', '.join(LEARNER_KINDS)})"
-        )
-    learners: dict[str, str] = {}
-    for item in overrides:
-        level, eq, kind = item.partition("=")
-        if level not in ("high", "low") or not eq or kind not in LEARNER_KINDS:
-            raise ValueError(f"variant {name!r}: {item!r} is not high=KIND or low=KIND with KIND one of {LEARNER_KINDS}")
-        if f"{level}_learner" in learners:
-            raise ValueError(f"variant {name!r} sets the {level} level twice")
-        learners[f"{level}_learner"] = kind
-    return preset, learners
 
 
 def is_registered(env: str) -> bool:
@@ -505,7 +475,7 @@ def _run_config(args: argparse.Namespace, env: str, variant: str, seed: int, log
 def check_low_level_options(args: argparse.Namespace, variants: Sequence[str]) -> None:
     """The low-level and subgoal options make sense (before any run folder is written) and are refused for the
     flat baselines, which have no low level and no subgoals."""
-    from sb3_shiro.common.learners import check_kl_options
+    from sb3_shiro.common.level_spec import check_kl_options
 
     try:
         check_kl_options(args.low_kl_coef, args.low_kl_target, 1.0)
@@ -750,7 +720,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
 
 def _ent_coef_arg(text: str) -> float | str:
     """A temperature as ``HierarchicalSAC`` takes it: a float, or ``auto`` / ``auto_<init>`` kept as text."""
-    from sb3_shiro.common.learners import parse_ent_coef
+    from sb3_shiro.common.level_spec import parse_ent_coef
 
     try:
         _, learned = parse_ent_coef(text)

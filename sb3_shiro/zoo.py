@@ -32,10 +32,9 @@ from pathlib import Path
 from typing import Any
 
 import sb3_shiro  # noqa: F401  (registers the env ids before the zoo validates --env)
-from sb3_shiro.common.learners import learner_family
 from sb3_shiro.envs import ENV_IDS
 from sb3_shiro.hsac import VARIANTS, HierarchicalSAC
-from sb3_shiro.hsac.levels import LEVEL_KEYWORDS, resolve_levels
+from sb3_shiro.hsac.levels import LEARNERS, LEVEL_KEYWORDS, resolve_levels
 
 #: rl_zoo3 key of the algorithm.
 ALGO_KEY = "hsac"
@@ -113,7 +112,7 @@ def sample_hsac_params(trial: Any, n_actions: int, n_envs: int, additional_args:
     }
     any_learned = False
     for level, (kind, learned) in _level_kinds(base).items():
-        if learner_family(kind) == "sac":
+        if LEARNERS[kind].family == "sac":
             name = f"{level}_ent_coef_init" if learned else f"{level}_ent_coef"
             raw[name] = trial.suggest_float(name, *TEMPERATURE_RANGES[level], log=True)
             any_learned |= learned

@@ -22,8 +22,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
-from sb3_shiro.cli import parse_variant
-from sb3_shiro.hsac.hsac import VARIANTS
+from sb3_shiro.hsac.levels import VARIANTS, parse_variant
 
 VARIANT_NAMES = (*sorted(VARIANTS), "shiro-hl-learned+low=crossq", "shiro-hl-learned+low=tqc")
 

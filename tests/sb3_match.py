@@ -12,9 +12,15 @@ from gymnasium import spaces
 from stable_baselines3.common.logger import configure
 
 from sb3_shiro.common.learners import LevelBatch
+from sb3_shiro.common.level_spec import LevelSpec
 
 OBS, ACT, B, N_TRANSITIONS, LR, GAMMA = 6, 3, 32, 200, 1e-3, 0.99
 TOL = dict(rtol=1e-5, atol=1e-6)
+
+
+def spec(kind: str, net_arch, **kw) -> LevelSpec:
+    """Our learner's spec on the BoxEnv's spaces, with the one learning rate and discount of SB3's model."""
+    return LevelSpec(kind, OBS, ACT, net_arch, GAMMA, actor_lr=LR, critic_lr=LR, **kw)
 
 
 class BoxEnv(gym.Env):

@@ -9,16 +9,14 @@ import pytest
 import torch as th
 from sb3_contrib import TQC, CrossQ
 from sb3_match import (
-    ACT,
-    GAMMA,
     LR,
-    OBS,
     assert_actor_matches,
     assert_logged,
     assert_modules_match,
     assert_stacked_matches,
     copy_actor,
     sb3_model,
+    spec,
     stacked_to_plain,
     step_both,
 )
@@ -38,7 +36,14 @@ def test_crossq_matches_sb3_contrib(learned, steps):
         CrossQ, ent_coef=ent_coef, policy_kwargs=dict(net_arch=dict(pi=[32, 32], qf=[48, 48]), renorm_warmup_steps=2)
     )
     ours = CrossQLearner(
-        OBS, ACT, [32, 32], GAMMA, LR, LR, ent_coef=ent_coef, ent_coef_lr=LR, critic_net_arch=[48, 48], renorm_warmup_steps=2
+        spec(
+            "crossq",
+            [32, 32],
+            ent_coef=ent_coef,
+            ent_coef_lr=LR,
+            critic_net_arch=[48, 48],
+            renorm_warmup_steps=2,
+        )
     )
     copy_actor(ours.actor, theirs.actor)
     for i, net in enumerate(ours.critic.q_networks):
@@ -80,18 +85,16 @@ def test_tqc_matches_sb3_contrib(learned, steps):
         policy_kwargs=dict(net_arch=[32, 32], n_critics=3, n_quantiles=7),
     )
     ours = TQCLearner(
-        OBS,
-        ACT,
-        [32, 32],
-        GAMMA,
-        0.05,
-        LR,
-        LR,
-        ent_coef=ent_coef,
-        ent_coef_lr=LR,
-        n_critics=3,
-        n_quantiles=7,
-        top_quantiles_to_drop_per_net=2,
+        spec(
+            "tqc",
+            [32, 32],
+            tau=0.05,
+            ent_coef=ent_coef,
+            ent_coef_lr=LR,
+            n_critics=3,
+            n_quantiles=7,
+            top_quantiles_to_drop_per_net=2,
+        )
     )
     copy_actor(ours.actor, theirs.actor)
     critics = [getattr(theirs.critic, f"qf{i}") for i in range(3)]

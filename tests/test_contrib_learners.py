@@ -23,10 +23,12 @@ from toy_env import OpenPlaneGoalEnv
 
 import sb3_shiro  # noqa: F401  (registers the env ids)
 from sb3_shiro.common.contrib_learners import CrossQLearner, TQCLearner
-from sb3_shiro.common.learners import LEARNER_KINDS, LevelBatch, learner_family, make_learner
+from sb3_shiro.common.learners import LevelBatch
+from sb3_shiro.common.level_spec import LevelSpec
 from sb3_shiro.common.networks import eval_mode
 from sb3_shiro.hsac import HierarchicalSAC, correction
 from sb3_shiro.hsac.correction import SegmentBatch, SegmentRows, relabel_subgoals, resolve_fitness, score_candidates
+from sb3_shiro.hsac.levels import LEARNER_KINDS, LEARNERS, make_learner
 from sb3_shiro.hsac.policies import LowInputLayout
 
 th.set_num_threads(1)
@@ -36,11 +38,11 @@ TOY_KW = dict(subgoal_indices=[0, 1], subgoal_limits=[5, 5], buffer_size=100, po
 
 
 def _crossq(obs_dim=OBS_DIM, net_arch=(16, 16), **kw) -> CrossQLearner:
-    return CrossQLearner(obs_dim, ACT_DIM, list(net_arch), 0.99, 1e-3, 1e-3, **kw)
+    return CrossQLearner(LevelSpec("crossq", obs_dim, ACT_DIM, list(net_arch), 0.99, 1e-3, 1e-3, **kw))
 
 
 def _tqc(obs_dim=OBS_DIM, net_arch=(16, 16), **kw) -> TQCLearner:
-    return TQCLearner(obs_dim, ACT_DIM, list(net_arch), 0.99, 0.005, 1e-3, 1e-3, **kw)
+    return TQCLearner(LevelSpec("tqc", obs_dim, ACT_DIM, list(net_arch), 0.99, 1e-3, 1e-3, **kw))
 
 
 def _batch(n=32, seed=0) -> LevelBatch:
@@ -85,12 +87,12 @@ def _same(a, b) -> bool:
 # kinds, defaults
 def test_kinds_and_families():
     assert LEARNER_KINDS == ("sac", "td3", "crossq", "tqc")
-    assert [learner_family(k) for k in LEARNER_KINDS] == ["sac", "td3", "sac", "sac"]
+    assert [LEARNERS[k].family for k in LEARNER_KINDS] == ["sac", "td3", "sac", "sac"]
     common = dict(obs_dim=OBS_DIM, action_dim=ACT_DIM, net_arch=[8], gamma=0.99, actor_lr=1e-3, critic_lr=1e-3)
-    assert isinstance(make_learner("crossq", **common), CrossQLearner)
-    assert isinstance(make_learner("tqc", tau=0.005, **common), TQCLearner)
+    assert isinstance(make_learner(LevelSpec("crossq", **common)), CrossQLearner)
+    assert isinstance(make_learner(LevelSpec("tqc", **common)), TQCLearner)
     with pytest.raises(ValueError, match="learner kind 'droq' unknown"):
-        make_learner("droq", **common)
+        make_learner(LevelSpec("droq", **common))
 
 
 def _default(cls, name):
@@ -102,7 +104,7 @@ def test_crossq_defaults_are_sb3_contribs():
     assert learner.policy_delay == _default(__import__("sb3_contrib").CrossQ, "policy_delay") == 3
     assert learner.critic_loss_kind == "mse"  # sb3-contrib: 0.5 * sum of the critics' MSE
     for name in ("batch_norm_momentum", "batch_norm_eps", "renorm_warmup_steps"):
-        assert _default(CrossQLearner, name) == _default(CrossQPolicy, name), name
+        assert _default(LevelSpec, name) == _default(CrossQPolicy, name), name
     norms = _norms(learner.actor) + _norms(learner.critic)
     assert len(_norms(learner.actor)) == 3 and len(_norms(learner.critic)) == 2 * 3  # before every linear layer
     assert all(m.momentum == 0.01 and m.eps == 0.001 and m.warmup_steps == 100_000 for m in norms)
@@ -371,7 +373,7 @@ def test_learner_kwargs_and_what_the_hierarchy_sets():
     for learner in (high, low):
         assert learner.critic_optimizer.param_groups[0]["lr"] == 2e-3 and learner.actor_optimizer.param_groups[0]["lr"] == 3e-4
         assert learner.ent_coef_optimizer.param_groups[0]["lr"] == 1e-4
-    assert model.policy.low_spec["critic_net_arch"] == [12]  # saved with the policy: load rebuilds the same nets
+    assert model.policy.low.spec.critic_net_arch == (12,)
     model = HierarchicalSAC("GoalMlp", toy, low_learner="crossq", low_learner_kwargs=dict(critic_loss="huber"), **TOY_KW)
     assert model.policy.low.critic_loss_kind == "huber"
 

@@ -8,6 +8,7 @@ import torch as th
 from torch.distributions import Normal
 
 from sb3_shiro.common.learners import SACLearner, TD3Learner
+from sb3_shiro.common.level_spec import LevelSpec
 from sb3_shiro.hsac import correction
 from sb3_shiro.hsac.correction import (
     SegmentBatch,
@@ -31,18 +32,16 @@ GAIN = 0.1  # the known low-level policy: mu(s, g) = tanh(GAIN * g)
 LAYOUT = LowInputLayout(IDX, OBS_DIM)  # stored states are the observation; the low level reads [s, g]
 
 
-def _common(net_arch):
-    return dict(
-        obs_dim=OBS_DIM + K, action_dim=ACT_DIM, net_arch=net_arch, gamma=0.99, tau=0.005, actor_lr=1e-3, critic_lr=1e-3
-    )
+def _spec(kind, net_arch, **kw) -> LevelSpec:
+    return LevelSpec(kind, OBS_DIM + K, ACT_DIM, list(net_arch), gamma=0.99, actor_lr=1e-3, critic_lr=1e-3, **kw)
 
 
 def _td3(net_arch=(16,)) -> TD3Learner:
-    return TD3Learner(**_common(list(net_arch)), half_range=th.ones(ACT_DIM))
+    return TD3Learner(_spec("td3", net_arch, half_range=th.ones(ACT_DIM)))
 
 
 def _sac(net_arch=(16,)) -> SACLearner:
-    return SACLearner(**_common(list(net_arch)), ent_coef=0.1)
+    return SACLearner(_spec("sac", net_arch, ent_coef=0.1))
 
 
 def _known_td3() -> TD3Learner:

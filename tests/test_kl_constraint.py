@@ -82,7 +82,7 @@ class LoggedKL(BaseCallback):
 def test_options_off_are_bit_identical_to_the_default():
     a = model_for().learn(400)
     b = model_for(low_kl_coef=0.0, low_kl_target=None).learn(400)
-    assert b.policy.low.kl_constraint is None and "kl_coef" not in b.policy.low_spec
+    assert b.policy.low.kl_constraint is None and b.policy.low.spec == a.policy.low.spec
     pa, pb = params(a), params(b)
     assert set(pa) == set(pb) and all(th.equal(pa[k], pb[k]) for k in pa)
     assert "low_kl_multiplier" not in b.last_train_stats

@@ -14,34 +14,27 @@ from sb3_shiro.common.learners import (
     SACLearner,
     TD3Learner,
     gaussian_kl,
-    make_learner,
-    parse_ent_coef,
+    pre_tanh_actions,
 )
+from sb3_shiro.common.level_spec import LevelSpec, parse_ent_coef
+from sb3_shiro.hsac.levels import make_learner
 
 th.set_num_threads(1)  # tiny nets: threads only add overhead on a 2-core machine
 
 OBS_DIM, ACT_DIM = 5, 2
 
 
+def _spec(kind: str, **kw) -> LevelSpec:
+    opts = dict(obs_dim=OBS_DIM, action_dim=ACT_DIM, net_arch=[16, 16], gamma=0.99, actor_lr=1e-3, critic_lr=1e-3)
+    return LevelSpec(kind, **{**opts, **kw})
+
+
 def _sac(**kw) -> SACLearner:
-    opts = dict(obs_dim=OBS_DIM, action_dim=ACT_DIM, net_arch=[16, 16], gamma=0.99, tau=0.005, actor_lr=1e-3, critic_lr=1e-3)
-    opts.update(kw)
-    return SACLearner(**opts)
+    return SACLearner(_spec("sac", **kw))
 
 
 def _td3(half_range=(1.0, 1.0), **kw) -> TD3Learner:
-    opts = dict(
-        obs_dim=OBS_DIM,
-        action_dim=ACT_DIM,
-        net_arch=[16, 16],
-        gamma=0.99,
-        tau=0.005,
-        actor_lr=1e-3,
-        critic_lr=1e-3,
-        half_range=th.tensor(half_range),
-    )
-    opts.update(kw)
-    return TD3Learner(**opts)
+    return TD3Learner(_spec("td3", half_range=half_range, **kw))
 
 
 def _batch(n: int = 64, seed: int = 0) -> LevelBatch:
@@ -209,17 +202,18 @@ def test_td3_bad_options(kw, match):
 
 def test_make_learner_and_critic_loss_errors():
     with pytest.raises(ValueError, match="unknown"):
-        make_learner("ppo", obs_dim=3, action_dim=1, net_arch=[8], gamma=0.9, tau=0.1, actor_lr=1e-3, critic_lr=1e-3)
+        make_learner(_spec("ppo"))
     with pytest.raises(ValueError, match="critic_loss"):
         _sac(critic_loss="l1")
+    assert isinstance(make_learner(_spec("td3", half_range=th.ones(ACT_DIM))), TD3Learner)
+    with pytest.raises(ValueError, match="spec of kind 'sac', not 'td3'"):
+        SACLearner(_spec("td3"))
+    with pytest.raises(ValueError, match="half_range"):
+        TD3Learner(_spec("td3"))
+    assert (_td3().policy_delay, _td3(policy_delay=3).policy_delay) == (2, 3)
     assert isinstance(
-        make_learner(
-            "td3",
-            **dict(
-                obs_dim=3, action_dim=1, net_arch=[8], gamma=0.9, tau=0.1, actor_lr=1e-3, critic_lr=1e-3, half_range=th.ones(1)
-            ),
-        ),
-        TD3Learner,
+        make_learner(_spec("sac")),
+        SACLearner,
     )
 
 
@@ -316,7 +310,7 @@ def test_log_likelihood_matches_normal_and_is_finite_at_edges():
     obs = th.randn(6, OBS_DIM)
     actions = th.tensor([[1.0, -1.0], [0.0, 0.5], [-1.0, -1.0], [1.0, 1.0], [0.3, -0.99], [-0.2, 0.1]])
     with th.no_grad():
-        ll = learner.log_likelihood(obs, actions)
+        ll = learner.log_likelihood_from_features(learner.actor.trunk(obs), pre_tanh_actions(actions))
         mean, log_std = learner.actor.dist_params(obs)
         eps = 1e-6
         pre = th.atanh(actions.clamp(-1 + eps, 1 - eps))

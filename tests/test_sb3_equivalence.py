@@ -18,15 +18,14 @@ import pytest
 import torch as th
 from sb3_match import (
     ACT,
-    GAMMA,
     LR,
-    OBS,
     assert_actor_matches,
     assert_logged,
     assert_modules_match,
     assert_stacked_matches,
     copy_actor,
     sb3_model,
+    spec,
     stacked_to_plain,
     step_both,
 )
@@ -59,9 +58,7 @@ def test_sac_matches_sb3(ent_coef, steps):
     -dim(action)) or constant temperature."""
     learned = ent_coef == "auto"
     theirs = sb3_model(SAC, ent_coef=ent_coef, tau=TAU, learning_starts=0, policy_kwargs=dict(net_arch=ARCH))
-    ours = SACLearner(
-        OBS, ACT, ARCH, GAMMA, TAU, actor_lr=LR, critic_lr=LR, ent_coef=ent_coef, ent_coef_lr=LR, critic_loss="mse"
-    )
+    ours = SACLearner(spec("sac", ARCH, tau=TAU, ent_coef=ent_coef, ent_coef_lr=LR, critic_loss="mse"))
     assert ours.target_entropy == theirs.target_entropy == -ACT
     their_temperature = (lambda: float(theirs.log_ent_coef.detach().exp())) if learned else (lambda: 0.3)
     assert ours.temperature == pytest.approx(their_temperature(), rel=1e-6)
@@ -110,18 +107,16 @@ def test_td3_matches_sb3(steps):
         policy_kwargs=dict(net_arch=ARCH),
     )
     ours = TD3Learner(
-        OBS,
-        ACT,
-        ARCH,
-        GAMMA,
-        TAU,
-        actor_lr=LR,
-        critic_lr=LR,
-        half_range=th.ones(ACT),
-        target_noise=0.3,
-        target_noise_clip=0.4,
-        policy_delay=3,
-        critic_loss="mse",
+        spec(
+            "td3",
+            ARCH,
+            tau=TAU,
+            half_range=th.ones(ACT),
+            target_noise=0.3,
+            target_noise_clip=0.4,
+            policy_delay=3,
+            critic_loss="mse",
+        )
     )
     copy_td3_actor(ours.actor, theirs.actor)
     copy_td3_actor(ours.actor_target, theirs.actor_target)

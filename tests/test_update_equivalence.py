@@ -12,6 +12,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from sb3_shiro.common.learners import LevelBatch, SACLearner, TD3Learner
+from sb3_shiro.common.level_spec import LevelSpec
 
 B, OBS, ACT, ARCH, GAMMA = 16, 7, 3, [32, 32], 0.99
 TOL = dict(rtol=1e-4, atol=1e-5)
@@ -84,7 +85,9 @@ def plain_sample(actor, obs, noise):
 @pytest.mark.parametrize("learned", [True, False])
 def test_sac_update_matches_plain_sac(learned):
     th.manual_seed(0)
-    sac = SACLearner(OBS, ACT, ARCH, GAMMA, 0.005, 1e-4, 1e-3, ent_coef="auto_0.5" if learned else 0.5, critic_loss="huber")
+    sac = SACLearner(
+        LevelSpec("sac", OBS, ACT, ARCH, GAMMA, 1e-4, 1e-3, ent_coef="auto_0.5" if learned else 0.5, critic_loss="huber")
+    )
     critics = plain_critics(sac.critic)
     targets = plain_critics(sac.critic_target)
     actor = __import__("copy").deepcopy(sac.actor)
@@ -128,21 +131,7 @@ def test_sac_update_matches_plain_sac(learned):
 def test_td3_update_matches_plain_td3():
     th.manual_seed(0)
     half = th.tensor([2.0, 1.0, 0.5])
-    td3 = TD3Learner(
-        OBS,
-        ACT,
-        ARCH,
-        GAMMA,
-        0.005,
-        1e-4,
-        1e-3,
-        half_range=half,
-        noise_std=1.0,
-        target_noise=0.2,
-        target_noise_clip=0.5,
-        policy_delay=2,
-        critic_loss="mse",
-    )
+    td3 = TD3Learner(LevelSpec("td3", OBS, ACT, ARCH, GAMMA, 1e-4, 1e-3, half_range=half, policy_delay=2, critic_loss="mse"))
     critics, targets = plain_critics(td3.critic), plain_critics(td3.critic_target)
     actor_target = __import__("copy").deepcopy(td3.actor_target)
     actor = __import__("copy").deepcopy(td3.actor)

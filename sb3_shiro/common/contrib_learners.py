@@ -13,8 +13,9 @@ temperature); each has sb3-contrib's update rule:
   ``quantile_huber_loss``; the actor maximises the mean of every quantile.
 
 The update steps follow sb3-contrib's ``train()`` line by line, random draws included (tested against it).
-The networks' sizes, learning rates, gamma, tau and the temperature's options come from the caller (in the
-hierarchy: ``HierarchicalSAC``'s own arguments); the rest has sb3-contrib's defaults.
+Both are built from a ``LevelSpec``: the networks' sizes, learning rates, gamma, tau and the temperature's
+options are the caller's (in the hierarchy: ``HierarchicalSAC``'s own arguments); the spec's CrossQ and TQC
+settings default to sb3-contrib's.
 
 BatchRenorm layers use batch statistics (and update their running ones) only where ``update`` asks for it;
 everything else runs the actor in eval mode: ``act`` and ``policy_stats`` switch to it themselves (and restore
@@ -23,7 +24,6 @@ the modes they found), the off-policy correction too, SB3's rollouts and ``predi
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from functools import partial
@@ -34,7 +34,8 @@ from sb3_contrib.common.utils import quantile_huber_loss
 from stable_baselines3.common.torch_layers import create_mlp
 from torch import nn
 
-from sb3_shiro.common.learners import DEFAULT_KL_MULTIPLIER_LR, LevelBatch, SACLearner, make_adam
+from sb3_shiro.common.learners import LevelBatch, SACLearner, make_adam
+from sb3_shiro.common.level_spec import LevelSpec
 from sb3_shiro.common.networks import EnsembleCritic, SquashedGaussianActor, eval_mode, polyak_update_
 
 
@@ -92,104 +93,55 @@ def frozen(module: nn.Module) -> Iterator[nn.Module]:
             p.requires_grad_(True)
 
 
-def _check_positive_int(name: str, value: int, minimum: int = 1) -> int:
-    if isinstance(value, bool) or int(value) != value or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
-
-
 class CrossQLearner(SACLearner):
     """CrossQ: BatchRenorm in actor and critics, no target network, joint critic pass, delayed actor.
 
-    :param critic_net_arch: hidden layers of the critics (default ``net_arch``; sb3-contrib's default
-        policy has (256, 256) actors and (1024, 1024) critics); the actor's are ``actor_net_arch`` (default
-        ``net_arch``)
-    :param critic_loss: ``"mse"`` (sb3-contrib) or ``"huber"``
-    :param policy_delay: critic updates per actor and temperature update
-    :param batch_norm_momentum: rate of the BatchRenorm running statistics
-    :param batch_norm_eps: added to the variances
-    :param renorm_warmup_steps: BatchRenorm steps with plain batch statistics before the running ones
-        correct them
-    :param adam_betas: Adam's betas for actor and critic (the temperature's Adam keeps (0.9, 0.999))
-    The other parameters are ``SACLearner``'s (there is no ``tau``: no target network).
+    Its own settings are the spec's CrossQ group (``critic_net_arch``, ``batch_norm_momentum``,
+    ``batch_norm_eps``, ``renorm_warmup_steps``, ``adam_betas``), its ``critic_loss`` (MSE, as sb3-contrib's)
+    and ``policy_delay`` (3, sb3-contrib's); there is no ``tau``: no target network.
     """
 
     kind = "crossq"
+    title = "CrossQ"
+    critic_losses = ("mse", "huber")
     has_target_critic = False
+    policy_delay = 3
+    options = (
+        "n_critics",
+        "critic_loss",
+        "policy_delay",
+        "critic_net_arch",
+        "batch_norm_momentum",
+        "batch_norm_eps",
+        "renorm_warmup_steps",
+        "adam_betas",
+    )
 
-    def __init__(
-        self,
-        obs_dim: int,
-        action_dim: int,
-        net_arch: Sequence[int],
-        gamma: float,
-        actor_lr: float,
-        critic_lr: float,
-        ent_coef: float | str = "auto",
-        target_entropy: float | str = "auto",
-        ent_coef_lr: float = 3e-5,
-        n_critics: int = 2,
-        critic_loss: str = "mse",
-        activation_fn: type[nn.Module] = nn.ReLU,
-        policy_delay: int = 3,
-        critic_net_arch: Sequence[int] | None = None,
-        batch_norm_momentum: float = 0.01,
-        batch_norm_eps: float = 0.001,
-        renorm_warmup_steps: int = 100_000,
-        adam_betas: Sequence[float] = (0.5, 0.999),
-        actor_net_arch: Sequence[int] | None = None,
-        kl_coef: float = 0.0,
-        kl_target: float | None = None,
-        kl_multiplier_lr: float = DEFAULT_KL_MULTIPLIER_LR,
-    ) -> None:
+    def __init__(self, spec: LevelSpec) -> None:
         # read by the building blocks that the base classes' __init__ calls
-        self.policy_delay = _check_positive_int("policy_delay", policy_delay)
-        if not 0.0 < batch_norm_momentum <= 1.0:
-            raise ValueError(f"batch_norm_momentum must lie in (0, 1], got {batch_norm_momentum!r}")
-        if not (math.isfinite(batch_norm_eps) and batch_norm_eps > 0):
-            raise ValueError(f"batch_norm_eps must be a positive finite number, got {batch_norm_eps!r}")
-        warmup = _check_positive_int("renorm_warmup_steps", renorm_warmup_steps, minimum=0)
-        betas = tuple(float(b) for b in adam_betas)
-        if len(betas) != 2 or not all(0.0 <= b < 1.0 for b in betas):
-            raise ValueError(f"adam_betas must be two numbers in [0, 1), got {adam_betas!r}")
-        self.adam_betas = betas
-        self.critic_net_arch = (
-            None if critic_net_arch is None else [_check_positive_int("critic_net_arch", w) for w in critic_net_arch]
+        if spec.policy_delay is not None:
+            self.policy_delay = spec.policy_delay
+        self.norm = partial(
+            BatchRenorm1d,
+            momentum=float(spec.batch_norm_momentum),
+            eps=float(spec.batch_norm_eps),
+            warmup_steps=int(spec.renorm_warmup_steps),
         )
-        self.norm = partial(BatchRenorm1d, momentum=float(batch_norm_momentum), eps=float(batch_norm_eps), warmup_steps=warmup)
-        # tau is unused: sb3-contrib's CrossQ sets it to 1.0, as there is no target network
-        super().__init__(
-            obs_dim,
-            action_dim,
-            net_arch,
-            gamma,
-            1.0,
-            actor_lr,
-            critic_lr,
-            ent_coef,
-            target_entropy,
-            ent_coef_lr,
-            n_critics,
-            critic_loss,
-            activation_fn,
-            actor_net_arch,
-            kl_coef=kl_coef,
-            kl_target=kl_target,
-            kl_multiplier_lr=kl_multiplier_lr,
-        )
+        super().__init__(spec)
         self._actor_norms = tuple(m for m in self.actor.modules() if isinstance(m, BatchRenorm))
         self._critic_norms = tuple(m for m in self.critic.modules() if isinstance(m, BatchRenorm))
 
-    def _make_critic(self, obs_dim, action_dim, net_arch, n_critics, activation_fn) -> nn.Module:
-        arch = net_arch if self.critic_net_arch is None else self.critic_net_arch
-        return BatchRenormCritic(obs_dim, action_dim, arch, n_critics, activation_fn, self.norm)
+    def _make_critic(self, spec: LevelSpec) -> nn.Module:
+        arch = spec.net_arch if spec.critic_net_arch is None else spec.critic_net_arch
+        return BatchRenormCritic(spec.obs_dim, spec.action_dim, arch, spec.n_critics, spec.activation_fn, self.norm)
 
-    def _make_actor(self, obs_dim, action_dim, net_arch, activation_fn) -> SquashedGaussianActor:
-        trunk = batch_renorm_mlp(obs_dim, -1, net_arch, activation_fn, self.norm, normalize_output=True)
-        return SquashedGaussianActor(obs_dim, action_dim, net_arch, activation_fn, trunk=trunk)
+    def _make_actor(self, spec: LevelSpec) -> SquashedGaussianActor:
+        arch = spec.actor_layers
+        trunk = batch_renorm_mlp(spec.obs_dim, -1, arch, spec.activation_fn, self.norm, normalize_output=True)
+        return SquashedGaussianActor(spec.obs_dim, spec.action_dim, arch, spec.activation_fn, trunk=trunk)
 
     def _make_optimizer(self, params, lr: float) -> th.optim.Optimizer:
-        return make_adam(params, lr, betas=self.adam_betas)
+        return make_adam(params, lr, betas=self.spec.adam_betas)
 
     @staticmethod
     def _set_norm_training(norms: tuple[BatchRenorm, ...], mode: bool) -> None:
@@ -239,68 +191,24 @@ class CrossQLearner(SACLearner):
 
 
 class TQCLearner(SACLearner):
-    """TQC: truncated mixture of quantile critics.
-
-    :param n_quantiles: quantiles per critic
-    :param top_quantiles_to_drop_per_net: how many of the largest pooled target quantiles are dropped, per critic
-    The other parameters are ``SACLearner``'s (the critic loss is the quantile Huber loss).
-    """
+    """TQC: truncated mixture of quantile critics (the spec's TQC group: ``n_quantiles``,
+    ``top_quantiles_to_drop_per_net``; the critic loss is the quantile Huber loss)."""
 
     kind = "tqc"
+    title = "TQC"
     critic_losses = ("quantile_huber",)
+    options = ("n_critics", "n_quantiles", "top_quantiles_to_drop_per_net")
 
-    def __init__(
-        self,
-        obs_dim: int,
-        action_dim: int,
-        net_arch: Sequence[int],
-        gamma: float,
-        tau: float,
-        actor_lr: float,
-        critic_lr: float,
-        ent_coef: float | str = "auto",
-        target_entropy: float | str = "auto",
-        ent_coef_lr: float = 3e-5,
-        n_critics: int = 2,
-        activation_fn: type[nn.Module] = nn.ReLU,
-        n_quantiles: int = 25,
-        top_quantiles_to_drop_per_net: int = 2,
-        actor_net_arch: Sequence[int] | None = None,
-        kl_coef: float = 0.0,
-        kl_target: float | None = None,
-        kl_multiplier_lr: float = DEFAULT_KL_MULTIPLIER_LR,
-    ) -> None:
-        self.n_quantiles = _check_positive_int("n_quantiles", n_quantiles)
-        drop = _check_positive_int("top_quantiles_to_drop_per_net", top_quantiles_to_drop_per_net, minimum=0)
-        if drop >= self.n_quantiles:
-            raise ValueError(
-                f"top_quantiles_to_drop_per_net ({drop}) must be below n_quantiles ({self.n_quantiles}): "
-                "the target needs at least one quantile per critic"
-            )
-        self.top_quantiles_to_drop_per_net = drop
-        super().__init__(
-            obs_dim,
-            action_dim,
-            net_arch,
-            gamma,
-            tau,
-            actor_lr,
-            critic_lr,
-            ent_coef,
-            target_entropy,
-            ent_coef_lr,
-            n_critics,
-            "quantile_huber",
-            activation_fn,
-            actor_net_arch,
-            kl_coef=kl_coef,
-            kl_target=kl_target,
-            kl_multiplier_lr=kl_multiplier_lr,
+    def __init__(self, spec: LevelSpec) -> None:
+        self.n_quantiles = int(spec.n_quantiles)
+        self.top_quantiles_to_drop_per_net = int(spec.top_quantiles_to_drop_per_net)
+        super().__init__(spec)
+        self.n_target_quantiles = (self.n_quantiles - self.top_quantiles_to_drop_per_net) * spec.n_critics
+
+    def _make_critic(self, spec: LevelSpec) -> nn.Module:
+        return EnsembleCritic(
+            spec.obs_dim, spec.action_dim, spec.net_arch, spec.n_critics, spec.activation_fn, n_outputs=self.n_quantiles
         )
-        self.n_target_quantiles = (self.n_quantiles - drop) * n_critics
-
-    def _make_critic(self, obs_dim, action_dim, net_arch, n_critics, activation_fn) -> nn.Module:
-        return EnsembleCritic(obs_dim, action_dim, net_arch, n_critics, activation_fn, n_outputs=self.n_quantiles)
 
     def _critic_loss(self, q: th.Tensor, target: th.Tensor) -> th.Tensor:
         """sb3-contrib's quantile Huber loss of the ``(n_critics, batch, n_quantiles)`` quantiles against the

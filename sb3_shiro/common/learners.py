@@ -1,5 +1,6 @@
 """One update rule per learner kind (SAC, TD3; CrossQ and TQC in ``contrib_learners``), applied to either
-level of the hierarchy.
+level of the hierarchy; each learner is built from its ``LevelSpec`` (``sb3_shiro.hsac.levels.LEARNERS``
+maps a kind to its class).
 
 A learner owns its actor, twin critics, targets, optimisers, (SAC) temperature and (optionally) a
 ``KLConstraint`` on its actor steps, and works in its level's *scaled* action box [-1, 1]^d: the
@@ -28,6 +29,7 @@ from stable_baselines3.common.utils import update_learning_rate
 from torch import nn
 from torch.nn import functional as F
 
+from sb3_shiro.common.level_spec import LevelSpec, parse_ent_coef
 from sb3_shiro.common.networks import (
     DeterministicActor,
     EnsembleCritic,
@@ -37,15 +39,12 @@ from sb3_shiro.common.networks import (
     polyak_update_,
 )
 
-LEARNER_KINDS = ("sac", "td3", "crossq", "tqc")
+#: the critic losses of SAC and TD3 (the first: the default)
 CRITIC_LOSSES = ("huber", "mse")
 # stored actions are clamped this far inside the box before atanh, so edge actions stay finite
 ATANH_EPS = 1e-6
 #: under a KL target epsilon, no single actor step's KL exceeds this many epsilons (by the quadratic model)
 KL_CAP_RATIO = 2.0
-#: Adam learning rate of the KL multiplier's log: its gradient is bounded (|1 - KL / target| <= 1 under the
-#: cap), so it moves by at most about this per update; 1e-2 follows a tenfold change in ~230 updates
-DEFAULT_KL_MULTIPLIER_LR = 1e-2
 #: floor of the learned KL multiplier: below it the step's shrink factor differs from 1 by < 2e-4 at the
 #: ratios of Adam's gain to the KL measured here (>= 1), so lower values would only slow its recovery
 MIN_KL_MULTIPLIER = 1e-4
@@ -74,45 +73,6 @@ def make_adam(params, lr: float, **kwargs) -> th.optim.Adam:
         return th.optim.Adam(params, lr=lr, fused=True, **kwargs)
     except (RuntimeError, TypeError):  # pragma: no cover - depends on the torch build
         return th.optim.Adam(params, lr=lr, foreach=True, **kwargs)
-
-
-def parse_ent_coef(ent_coef: float | str) -> tuple[float, bool]:
-    """``0.1`` -> (0.1, constant); ``"auto"`` -> (1.0, learned); ``"auto_0.1"`` -> (0.1, learned)."""
-    if isinstance(ent_coef, str):
-        if ent_coef == "auto":
-            return 1.0, True
-        if ent_coef.startswith("auto_"):
-            try:
-                init = float(ent_coef[len("auto_") :])
-            except ValueError:
-                raise ValueError(f"ent_coef {ent_coef!r}: expected 'auto', 'auto_<float>' or a float") from None
-            learned = True
-        else:
-            try:
-                init = float(ent_coef)
-            except ValueError:
-                raise ValueError(f"ent_coef {ent_coef!r}: expected 'auto', 'auto_<float>' or a float") from None
-            learned = False
-    else:
-        init, learned = float(ent_coef), False
-    if not math.isfinite(init) or init <= 0:
-        raise ValueError(f"ent_coef must be a positive finite number, got {ent_coef!r}")
-    return init, learned
-
-
-def check_kl_options(coef: float, target: float | None, multiplier_lr: float) -> None:
-    """Refuse KL-constraint settings that cannot work, naming the option."""
-    if not (isinstance(coef, (int, float)) and math.isfinite(coef) and coef >= 0):
-        raise ValueError(f"kl_coef must be a non-negative finite number (0: no penalty), got {coef!r}")
-    if target is not None and not (isinstance(target, (int, float)) and math.isfinite(target) and target > 0):
-        raise ValueError(f"kl_target must be a positive finite number or None, got {target!r}")
-    if coef > 0 and target is not None:
-        raise ValueError(
-            f"kl_coef ({coef}) and kl_target ({target}) are alternatives: a fixed penalty coefficient "
-            "or a multiplier learned to meet the target; set one of them"
-        )
-    if not (isinstance(multiplier_lr, (int, float)) and math.isfinite(multiplier_lr) and multiplier_lr > 0):
-        raise ValueError(f"kl_multiplier_lr must be a positive finite number, got {multiplier_lr!r}")
 
 
 def adam_model_gain(optimizer: th.optim.Optimizer, params: Sequence[nn.Parameter], steps: Sequence[th.Tensor]) -> th.Tensor:
@@ -156,11 +116,9 @@ class KLConstraint(nn.Module):
     not a backtracking line search, since at these step sizes the model's error is far below the margin.
     """
 
-    def __init__(
-        self, coef: float = 0.0, target: float | None = None, multiplier_lr: float = DEFAULT_KL_MULTIPLIER_LR
-    ) -> None:
+    def __init__(self, coef: float, target: float | None, multiplier_lr: float) -> None:
+        """The settings as ``LevelSpec`` holds them (``kl_coef``, ``kl_target``, ``kl_multiplier_lr``), checked there."""
         super().__init__()
-        check_kl_options(coef, target, multiplier_lr)
         self.coef, self.multiplier_lr = float(coef), float(multiplier_lr)
         self.target = None if target is None else float(target)
         if self.target is not None:  # set at the first step (``shorten``), flagged by ``started``
@@ -226,60 +184,50 @@ class KLConstraint(nn.Module):
 class LevelLearner(nn.Module):
     """What the algorithm needs from a level: act, update, and policy statistics for the KL.
 
-    ``kl_coef`` / ``kl_target`` put a ``KLConstraint`` on every actor step (a kind's ``update`` passes its
-    actor loss and batch states to ``_actor_step``); both off, the actor step is the plain one.
-    ``family`` says which of the hierarchy's per-level options a kind takes: ``"sac"`` (a squashed Gaussian
-    actor and a temperature: SAC, CrossQ, TQC) or ``"td3"`` (a deterministic actor and exploration noise).
-    ``net_arch`` sizes the critics and, unless a subclass is given ``actor_net_arch``, the actor too.
+    Built from its ``LevelSpec`` (``spec``, kept as it is). The spec's ``kl_coef`` / ``kl_target`` put a
+    ``KLConstraint`` on every actor step (a kind's ``update`` passes its actor loss and batch states to
+    ``_actor_step``); both off, the actor step is the plain one. ``family`` says which of the hierarchy's
+    per-level options a kind takes: ``"sac"`` (a squashed Gaussian actor and a temperature: SAC, CrossQ, TQC)
+    or ``"td3"`` (a deterministic actor and exploration noise).
     """
 
     kind: str = ""
+    #: the kind's name in messages
+    title: str = ""
     family: str = ""
-    #: the critic losses this kind offers (``critic_loss``)
+    #: the critic losses this kind offers (``critic_loss``), its default first
     critic_losses: tuple[str, ...] = CRITIC_LOSSES
     #: whether the kind keeps a Polyak-averaged copy of its critic (CrossQ has none)
     has_target_critic: bool = True
-    #: critic updates per actor update (TD3's and CrossQ's delayed policy updates)
+    #: critic updates per actor update (TD3's and CrossQ's delayed policy updates; ``LevelSpec.policy_delay``)
     policy_delay: int = 1
     #: factor of the summed per-critic MSE (``critic_loss="mse"``): SB3's SAC.train halves it
     mse_factor: float = 0.5
+    #: the spec fields a hierarchy's ``{level}_learner_kwargs`` may set for this kind (it sets the others itself)
+    options: tuple[str, ...] = ("n_critics",)
 
-    def __init__(
-        self,
-        obs_dim: int,
-        action_dim: int,
-        net_arch: Sequence[int],
-        gamma: float,
-        tau: float,
-        actor_lr: float,
-        critic_lr: float,
-        n_critics: int = 2,
-        critic_loss: str = "huber",
-        activation_fn: type[nn.Module] = nn.ReLU,
-        kl_coef: float = 0.0,
-        kl_target: float | None = None,
-        kl_multiplier_lr: float = DEFAULT_KL_MULTIPLIER_LR,
-    ) -> None:
+    def __init__(self, spec: LevelSpec) -> None:
         super().__init__()
+        if spec.kind != self.kind:
+            raise ValueError(f"a {type(self).__name__} is built from a spec of kind {self.kind!r}, not {spec.kind!r}")
+        critic_loss = self.critic_losses[0] if spec.critic_loss is None else spec.critic_loss
         if critic_loss not in self.critic_losses:
             raise ValueError(f"critic_loss {critic_loss!r} unknown; choose one of {self.critic_losses}")
-        check_kl_options(kl_coef, kl_target, kl_multiplier_lr)
-        self.obs_dim, self.action_dim = obs_dim, action_dim
-        self.gamma, self.tau, self.critic_loss_kind = gamma, tau, critic_loss
-        self.critic = self._make_critic(obs_dim, action_dim, net_arch, n_critics, activation_fn)
+        self.spec = spec
+        self.obs_dim, self.action_dim = spec.obs_dim, spec.action_dim
+        self.gamma, self.tau, self.critic_loss_kind = spec.gamma, spec.tau, critic_loss
+        self.critic = self._make_critic(spec)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False) if self.has_target_critic else None
-        self.critic_optimizer = self._make_optimizer(self.critic.parameters(), critic_lr)
+        self.critic_optimizer = self._make_optimizer(self.critic.parameters(), spec.critic_lr)
         self.n_updates = 0
         self.kl_constraint: KLConstraint | None = None
-        if kl_coef > 0 or kl_target is not None:
-            self.kl_constraint = KLConstraint(kl_coef, kl_target, kl_multiplier_lr)
+        if spec.kl_coef > 0 or spec.kl_target is not None:
+            self.kl_constraint = KLConstraint(spec.kl_coef, spec.kl_target, spec.kl_multiplier_lr)
 
     # -- building blocks a kind may replace ------------------------------------------------
-    def _make_critic(
-        self, obs_dim: int, action_dim: int, net_arch: Sequence[int], n_critics: int, activation_fn: type[nn.Module]
-    ) -> nn.Module:
+    def _make_critic(self, spec: LevelSpec) -> nn.Module:
         """The critic: ``n_critics`` stacked Q-networks (``EnsembleCritic``)."""
-        return EnsembleCritic(obs_dim, action_dim, net_arch, n_critics, activation_fn)
+        return EnsembleCritic(spec.obs_dim, spec.action_dim, spec.net_arch, spec.n_critics, spec.activation_fn)
 
     def _make_optimizer(self, params, lr: float) -> th.optim.Optimizer:
         """The optimiser of the actor and of the critic."""
@@ -405,59 +353,21 @@ class SACLearner(LevelLearner):
     """Soft actor-critic: tanh-Gaussian actor, twin critics, constant or learned temperature."""
 
     kind = "sac"
+    title = "SAC"
     family = "sac"
 
-    def __init__(
-        self,
-        obs_dim: int,
-        action_dim: int,
-        net_arch: Sequence[int],
-        gamma: float,
-        tau: float,
-        actor_lr: float,
-        critic_lr: float,
-        ent_coef: float | str = "auto",
-        target_entropy: float | str = "auto",
-        ent_coef_lr: float = 3e-5,
-        n_critics: int = 2,
-        critic_loss: str = "huber",
-        activation_fn: type[nn.Module] = nn.ReLU,
-        actor_net_arch: Sequence[int] | None = None,
-        kl_coef: float = 0.0,
-        kl_target: float | None = None,
-        kl_multiplier_lr: float = DEFAULT_KL_MULTIPLIER_LR,
-    ) -> None:
-        super().__init__(
-            obs_dim,
-            action_dim,
-            net_arch,
-            gamma,
-            tau,
-            actor_lr,
-            critic_lr,
-            n_critics,
-            critic_loss,
-            activation_fn,
-            kl_coef,
-            kl_target,
-            kl_multiplier_lr,
-        )
-        actor_arch = net_arch if actor_net_arch is None else actor_net_arch
-        self.actor = self._make_actor(obs_dim, action_dim, actor_arch, activation_fn)
-        self.actor_optimizer = self._make_optimizer(self.actor.parameters(), actor_lr)
-        init, self.learn_ent_coef = parse_ent_coef(ent_coef)
-        self.target_entropy = -float(action_dim) if target_entropy == "auto" else float(target_entropy)
-        if not math.isfinite(self.target_entropy):
-            raise ValueError(f"target_entropy must be finite or 'auto', got {target_entropy!r}")
+    def __init__(self, spec: LevelSpec) -> None:
+        super().__init__(spec)
+        self.actor = self._make_actor(spec)
+        self.actor_optimizer = self._make_optimizer(self.actor.parameters(), spec.actor_lr)
+        init, self.learn_ent_coef = parse_ent_coef(spec.ent_coef)
+        self.target_entropy = -float(spec.action_dim) if spec.target_entropy == "auto" else float(spec.target_entropy)
         self.log_ent_coef = nn.Parameter(th.tensor(math.log(init)), requires_grad=self.learn_ent_coef)
-        self.ent_coef_optimizer = make_adam([self.log_ent_coef], ent_coef_lr) if self.learn_ent_coef else None
-        self.ent_coef_lr = ent_coef_lr
+        self.ent_coef_optimizer = make_adam([self.log_ent_coef], spec.ent_coef_lr) if self.learn_ent_coef else None
 
-    def _make_actor(
-        self, obs_dim: int, action_dim: int, net_arch: Sequence[int], activation_fn: type[nn.Module]
-    ) -> SquashedGaussianActor:
+    def _make_actor(self, spec: LevelSpec) -> SquashedGaussianActor:
         """The actor: a squashed Gaussian over an MLP trunk."""
-        return SquashedGaussianActor(obs_dim, action_dim, net_arch, activation_fn)
+        return SquashedGaussianActor(spec.obs_dim, spec.action_dim, spec.actor_layers, spec.activation_fn)
 
     def optimizers(self) -> dict[str, th.optim.Optimizer]:
         opts = super().optimizers()
@@ -533,64 +443,24 @@ class TD3Learner(LevelLearner):
     """
 
     kind = "td3"
+    title = "TD3"
     family = "td3"
     mse_factor = 1.0  # SB3's TD3.train sums the critics' MSEs without SAC's 0.5
+    policy_delay = 2
 
-    def __init__(
-        self,
-        obs_dim: int,
-        action_dim: int,
-        net_arch: Sequence[int],
-        gamma: float,
-        tau: float,
-        actor_lr: float,
-        critic_lr: float,
-        half_range: th.Tensor,
-        noise_std: float = 1.0,
-        target_noise: float = 0.2,
-        target_noise_clip: float = 0.5,
-        policy_delay: int = 2,
-        n_critics: int = 2,
-        critic_loss: str = "huber",
-        activation_fn: type[nn.Module] = nn.ReLU,
-        actor_net_arch: Sequence[int] | None = None,
-        kl_coef: float = 0.0,
-        kl_target: float | None = None,
-        kl_multiplier_lr: float = DEFAULT_KL_MULTIPLIER_LR,
-    ) -> None:
-        super().__init__(
-            obs_dim,
-            action_dim,
-            net_arch,
-            gamma,
-            tau,
-            actor_lr,
-            critic_lr,
-            n_critics,
-            critic_loss,
-            activation_fn,
-            kl_coef,
-            kl_target,
-            kl_multiplier_lr,
-        )
-        for name, value in (
-            ("noise_std", noise_std),
-            ("target_noise", target_noise),
-            ("target_noise_clip", target_noise_clip),
-        ):
-            if not math.isfinite(value) or value < 0:
-                raise ValueError(f"{name} must be a non-negative finite number, got {value!r}")
-        if int(policy_delay) < 1:
-            raise ValueError(f"policy_delay must be >= 1, got {policy_delay!r}")
-        actor_arch = net_arch if actor_net_arch is None else actor_net_arch
-        self.actor = DeterministicActor(obs_dim, action_dim, actor_arch, activation_fn)
+    def __init__(self, spec: LevelSpec) -> None:
+        super().__init__(spec)
+        if spec.half_range is None:
+            raise ValueError("a TD3 level needs its output box's half_range (its noises are in the level's own units)")
+        self.actor = DeterministicActor(spec.obs_dim, spec.action_dim, spec.actor_layers, spec.activation_fn)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
-        self.actor_optimizer = make_adam(self.actor.parameters(), actor_lr)
-        half_range = th.as_tensor(half_range, dtype=th.float32)
-        self.register_buffer("noise_scaled", noise_std / half_range)
-        self.register_buffer("target_noise_scaled", target_noise / half_range)
-        self.register_buffer("target_clip_scaled", target_noise_clip / half_range)
-        self.policy_delay = int(policy_delay)
+        self.actor_optimizer = make_adam(self.actor.parameters(), spec.actor_lr)
+        half_range = th.as_tensor(spec.half_range, dtype=th.float32)
+        self.register_buffer("noise_scaled", spec.noise_std / half_range)
+        self.register_buffer("target_noise_scaled", spec.target_noise / half_range)
+        self.register_buffer("target_clip_scaled", spec.target_noise_clip / half_range)
+        if spec.policy_delay is not None:
+            self.policy_delay = spec.policy_delay
 
     def act(self, obs: th.Tensor, deterministic: bool) -> th.Tensor:
         mu = self.actor(obs)
@@ -633,25 +503,3 @@ def gaussian_kl(mean0: th.Tensor, log_std0: th.Tensor, mean1: th.Tensor, log_std
     """
     u = 2 * (log_std0 - log_std1)
     return (0.5 * (th.expm1(u) - u) + (mean0 - mean1).pow(2) * (0.5 * (-2 * log_std1).exp())).sum(-1)
-
-
-def learner_class(kind: str) -> type[LevelLearner]:
-    """The learner class of a kind name (CrossQ and TQC import sb3-contrib, only when asked for)."""
-    if kind not in LEARNER_KINDS:
-        raise ValueError(f"learner kind {kind!r} unknown; choose one of {LEARNER_KINDS}")
-    if kind in ("crossq", "tqc"):
-        from sb3_shiro.common.contrib_learners import CrossQLearner, TQCLearner
-
-        return CrossQLearner if kind == "crossq" else TQCLearner
-    return SACLearner if kind == "sac" else TD3Learner
-
-
-def learner_family(kind: str) -> str:
-    """``"sac"`` for the kinds with a squashed Gaussian actor and a temperature (SAC, CrossQ, TQC), ``"td3"``
-    for TD3: which of the hierarchy's per-level options (temperature or exploration noise) a kind takes."""
-    return learner_class(kind).family
-
-
-def make_learner(kind: str, **kwargs) -> LevelLearner:
-    """Build a learner by kind name; options of the other kind are rejected by name."""
-    return learner_class(kind)(**kwargs)

@@ -35,10 +35,11 @@ from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
 
 from sb3_shiro.common.denormals import flush_denormal_enabled
 from sb3_shiro.common.env_checks import ObservationShapeCheck, check_vec_observation
-from sb3_shiro.common.learners import DEFAULT_KL_MULTIPLIER_LR, LevelBatch, check_kl_options, learner_class, learner_family
+from sb3_shiro.common.learners import LevelBatch
+from sb3_shiro.common.level_spec import DEFAULT_KL_MULTIPLIER_LR
 from sb3_shiro.hsac.buffers import HighLevelBuffer, LowLevelBuffer, check_env_step, check_intrinsic_reward
 from sb3_shiro.hsac.correction import relabel_subgoals, resolve_fitness, resolve_precision
-from sb3_shiro.hsac.levels import DEFAULT_VARIANT, HIERARCHY_CRITIC_KINDS, VARIANTS, resolve_levels
+from sb3_shiro.hsac.levels import DEFAULT_VARIANT, VARIANTS, resolve_levels
 from sb3_shiro.hsac.model_file import check_model_file
 from sb3_shiro.hsac.policies import GoalMlpPolicy, HierarchyState, HighLevelPolicy, LowLevelPolicy
 from sb3_shiro.hsac.segments import SegmentTracker, SubgoalStats
@@ -230,9 +231,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self.correction_fitness = correction_fitness
         self.correction_precision = correction_precision
         self.low_zero_xy = bool(low_zero_xy)
-        check_kl_options(low_kl_coef, low_kl_target, low_kl_multiplier_lr)
-        self.low_kl_coef, self.low_kl_target = float(low_kl_coef), None if low_kl_target is None else float(low_kl_target)
-        self.low_kl_multiplier_lr = float(low_kl_multiplier_lr)
+        self.low_kl_coef, self.low_kl_target, self.low_kl_multiplier_lr = low_kl_coef, low_kl_target, low_kl_multiplier_lr
         self.flush_denormal = bool(flush_denormal)
         self._check_options()
         self.set_kl_measurement(kl_interval, kl_probe_size)
@@ -314,34 +313,22 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 found.append(None)
         return (None if found[0] is None else [int(i) for i in found[0]]), found[1]
 
-    def _level_spec(self, level: str) -> dict[str, Any]:
-        """The level's learner arguments: the hierarchy's shared settings, the level's options, its learner kwargs."""
-        opts = dict(self.level_options[level])
-        kind = opts.pop("kind")
-        learner_kwargs = opts.pop("learner_kwargs", {})
-        spec: dict[str, Any] = dict(
-            kind=kind, gamma=self.gamma, actor_lr=self.actor_lr_schedule(1.0), critic_lr=self.lr_schedule(1.0)
+    def _learner_settings(self) -> dict[str, dict[str, Any]]:
+        """Each level's learner settings from the hierarchy's own keywords, as ``LevelSpec`` fields (a level
+        takes those its kind has, ``levels.hierarchy_fields``); the KL constraint is the low level's."""
+        shared = dict(
+            gamma=self.gamma,
+            tau=self.tau,
+            actor_lr=self.actor_lr_schedule(1.0),
+            critic_lr=self.lr_schedule(1.0),
+            ent_coef_lr=self.ent_coef_learning_rate,
+            target_noise=self.target_policy_noise,
+            target_noise_clip=self.target_noise_clip,
+            policy_delay=self.policy_delay,
+            critic_loss=self.critic_loss,
         )
-        if learner_class(kind).has_target_critic:
-            spec["tau"] = self.tau
-        if kind in HIERARCHY_CRITIC_KINDS:
-            spec["critic_loss"] = self.critic_loss
-        if learner_family(kind) == "sac":
-            spec.update(opts, ent_coef_lr=self.ent_coef_learning_rate)
-        else:
-            spec.update(
-                opts,
-                target_noise=self.target_policy_noise,
-                target_noise_clip=self.target_noise_clip,
-                policy_delay=self.policy_delay,
-            )
-        spec.update(learner_kwargs)
-        # the KL constraint is the low level's; models saved before it lack the attributes, and an
-        # unconstrained spec stays as it was
-        kl_coef, kl_target = getattr(self, "low_kl_coef", 0.0), getattr(self, "low_kl_target", None)
-        if level == "low" and (kl_coef > 0 or kl_target is not None):
-            spec.update(kl_coef=kl_coef, kl_target=kl_target, kl_multiplier_lr=self.low_kl_multiplier_lr)
-        return spec
+        kl = dict(kl_coef=self.low_kl_coef, kl_target=self.low_kl_target, kl_multiplier_lr=self.low_kl_multiplier_lr)
+        return {"high": shared, "low": {**shared, **kl}}
 
     def _low_zero_dims(self) -> list[int]:
         """Observation dims hidden from the low level: x, y (the first two subgoal dims) with ``low_zero_xy``."""
@@ -365,8 +352,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             self.observation_space,
             self.action_space,
             self.lr_schedule,
-            high_spec=self._level_spec("high"),
-            low_spec=self._level_spec("low"),
+            level_options=self.level_options,
+            learner_settings=self._learner_settings(),
             subgoal_indices=self.subgoal_indices,
             subgoal_low=self.subgoal_low,
             subgoal_high=self.subgoal_high,

@@ -20,32 +20,9 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
-from sb3_shiro.common.learners import LevelLearner, make_learner
+from sb3_shiro.common.learners import LevelLearner
+from sb3_shiro.hsac.levels import DEFAULT_NET_ARCH, NetArch, level_spec, make_learner
 from sb3_shiro.hsac.subgoal_space import SubgoalBox
-
-DEFAULT_NET_ARCH = (300, 300)
-
-NetArch = Sequence[int] | dict[str, Sequence[int]]
-
-
-def split_net_arch(net_arch: NetArch, name: str = "net_arch") -> tuple[list[int], list[int]]:
-    """``(actor layers, critic layers)`` from a list (both) or SB3's ``dict(pi=[...], qf=[...])``."""
-    if isinstance(net_arch, dict):
-        if set(net_arch) != {"pi", "qf"}:
-            raise ValueError(
-                f"{name} as a dict needs exactly the keys 'pi' (actor) and 'qf' (critics), got {sorted(net_arch)}"
-            )
-        pi, qf = net_arch["pi"], net_arch["qf"]
-    else:
-        pi = qf = net_arch
-    layers = []
-    for part, value in (("pi", pi), ("qf", qf)):
-        if isinstance(value, (str, bytes)) or not all(isinstance(w, (int, np.integer)) and w > 0 for w in value):
-            raise ValueError(
-                f"{name}{'' if pi is qf else f'[{part!r}]'} must be a list of positive layer widths, got {value!r}"
-            )
-        layers.append([int(w) for w in value])
-    return layers[0], layers[1]
 
 
 def _copy_arch(net_arch: NetArch) -> list[int] | dict[str, list[int]]:
@@ -117,10 +94,11 @@ class GoalMlpPolicy(BasePolicy):
 
     :param observation_space: Dict space with ``observation`` and ``desired_goal`` Boxes
     :param action_space: the env's Box action space (the low level's)
-    :param lr_schedule: critic learning-rate schedule (SB3 convention; the actor's comes in the specs)
-    :param high_spec: keyword arguments of the high level's learner (``kind`` selects it; ``n_critics`` there
-        overrides the policy's)
-    :param low_spec: the same for the low level
+    :param lr_schedule: critic learning-rate schedule (SB3 convention; the rates come in ``learner_settings``)
+    :param level_options: each level's learner options (``levels.resolve_levels``: kind, temperature or noise,
+        ``learner_kwargs``, whose ``n_critics`` overrides the policy's)
+    :param learner_settings: each level's settings from the hierarchy's keywords (``LevelSpec`` fields: gamma,
+        tau, learning rates, TD3 target smoothing, critic loss, policy delay, the low level's KL constraint)
     :param subgoal_indices: dimensions of ``observation[subgoal_key]`` that form the subgoal space
     :param subgoal_low: lower bounds of the (relative) subgoal box
     :param subgoal_high: upper bounds of the subgoal box
@@ -136,8 +114,8 @@ class GoalMlpPolicy(BasePolicy):
         ``"achieved_goal"`` the high level also reads ``achieved_goal`` (its state is ``[observation, achieved_goal]``)
     :param subgoal_freq: the high level's decision period c, for ``predict``
 
-    The constructor builds both levels and registers the subgoal box and the low level's input mask as
-    buffers, so they move with ``.to(device)``: one set-up, hence its length.
+    The constructor builds both levels (from their ``LevelSpec``, made by ``levels.level_spec``) and registers
+    the subgoal box and the low level's input mask as buffers, so they move with ``.to(device)``.
     """
 
     def __init__(
@@ -145,8 +123,8 @@ class GoalMlpPolicy(BasePolicy):
         observation_space: spaces.Dict,
         action_space: spaces.Box,
         lr_schedule: Schedule,
-        high_spec: dict[str, Any],
-        low_spec: dict[str, Any],
+        level_options: dict[str, dict[str, Any]],
+        learner_settings: dict[str, dict[str, Any]],
         subgoal_indices: Sequence[int],
         subgoal_low: Sequence[float],
         subgoal_high: Sequence[float],
@@ -170,12 +148,10 @@ class GoalMlpPolicy(BasePolicy):
         self.extra_dim = observation_space["achieved_goal"].shape[0] if subgoal_key == "achieved_goal" else 0
         self.state_dim = obs_dim + self.extra_dim
         k = self.subgoal_box.dim
-        self.high_spec, self.low_spec = dict(high_spec), dict(low_spec)
+        self.level_options, self.learner_settings = level_options, learner_settings
         self.net_arch = _copy_arch(net_arch)
         self.high_net_arch = None if high_net_arch is None else _copy_arch(high_net_arch)
         self.low_net_arch = None if low_net_arch is None else _copy_arch(low_net_arch)
-        high_arch = self._level_arch("high", self.high_net_arch, self.high_spec)
-        low_arch = self._level_arch("low", self.low_net_arch, self.low_spec)
         self.activation_fn, self.n_critics = activation_fn, n_critics
         self.low_zero_dims = [int(i) for i in low_zero_dims]
         bad = [i for i in self.low_zero_dims if not 0 <= i < obs_dim]
@@ -200,43 +176,21 @@ class GoalMlpPolicy(BasePolicy):
         self.act_low_np = action_space.low.astype(np.float32)
         self.act_high_np = action_space.high.astype(np.float32)
 
-        common = dict(n_critics=n_critics, activation_fn=activation_fn)
-        self.high: LevelLearner = self._build(
-            self.high_spec,
-            self.state_dim + goal_dim,
-            k,
-            high_arch,
-            (self.subgoal_high - self.subgoal_low) / 2,
-            common,
-        )
-        self.low: LevelLearner = self._build(
-            self.low_spec, obs_dim + k, action_space.shape[0], low_arch, (act_high - act_low) / 2, common
-        )
-
-    def _level_arch(self, level: str, level_net_arch: NetArch | None, spec: dict[str, Any]) -> tuple[list[int], list[int]]:
-        """A level's ``(actor layers, critic layers)``; a ``pi``/``qf`` dict and a CrossQ ``critic_net_arch`` that
-        would both size its critics are refused."""
-        name = "net_arch" if level_net_arch is None else f"{level}_net_arch"
-        arch = self.net_arch if level_net_arch is None else level_net_arch
-        if isinstance(arch, dict) and spec.get("critic_net_arch") is not None:
-            raise ValueError(
-                f"the {level} level's critics are sized twice: by {name}['qf'] and by {level}_learner_kwargs' "
-                "critic_net_arch; give one of them"
-            )
-        return split_net_arch(arch, name)
-
-    @staticmethod
-    def _build(
-        spec: dict[str, Any], in_dim: int, out_dim: int, arch: tuple[list[int], list[int]], half_range: th.Tensor, common
-    ) -> LevelLearner:
-        spec = dict(spec)
-        kind = spec.pop("kind")
-        if kind == "td3":
-            spec["half_range"] = half_range
-        actor_arch, critic_arch = arch
-        return make_learner(
-            kind, obs_dim=in_dim, action_dim=out_dim, net_arch=critic_arch, actor_net_arch=actor_arch, **{**common, **spec}
-        )
+        # what each level reads and emits: the high level [state, desired_goal] -> subgoal, the low level
+        # [observation, subgoal] -> action (half-ranges in the level's own units)
+        sizes = {
+            "high": dict(
+                obs_dim=self.state_dim + goal_dim, action_dim=k, half_range=(self.subgoal_high - self.subgoal_low) / 2
+            ),
+            "low": dict(obs_dim=obs_dim + k, action_dim=action_space.shape[0], half_range=(act_high - act_low) / 2),
+        }
+        specs = {}
+        for level, level_arch in (("high", self.high_net_arch), ("low", self.low_net_arch)):
+            hierarchy = {**learner_settings[level], **sizes[level], "activation_fn": activation_fn, "n_critics": n_critics}
+            name, arch = ("net_arch", self.net_arch) if level_arch is None else (f"{level}_net_arch", level_arch)
+            specs[level] = level_spec(level, level_options[level], hierarchy, name, arch)
+        self.high: LevelLearner = make_learner(specs["high"])
+        self.low: LevelLearner = make_learner(specs["low"])
 
     # -- scaling between the subgoal box and the high level's [-1, 1] actions ----------------
     def subgoal_from_scaled(self, scaled: th.Tensor) -> th.Tensor:
@@ -382,8 +336,8 @@ class GoalMlpPolicy(BasePolicy):
         return dict(
             observation_space=self.observation_space,
             action_space=self.action_space,
-            high_spec=self.high_spec,
-            low_spec=self.low_spec,
+            level_options=self.level_options,
+            learner_settings=self.learner_settings,
             subgoal_indices=self.subgoal_box.indices.tolist(),
             subgoal_low=self.subgoal_box.low.tolist(),
             subgoal_high=self.subgoal_box.high.tolist(),

@@ -1,0 +1,180 @@
+"""``LevelSpec``: everything one level's learner is built from, as one object, checked once where it is made.
+
+A learner's constructor takes its spec and nothing else, so each setting is written once (here) with its
+default and its check. ``sb3_shiro.hsac.levels`` builds the two specs of a ``HierarchicalSAC`` from its
+variant, its per-level keywords and its shared settings; tests and scripts build one directly.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from torch import nn
+
+#: Adam learning rate of the KL multiplier's log: its gradient is bounded (|1 - KL / target| <= 1 under the
+#: cap), so it moves by at most about this per update; 1e-2 follows a tenfold change in ~230 updates
+DEFAULT_KL_MULTIPLIER_LR = 1e-2
+
+
+def check_kl_options(coef: float, target: float | None, multiplier_lr: float) -> None:
+    """Refuse KL-constraint settings that cannot work, naming the option."""
+    if not (isinstance(coef, (int, float)) and math.isfinite(coef) and coef >= 0):
+        raise ValueError(f"kl_coef must be a non-negative finite number (0: no penalty), got {coef!r}")
+    if target is not None and not (isinstance(target, (int, float)) and math.isfinite(target) and target > 0):
+        raise ValueError(f"kl_target must be a positive finite number or None, got {target!r}")
+    if coef > 0 and target is not None:
+        raise ValueError(
+            f"kl_coef ({coef}) and kl_target ({target}) are alternatives: a fixed penalty coefficient "
+            "or a multiplier learned to meet the target; set one of them"
+        )
+    if not (isinstance(multiplier_lr, (int, float)) and math.isfinite(multiplier_lr) and multiplier_lr > 0):
+        raise ValueError(f"kl_multiplier_lr must be a positive finite number, got {multiplier_lr!r}")
+
+
+def parse_ent_coef(ent_coef: float | str) -> tuple[float, bool]:
+    """``0.1`` -> (0.1, constant); ``"auto"`` -> (1.0, learned); ``"auto_0.1"`` -> (0.1, learned)."""
+    if isinstance(ent_coef, str):
+        learned = ent_coef == "auto" or ent_coef.startswith("auto_")
+        text = "1.0" if ent_coef == "auto" else ent_coef[len("auto_") :] if learned else ent_coef
+        try:
+            init = float(text)
+        except ValueError:
+            raise ValueError(f"ent_coef {ent_coef!r}: expected 'auto', 'auto_<float>' or a float") from None
+    else:
+        init, learned = float(ent_coef), False
+    if not math.isfinite(init) or init <= 0:
+        raise ValueError(f"ent_coef must be a positive finite number, got {ent_coef!r}")
+    return init, learned
+
+
+def _positive_int(name: str, value: Any, minimum: int = 1) -> int:
+    if isinstance(value, bool) or int(value) != value or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def _layers(name: str, value: Sequence[int] | None) -> tuple[int, ...] | None:
+    return None if value is None else tuple(_positive_int(name, w) for w in value)
+
+
+@dataclass(frozen=True)
+class LevelSpec:
+    """The settings of one level's learner (the learner's one constructor argument).
+
+    Every kind reads the first group; the others belong to some kinds and are left at their defaults by the
+    rest (``sb3_shiro.hsac.levels`` refuses a per-level keyword that the level's kind does not have).
+
+    :param kind: ``"sac"``, ``"td3"``, ``"crossq"`` or ``"tqc"`` (the learner class's ``kind``)
+    :param obs_dim: size of the level's input
+    :param action_dim: size of the level's output (scaled to [-1, 1]^d)
+    :param net_arch: hidden layers of the critics, and of the actor unless ``actor_net_arch`` is given
+    :param gamma: discount
+    :param actor_lr: the actor's learning rate (at the start of a schedule)
+    :param critic_lr: the critics' learning rate (at the start of a schedule)
+    :param tau: Polyak coefficient of the target networks (CrossQ has none)
+    :param actor_net_arch: hidden layers of the actor (None: ``net_arch``)
+    :param activation_fn: activation of the hidden layers
+    :param n_critics: number of Q-networks (the target takes their minimum; TQC pools their quantiles)
+    :param critic_loss: ``"huber"`` or ``"mse"`` (SAC, TD3, CrossQ); None: the kind's (Huber, CrossQ MSE,
+        TQC the quantile Huber loss)
+    :param policy_delay: critic updates per actor update of TD3 and CrossQ (None: the kind's, 2 and 3)
+    :param kl_coef: soft KL constraint on the actor steps: the penalty's coefficient (0: off)
+    :param kl_target: hard KL constraint: the mean KL per actor update held at or below this (None: off)
+    :param kl_multiplier_lr: Adam learning rate of the hard constraint's multiplier (its log)
+    :param ent_coef: the SAC family's temperature: a float (constant), ``"auto"`` or ``"auto_<init>"``
+    :param target_entropy: the target of a learned temperature; ``"auto"`` = -action_dim
+    :param ent_coef_lr: learning rate of a learned temperature (its log)
+    :param half_range: TD3: half the width of the level's output box in its own units (converts the noises)
+    :param noise_std: TD3 exploration std, in the level's own units
+    :param target_noise: TD3 target smoothing std, in the level's own units
+    :param target_noise_clip: TD3 target smoothing clip, in the level's own units
+    :param critic_net_arch: CrossQ: hidden layers of the critics (None: ``net_arch``)
+    :param batch_norm_momentum: CrossQ: rate of the BatchRenorm running statistics
+    :param batch_norm_eps: CrossQ: added to the variances
+    :param renorm_warmup_steps: CrossQ: BatchRenorm steps with plain batch statistics before the running ones
+        correct them
+    :param adam_betas: CrossQ: Adam's betas for actor and critic (the temperature's Adam keeps (0.9, 0.999))
+    :param n_quantiles: TQC: quantiles per critic
+    :param top_quantiles_to_drop_per_net: TQC: how many of the largest pooled target quantiles are dropped,
+        per critic
+    """
+
+    kind: str
+    obs_dim: int
+    action_dim: int
+    net_arch: Sequence[int]
+    gamma: float
+    actor_lr: float
+    critic_lr: float
+    tau: float = 0.005
+    actor_net_arch: Sequence[int] | None = None
+    activation_fn: type[nn.Module] = nn.ReLU
+    n_critics: int = 2
+    critic_loss: str | None = None
+    policy_delay: int | None = None
+    kl_coef: float = 0.0
+    kl_target: float | None = None
+    kl_multiplier_lr: float = DEFAULT_KL_MULTIPLIER_LR
+    # the SAC family: SAC, CrossQ, TQC
+    ent_coef: float | str = "auto"
+    target_entropy: float | str = "auto"
+    ent_coef_lr: float = 3e-5
+    # TD3
+    half_range: Sequence[float] | None = None
+    noise_std: float = 1.0
+    target_noise: float = 0.2
+    target_noise_clip: float = 0.5
+    # CrossQ (sb3-contrib's defaults)
+    critic_net_arch: Sequence[int] | None = None
+    batch_norm_momentum: float = 0.01
+    batch_norm_eps: float = 0.001
+    renorm_warmup_steps: int = 100_000
+    adam_betas: Sequence[float] = (0.5, 0.999)
+    # TQC (sb3-contrib's defaults)
+    n_quantiles: int = 25
+    top_quantiles_to_drop_per_net: int = 2
+
+    def __post_init__(self) -> None:
+        """Check every setting once, naming it; sequences become tuples (a spec does not change)."""
+        check_kl_options(self.kl_coef, self.kl_target, self.kl_multiplier_lr)
+        parse_ent_coef(self.ent_coef)
+        if self.target_entropy != "auto" and not math.isfinite(float(self.target_entropy)):
+            raise ValueError(f"target_entropy must be finite or 'auto', got {self.target_entropy!r}")
+        for name in ("noise_std", "target_noise", "target_noise_clip"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f"{name} must be a non-negative finite number, got {value!r}")
+        if self.policy_delay is not None:
+            _positive_int("policy_delay", self.policy_delay)
+        if not 0.0 < self.batch_norm_momentum <= 1.0:
+            raise ValueError(f"batch_norm_momentum must lie in (0, 1], got {self.batch_norm_momentum!r}")
+        if not (math.isfinite(self.batch_norm_eps) and self.batch_norm_eps > 0):
+            raise ValueError(f"batch_norm_eps must be a positive finite number, got {self.batch_norm_eps!r}")
+        _positive_int("renorm_warmup_steps", self.renorm_warmup_steps, minimum=0)
+        betas = tuple(float(b) for b in self.adam_betas)
+        if len(betas) != 2 or not all(0.0 <= b < 1.0 for b in betas):
+            raise ValueError(f"adam_betas must be two numbers in [0, 1), got {self.adam_betas!r}")
+        n_quantiles = _positive_int("n_quantiles", self.n_quantiles)
+        drop = _positive_int("top_quantiles_to_drop_per_net", self.top_quantiles_to_drop_per_net, minimum=0)
+        if drop >= n_quantiles:
+            raise ValueError(
+                f"top_quantiles_to_drop_per_net ({drop}) must be below n_quantiles ({n_quantiles}): "
+                "the target needs at least one quantile per critic"
+            )
+        normal = dict(
+            net_arch=tuple(self.net_arch),
+            actor_net_arch=None if self.actor_net_arch is None else tuple(self.actor_net_arch),
+            critic_net_arch=_layers("critic_net_arch", self.critic_net_arch),
+            half_range=None if self.half_range is None else tuple(float(h) for h in self.half_range),
+            adam_betas=betas,
+        )
+        for name, value in normal.items():
+            object.__setattr__(self, name, value)
+
+    @property
+    def actor_layers(self) -> tuple[int, ...]:
+        """The actor's hidden layers (``actor_net_arch``, else ``net_arch``)."""
+        return self.net_arch if self.actor_net_arch is None else self.actor_net_arch
