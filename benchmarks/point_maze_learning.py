@@ -289,7 +289,7 @@ def main() -> None:
             print(plot_study(runs, args.figure))
         return
 
-    from sb3_shiro.cli import build_parser, cmd_ablate, grid_runs
+    from sb3_shiro.cli import build_parser, cmd_ablate
 
     if args.study:
         settings = [
@@ -334,7 +334,7 @@ def main() -> None:
         ]
         grid = build_parser().parse_args(argv)
         cmd_ablate(grid)
-        n_runs += len(grid_runs(grid))
+        n_runs += len(grid.envs) * len(grid.variants) * len(grid.seeds)
     print(f"\n{n_runs} runs done in {time.time() - start:.0f} s wall ({args.workers} workers)\n")
     runs = finished_runs([out for out, _, _ in settings])
     print_table(runs)

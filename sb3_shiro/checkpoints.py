@@ -47,6 +47,8 @@ CORRUPT_PREFIX = "corrupt_"
 STATE_VERSION = 1
 MANIFEST_VERSION = 1
 FILES = ("model.zip", "buffers.pkl", "state.pkl")
+#: How many complete checkpoints a run keeps (the newest).
+KEEP_LAST = 3
 #: Checkpoint periods past a due checkpoint without an episode end before the callback warns.
 NO_EPISODE_END_PERIODS = 3
 
@@ -179,7 +181,7 @@ def restart_episodes(model, env_seed: int) -> None:
     model.restart_episodes(env_seed)
 
 
-def save_checkpoint(model, root: str, keep_last: int = 3) -> str:
+def save_checkpoint(model, root: str, keep_last: int = KEEP_LAST) -> str:
     """Write ``root/step_<num_timesteps>`` atomically, with its manifest; returns its path. Call
     ``restart_episodes`` first (``checkpoint_now`` does both). A failed write (a full disk) leaves nothing."""
     step = model.num_timesteps
@@ -210,7 +212,7 @@ def save_checkpoint(model, root: str, keep_last: int = 3) -> str:
     return final
 
 
-def checkpoint_now(model, root: str, keep_last: int = 3) -> str:
+def checkpoint_now(model, root: str, keep_last: int = KEEP_LAST) -> str:
     """Cut the episodes (reseed and reset the env, as a resumption does) and write a checkpoint."""
     restart_episodes(model, checkpoint_seed(model.seed, model.num_timesteps))
     return save_checkpoint(model, root, keep_last)
@@ -399,7 +401,7 @@ class HierarchyCheckpointCallback(BaseCallback):
     :param keep_last: how many complete checkpoints to keep
     """
 
-    def __init__(self, save_freq: int, save_path: str, keep_last: int = 3, verbose: int = 0) -> None:
+    def __init__(self, save_freq: int, save_path: str, keep_last: int = KEEP_LAST, verbose: int = 0) -> None:
         super().__init__(verbose)
         if save_freq < 1 or keep_last < 1:
             raise ValueError(f"save_freq and keep_last must be >= 1, got {save_freq}, {keep_last}")

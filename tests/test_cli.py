@@ -1,21 +1,23 @@
 """The command line: train / flat-sac write a complete run folder, unknown names are refused with the
 valid ones, ablate runs the grid (1 or 2 workers), resumes without touching finished runs, and
-refuses the ray backend clearly when Ray is missing."""
+refuses the ray backend clearly when Ray is missing, and runs it as Ray tasks (the sweep extra)."""
 
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 import os
+import sys
 
 import numpy as np
 import pytest
 import torch as th
 from stable_baselines3 import SAC
 
-from sb3_shiro.cli import all_variants, build_parser, main, parse_variant, train_ids
+from sb3_shiro.cli import build_parser, main
 from sb3_shiro.hsac import VARIANTS, HierarchicalSAC
+from sb3_shiro.hsac.levels import all_variants, parse_variant
+from sb3_shiro.runs import train_ids
 
 th.set_num_threads(1)
 
@@ -150,8 +152,8 @@ def test_ablate_two_workers(tmp_path):
     assert main(argv) == 0  # through main too
 
 
-@pytest.mark.skipif(importlib.util.find_spec("ray") is not None, reason="ray is installed")
-def test_ablate_ray_backend_without_ray(tmp_path):
+def test_ablate_ray_backend_without_ray(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # as where the sweep extra is not installed
     log = tmp_path / "grid"
     with pytest.raises(SystemExit) as err:
         main(["ablate", "--backend", "ray", "--variants", "hiro", "--seeds", "0", "--log-dir", str(log), *TINY])
@@ -194,45 +196,45 @@ def test_train_with_progress_bar(tmp_path, capsys):
     assert json.loads((run / "done.json").read_text())["timesteps"] == 200
 
 
-def test_ablate_on_a_local_ray(tmp_path):
-    """--backend ray runs the grid as Ray tasks (needs the sweep extra; skipped without Ray)."""
-    ray = pytest.importorskip("ray")
-    from sb3_shiro.cli import main
+def _grid_with_a_failing_run(tmp_path, *options):
+    """An ablate command line over seeds 0 and 1, where seed 1's run fails inside its worker: its progress.csv
+    is a folder, so its logger cannot open it once the run has started (config.json written)."""
+    argv = ["ablate", "--envs", ENV, "--variants", "hiro", "--seeds", "0", "1", "--log-dir", str(tmp_path), *TINY, *options]
+    folders = [tmp_path / ENV / "hiro" / f"seed_{s}" for s in (0, 1)]
+    os.makedirs(folders[1] / "progress.csv")
+    return argv, folders
 
+
+def test_a_run_that_fails_inside_its_worker_ends_that_run_only(tmp_path):
+    argv, folders = _grid_with_a_failing_run(tmp_path, "--workers", "1")
+    with pytest.raises(SystemExit, match=r"(?s)1 of the grid's runs were not run.*seed_1' failed: IsADirectoryError"):
+        main(argv)
+    assert (folders[0] / "done.json").exists() and not (folders[1] / "done.json").exists()
+
+
+def test_ablate_on_a_local_ray_resumes_and_reports_a_failed_run(tmp_path):
+    """--backend ray runs the grid as Ray tasks (needs the sweep extra; skipped without Ray): a run that fails
+    inside its task is reported and the other finishes; run again (with a new total), the grid resumes the
+    interrupted run from its checkpoint and starts the failed one afresh."""
+    ray = pytest.importorskip("ray")
+    argv, folders = _grid_with_a_failing_run(tmp_path, "--workers", "2", "--backend", "ray", "--checkpoint-every", "75")
+    with pytest.raises(SystemExit, match=r"(?s)1 of the grid's runs were not run.*seed_1' failed: IsADirectoryError"):
+        main(argv)
+    assert not ray.is_initialized(), "the local Ray the command started is stopped"
+    assert json.loads((folders[0] / "done.json").read_text())["timesteps"] == 150
+    assert (folders[1] / "config.json").exists() and not (folders[1] / "done.json").exists()
+    os.rmdir(folders[1] / "progress.csv")
+    (folders[0] / "done.json").unlink()  # as if killed after its final checkpoint
+    ray.init(num_cpus=2)  # a Ray already running (as a cluster's, with --address) is used and left running
     try:
-        main(
-            [
-                "ablate",
-                "--envs",
-                "ShiroPointMaze-v0",
-                "--variants",
-                "hiro",
-                "--seeds",
-                "0",
-                "1",
-                "--timesteps",
-                "200",
-                "--net-arch",
-                "8",
-                "--learning-starts",
-                "50",
-                "--eval-freq",
-                "100",
-                "--eval-episodes",
-                "1",
-                "--workers",
-                "2",
-                "--backend",
-                "ray",
-                "--log-dir",
-                str(tmp_path),
-            ]
-        )
+        assert main([*argv, "--timesteps", "225"]) == 0
+        assert ray.is_initialized()
     finally:
         ray.shutdown()
-    for seed in (0, 1):
-        done = json.loads((tmp_path / "ShiroPointMaze-v0" / "hiro" / f"seed_{seed}" / "done.json").read_text())
-        assert done["timesteps"] == 200
+    for folder in folders:
+        assert json.loads((folder / "done.json").read_text())["timesteps"] == 225
+    assert np.load(folders[0] / "evaluations.npz")["timesteps"].tolist() == [75, 150, 225], "continued, not redone"
+    assert sorted(os.listdir(folders[0] / "checkpoints")) == ["step_100", "step_150", "step_225"]  # at episode ends
 
 
 def test_train_eval_goals_and_low_zero_xy_options(tmp_path):

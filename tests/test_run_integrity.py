@@ -35,12 +35,13 @@ from sb3_shiro.checkpoints import (
     remove_stale_temporaries,
     save_checkpoint,
 )
-from sb3_shiro.cli import LOCK_FILE, RunLock, main
+from sb3_shiro.cli import main
 from sb3_shiro.common.env_checks import ObservationShapeCheck, check_vec_observation
 from sb3_shiro.envs import ShiroPointMazeEnv
 from sb3_shiro.hsac import HierarchicalSAC
 from sb3_shiro.hsac.buffers import HighLevelBuffer
 from sb3_shiro.log_formats import resumed_rows
+from sb3_shiro.runs import LOCK_FILE, RunLock
 
 th.set_num_threads(1)
 POINT = "ShiroPointMaze-v0"

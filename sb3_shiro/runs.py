@@ -1,0 +1,579 @@
+"""Run folders: what a run is built from, and its folder's life from the first write to ``done.json``.
+
+A run is described by its config, a dict saved as ``LOG_DIR/config.json``: the env, the variant (a
+``HierarchicalSAC`` preset, ``PRESET+low=KIND``, or a flat baseline), the seed, the budget, the nets, the
+evaluation, the checkpoints and the hierarchy's options (``HIERARCHY_OPTIONS``). ``train_run`` trains one:
+
+* a new run is built (envs, evaluation goals, model) before anything is written, so a config that cannot
+  work is refused with the folder untouched; then the folder is locked (``RunLock``: one writer at a time),
+  ``config.json`` is written (with the package's version and commit), and the run trains, evaluating,
+  logging (CSV, TensorBoard) and checkpointing (hierarchies with ``checkpoint_every``);
+* at its end the model is saved, a final checkpoint written, and ``done.json`` records the steps;
+* ``resume=True`` continues from the newest intact checkpoint (falling back past corrupt ones; none intact:
+  from scratch, the old logs moved aside) with the run's own config; a finished run is left alone unless a
+  new total asks for more steps.
+
+``run_grid`` runs many configs (``grid_configs``: ``LOG_DIR/ENV/VARIANT/seed_S``) in worker processes or as
+Ray tasks, resuming interrupted runs and skipping finished ones; a run that cannot run, or fails, is reported
+and the others go on. Refusals are ``RunRefused`` (the message says why).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import torch as th
+
+import sb3_shiro
+from sb3_shiro.checkpoints import (
+    KEEP_LAST,
+    HierarchyCheckpointCallback,
+    checkpoint_now,
+    complete_checkpoints,
+    load_latest_checkpoint,
+    remove_stale_temporaries,
+    set_aside,
+)
+from sb3_shiro.hsac import HierarchicalSAC
+from sb3_shiro.hsac.levels import FLAT_BASELINES, parse_variant
+
+#: The evaluation env of each training env (the paper's fixed goal); the others evaluate on themselves.
+EVAL_IDS = {"ShiroAntMaze-v0": "ShiroAntMazeEval-v0", "ShiroPointMaze-v0": "ShiroPointMazeEval-v0"}
+CONFIG_FILE = "config.json"
+DONE_FILE = "done.json"
+LOCK_FILE = "run.lock"
+#: The logs of a run (besides TensorBoard's events files), moved aside when a resume must start afresh.
+LOG_FILES = ("progress.csv", "evaluations.npz")
+#: The config entries a resumed run may change (a new total, and how it reports); the others are the run's.
+RESUMABLE = ("timesteps", "verbose", "progress_bar", "status_every")
+#: Config entries that are ``HierarchicalSAC`` keywords of the same name (None or absent: its default); a flat
+#: baseline has no low level and no subgoals, so none of them applies to it.
+HIERARCHY_OPTIONS = (
+    "low_zero_xy",
+    "low_ent_coef",
+    "low_kl_coef",
+    "low_kl_target",
+    "subgoal_key",
+    "subgoal_indices",
+    "subgoal_limits",
+)
+#: The flat baselines' settings that follow the hierarchy's instead of their library's defaults.
+FLAT_SETTINGS = dict(buffer_size=200_000, batch_size=100)
+
+
+class RunRefused(RuntimeError):
+    """A run that cannot be started or resumed as asked (the message says why)."""
+
+
+class RunLocked(RunRefused):
+    """Another process is writing the run folder."""
+
+
+# ------------------------------------------------------------------------------------------------
+# what a run is built from
+def train_ids() -> list[str]:
+    """Our env ids that train (their evaluation twins left out)."""
+    from sb3_shiro.envs import ENV_IDS
+
+    return [e for e in ENV_IDS if e not in EVAL_IDS.values()]
+
+
+def check_names(envs: Sequence[str], variants: Sequence[str]) -> None:
+    """Unknown names are refused with the list of valid ones (any registered Gymnasium id works as an env,
+    e.g. gymnasium-robotics' PointMaze_UMaze-v3)."""
+    for env in envs:
+        if env not in train_ids() and env not in gym.registry:
+            raise RunRefused(
+                f"unknown env {env!r}; choose one of {train_ids()} or a registered Gymnasium id "
+                "(e.g. gymnasium-robotics' PointMaze_UMaze-v3, AntMaze_UMaze-v5)"
+            )
+    for variant in variants:
+        try:
+            parse_variant(variant)
+        except ValueError as err:
+            raise RunRefused(str(err)) from None
+
+
+def make_eval_env(env: str) -> gym.Env:
+    """The evaluation env of a training env id."""
+    return gym.make(f"sb3_shiro:{EVAL_IDS.get(env, env)}")
+
+
+def build_env(config: dict[str, Any]):
+    """The run's training VecEnv (string entry point, so SubprocVecEnv workers know the id), each env's
+    observations checked against its space; flattened after the check for CrossQ, which has no policy for Dict
+    observations."""
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_shiro.common.env_checks import ObservationShapeCheck
+
+    wrapper = _checked_flat_env if config["variant"] == "crossq" else ObservationShapeCheck
+    return make_vec_env(f"sb3_shiro:{config['env']}", n_envs=config["n_envs"], seed=config["seed"], wrapper_class=wrapper)
+
+
+def _checked_flat_env(env):
+    """``ObservationShapeCheck`` on the Dict observations, then gymnasium's ``FlattenObservation``."""
+    from gymnasium.wrappers import FlattenObservation
+
+    from sb3_shiro.common.env_checks import ObservationShapeCheck
+
+    return FlattenObservation(ObservationShapeCheck(env))
+
+
+def build_model(config: dict[str, Any], env):
+    """HierarchicalSAC for a variant name; SB3's SAC, sb3-contrib's TQC or CrossQ for a flat baseline (their
+    own defaults, with the run's nets and warm-up and ``FLAT_SETTINGS``); same env."""
+    common = dict(
+        seed=config["seed"],
+        learning_starts=config["learning_starts"],
+        device=config["device"],
+        verbose=0,
+        policy_kwargs=dict(net_arch=list(config["net_arch"])),
+    )
+    variant = config["variant"]
+    if variant in FLAT_BASELINES:
+        flat = {**FLAT_SETTINGS, **common}
+        if variant == "sac":
+            from stable_baselines3 import SAC
+
+            return SAC("MultiInputPolicy", env, learning_rate=3e-4, **flat)
+        if variant == "tqc":
+            from sb3_contrib import TQC
+
+            return TQC("MultiInputPolicy", env, **flat)
+        from sb3_contrib import CrossQ
+
+        return CrossQ("MlpPolicy", env, **flat)
+    preset, learners = parse_variant(variant)
+    options = {k: config[k] for k in HIERARCHY_OPTIONS if config.get(k) is not None}
+    return HierarchicalSAC("GoalMlp", env, variant=preset, **learners, **options, **common)
+
+
+def resolve_eval_goals(flat: Sequence[float] | None, eval_env) -> list[list[float]] | None:
+    """``eval_goals`` (flat numbers, one goal after another) as goals of the eval env's goal dimension;
+    none given: the env's ``eval_goals`` (HIRO's three for the U-mazes), else None (the env's own goals)."""
+    goal_dim = eval_env.observation_space["desired_goal"].shape[0]
+    if flat is None:
+        goals = getattr(eval_env.unwrapped, "eval_goals", None)
+        return None if goals is None else [[float(v) for v in g] for g in goals]
+    if len(flat) == 0 or len(flat) % goal_dim:
+        raise RunRefused(
+            f"--eval-goals needs a multiple of the goal dimension ({goal_dim}) of numbers, got {len(flat)}: {list(flat)}"
+        )
+    return [[float(v) for v in flat[i : i + goal_dim]] for i in range(0, len(flat), goal_dim)]
+
+
+def code_revision() -> str | None:
+    """The git commit this package runs from (``+dirty`` with uncommitted changes); None outside a checkout."""
+    import subprocess
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    try:
+        commit = subprocess.run(
+            ["git", "-C", here, "rev-parse", "HEAD"], capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", here, "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True, check=True
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return commit + ("+dirty" if dirty else "")
+
+
+def make_logger(log_dir: str, verbose: bool, resume_step: int | None, eval_period: int | None = None):
+    """CSV + TensorBoard (+ stdout) logger; on a resume the CSV is continued, cut back to ``resume_step``
+    (evaluations once each), and TensorBoard drops the earlier events past that step."""
+    from stable_baselines3.common.logger import HumanOutputFormat, Logger
+
+    from sb3_shiro.log_formats import AppendingCSVOutputFormat, TensorBoardOutputFormat
+
+    formats = [
+        AppendingCSVOutputFormat(os.path.join(log_dir, "progress.csv"), resume_step, eval_period),
+        TensorBoardOutputFormat(log_dir, None if resume_step is None else resume_step + 1),
+    ]
+    if verbose:
+        formats.insert(0, HumanOutputFormat(sys.stdout))
+    return Logger(log_dir, formats)
+
+
+# ------------------------------------------------------------------------------------------------
+# the run folder
+class RunLock:
+    """One writer per run folder: an exclusive ``flock`` on ``LOG_DIR/run.lock``, held while the run trains.
+    The kernel releases it when the process ends, however it ends, so a killed run never blocks its resume."""
+
+    def __init__(self, folder: str) -> None:
+        self.folder, self.path = folder, os.path.join(folder, LOCK_FILE)
+        self._fd: int | None = None
+
+    def __enter__(self) -> RunLock:
+        try:
+            import fcntl
+        except ImportError:  # not a POSIX system
+            import warnings
+
+            warnings.warn(f"no fcntl here: {self.folder!r} is not locked against a second writer", stacklevel=2)
+            return self
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "unknown"
+            os.close(fd)
+            raise RunLocked(
+                f"{self.folder!r} is in use by another sb3-shiro process ({holder}): a run folder takes "
+                "one writer at a time; wait for it to end (or stop it) and resume then"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"pid {os.getpid()} on {socket.gethostname()}\n".encode(), 0)
+        self._fd = fd
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._fd is not None:
+            os.close(self._fd)  # releases the lock
+            self._fd = None
+
+
+def read_json(path: str) -> dict[str, Any] | None:
+    """The JSON file at ``path``, or None where there is none."""
+    if not os.path.exists(path):
+        return None
+    with open(path) as f:
+        return json.load(f)
+
+
+def _write_json(path: str, data: dict[str, Any]) -> None:
+    """Write ``data`` atomically (a kill leaves the old file or the new one)."""
+    tmp = f"{path}.tmp"
+    with open(tmp, "w") as f:
+        json.dump(data, f, indent=2)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def read_config(log_dir: str) -> dict[str, Any] | None:
+    """The config a run folder records (as a resume uses it: its version entry dropped, its ``log_dir`` the
+    folder's), or None where the folder holds no run."""
+    config = read_json(os.path.join(log_dir, CONFIG_FILE))
+    if config is None:
+        return None
+    config.pop("sb3_shiro_version", None)
+    return {**config, "log_dir": log_dir}
+
+
+def _checkpoint_dir(config: dict[str, Any]) -> str:
+    """Where the run's checkpoints live."""
+    return os.path.join(config["log_dir"], "checkpoints")
+
+
+def _checkpoints_on(config: dict[str, Any]) -> bool:
+    """Whether the run writes checkpoints (hierarchies with ``checkpoint_every``; flat baselines never do)."""
+    return config["variant"] not in FLAT_BASELINES and bool(config.get("checkpoint_every"))
+
+
+def _has_checkpoint_at(config: dict[str, Any], step: int) -> bool:
+    return any(s == step for s, _ in complete_checkpoints(_checkpoint_dir(config)))
+
+
+def _nothing_to_do(log_dir: str, done: dict[str, Any], timesteps: int | None) -> bool:
+    """A finished run is left alone unless ``timesteps`` asks for more steps; says so."""
+    if timesteps is not None and timesteps > done["timesteps"]:
+        return False
+    more = "" if timesteps is None else f"; --timesteps {timesteps} asks for no more"
+    print(f"{log_dir} is finished ({DONE_FILE}: {done['timesteps']} steps){more}: nothing to do", flush=True)
+    return True
+
+
+def _set_aside_logs(log_dir: str) -> str | None:
+    """Move the logs of an attempt that cannot be resumed into ``LOG_DIR/restarted_<n>/`` (not deleted)."""
+    names = [n for n in sorted(os.listdir(log_dir)) if n in LOG_FILES or n.startswith("events.out.tfevents")]
+    if not names:
+        return None
+    n = 1
+    while os.path.exists(os.path.join(log_dir, f"restarted_{n}")):
+        n += 1
+    target = os.path.join(log_dir, f"restarted_{n}")
+    os.makedirs(target)
+    for name in names:
+        os.replace(os.path.join(log_dir, name), os.path.join(target, name))
+    return target
+
+
+def _final_checkpoint_missing(log_dir: str, done: dict[str, Any]) -> str:
+    found = complete_checkpoints(os.path.join(log_dir, "checkpoints"))
+    if not found:
+        return f"{log_dir} finished at {done['timesteps']} steps without checkpoints (no --checkpoint-every)"
+    return (
+        f"{log_dir} finished at {done['timesteps']} steps, but its latest checkpoint is at step {found[-1][0]} (none at its end); "
+        f"to redo it from step {found[-1][0]}, remove {os.path.join(log_dir, DONE_FILE)} and resume with --timesteps"
+    )
+
+
+# ------------------------------------------------------------------------------------------------
+# one run
+def train_run(config: dict[str, Any], resume: bool = False, timesteps: int | None = None) -> str:
+    """One run: logs (CSV, TensorBoard), evaluations, checkpoints, the model and its config under
+    ``log_dir`` (see the module); ``RunRefused`` (``RunLocked`` where another process holds the folder) for a
+    run that cannot start or resume as asked. ``timesteps`` (with ``resume``): a new total for the run."""
+    log_dir = config["log_dir"]
+    config_path = os.path.join(log_dir, CONFIG_FILE)
+    if resume:
+        done = read_json(os.path.join(log_dir, DONE_FILE))
+        if done is not None and _nothing_to_do(log_dir, done, timesteps):
+            return log_dir  # before the lock: a finished run's folder is not touched at all
+        with RunLock(log_dir):
+            return _resume_locked(config, timesteps)
+    already = f"{log_dir!r} already holds a run (config.json): continue it with `train --resume {log_dir}`, or choose another --log-dir"
+    if os.path.isdir(log_dir):  # a folder in use, or holding a run, is refused before the run is built
+        with RunLock(log_dir):
+            if os.path.exists(config_path):
+                raise RunRefused(already)
+    _set_threads(config)
+    eval_env = make_eval_env(config["env"])
+    # the goals are recorded resolved, so that a resume evaluates on the same ones
+    config = {**config, "eval_goals": resolve_eval_goals(config.get("eval_goals"), eval_env)}
+    env = build_env(config)
+    try:
+        model = build_model(config, env)
+    except ValueError as err:  # an option that cannot work: refused before the folder is touched
+        raise RunRefused(f"{log_dir}: {err}") from None
+    os.makedirs(log_dir, exist_ok=True)
+    with RunLock(log_dir):
+        if os.path.exists(config_path):  # again, under the lock
+            raise RunRefused(already)
+        remove_stale_temporaries(_checkpoint_dir(config), all_stale=True)  # the lock is ours: no other writer
+        recorded = {"sb3_shiro_version": sb3_shiro.__version__, "sb3_shiro_commit": code_revision()}
+        _write_json(config_path, {**config, **recorded})
+        _train(config, model, eval_env, checkpoint=None, total=config["timesteps"])
+    return log_dir
+
+
+def _set_threads(config: dict[str, Any]) -> None:
+    if config.get("threads"):
+        th.set_num_threads(config["threads"])
+
+
+def _resume_locked(config: dict[str, Any], timesteps: int | None) -> str:
+    """``train_run(resume=True)`` under the run's lock: check everything, then load (or build) the model and train."""
+    log_dir = config["log_dir"]
+    done_path, config_path = os.path.join(log_dir, DONE_FILE), os.path.join(log_dir, CONFIG_FILE)
+    done = read_json(done_path)  # again, under the lock
+    if done is not None and _nothing_to_do(log_dir, done, timesteps):
+        return log_dir
+    if done is not None and not _has_checkpoint_at(config, done["timesteps"]):
+        raise RunRefused(f"cannot continue: {_final_checkpoint_missing(log_dir, done)}")
+    _set_threads(config)
+    eval_env = make_eval_env(config["env"])
+    env = build_env(config)
+    try:
+        model, checkpoint, corrupt = load_latest_checkpoint(
+            _checkpoint_dir(config), env, variant=parse_variant(config["variant"])[0], device=config["device"]
+        )
+    except (ValueError, FileNotFoundError) as err:
+        raise RunRefused(f"cannot resume {log_dir}: {err}") from None
+    for path, reason in corrupt:
+        print(f"skipping checkpoint {path}: {reason}", flush=True)
+    if done is not None and (model is None or model.num_timesteps != done["timesteps"]):
+        raise RunRefused(f"cannot continue: the final checkpoint of {log_dir} (step {done['timesteps']}) is corrupt")
+    total = config["timesteps"] if timesteps is None else timesteps
+    if model is not None and total < model.num_timesteps:
+        raise RunRefused(f"--timesteps {total}: {log_dir} is already at step {model.num_timesteps} (checkpoint {checkpoint})")
+    # every check passed: from here on the folder changes
+    remove_stale_temporaries(_checkpoint_dir(config), all_stale=True)  # the lock is ours: no other writer exists
+    for path, _ in corrupt:
+        print(f"  {path} renamed to {set_aside(path)}", flush=True)
+    if model is None:
+        moved = _set_aside_logs(log_dir)
+        moved_note = f" (the earlier logs moved to {moved})" if moved else ""
+        print(f"no intact checkpoint under {_checkpoint_dir(config)}: starting {log_dir} from scratch{moved_note}", flush=True)
+        model = build_model(config, env)
+    else:
+        print(f"resuming {log_dir} from {checkpoint} ({model.num_timesteps} steps)", flush=True)
+    if total != config["timesteps"]:
+        config = {**config, "timesteps": total}
+        _write_json(config_path, {**(read_json(config_path) or {}), **config})
+    if done is not None:
+        os.remove(done_path)  # running again: no longer finished
+    _train(config, model, eval_env, checkpoint, total)
+    return log_dir
+
+
+def _train(config: dict[str, Any], model, eval_env, checkpoint: str | None, total: int) -> None:
+    """Train ``model`` (fresh, or loaded from ``checkpoint``) to ``total`` steps with the run's logger and
+    callbacks, then finish the run."""
+    eval_period = max(1, config["eval_freq"] // config["n_envs"])
+    resume_step = model.num_timesteps if checkpoint else None
+    model.set_logger(make_logger(config["log_dir"], config.get("verbose", False), resume_step, eval_period * config["n_envs"]))
+    callbacks, progress_bar = _run_callbacks(config, eval_env, eval_period, resumed=checkpoint is not None)
+    start = time.time()
+    model.learn(
+        total - model.num_timesteps,
+        callback=callbacks,
+        progress_bar=progress_bar,
+        log_interval=config["log_interval"],
+        reset_num_timesteps=checkpoint is None,
+    )
+    _finish_run(config, model, callbacks[0], start, total)
+
+
+def _run_callbacks(config: dict[str, Any], eval_env, eval_period: int, resumed: bool) -> tuple[list, bool]:
+    """The run's callbacks (evaluation first; a status line, KL, temperatures and checkpoints as configured)
+    and whether to show a progress bar."""
+    from sb3_shiro.callbacks import HierarchyEvalCallback, KLDivergenceCallback, StatusLineCallback, TemperatureCallback
+
+    callbacks = [
+        HierarchyEvalCallback(
+            eval_env,
+            eval_freq=eval_period,
+            n_eval_episodes=config["eval_episodes"],
+            log_path=config["log_dir"],
+            seed=config["seed"] + 10_000,
+            resume=resumed,
+            eval_goals=config.get("eval_goals"),
+            verbose=0,
+        )
+    ]
+    progress_bar = config.get("progress_bar", False) or sys.stdout.isatty()
+    if not progress_bar and config.get("status_every", 0):  # not a terminal: one line every N steps instead of a bar
+        callbacks.append(StatusLineCallback(config["status_every"], eval_callback=callbacks[0]))
+    if config["variant"] not in FLAT_BASELINES:
+        callbacks += [KLDivergenceCallback(), TemperatureCallback()]
+    if _checkpoints_on(config):
+        keep = config.get("keep_checkpoints", KEEP_LAST)
+        callbacks.append(HierarchyCheckpointCallback(config["checkpoint_every"], _checkpoint_dir(config), keep))
+    return callbacks, progress_bar
+
+
+def _finish_run(config: dict[str, Any], model, eval_callback, start: float, total: int) -> None:
+    """Save the trained model and a final checkpoint (hierarchies with checkpoints on), write ``done.json`` (its
+    ``seconds`` count from ``start``, the training's ``time.time()``, to here) and print the run's summary."""
+    log_dir = config["log_dir"]
+    model.logger.close()  # flushes the TensorBoard events still queued
+    model.save(os.path.join(log_dir, "model"))
+    if _checkpoints_on(config) and not _has_checkpoint_at(config, model.num_timesteps):
+        # the final state, to continue from exactly
+        checkpoint_now(model, _checkpoint_dir(config), config.get("keep_checkpoints", KEEP_LAST))
+    seconds = time.time() - start
+    done = {"timesteps": model.num_timesteps, "seconds": seconds}
+    if isinstance(model, HierarchicalSAC):
+        done.update(low_transitions=model.replay_buffer.size(), high_segments=model.high_replay_buffer.size())
+    _write_json(os.path.join(log_dir, DONE_FILE), done)
+    results = eval_callback.results["successes"]
+    final = results[-1].mean() if results else float("nan")
+    print(
+        f"{config['variant']} on {config['env']} (seed {config['seed']}): {total} steps in {seconds:.0f} s, "
+        f"final success {final:.2f} -> {log_dir}",
+        flush=True,
+    )
+
+
+# ------------------------------------------------------------------------------------------------
+# grids
+def grid_configs(
+    base: dict[str, Any], envs: Sequence[str], variants: Sequence[str], seeds: Sequence[int], root: str
+) -> list[dict[str, Any]]:
+    """The grid's run configs (``base`` for each env, variant and seed); one folder per run:
+    ``ROOT/ENV/VARIANT/seed_S``. A flat baseline's run writes no checkpoints."""
+    return [
+        {
+            **base,
+            "env": env,
+            "variant": variant,
+            "seed": seed,
+            "log_dir": os.path.join(root, env, variant, f"seed_{seed}"),
+            "checkpoint_every": 0 if variant in FLAT_BASELINES else base.get("checkpoint_every", 0),
+        }
+        for env in envs
+        for variant in variants
+        for seed in seeds
+    ]
+
+
+def config_differences(recorded: dict[str, Any], config: dict[str, Any]) -> list[str]:
+    """The options of ``config`` that a resume of the run recorded in ``recorded`` could not honour."""
+    differs = []
+    for key, value in config.items():
+        if key in RESUMABLE or key == "log_dir" or key not in recorded:
+            continue
+        if key == "eval_goals":  # recorded resolved: compare what the grid's value resolves to
+            value = resolve_eval_goals(value, make_eval_env(config["env"]))
+        if value != recorded[key] and not (isinstance(value, (list, tuple)) and list(value) == recorded[key]):
+            differs.append(f"--{key.replace('_', '-')} {value!r} (the run's: {recorded[key]!r})")
+    return differs
+
+
+def grid_run(config: dict[str, Any]) -> tuple[str, str | None]:
+    """One run of a grid, resumed (with its config.json) if an earlier attempt was interrupted: ``(log_dir,
+    None)``, or ``(log_dir, why)`` where it is refused (another process holds the folder, the grid's options
+    differ from the run's: only ``timesteps``, a new total, may)."""
+    log_dir = config["log_dir"]
+    try:
+        recorded = read_config(log_dir)
+        if recorded is None:
+            return train_run(config), None
+        differs = config_differences(recorded, config)
+        if differs:
+            raise RunRefused(f"{log_dir!r} was started with other options; refused: {', '.join(differs)}")
+        run = {**recorded, "verbose": config["verbose"], "progress_bar": config["progress_bar"]}
+        timesteps = config["timesteps"] if config["timesteps"] != recorded["timesteps"] else None
+        return train_run(run, resume=True, timesteps=timesteps), None
+    except RunRefused as err:
+        print(f"skipped: {err}", flush=True)
+        return log_dir, str(err)
+
+
+def finished(config: dict[str, Any]) -> bool:
+    """Whether the run's folder holds a finished run (``done.json``)."""
+    return os.path.exists(os.path.join(config["log_dir"], DONE_FILE))
+
+
+def run_grid(
+    configs: list[dict[str, Any]], backend: str = "process", workers: int = 1, address: str | None = None
+) -> list[tuple[str, str | None]]:
+    """Run the configs (``grid_run`` each), ``workers`` at a time in worker processes (``backend="process"``)
+    or as Ray tasks (``"ray"``: the cluster at ``address``, else a local Ray with ``workers`` CPUs, started and
+    stopped here); returns ``(log_dir, None)`` per run done and ``(log_dir, why)`` per run refused or failed
+    (an exception inside a run ends that run only)."""
+    if backend == "ray":
+        try:
+            import ray
+        except ImportError:
+            raise RunRefused("--backend ray needs Ray: pip install 'sb3-shiro[sweep]'") from None
+        started = not ray.is_initialized()
+        if started:
+            ray.init(address=address) if address else ray.init(num_cpus=workers)
+        try:
+            remote = ray.remote(num_cpus=1)(grid_run)
+            pending = [(c["log_dir"], remote.remote(c)) for c in configs]
+            return [_outcome(log_dir, lambda ref=ref: ray.get(ref)) for log_dir, ref in pending]
+        finally:
+            if started:
+                ray.shutdown()
+    if workers == 1:
+        return [_outcome(c["log_dir"], lambda c=c: grid_run(c)) for c in configs]
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        pending = [(c["log_dir"], pool.submit(grid_run, c)) for c in configs]
+        return [_outcome(log_dir, future.result) for log_dir, future in pending]
+
+
+def _outcome(log_dir: str, result) -> tuple[str, str | None]:
+    """What ``result()`` (a run of the grid) returns, or ``(log_dir, why)`` where it raised."""
+    try:
+        return result()
+    except Exception as err:  # a run's own failure (Ray wraps it in a RayTaskError): the others go on
+        cause = getattr(err, "cause", None) or err
+        why = f"{log_dir!r} failed: {type(cause).__name__}: {cause}"
+        print(f"failed: {why}", flush=True)
+        return log_dir, why
