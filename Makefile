@@ -26,7 +26,8 @@ $(STAMP): pyproject.toml constraints.txt scripts/system-deps.sh
 	# mujoco 4 splits into mujoco-core / mujoco-studio, which share mujoco's folder: remove them before the
 	# pinned mujoco 3 goes in, or their files would shadow it in a venv made before the pin
 	$(PY) -m pip uninstall -q -y mujoco-core mujoco-studio mujoco-studio-wasm 2>/dev/null || true
-	$(PY) -m pip install -q -c constraints.txt -e ".[dev,zoo]"
+	# sweep: Ray, so that the tests of ablate --backend ray run
+	$(PY) -m pip install -q -c constraints.txt -e ".[dev,zoo,sweep]"
 	touch $(STAMP)
 
 demo: $(STAMP)
