@@ -11,7 +11,7 @@ import sys
 import time
 import warnings
 from collections.abc import Sequence
-from typing import Any, TextIO
+from typing import Any, NamedTuple, TextIO
 
 import gymnasium as gym
 import numpy as np
@@ -21,6 +21,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from sb3_shiro.checkpoints import HierarchyCheckpointCallback
 from sb3_shiro.common.env_checks import ObservationShapeCheck
+from sb3_shiro.hsac import HierarchicalSAC
 
 #: Info keys an env may report success under: Gymnasium-Robotics' Fetch/Hand envs and ours use ``is_success``,
 #: its mazes (PointMaze, AntMaze) ``success``.
@@ -58,6 +59,18 @@ def episode_outcome(last_info: dict[str, Any]) -> tuple[bool, float]:
 def goal_label(goal: Sequence[float]) -> str:
     """A goal as a log-key suffix: (16, 0) -> ``"16_0"``, (0, 27, 4.5) -> ``"0_27_4.5"``."""
     return "_".join(f"{float(v):g}" for v in goal)
+
+
+class EpisodeOutcome(NamedTuple):
+    """One evaluation episode: the paper's success, the final distance to the goal, the final position (x, y of
+    the achieved goal), the absolute x, y of every subgoal the high level chose ``(n, 2)``, return and length."""
+
+    success: bool
+    final_distance: float
+    final_xy: np.ndarray
+    subgoals_xy: np.ndarray
+    ret: float
+    length: int
 
 
 #: What ``HierarchyEvalCallback`` records per evaluation (the keys of ``evaluations.npz`` but ``goals``).
@@ -169,9 +182,6 @@ class HierarchyEvalCallback(BaseCallback):
         if not os.path.exists(path):
             return
         data = dict(np.load(path))
-        if "results" not in data and "returns" in data:  # files written before SB3's keys
-            data["results"] = data["returns"]
-            data["ep_lengths"] = np.full(data["returns"].shape, -1)  # not recorded then
         keep = data["timesteps"] <= self.model.num_timesteps
         for key in self.results:
             self.results[key] = list(data[key][keep])
@@ -182,13 +192,12 @@ class HierarchyEvalCallback(BaseCallback):
             self._next_eval = (self.num_timesteps // self._period + 1) * self._period
         return True
 
-    def _run_episode(self, obs: dict[str, np.ndarray]) -> tuple[tuple[bool, float, np.ndarray, np.ndarray, float, int], Any]:
-        """One deterministic episode from ``obs``, at most the step cap long: ((success, final distance,
-        final xy, subgoals xy, return, length), the next episode's first observation: the VecEnv resets by
-        itself at an episode's end, a capped episode is reset here)."""
+    def _run_episode(self, obs: dict[str, np.ndarray]) -> tuple[EpisodeOutcome, Any]:
+        """One deterministic episode from ``obs``, at most the step cap long, and the next episode's first
+        observation (the VecEnv resets by itself at an episode's end, a capped episode is reset here)."""
         env, model = self.eval_env, self.model
-        hierarchical = hasattr(model, "subgoal_values")  # flat SB3 models are evaluated too
-        n_xy = min(2, len(model.subgoal_indices)) if hierarchical else 0
+        hierarchical = isinstance(model, HierarchicalSAC)  # flat SB3 models are evaluated too
+        n_xy = min(2, model.policy.subgoal_box.dim) if hierarchical else 0
         state, start, ret, length, subgoals = None, np.ones(1, dtype=bool), 0.0, 0, []
         for _ in range(self._cap):
             action, new_state = model.predict(
@@ -203,7 +212,7 @@ class HierarchyEvalCallback(BaseCallback):
             if done[0]:
                 success, dist = episode_outcome(info[0])
                 final_xy = np.asarray(info[0]["terminal_observation"]["achieved_goal"][:2])
-                return (success, dist, final_xy, np.asarray(subgoals).reshape(-1, 2), ret, length), obs
+                return EpisodeOutcome(success, dist, final_xy, np.asarray(subgoals).reshape(-1, 2), ret, length), obs
         warnings.warn(
             f"an evaluation episode reached the cap of {self._cap} steps without ending: scored on its "
             "last step (does the eval env end its episodes?)",
@@ -211,7 +220,7 @@ class HierarchyEvalCallback(BaseCallback):
         )
         success, dist = episode_outcome(info[0])
         final_xy = np.asarray(obs["achieved_goal"][0, :2])
-        return (success, dist, final_xy, np.asarray(subgoals).reshape(-1, 2), ret, length), env.reset()
+        return EpisodeOutcome(success, dist, final_xy, np.asarray(subgoals).reshape(-1, 2), ret, length), env.reset()
 
     def _model_obs(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray] | np.ndarray:
         """The observation as the model takes it: flattened (as gymnasium's ``FlattenObservation`` does) for a
@@ -235,27 +244,27 @@ class HierarchyEvalCallback(BaseCallback):
                     self.eval_env.set_options({"goal": goal.tolist()})
                     outcome, _ = self._run_episode(self.eval_env.reset())
                     runs.append(outcome)
-        successes = np.array([r[0] for r in runs], dtype=bool)
-        distances = np.array([r[1] for r in runs])
-        longest = max(len(r[3]) for r in runs)
+        successes = np.array([r.success for r in runs], dtype=bool)
+        distances = np.array([r.final_distance for r in runs])
+        longest = max(len(r.subgoals_xy) for r in runs)
         subgoals = np.full((len(runs), longest, 2), np.nan)
         for i, r in enumerate(runs):
-            subgoals[i, : len(r[3])] = r[3]
+            subgoals[i, : len(r.subgoals_xy)] = r.subgoals_xy
         rate = float(successes.mean())
         for key, value in (
             ("timesteps", self.num_timesteps),
             ("successes", successes),
             ("final_distance", distances),
-            ("final_xy", np.stack([r[2] for r in runs])),
+            ("final_xy", np.stack([r.final_xy for r in runs])),
             ("subgoals_xy", subgoals),
-            ("results", np.array([r[4] for r in runs])),
-            ("ep_lengths", np.array([r[5] for r in runs])),
+            ("results", np.array([r.ret for r in runs])),
+            ("ep_lengths", np.array([r.length for r in runs])),
         ):
             self.results[key].append(value)
         self.last_success_rate = rate
         self.logger.record("eval/success_rate", rate)
         self.logger.record("eval/mean_final_distance", float(np.nanmean(distances)))
-        self.logger.record("eval/mean_reward", float(np.mean([r[4] for r in runs])))
+        self.logger.record("eval/mean_reward", float(np.mean([r.ret for r in runs])))
         if self.eval_goals is not None:
             n = self.n_eval_episodes
             for i, goal in enumerate(self.eval_goals):
@@ -313,7 +322,7 @@ class KLDivergenceCallback(BaseCallback):
         self._seen, self._sum, self._count, self.max_kl = 0, 0.0, 0, 0.0
 
     def _init_callback(self) -> None:
-        if not hasattr(self.model, "n_kl_measurements"):
+        if not isinstance(self.model, HierarchicalSAC):
             raise TypeError(f"KLDivergenceCallback needs a HierarchicalSAC model, got {type(self.model).__name__}")
         self.model.set_kl_measurement(self.interval, self.probe_size)
         self._seen = self.model.n_kl_measurements
@@ -328,10 +337,6 @@ class KLDivergenceCallback(BaseCallback):
             self.logger.record("kl/low_max", self.max_kl)
         return True
 
-    @property
-    def mean_kl(self) -> float:
-        return self._sum / self._count if self._count else float("nan")
-
 
 class TemperatureCallback(BaseCallback):
     """Records each SAC-family level's target entropy, ``temperature/{level}_target_entropy``, beside what the
@@ -339,7 +344,7 @@ class TemperatureCallback(BaseCallback):
     ``train/{level}_entropy`` (the mean of -log pi over the update's batch)."""
 
     def _init_callback(self) -> None:
-        if not hasattr(self.model, "last_train_stats"):
+        if not isinstance(self.model, HierarchicalSAC):
             raise TypeError(f"TemperatureCallback needs a HierarchicalSAC model, got {type(self.model).__name__}")
 
     def _on_step(self) -> bool:
@@ -369,9 +374,10 @@ class StatusLineCallback(BaseCallback):
         if every < 1:
             raise ValueError(f"every must be >= 1, got {every}")
         self.every, self.eval_callback, self.file = int(every), eval_callback, file
-        self._next, self._last_step, self._last_time = 0, 0, 0.0
+        self._next, self._last_step, self._last_time, self._total = 0, 0, 0.0, None
 
     def _on_training_start(self) -> None:
+        self._total = self.locals.get("total_timesteps")  # learn's total (the steps done included), as SB3's progress bar
         self._last_step, self._last_time = self.num_timesteps, time.perf_counter()
         self._next = (self.num_timesteps // self.every + 1) * self.every
 
@@ -385,7 +391,7 @@ class StatusLineCallback(BaseCallback):
         """The status line for now."""
         now = time.perf_counter()
         rate = (self.num_timesteps - self._last_step) / max(now - self._last_time, 1e-9)
-        total = getattr(self.model, "_total_timesteps", None)
+        total = self._total
         success = None if self.eval_callback is None else self.eval_callback.last_success_rate
         return (
             f"steps {self.num_timesteps}"

@@ -40,6 +40,8 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
+from sb3_shiro.hsac import HierarchicalSAC
+
 PREFIX = "step_"
 COMPLETE = "COMPLETE"
 TMP_PREFIX = ".tmp_"
@@ -80,12 +82,6 @@ def complete_checkpoints(root: str) -> list[tuple[int, str]]:
             except ValueError:
                 continue
     return sorted(found)
-
-
-def latest_checkpoint(root: str) -> str | None:
-    """The newest checkpoint folder with a ``COMPLETE`` marker, or None."""
-    found = complete_checkpoints(root)
-    return found[-1][1] if found else None
 
 
 # ----------------------------------------------------------------------------------------------
@@ -176,13 +172,8 @@ def _set_rng_state(state: dict[str, Any]) -> None:
         th.cuda.set_rng_state_all(state["cuda"])
 
 
-def restart_episodes(model, env_seed: int) -> None:
-    """Close open segments, reseed and reset the training env: the common start of run and resumption."""
-    model.restart_episodes(env_seed)
-
-
-def save_checkpoint(model, root: str, keep_last: int = KEEP_LAST) -> str:
-    """Write ``root/step_<num_timesteps>`` atomically, with its manifest; returns its path. Call
+def save_checkpoint(model: HierarchicalSAC, root: str, keep_last: int = KEEP_LAST) -> str:
+    """Write ``root/step_<num_timesteps>`` atomically, with its manifest; returns its path. Call the model's
     ``restart_episodes`` first (``checkpoint_now`` does both). A failed write (a full disk) leaves nothing."""
     step = model.num_timesteps
     final = os.path.join(root, f"{PREFIX}{step}")
@@ -212,20 +203,20 @@ def save_checkpoint(model, root: str, keep_last: int = KEEP_LAST) -> str:
     return final
 
 
-def checkpoint_now(model, root: str, keep_last: int = KEEP_LAST) -> str:
+def checkpoint_now(model: HierarchicalSAC, root: str, keep_last: int = KEEP_LAST) -> str:
     """Cut the episodes (reseed and reset the env, as a resumption does) and write a checkpoint."""
-    restart_episodes(model, checkpoint_seed(model.seed, model.num_timesteps))
+    model.restart_episodes(checkpoint_seed(model.seed, model.num_timesteps))
     return save_checkpoint(model, root, keep_last)
 
 
-def _checkpoint_state(model) -> dict[str, Any]:
+def _checkpoint_state(model: HierarchicalSAC) -> dict[str, Any]:
     return {
         "version": STATE_VERSION,
         "num_timesteps": model.num_timesteps,
-        "variant": getattr(model, "variant", None),
+        "variant": model.variant,
         "env_seed": checkpoint_seed(model.seed, model.num_timesteps),
         "rng": _rng_state(),
-        "kl_probe": None if model._kl_probe is None else model._kl_probe.cpu(),
+        "kl_probe": None if model.kl_probe is None else model.kl_probe.cpu(),
         "buffer_positions": {"low": _position(model.replay_buffer), "high": _position(model.high_replay_buffer)},
     }
 
@@ -324,7 +315,6 @@ def load_checkpoint(path: str, env, variant: str | None = None, device: str = "a
     ``CorruptCheckpointError``, one that is intact but cannot be used here (another variant, spaces that
     differ from ``env``'s) a plain ``ValueError``. ``variant`` (if given) must match the checkpoint's.
     """
-    from sb3_shiro.hsac import HierarchicalSAC
     from sb3_shiro.hsac.model_file import check_model_file
 
     if not os.path.isdir(path):
@@ -361,10 +351,10 @@ def load_checkpoint(path: str, env, variant: str | None = None, device: str = "a
             f"{path!r}: model.zip is at step {model.num_timesteps} but state.pkl at step {state['num_timesteps']}"
         )
     _check_buffers(model, state, path)
-    restart_episodes(model, state["env_seed"])
+    model.restart_episodes(state["env_seed"])
     _set_rng_state(state["rng"])  # after load: building the model reseeded the global generators
     if state["kl_probe"] is not None:
-        model._kl_probe = state["kl_probe"].to(model.device)
+        model.kl_probe = state["kl_probe"].to(model.device)
     return model
 
 
@@ -411,7 +401,7 @@ class HierarchyCheckpointCallback(BaseCallback):
         self.saved: list[str] = []
 
     def _init_callback(self) -> None:
-        if not hasattr(self.model, "flush_open_segments"):
+        if not isinstance(self.model, HierarchicalSAC):
             raise TypeError(f"HierarchyCheckpointCallback needs a HierarchicalSAC model, got {type(self.model).__name__}")
         os.makedirs(self.save_path, exist_ok=True)
         remove_stale_temporaries(self.save_path)

@@ -34,7 +34,7 @@ from typing import Any
 import sb3_shiro  # noqa: F401  (registers the env ids before the zoo validates --env)
 from sb3_shiro.envs import ENV_IDS
 from sb3_shiro.hsac import VARIANTS, HierarchicalSAC
-from sb3_shiro.hsac.levels import LEARNERS, LEVEL_KEYWORDS, resolve_levels
+from sb3_shiro.hsac.levels import FLAT_BASELINES, LEARNERS, LEVEL_KEYWORDS, resolve_levels
 
 #: rl_zoo3 key of the algorithm.
 ALGO_KEY = "hsac"
@@ -47,8 +47,6 @@ NET_ARCHS: dict[str, list[int]] = {
     "big": [400, 300],
 }
 SUBGOAL_FREQS = [5, 10, 15, 20]
-#: flat baselines with a shipped config for our env ids (SB3's SAC, sb3-contrib's TQC and CrossQ)
-FLAT_ALGOS = ("sac", "tqc", "crossq")
 #: log-uniform ranges around the paper's values (alpha_high 1.0, alpha_low 0.1, TD3 std 1.0)
 TEMPERATURE_RANGES = {"high": (0.05, 5.0), "low": (0.005, 0.5)}
 NOISE_STD_RANGE = (0.1, 2.0)
@@ -226,8 +224,8 @@ def config_dirs() -> list[Path]:
 
 
 def default_config(algo: str, env_id: str | None = None) -> str | None:
-    """The shipped config for ``algo`` (``hsac`` always, the ``FLAT_ALGOS`` for our env ids), or None."""
-    if algo != ALGO_KEY and not (algo in FLAT_ALGOS and env_id in ENV_IDS):
+    """The shipped config for ``algo`` (``hsac`` always, the ``FLAT_BASELINES`` for our env ids), or None."""
+    if algo != ALGO_KEY and not (algo in FLAT_BASELINES and env_id in ENV_IDS):
         return None
     for folder in config_dirs():
         path = folder / f"{algo}.yml"

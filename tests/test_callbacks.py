@@ -135,7 +135,7 @@ def test_kl_callback_records_and_configures(tmp_path):
     cb = KLDivergenceCallback(interval=3, probe_size=17)
     model.learn(300, callback=cb, log_interval=1)
     assert model.kl_interval == 3 and model.kl_probe_size == 17
-    assert model._kl_probe is not None and model._kl_probe.shape[0] == 17
+    assert model.kl_probe is not None and model.kl_probe.shape[0] == 17
     actor_updates = model.policy.low.actor_updates
     assert actor_updates > 0
     assert model.n_kl_measurements == math.ceil(actor_updates / 3), (model.n_kl_measurements, actor_updates)
@@ -145,7 +145,7 @@ def test_kl_callback_records_and_configures(tmp_path):
     assert np.all(kl >= 0) and np.all(np.isfinite(kl))
     assert np.all(np.diff(kl_max) >= 0), "kl/low_max is a running maximum"
     assert np.all(kl_max >= kl) and np.all(kl_max + 1e-12 >= kl_mean)
-    assert np.isfinite(cb.mean_kl) and cb.max_kl >= kl_max[-1]
+    assert cb.max_kl >= kl_max[-1]
 
 
 # ------------------------------------------------------------------------------------------------

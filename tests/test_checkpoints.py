@@ -23,7 +23,6 @@ from sb3_shiro.checkpoints import (
     COMPLETE,
     HierarchyCheckpointCallback,
     complete_checkpoints,
-    latest_checkpoint,
     load_checkpoint,
 )
 from sb3_shiro.hsac import HierarchicalSAC
@@ -86,7 +85,7 @@ def test_resumed_run_equals_uninterrupted(tmp_path, variant, kw):
     b = model_for(point_env(), variant, **kw)
     b.learn(total, callback=[HierarchyCheckpointCallback(300, str(tmp_path / "b")), StopAt(450)])
     assert b.num_timesteps == 450
-    ckpt = latest_checkpoint(str(tmp_path / "b"))
+    ckpt = complete_checkpoints(str(tmp_path / "b"))[-1][1]
     assert ckpt.endswith("step_300")
     resumed = load_checkpoint(ckpt, point_env(seed=123), variant=variant)  # the env's own seed no longer matters
     assert resumed.num_timesteps == 300 and resumed.replay_buffer.size() == 300
@@ -117,7 +116,7 @@ def test_checkpoints_are_atomic_and_pruned(tmp_path):
     os.makedirs(tmp_path / ".tmp_step_5000_1")
     os.makedirs(tmp_path / "step_4000")  # no COMPLETE marker: cut off mid-write
     (tmp_path / "step_4000" / "model.zip").write_bytes(b"PK\x03\x04 partial")
-    assert latest_checkpoint(str(tmp_path)).endswith(f"step_{steps[-1]}")
+    assert complete_checkpoints(str(tmp_path))[-1][1].endswith(f"step_{steps[-1]}")
     with pytest.raises(ValueError, match="cut off while being written"):
         load_checkpoint(str(tmp_path / "step_4000"), point_env())
 
@@ -179,7 +178,7 @@ def test_sigkill_then_resume_loses_no_transition(tmp_path):
     finally:
         proc.wait(timeout=30)
     assert not (run / "done.json").exists(), "the run must have been killed before finishing"
-    killed_at = latest_checkpoint(str(run / "checkpoints"))
+    killed_at = complete_checkpoints(str(run / "checkpoints"))[-1][1]
     assert killed_at is not None
 
     out = subprocess.run(
@@ -222,7 +221,7 @@ def test_nan_reward_stops_training_and_keeps_the_last_checkpoint(tmp_path):
     model = model_for(env)
     with pytest.raises(ValueError, match=r"non-finite reward \(NaN or inf\) at step 655"):
         model.learn(1000, callback=HierarchyCheckpointCallback(200, str(tmp_path)))
-    last = latest_checkpoint(str(tmp_path))
+    last = complete_checkpoints(str(tmp_path))[-1][1]
     assert last.endswith("step_600")
     restored = load_checkpoint(last, point_env())
     assert restored.num_timesteps == 600
@@ -272,7 +271,7 @@ def test_other_variant_is_refused(saved, tmp_path):
     model = model_for(point_env(), "shiro-hl-learned")
     model.learn(300, callback=HierarchyCheckpointCallback(100, str(tmp_path)))
     with pytest.raises(ValueError, match="checkpoint of variant 'shiro-hl-learned', not 'hiro'"):
-        load_checkpoint(latest_checkpoint(str(tmp_path)), point_env(), variant="hiro")
+        load_checkpoint(complete_checkpoints(str(tmp_path))[-1][1], point_env(), variant="hiro")
 
 
 def test_resume_without_run_folder_is_refused(tmp_path):
@@ -289,11 +288,11 @@ def test_kl_callback_keeps_a_restored_probe(tmp_path):
 
     model = model_for(point_env(), kl_probe_size=16)
     model.learn(300, callback=HierarchyCheckpointCallback(200, str(tmp_path)))
-    resumed = load_checkpoint(latest_checkpoint(str(tmp_path)), point_env())
-    probe = resumed._kl_probe.clone()
+    resumed = load_checkpoint(complete_checkpoints(str(tmp_path))[-1][1], point_env())
+    probe = resumed.kl_probe.clone()
     cb = KLDivergenceCallback(probe_size=16)
     cb.init_callback(resumed)
-    assert resumed._kl_probe is not None and th.equal(resumed._kl_probe, probe)
+    assert resumed.kl_probe is not None and th.equal(resumed.kl_probe, probe)
     cb = KLDivergenceCallback(probe_size=8)  # another size: a new probe is drawn later
     cb.init_callback(resumed)
-    assert resumed._kl_probe is None and resumed.kl_probe_size == 8
+    assert resumed.kl_probe is None and resumed.kl_probe_size == 8

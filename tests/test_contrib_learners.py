@@ -17,7 +17,7 @@ from sb3_contrib.crossq.policies import CrossQPolicy
 from sb3_contrib.tqc.policies import TQCPolicy
 from sb3_contrib.tqc.tqc import TQC
 from stable_baselines3.common.env_util import make_vec_env
-from test_correction import IDX, LAYOUT, _random_batch, _ref_candidates, _ref_scores
+from test_correction import IDX, LAYOUT, _random_batch, _ref_candidates, _ref_scores, segment_sample
 from test_hsac import _rollout_actions, point_model, point_vec
 from toy_env import OpenPlaneGoalEnv
 
@@ -27,7 +27,7 @@ from sb3_shiro.common.learners import LevelBatch
 from sb3_shiro.common.level_spec import LevelSpec
 from sb3_shiro.common.networks import eval_mode
 from sb3_shiro.hsac import HierarchicalSAC, correction
-from sb3_shiro.hsac.correction import SegmentBatch, SegmentRows, relabel_subgoals, resolve_fitness, score_candidates
+from sb3_shiro.hsac.correction import SegmentRows, relabel_subgoals, resolve_fitness, score_candidates
 from sb3_shiro.hsac.levels import LEARNER_KINDS, LEARNERS, make_learner
 from sb3_shiro.hsac.policies import LowInputLayout
 
@@ -265,7 +265,7 @@ def test_tqc_correction_equals_loop_reference():
     res = relabel_subgoals(
         low,
         LAYOUT,
-        SegmentBatch(subgoals, seg_obs, seg_actions, seg_len, next_obs),
+        segment_sample(subgoals, seg_obs, seg_actions, seg_len, next_obs),
         (correction_low(), correction_high()),
         10,
         "log_prob",
@@ -453,7 +453,7 @@ def test_correction_with_subgoal_dims_outside_the_low_observation(kind):
     res = relabel_subgoals(
         low,
         LowInputLayout(idx, CORR_OBS),
-        SegmentBatch(subgoals, states, seg_actions, seg_len, next_states),
+        segment_sample(subgoals, states, seg_actions, seg_len, next_states),
         (lo, hi),
         10,
         "log_prob",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 import torch as th
@@ -11,7 +13,6 @@ from sb3_shiro.common.learners import SACLearner, TD3Learner
 from sb3_shiro.common.level_spec import LevelSpec
 from sb3_shiro.hsac import correction
 from sb3_shiro.hsac.correction import (
-    SegmentBatch,
     SegmentRows,
     candidate_subgoals,
     fast_scores,
@@ -30,6 +31,11 @@ IDX = th.tensor([0, 1])
 LOW, HIGH = th.tensor([-5.0, -5.0]), th.tensor([5.0, 5.0])
 GAIN = 0.1  # the known low-level policy: mu(s, g) = tanh(GAIN * g)
 LAYOUT = LowInputLayout(IDX, OBS_DIM)  # stored states are the observation; the low level reads [s, g]
+
+
+def segment_sample(subgoals, seg_obs, seg_actions, seg_len, next_obs) -> SimpleNamespace:
+    """A ``SegmentSample`` from tensors: the fields of the high-level buffer's samples that the correction reads."""
+    return SimpleNamespace(subgoals=subgoals, seg_obs=seg_obs, seg_actions=seg_actions, seg_len=seg_len, next_obs=next_obs)
 
 
 def _spec(kind, net_arch, **kw) -> LevelSpec:
@@ -163,7 +169,7 @@ def test_relabel_picks_candidate_reproducing_actions(make, fitness):
     low = make()
     seg_obs, actions, lens, next_obs, true_sub = _known_segments()
     stored = (true_sub + th.tensor([3.0, -3.0])).clamp(LOW, HIGH)
-    res = relabel_subgoals(low, LAYOUT, SegmentBatch(stored, seg_obs, actions, lens, next_obs), (LOW, HIGH), 10, fitness)
+    res = relabel_subgoals(low, LAYOUT, segment_sample(stored, seg_obs, actions, lens, next_obs), (LOW, HIGH), 10, fitness)
     assert res.best_index.tolist() == [1, 1, 1]
     assert th.allclose(res.subgoals, true_sub)
     # the winning candidate reproduces the actions exactly (mean fitness 0)
@@ -182,7 +188,7 @@ def test_relabel_keeps_stored_subgoal_when_it_explains_actions(make, fitness):
     # move s_(t+c) away so that the 'loc' candidate is wrong; the stored one is the true subgoal
     far = next_obs.clone()
     far[:, IDX] = seg_obs[:, 0, IDX] + true_sub + th.tensor([2.5, -2.5])
-    res = relabel_subgoals(low, LAYOUT, SegmentBatch(true_sub, seg_obs, actions, lens, far), (LOW, HIGH), 10, fitness)
+    res = relabel_subgoals(low, LAYOUT, segment_sample(true_sub, seg_obs, actions, lens, far), (LOW, HIGH), 10, fitness)
     assert res.best_index.tolist() == [0, 0, 0]
     assert th.allclose(res.subgoals, true_sub)
 
@@ -222,7 +228,7 @@ def test_relabelled_subgoals_inside_box():
     subgoals = subgoals * 10  # far outside the box
     next_obs = next_obs * 20
     res = relabel_subgoals(
-        low, LAYOUT, SegmentBatch(subgoals, seg_obs, seg_actions, seg_len, next_obs), (LOW, HIGH), 10, "mean"
+        low, LAYOUT, segment_sample(subgoals, seg_obs, seg_actions, seg_len, next_obs), (LOW, HIGH), 10, "mean"
     )
     assert (res.subgoals >= LOW).all() and (res.subgoals <= HIGH).all()
     assert res.best_index.shape == (16,) and (res.best_index >= 0).all() and (res.best_index < 10).all()
@@ -299,7 +305,7 @@ def test_relabel_equals_loop_reference(kind, fitness):
     ref_best = ref_scores.argmax(1)
     th.manual_seed(11)
     res = relabel_subgoals(
-        low, LAYOUT, SegmentBatch(subgoals, seg_obs, seg_actions, seg_len, next_obs), (LOW, HIGH), n_cand, fitness
+        low, LAYOUT, segment_sample(subgoals, seg_obs, seg_actions, seg_len, next_obs), (LOW, HIGH), n_cand, fitness
     )
     assert res.best_index.tolist() == ref_best.tolist()
     assert th.allclose(res.subgoals, ref_cands[th.arange(8), ref_best], atol=1e-6)
@@ -314,7 +320,7 @@ def test_log_prob_fitness_finite_for_edge_actions():
     scores = score_candidates(low, LAYOUT, cands, SegmentRows(seg_obs, seg_actions, seg_len), "log_prob")
     assert th.isfinite(scores).all()
     res = relabel_subgoals(
-        low, LAYOUT, SegmentBatch(subgoals, seg_obs, seg_actions, seg_len, next_obs), (LOW, HIGH), 10, "log_prob"
+        low, LAYOUT, segment_sample(subgoals, seg_obs, seg_actions, seg_len, next_obs), (LOW, HIGH), 10, "log_prob"
     )
     assert th.isfinite(res.subgoals).all()
 
@@ -359,7 +365,7 @@ def test_bfloat16_correction_picks_the_exact_winner(make, fitness):
     for precision in ("float32", "bfloat16"):
         th.manual_seed(5)
         out[precision] = relabel_subgoals(
-            low, LAYOUT, SegmentBatch(stored, seg_obs, actions, lens, next_obs), (LOW, HIGH), 10, fitness, precision
+            low, LAYOUT, segment_sample(stored, seg_obs, actions, lens, next_obs), (LOW, HIGH), 10, fitness, precision
         )
     assert out["bfloat16"].best_index.tolist() == out["float32"].best_index.tolist() == [1, 1, 1]
     assert th.equal(out["bfloat16"].subgoals, out["float32"].subgoals)
@@ -425,7 +431,7 @@ def test_subgoal_dims_outside_the_low_observation(kind, fitness, net_arch):
     res = relabel_subgoals(
         low,
         LowInputLayout(idx, OBS_DIM),
-        SegmentBatch(subgoals, states, seg_actions, seg_len, next_states),
+        segment_sample(subgoals, states, seg_actions, seg_len, next_states),
         (LOW, HIGH),
         10,
         fitness,

@@ -397,7 +397,7 @@ def test_kl_is_measured_across_actor_updates(variant, interval):
 def test_kl_interval_zero_never_measures():
     model = point_model(kl_interval=0).learn(200)
     assert model.last_low_kl is None
-    assert model._kl_probe is None
+    assert model.kl_probe is None
 
 
 def test_subproc_vec_env_point_maze():
@@ -773,15 +773,15 @@ def test_set_training_mode_reaches_every_submodule():
 
 def test_set_kl_measurement_keeps_a_probe_of_the_asked_size_only():
     model = point_model().learn(150)
-    probe = model._kl_probe
+    probe = model.kl_probe
     assert probe is not None and len(probe) == 32
     model.set_kl_measurement(interval=4, probe_size=32)
-    assert model.kl_interval == 4 and model._kl_probe is probe
+    assert model.kl_interval == 4 and model.kl_probe is probe
     model.set_kl_measurement(probe_size=16)
-    assert model._kl_probe is None and model.kl_probe_size == 16 and model.kl_interval == 4
+    assert model.kl_probe is None and model.kl_probe_size == 16 and model.kl_interval == 4
     with pytest.raises(ValueError, match="kl_interval must be >= 0, got -1"):
         model.set_kl_measurement(interval=-1)
     with pytest.raises(ValueError, match="kl_probe_size must be >= 1, got 0"):
         model.set_kl_measurement(probe_size=0)
     model.learn(150, reset_num_timesteps=False)
-    assert len(model._kl_probe) == 16
+    assert len(model.kl_probe) == 16

@@ -12,7 +12,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_shiro  # noqa: F401  (registers the env ids)
-from sb3_shiro.checkpoints import HierarchyCheckpointCallback, latest_checkpoint, load_checkpoint
+from sb3_shiro.checkpoints import HierarchyCheckpointCallback, complete_checkpoints, load_checkpoint
 from sb3_shiro.hsac import HierarchicalSAC
 
 th.set_num_threads(1)
@@ -131,7 +131,7 @@ def test_resume_with_a_constraint_is_exact(tmp_path, variant, kw):
 
     b = model_for(variant, **kw)
     b.learn(total, callback=[HierarchyCheckpointCallback(200, str(tmp_path / "b")), StopAt()])
-    resumed = load_checkpoint(latest_checkpoint(str(tmp_path / "b")), point_env(seed=123), variant=variant)
+    resumed = load_checkpoint(complete_checkpoints(str(tmp_path / "b"))[-1][1], point_env(seed=123), variant=variant)
     assert resumed.num_timesteps == 200 and (resumed.low_kl_coef, resumed.low_kl_target) == (
         kw.get("low_kl_coef", 0.0),
         kw.get("low_kl_target"),

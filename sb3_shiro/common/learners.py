@@ -384,14 +384,11 @@ class SACLearner(LevelLearner):
             return self.actor(obs)
         return self.actor.sample(obs)[0]
 
-    def log_likelihood(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
-        """Log-density of stored scaled actions under the pre-tanh Gaussian (the tanh Jacobian term is
-        dropped: it depends on the actions only, so it never changes an argmax over goals)."""
-        return self.log_likelihood_from_features(self.actor.trunk(obs), pre_tanh_actions(actions))
-
     def log_likelihood_from_features(self, features: th.Tensor, pre_tanh: th.Tensor) -> th.Tensor:
-        """``log_likelihood`` from the actor trunk's output and ``pre_tanh_actions`` (computed once per
-        stored action when many goals are scored against it), in float32."""
+        """Log-density of stored actions, given as ``pre_tanh_actions`` (computed once per stored action when
+        many goals are scored against it), under the pre-tanh Gaussian of the actor trunk's output ``features``,
+        in float32 (the tanh Jacobian term is dropped: it depends on the actions only, so it never changes an
+        argmax over goals)."""
         mean, log_std = self.actor.dist_params_from_features(features)
         return gaussian_log_likelihood(mean.float(), log_std.float(), pre_tanh)
 

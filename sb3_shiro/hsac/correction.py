@@ -53,19 +53,10 @@ class Segments(Protocol):
 
 
 class SegmentSample(Segments, Protocol):
-    """``Segments`` with their stored subgoals ``(B, k)`` and the states that ended them ``next_obs`` ``(B, d)``."""
+    """``Segments`` with their stored subgoals ``(B, k)`` and the states that ended them ``next_obs`` ``(B, d)``
+    (the high-level buffer's samples, ``HighLevelSamples``)."""
 
     subgoals: th.Tensor
-    next_obs: th.Tensor
-
-
-class SegmentBatch(NamedTuple):
-    """A ``SegmentSample`` built from tensors (the high-level buffer's samples carry the same fields)."""
-
-    subgoals: th.Tensor
-    seg_obs: th.Tensor
-    seg_actions: th.Tensor
-    seg_len: th.Tensor
     next_obs: th.Tensor
 
 

@@ -234,7 +234,15 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self.low_kl_coef, self.low_kl_target, self.low_kl_multiplier_lr = low_kl_coef, low_kl_target, low_kl_multiplier_lr
         self.flush_denormal = bool(flush_denormal)
         self._check_options()
+        #: the fixed batch of low-level inputs the KL is measured on, drawn at the first measurement (a
+        #: checkpoint keeps it, a model file does not)
+        self.kl_probe: th.Tensor | None = None
         self.set_kl_measurement(kl_interval, kl_probe_size)
+        # the training's counters (``load`` restores the saved ones over these) and the high level's buffer
+        self._low_updates_since_high = 0
+        self.last_low_kl: float | None = None
+        self.n_kl_measurements = 0
+        self.high_replay_buffer: HighLevelBuffer | None = None
         self.level_options = resolve_levels(
             variant,
             dict(
@@ -261,9 +269,16 @@ class HierarchicalSAC(OffPolicyAlgorithm):
     def _check_options(self) -> None:
         """Refuse option values that cannot work, naming the option."""
         check_subgoal_key(self.subgoal_key)
-        for name in ("subgoal_freq", "high_train_freq", "high_gradient_steps", "n_candidates", "batch_size"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        counts = dict(
+            subgoal_freq=self.subgoal_freq,
+            high_train_freq=self.high_train_freq,
+            high_gradient_steps=self.high_gradient_steps,
+            n_candidates=self.n_candidates,
+            batch_size=self.batch_size,
+        )
+        for name, value in counts.items():
+            if value < 1:
+                raise ValueError(f"{name} must be >= 1, got {value}")
         if self.n_candidates < 2:
             raise ValueError(f"n_candidates must be >= 2 (the stored subgoal and s_(t+c) - s_t), got {self.n_candidates}")
         if self.low_zero_xy and self.subgoal_key == "achieved_goal":
@@ -332,7 +347,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
 
     def _low_zero_dims(self) -> list[int]:
         """Observation dims hidden from the low level: x, y (the first two subgoal dims) with ``low_zero_xy``."""
-        if not getattr(self, "low_zero_xy", False):  # models saved before the option see everything
+        if not self.low_zero_xy:
             return []
         if len(self.subgoal_indices) < 2:
             raise ValueError(f"low_zero_xy needs at least two subgoal dimensions (x, y), got {self.subgoal_indices}")
@@ -340,10 +355,6 @@ class HierarchicalSAC(OffPolicyAlgorithm):
 
     # ------------------------------------------------------------------------------------------
     # model set-up (from attributes only, so that ``load`` can rebuild everything)
-    @property
-    def _subgoal_key(self) -> str:
-        return getattr(self, "subgoal_key", "observation")  # models saved before the option index observation
-
     def _setup_model(self) -> None:
         self._setup_lr_schedule()
         self.actor_lr_schedule = FloatSchedule(self.actor_learning_rate)
@@ -358,7 +369,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             subgoal_low=self.subgoal_low,
             subgoal_high=self.subgoal_high,
             low_zero_dims=self._low_zero_dims(),
-            subgoal_key=self._subgoal_key,
+            subgoal_key=self.subgoal_key,
             subgoal_freq=self.subgoal_freq,
             **self.policy_kwargs,
         ).to(self.device)
@@ -366,23 +377,18 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self._correction_precision = resolve_precision(self.correction_precision, self.device)
         obs_dim = self.observation_space["observation"].shape[0]
         goal_dim = self.observation_space["desired_goal"].shape[0]
-        k, act_dim = len(self.subgoal_indices), self.action_space.shape[0]
+        k, act_dim = self.policy.subgoal_box.dim, self.action_space.shape[0]
         if self.replay_buffer is None:
             self.replay_buffer = LowLevelBuffer(self.buffer_size, obs_dim + k, act_dim, self.device)
-        if getattr(self, "high_replay_buffer", None) is None:  # segments hold the high level's states
+        if self.high_replay_buffer is None:  # segments hold the high level's states
             self.high_replay_buffer = HighLevelBuffer(
                 self.high_buffer_size, self.policy.state_dim, goal_dim, k, act_dim, self.subgoal_freq, self.device
             )
         self._convert_train_freq()
         self._reset_rollout_state()
-        self._kl_probe: th.Tensor | None = None
-        # counters survive ``load`` (restored into __dict__ before this runs)
-        self._low_updates_since_high = getattr(self, "_low_updates_since_high", 0)
-        self.last_low_kl: float | None = getattr(self, "last_low_kl", None)
-        self.n_kl_measurements = getattr(self, "n_kl_measurements", 0)
         self.last_train_stats: dict[str, float] = {}
         self._subgoal_stats = SubgoalStats()
-        watch = self._subgoal_key == "observation" and self.num_timesteps < self.learning_starts
+        watch = self.subgoal_key == "observation" and self.num_timesteps < self.learning_starts
         box = self.policy.subgoal_box
         self._subgoal_watch = SubgoalDimensionWatch(box.indices, box.high - box.low) if watch else None
 
@@ -410,7 +416,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
         """SB3's ``set_env``; a VecNormalize env or a wrong observation space is refused before anything changes."""
         self._refuse_vec_normalize(env)
-        self._check_observation_space(env.observation_space, self._subgoal_key)
+        self._check_observation_space(env.observation_space, self.subgoal_key)
         super().set_env(env, force_reset)
         self._reset_rollout_state()
 
@@ -420,7 +426,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         """New subgoals where a period starts, then the low level's action (random during warm-up)."""
         obs = np.asarray(self._last_obs["observation"], dtype=np.float32)
         goal = np.asarray(self._last_obs["desired_goal"], dtype=np.float32)
-        state = self._np_state(self._last_obs, obs)
+        state = self.policy.state_rows(obs, self._last_obs.get("achieved_goal"))
         sub = self.policy.subgoal_box.values(self._last_obs).astype(np.float32, copy=False)
         warm_up = self.num_timesteps < learning_starts
         if self._subgoal_watch is not None:
@@ -432,7 +438,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 new = self.np_random_subgoals(int(decide.sum()))
             else:
                 with th.no_grad():
-                    o, g = self.policy.obs_to_arrays({"observation": state[decide], "desired_goal": goal[decide]})
+                    o, g = (th.as_tensor(rows[decide], device=self.device) for rows in (state, goal))
                     new = self.policy.choose_subgoal(o, g, deterministic=False).cpu().numpy()
             segments.start(decide, new, goal[decide])
         low_input = self.policy.low_input_rows(obs, segments.subgoal)
@@ -445,15 +451,11 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         segments.last_low_input, segments.last_state, segments.last_values = low_input, state, sub
         return self.policy.unscale_actions(scaled), scaled
 
-    def _np_state(self, observation: dict[str, np.ndarray], obs: np.ndarray) -> np.ndarray:
-        """The high level's state rows (float32) of a dict observation whose ``observation`` rows are ``obs``."""
-        return self.policy.state_rows(obs, observation.get("achieved_goal"))
-
     def subgoal_values(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """Current values of the subgoal dims (``observation[subgoal_key][..., subgoal_indices]``): a subgoal
         ``g`` from ``high_policy`` or ``predict``'s state targets ``subgoal_values(obs) + g``."""
-        if not isinstance(observation, dict) or self._subgoal_key not in observation:
-            raise ValueError(f"subgoal_values needs a dict observation with a {self._subgoal_key!r} key")
+        if not isinstance(observation, dict) or self.subgoal_key not in observation:
+            raise ValueError(f"subgoal_values needs a dict observation with a {self.subgoal_key!r} key")
         return self.policy.subgoal_box.values(observation)
 
     def _watch_subgoal_dims(self, warm_up: bool, sub: np.ndarray) -> None:
@@ -500,10 +502,10 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             next_goal[i] = terminal["desired_goal"]
             terminated[i] = 0.0 if infos[i].get("TimeLimit.truncated", False) else 1.0
         next_rows = {"observation": next_obs}
-        if self._subgoal_key != "observation":
-            next_rows[self._subgoal_key] = next_key = np.array(new_obs[self._subgoal_key], dtype=np.float32)
+        if self.subgoal_key != "observation":
+            next_rows[self.subgoal_key] = next_key = np.array(new_obs[self.subgoal_key], dtype=np.float32)
             for i in np.flatnonzero(dones):
-                next_key[i] = infos[i]["terminal_observation"][self._subgoal_key]
+                next_key[i] = infos[i]["terminal_observation"][self.subgoal_key]
         next_sub = self.policy.subgoal_box.values(next_rows)
         segments = self._segments
         next_subgoal = segments.last_values + segments.subgoal - next_sub
@@ -521,7 +523,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         close = segments.record(segments.last_state, buffer_action, reward, dones)
         if close.any():
             self._subgoal_stats.add_progress(segments.start_subgoal[close], next_subgoal[close])
-            next_state = next_obs if self._subgoal_key == "observation" else np.concatenate([next_obs, next_key], axis=1)
+            next_state = self.policy.state_rows(next_obs, next_rows.get("achieved_goal"))
             segments.close(
                 close, next_state[close], next_goal[close], terminated[close], self.high_replay_buffer, self.high_reward_scale
             )
@@ -549,7 +551,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             next_goal = np.asarray(self._last_obs["desired_goal"], dtype=np.float32)[open_]
             self._segments.close(
                 open_,
-                self._np_state(self._last_obs, obs)[open_],
+                self.policy.state_rows(obs, self._last_obs.get("achieved_goal"))[open_],
                 next_goal,
                 np.zeros(n, np.float32),
                 self.high_replay_buffer,
@@ -579,9 +581,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             if probe_size < 1:
                 raise ValueError(f"kl_probe_size must be >= 1, got {probe_size}")
             self.kl_probe_size = int(probe_size)
-            probe = getattr(self, "_kl_probe", None)  # none yet while the model is being built
-            if probe is not None and len(probe) != self.kl_probe_size:
-                self._kl_probe = None
+            if self.kl_probe is not None and len(self.kl_probe) != self.kl_probe_size:
+                self.kl_probe = None
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         self.policy.set_training_mode(True)
@@ -594,15 +595,15 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             # KL constraint ``low_kl`` is the constraint's KL of every actor update, and this one ``low_kl_probe``
             measure_kl = self.kl_interval > 0 and low.updates_actor_next and low.actor_updates % self.kl_interval == 0
             if measure_kl:
-                if self._kl_probe is None:
-                    self._kl_probe = self.replay_buffer.sample(self.kl_probe_size).obs.clone()
+                if self.kl_probe is None:
+                    self.kl_probe = self.replay_buffer.sample(self.kl_probe_size).obs.clone()
                 with th.no_grad():
-                    before = low.policy_stats(self._kl_probe)
+                    before = low.policy_stats(self.kl_probe)
             for key, value in low.update(batch).items():
                 stats[f"low_{key}"].append(value)
             if measure_kl:
                 with th.no_grad():
-                    kl = low.kl(before, low.policy_stats(self._kl_probe))
+                    kl = low.kl(before, low.policy_stats(self.kl_probe))
                 stats["low_kl" if low.kl_constraint is None else "low_kl_probe"].append(kl)
             self._low_updates_since_high += 1
             if self._low_updates_since_high >= self.high_train_freq and self.high_replay_buffer.size() > 0:
@@ -669,9 +670,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfHierarchicalSAC:
-        flush = getattr(self, "flush_denormal", True)  # models saved before the option flush too
         previous = flush_denormal_enabled()
-        if flush:
+        if self.flush_denormal:
             th.set_flush_denormal(True)  # a no-op returning False where the CPU cannot
         try:
             return super().learn(
@@ -683,7 +683,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 progress_bar=progress_bar,
             )
         finally:
-            if flush:
+            if self.flush_denormal:
                 th.set_flush_denormal(previous)
 
     # ------------------------------------------------------------------------------------------
@@ -705,7 +705,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             *super()._excluded_save_params(),
             "high_replay_buffer",
             "actor_lr_schedule",
-            "_kl_probe",
+            "kl_probe",
             "_segments",
             "_subgoal_stats",
             "last_train_stats",

@@ -204,11 +204,6 @@ class GoalMlpPolicy(BasePolicy):
         return th.cat([obs, goal], dim=-1)
 
     @property
-    def subgoal_key(self) -> str:
-        """The observation key the subgoal dims index into (the subgoal box's)."""
-        return self.subgoal_box.key
-
-    @property
     def subgoal_bounds(self) -> tuple[th.Tensor, th.Tensor]:
         """The subgoal box ``(low, high)`` as tensors on this policy's device."""
         return self.subgoal_low, self.subgoal_high
@@ -224,20 +219,21 @@ class GoalMlpPolicy(BasePolicy):
 
     def low_input_rows(self, obs: np.ndarray, subgoal: np.ndarray) -> np.ndarray:
         """``low_input`` on numpy rows (the rollout's, float32)."""
-        if self.low_zero_dims:
-            obs = obs.copy()
-            obs[:, self.low_zero_dims] = 0.0
-        return np.concatenate([obs, subgoal], axis=1)
+        with th.no_grad():
+            rows = self.low_input(th.as_tensor(obs, device=self.device), th.as_tensor(subgoal, device=self.device))
+        return rows.cpu().numpy()
 
     def choose_subgoal(self, state: th.Tensor, goal: th.Tensor, deterministic: bool) -> th.Tensor:
         """A new subgoal in absolute units from the high level (``state``: see ``state_rows``)."""
         return self.subgoal_from_scaled(self.high.act(self.high_input(state, goal), deterministic))
 
-    def state_rows(self, observation: np.ndarray, achieved_goal: np.ndarray | None) -> np.ndarray:
+    def state_rows(self, observation: np.ndarray | th.Tensor, achieved_goal: np.ndarray | th.Tensor | None):
         """The high level's state rows: ``observation``, or ``[observation, achieved_goal]`` with
-        ``subgoal_key="achieved_goal"`` (numpy, any leading shape)."""
+        ``subgoal_key="achieved_goal"`` (numpy or torch, any leading shape, in the observation's dtype)."""
         if not self.extra_dim:
             return observation
+        if isinstance(observation, th.Tensor):
+            return th.cat([observation, achieved_goal.to(observation.dtype)], dim=-1)
         return np.concatenate([observation, np.asarray(achieved_goal, dtype=observation.dtype)], axis=-1)
 
     def unscale_actions(self, scaled: np.ndarray) -> np.ndarray:
@@ -301,7 +297,7 @@ class GoalMlpPolicy(BasePolicy):
     def _observation_rows(self, observation: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], np.ndarray, bool]:
         """``predict``'s input as float32 rows: the ``observation`` (and subgoal key) entries, the desired goals,
         and whether the input was batched; wrong keys, shapes or row counts are refused."""
-        keys = dict.fromkeys(("observation", "desired_goal", self.subgoal_key))
+        keys = dict.fromkeys(("observation", "desired_goal", self.subgoal_box.key))
         if not isinstance(observation, dict) or any(key not in observation for key in keys):
             raise ValueError(f"predict needs a dict observation with the keys {list(keys)}")
         space = self.observation_space
@@ -322,15 +318,9 @@ class GoalMlpPolicy(BasePolicy):
         ``predict`` carries the subgoal between decisions; this is SB3's stateless policy API.
         """
         obs = observation["observation"].float()
-        state = th.cat([obs, observation["achieved_goal"].float()], dim=-1) if self.extra_dim else obs
+        state = self.state_rows(obs, observation.get("achieved_goal"))
         subgoal = self.choose_subgoal(state, observation["desired_goal"].float(), deterministic)
         return self.low.act(self.low_input(obs, subgoal), deterministic)
-
-    def obs_to_arrays(self, observation: dict[str, np.ndarray]) -> tuple[th.Tensor, th.Tensor]:
-        """Dict observation (batched numpy) -> float32 (observation, desired_goal) tensors."""
-        obs = th.as_tensor(np.asarray(observation["observation"], dtype=np.float32), device=self.device)
-        goal = th.as_tensor(np.asarray(observation["desired_goal"], dtype=np.float32), device=self.device)
-        return obs, goal
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         return dict(
@@ -347,7 +337,7 @@ class GoalMlpPolicy(BasePolicy):
             activation_fn=self.activation_fn,
             n_critics=self.n_critics,
             low_zero_dims=self.low_zero_dims,
-            subgoal_key=self.subgoal_key,
+            subgoal_key=self.subgoal_box.key,
             subgoal_freq=self.subgoal_freq,
             lr_schedule=self._dummy_schedule,
         )
