@@ -10,10 +10,9 @@ are deleted, so a kill while pruning never leaves a half-deleted ``step_<N>``; `
 killed writers are removed when checkpointing starts again.
 
 A checkpoint that fails its checks raises ``CorruptCheckpointError`` (a ``ValueError`` naming the file
-and the reason); ``load_latest_checkpoint`` then falls back to the next older one. Checkpoints written
-before manifests existed (``COMPLETE`` holds only the step) are loaded as legacy checkpoints, with the
-checks that remain possible (every file present and readable, model, state and buffers at the same step,
-finite buffers) and a warning saying so.
+and the reason); ``load_latest_checkpoint`` then falls back to the next older one. A checkpoint whose
+``COMPLETE`` holds only its step (written before manifests existed) cannot be verified and is refused with a
+plain ``ValueError`` that says how to recover (``LegacyCheckpointError``), not skipped.
 
 Checkpoints are taken at an episode boundary, between two rollouts (after the step's training): there the
 env is reseeded with a seed derived from the run's seed and step and reset, so a resumed run, which
@@ -59,8 +58,8 @@ class CorruptCheckpointError(ValueError):
     """A checkpoint whose files are missing, cut off, changed or inconsistent (the message names the file)."""
 
 
-class LegacyCheckpointWarning(UserWarning):
-    """A checkpoint without a manifest (written by an older sb3_shiro): its files cannot be verified."""
+class LegacyCheckpointError(ValueError):
+    """A checkpoint without a manifest (written by an sb3-shiro before manifests): its files cannot be verified."""
 
 
 def checkpoint_seed(seed: int | None, step: int) -> int:
@@ -236,9 +235,9 @@ def _digest(path: str) -> tuple[int, str]:
     return size, digest.hexdigest()
 
 
-def verify_checkpoint(path: str) -> dict[str, Any] | None:
-    """Check every file of a checkpoint against its manifest (size, then SHA-256); returns the manifest,
-    or None for a legacy checkpoint (a ``COMPLETE`` without one). CorruptCheckpointError naming the file."""
+def verify_checkpoint(path: str) -> dict[str, Any]:
+    """Check every file of a checkpoint against its manifest (size, then SHA-256); returns the manifest.
+    CorruptCheckpointError naming the file; LegacyCheckpointError for a ``COMPLETE`` without a manifest."""
     marker = os.path.join(path, COMPLETE)
     if not os.path.exists(marker):
         raise CorruptCheckpointError(
@@ -248,9 +247,16 @@ def verify_checkpoint(path: str) -> dict[str, Any] | None:
         with open(marker, "rb") as f:
             text = f.read().decode()
         if text.strip().isdigit():
-            return None
+            raise LegacyCheckpointError(
+                f"{path!r} was written by an sb3-shiro before checkpoint manifests (its {COMPLETE} holds only the "
+                "step): its files cannot be verified, so it is not loaded. Continue the run with the sb3-shiro that "
+                "wrote it (config.json's sb3_shiro_commit), or take the model alone with "
+                f"HierarchicalSAC.load({os.path.join(path, 'model.zip')!r}) (no replay buffers: not an exact resume)"
+            )
         manifest = json.loads(text)
         files, step = manifest["files"], int(manifest["step"])
+    except LegacyCheckpointError:
+        raise
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise CorruptCheckpointError(f"{marker!r}: unreadable manifest ({type(err).__name__}: {err})") from None
     name = os.path.basename(os.path.normpath(path))
@@ -270,31 +276,29 @@ def verify_checkpoint(path: str) -> dict[str, Any] | None:
     return manifest
 
 
-def _read_state(path: str, unreadable: type[ValueError]) -> dict[str, Any]:
+def _read_state(path: str) -> dict[str, Any]:
+    """``state.pkl`` of a verified checkpoint (an intact file that cannot be read is no corruption: a
+    ``ValueError``, with no fallback to older checkpoints)."""
     file = os.path.join(path, "state.pkl")
     try:
         with open(file, "rb") as f:
             state = pickle.load(f)
     except Exception as err:  # a damaged pickle raises almost anything (EOFError, MemoryError, UnicodeDecodeError, ...)
-        raise unreadable(f"{file!r}: unreadable checkpoint state ({type(err).__name__}: {err})") from None
+        raise ValueError(f"{file!r}: unreadable checkpoint state ({type(err).__name__}: {err})") from None
     if not isinstance(state, dict) or state.get("version") != STATE_VERSION:
-        raise unreadable(f"{file!r}: not a checkpoint state of this sb3_shiro version")
-    missing = {"num_timesteps", "variant", "env_seed", "rng", "kl_probe"} - set(state)
+        raise ValueError(f"{file!r}: not a checkpoint state of this sb3_shiro version")
+    missing = {"num_timesteps", "variant", "env_seed", "rng", "kl_probe", "buffer_positions"} - set(state)
     if missing:
-        raise unreadable(f"{file!r}: checkpoint state without {sorted(missing)}")
+        raise ValueError(f"{file!r}: checkpoint state without {sorted(missing)}")
     return state
 
 
 def _check_buffers(model, state: dict[str, Any], path: str) -> None:
-    """The loaded buffers belong to the state's step (their recorded write positions; for a legacy
-    checkpoint, one low-level row per env step) and hold finite values only."""
+    """The loaded buffers belong to the state's step (their recorded write positions) and hold finite values only."""
     file, step = os.path.join(path, "buffers.pkl"), state["num_timesteps"]
     low, high = model.replay_buffer, model.high_replay_buffer
-    recorded = state.get("buffer_positions")
-    if recorded is not None:
-        expected = {"low": list(recorded["low"]), "high": list(recorded["high"])}
-    else:  # what every checkpoint of a run started from scratch satisfies
-        expected = {"low": [step % low.buffer_size, int(step >= low.buffer_size)], "high": _position(high)}
+    recorded = state["buffer_positions"]
+    expected = {"low": list(recorded["low"]), "high": list(recorded["high"])}
     got = {"low": _position(low), "high": _position(high)}
     if got != expected:
         raise CorruptCheckpointError(
@@ -313,39 +317,21 @@ def load_checkpoint(path: str, env, variant: str | None = None, device: str = "a
 
     The files are verified against the manifest first; a damaged checkpoint raises
     ``CorruptCheckpointError``, one that is intact but cannot be used here (another variant, spaces that
-    differ from ``env``'s) a plain ``ValueError``. ``variant`` (if given) must match the checkpoint's.
+    differ from ``env``'s, no manifest: ``LegacyCheckpointError``) a plain ``ValueError``. ``variant`` (if
+    given) must match the checkpoint's.
     """
-    from sb3_shiro.hsac.model_file import check_model_file
-
     if not os.path.isdir(path):
         raise FileNotFoundError(f"no checkpoint folder at {path!r}")
-    legacy = verify_checkpoint(path) is None
-    if legacy:
-        warnings.warn(
-            f"{path!r} is a legacy checkpoint (its {COMPLETE} has no manifest): its files cannot be "
-            "verified; loaded with the checks that remain (files readable, model, state and buffers at "
-            "the same step, finite buffers)",
-            LegacyCheckpointWarning,
-            stacklevel=2,
-        )
-    # an intact (verified) file that cannot be read is no corruption: no fallback to older checkpoints
-    unreadable = CorruptCheckpointError if legacy else ValueError
-    state = _read_state(path, unreadable)
+    verify_checkpoint(path)
+    state = _read_state(path)
     if variant is not None and state["variant"] != variant:
         raise ValueError(f"{path!r} is a checkpoint of variant {state['variant']!r}, not {variant!r}")
     model_file = os.path.join(path, "model.zip")
-    try:
-        check_model_file(model_file, None)
-    except (ValueError, FileNotFoundError) as err:
-        raise unreadable(str(err)) from None
-    try:
+    try:  # ``load`` checks the zip first (``check_model_file``)
         model = HierarchicalSAC.load(model_file, env=env, device=device, variant=state["variant"])
     except Exception as err:
         raise ValueError(f"{model_file!r} cannot be loaded ({type(err).__name__}: {err})") from err
-    try:
-        model.load_replay_buffer(os.path.join(path, "buffers.pkl"))
-    except (ValueError, FileNotFoundError) as err:
-        raise unreadable(str(err)) from None
+    model.load_replay_buffer(os.path.join(path, "buffers.pkl"))
     if model.num_timesteps != state["num_timesteps"]:
         raise CorruptCheckpointError(
             f"{path!r}: model.zip is at step {model.num_timesteps} but state.pkl at step {state['num_timesteps']}"

@@ -5,6 +5,7 @@ never repeat a step, guards naming the bad field, resume options that are refuse
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import os
 import pickle
@@ -28,7 +29,7 @@ from sb3_shiro.checkpoints import (
     COMPLETE,
     CorruptCheckpointError,
     HierarchyCheckpointCallback,
-    LegacyCheckpointWarning,
+    LegacyCheckpointError,
     complete_checkpoints,
     load_checkpoint,
     load_latest_checkpoint,
@@ -132,6 +133,15 @@ def make_legacy(ckpt):
     (ckpt / "state.pkl").write_bytes(pickle.dumps(state))
 
 
+def reseal(ckpt):
+    """A manifest of the files as they are now: a checkpoint whose damage the manifest cannot see."""
+    manifest = json.loads((ckpt / COMPLETE).read_text())
+    for name, entry in manifest["files"].items():
+        data = (ckpt / name).read_bytes()
+        entry.update(size=len(data), sha256=hashlib.sha256(data).hexdigest())
+    (ckpt / COMPLETE).write_text(json.dumps(manifest))
+
+
 def damage(ckpt, kind: str, older: str) -> None:
     """Damage a checkpoint folder as a full disk, a bad sector, a careless copy or a killed pruning would."""
     buffers, state = ckpt / "buffers.pkl", ckpt / "state.pkl"
@@ -190,30 +200,39 @@ def test_corrupt_checkpoint_is_named_and_skipped(folder, kind, match):
     assert [p for p, _ in point.corrupt] == [path]
 
 
+def test_a_checkpoint_without_a_manifest_is_refused_naming_the_way_out(folder):
+    """A checkpoint of the code before manifests cannot be verified: refused (no fallback past it, which would
+    start the run afresh), naming how to go on."""
+    _, path = newest(folder)
+    make_legacy(folder / os.path.basename(path))
+    with pytest.raises(LegacyCheckpointError, match=r"before checkpoint manifests.*sb3_shiro_commit.*HierarchicalSAC\.load"):
+        load_checkpoint(path, point_env())
+    with pytest.raises(LegacyCheckpointError):
+        load_latest_checkpoint(str(folder), point_env())
+    assert not issubclass(LegacyCheckpointError, CorruptCheckpointError) and issubclass(LegacyCheckpointError, ValueError)
+
+
 @pytest.mark.parametrize(
-    "kind, match",
+    "kind, error, match",
     [
-        ("truncate", r"buffers.pkl' is not a readable replay buffer file: truncated or corrupt \((EOFError|UnpicklingError)"),
-        ("header", r"buffers.pkl' is not a readable replay buffer file"),
-        ("swap_older", r"buffers.pkl' does not belong to this checkpoint of step \d+: its buffers hold \d+ low-level"),
-        ("missing", r"no replay buffer file at '.*buffers.pkl'$"),
-        ("state_frame", r"state.pkl': unreadable checkpoint state \((MemoryError|UnpicklingError|OverflowError|ValueError)"),
-        ("nan_data", r"non-finite values .* in 'obs'"),
+        ("truncate", ValueError, r"buffers.pkl' is not a readable replay buffer file: truncated or corrupt"),
+        ("state_frame", ValueError, r"state.pkl': unreadable checkpoint state"),
+        (
+            "swap_older",
+            CorruptCheckpointError,
+            r"buffers.pkl' does not belong to this checkpoint of step \d+: its buffers hold",
+        ),
+        ("nan_data", CorruptCheckpointError, r"non-finite values .* in 'obs'"),
     ],
 )
-def test_legacy_checkpoint_loads_with_the_remaining_checks(folder, kind, match):
-    (step, path), (older_step, older) = newest(folder), complete_checkpoints(str(folder))[-2]
+def test_damage_the_manifest_cannot_see_is_caught_on_load(folder, kind, error, match):
+    """Behind a manifest that matches (files changed and resealed), loading still checks what it reads."""
+    (_, path), (_, older) = newest(folder), complete_checkpoints(str(folder))[-2]
     ckpt = folder / os.path.basename(path)
-    make_legacy(ckpt)
-    make_legacy(folder / os.path.basename(older))
-    with pytest.warns(LegacyCheckpointWarning, match="legacy checkpoint"):
-        assert load_checkpoint(path, point_env()).num_timesteps == step
     damage(ckpt, kind, older)
-    with pytest.warns(LegacyCheckpointWarning), pytest.raises(CorruptCheckpointError, match=match):
+    reseal(ckpt)
+    with pytest.raises(error, match=match):
         load_checkpoint(path, point_env())
-    with pytest.warns(LegacyCheckpointWarning):
-        point = load_latest_checkpoint(str(folder), point_env())
-    assert point.path == older and point.model.num_timesteps == older_step
 
 
 def test_intact_but_unusable_checkpoint_is_no_corruption(folder):
