@@ -13,38 +13,18 @@ from stable_baselines3.common.logger import TensorBoardOutputFormat as SB3Tensor
 STEP_KEY = "time/total_timesteps"
 
 
-def resumed_rows(
-    header: list[str], body: list[list[str]], resume_step: int, eval_period: int | None = None
-) -> list[list[str]]:
+def resumed_rows(header: list[str], body: list[list[str]], resume_step: int) -> list[list[str]]:
     """The rows of a CSV log that a run resumed at ``resume_step`` keeps: those logged up to that step,
-    each evaluation once (the last row of its step: the one of the run that went on).
-
-    Evaluation rows (with ``eval/`` values) written before they carried their step get it back from
-    ``eval_period``: an evaluation runs at the first multiple of the period after the row before it, and
-    not after the next row with a step (an evaluation is logged before the training row of its step);
-    duplicates left by earlier resumes so get the step of the evaluation they repeat. Rows without a step
-    (and no period to infer one) count as logged at the step of the row before them.
-    """
+    each evaluation (a row with ``eval/`` values) once: the last row of its step, the one of the run that went
+    on. A row without a step counts as logged at the step of the row before it."""
     col = header.index(STEP_KEY) if STEP_KEY in header else None
     eval_cols = [i for i, key in enumerate(header) if key.startswith("eval/")]
-    given = [float(row[col]) if col is not None and row[col] else None for row in body]
-    next_given: list[float | None] = [None] * len(body)
-    for i in range(len(body) - 2, -1, -1):
-        next_given[i] = given[i + 1] if given[i + 1] is not None else next_given[i + 1]
     kept: list[tuple[float, bool, list[str]]] = []
-    last = last_given = 0.0
-    for i, row in enumerate(body):
+    last = 0.0
+    for row in body:
         is_eval = any(row[j] for j in eval_cols)
-        step = given[i]
-        if step is None and is_eval and eval_period and col is not None:
-            step = float((int(last) // eval_period + 1) * eval_period)
-            nxt = next_given[i]
-            if nxt is not None and nxt < step and (int(nxt) // eval_period) * eval_period > last_given:
-                step = float((int(nxt) // eval_period) * eval_period)
-            row = [*row[:col], str(int(step)), *row[col + 1 :]]
-        elif step is not None:
-            last_given = step
-        last = step if step is not None else last
+        if col is not None and row[col]:
+            last = float(row[col])
         if last <= resume_step:
             kept.append((last, is_eval, row))
     final_eval_row = {step: i for i, (step, is_eval, _) in enumerate(kept) if is_eval}
@@ -56,10 +36,10 @@ class AppendingCSVOutputFormat(CSVOutputFormat):
 
     ``resume_step``: the file is first cut back to the rows ``resumed_rows`` keeps (a run killed after its
     last checkpoint went on logging; the resumed run logs those steps again), rewritten atomically with
-    ``\\n`` line ends, as SB3 writes them. ``eval_period``: see ``resumed_rows``.
+    ``\\n`` line ends, as SB3 writes them.
     """
 
-    def __init__(self, filename: str, resume_step: int | None = None, eval_period: int | None = None) -> None:
+    def __init__(self, filename: str, resume_step: int | None = None) -> None:
         if resume_step is None or not os.path.exists(filename):
             super().__init__(filename)
             return
@@ -69,7 +49,7 @@ class AppendingCSVOutputFormat(CSVOutputFormat):
         whole = [r for r in body if len(r) == len(header)]
         if len(whole) < len(body):
             warnings.warn(f"{filename}: {len(body) - len(whole)} rows with a wrong number of fields dropped", stacklevel=2)
-        keep = resumed_rows(header, whole, resume_step, eval_period)
+        keep = resumed_rows(header, whole, resume_step)
         tmp = filename + ".tmp"
         with open(tmp, "w", newline="") as f:
             writer = csv.writer(f, lineterminator="\n")

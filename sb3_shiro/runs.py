@@ -187,7 +187,7 @@ def code_revision() -> str | None:
     return commit + ("+dirty" if dirty else "")
 
 
-def make_logger(log_dir: str, verbose: bool, resume_step: int | None, eval_period: int | None = None):
+def make_logger(log_dir: str, verbose: bool, resume_step: int | None):
     """CSV + TensorBoard (+ stdout) logger; on a resume the CSV is continued, cut back to ``resume_step``
     (evaluations once each), and TensorBoard drops the earlier events past that step."""
     from stable_baselines3.common.logger import HumanOutputFormat, Logger
@@ -195,7 +195,7 @@ def make_logger(log_dir: str, verbose: bool, resume_step: int | None, eval_perio
     from sb3_shiro.log_formats import AppendingCSVOutputFormat, TensorBoardOutputFormat
 
     formats = [
-        AppendingCSVOutputFormat(os.path.join(log_dir, "progress.csv"), resume_step, eval_period),
+        AppendingCSVOutputFormat(os.path.join(log_dir, "progress.csv"), resume_step),
         TensorBoardOutputFormat(log_dir, None if resume_step is None else resume_step + 1),
     ]
     if verbose:
@@ -412,7 +412,7 @@ def _train(config: dict[str, Any], model, eval_env, checkpoint: str | None, tota
     callbacks, then finish the run."""
     eval_period = max(1, config["eval_freq"] // config["n_envs"])
     resume_step = model.num_timesteps if checkpoint else None
-    model.set_logger(make_logger(config["log_dir"], config.get("verbose", False), resume_step, eval_period * config["n_envs"]))
+    model.set_logger(make_logger(config["log_dir"], config.get("verbose", False), resume_step))
     callbacks, progress_bar = _run_callbacks(config, eval_env, eval_period, resumed=checkpoint is not None)
     start = time.time()
     model.learn(

@@ -555,31 +555,28 @@ def test_resumed_logs_never_repeat_a_step(tmp_path):
     assert steps == sorted(set(steps)) == [100, 200, 300], "TensorBoard shows every step once"
 
 
-def test_legacy_evaluation_rows_get_their_step_and_are_deduplicated():
-    """progress.csv as the code before this one left it: evaluation rows without a step, and the rows of
-    evaluations made after the checkpoint by a killed run kept when it was resumed."""
+def test_resumed_rows_keep_each_evaluation_once():
+    """progress.csv of a run killed at 450 after its checkpoint at 300, then resumed: the killed run's rows past
+    the checkpoint go, and an evaluation logged twice (by the killed run and by the resumed one) stays once."""
     header = ["eval/success_rate", "time/total_timesteps", "train/x"]
     body = [
         ["", "100", "a"],
-        ["0.5", "", "b"],
-        ["", "200", "c"],  # an evaluation at 200, before the dump of 200
+        ["0.5", "200", "b"],  # an evaluation at 200, before the dump of 200
+        ["", "200", "c"],
         ["", "300", "d"],  # the checkpoint at 300
-        ["0.1", "", "e"],  # the evaluation at 400 of the run killed at 450 (its dump of 400 was dropped)
-        ["0.2", "", "f"],
-        ["", "400", "g"],
-    ]  # the resumed run: the evaluation at 400 again, its dump
-    kept = resumed_rows(header, body, resume_step=450, eval_period=200)
-    assert kept == [
+        ["0.1", "400", "e"],  # the evaluation at 400 of the run killed at 450
+        ["", "", "f"],  # a row without a step: at the step of the row before
+        ["0.2", "400", "g"],  # the resumed run's evaluation at 400
+    ]
+    assert resumed_rows(header, body, resume_step=450) == [
         ["", "100", "a"],
         ["0.5", "200", "b"],
         ["", "200", "c"],
         ["", "300", "d"],
-        ["0.2", "400", "f"],
-        ["", "400", "g"],
+        ["", "", "f"],
+        ["0.2", "400", "g"],
     ]
-    assert resumed_rows(header, body, resume_step=300, eval_period=200)[-1] == ["", "300", "d"]
-    many = [["", "400", "a"], ["0.1", "", "b"], ["0.2", "", "c"], ["0.3", "", "d"], ["", "800", "e"]]
-    assert [r[1] for r in resumed_rows(header, many, resume_step=1000, eval_period=100)] == ["400", "500", "600", "700", "800"]
+    assert resumed_rows(header, body, resume_step=300)[-1] == ["", "300", "d"]
     assert resumed_rows(header, [["", "100", "a"], ["1", "100", "b"]], resume_step=50) == []
 
 
