@@ -1,6 +1,6 @@
 """rl-baselines3-zoo bridge: train, tune and replay ``HierarchicalSAC`` with rl_zoo3's own scripts.
 
-    python -m sb3_shiro.zoo train --algo hsac --env ShiroAntMaze-v0 [-conf zoo_configs/hsac.yml] [--variant hiro]
+    python -m sb3_shiro.zoo train --algo hsac --env ShiroAntMaze-v0 [-conf my_hsac.yml] [--variant hiro]
     python -m sb3_shiro.zoo train --algo hsac --env ShiroPointMaze-v0 -optimize --n-trials 20 --storage sqlite:///hsac.db
     python -m sb3_shiro.zoo enjoy --algo hsac --env ShiroPointMaze-v0 -f logs/
 
@@ -14,7 +14,7 @@ changes nothing and the sampler/converter can be used without the zoo.
 
 What the bridge adds to the zoo's command line:
 
-* ``train`` without ``-conf`` reads the shipped ``zoo_configs/<algo>.yml`` (``hsac``; the flat baselines
+* ``train`` without ``-conf`` reads the shipped ``sb3_shiro/zoo_configs/<algo>.yml`` (``hsac``; the flat baselines
   ``sac``, ``tqc`` and ``crossq`` on our env ids).
 * ``train --variant NAME`` sets the ``variant`` hyperparameter (same as ``--hyperparams variant:"'NAME'"``).
 * ``-optimize`` samples the hierarchy's own hyperparameters (``sample_hsac_params``) and merges the sampled
@@ -216,23 +216,19 @@ def register(key: str = ALGO_KEY) -> None:
 
 # ------------------------------------------------------------------------------------------------
 # configs
-def config_dirs() -> list[Path]:
-    """Where the shipped configs are looked up: package data (``sb3_shiro/zoo_configs``), then the
-    source checkout's ``zoo_configs/`` next to the package."""
-    package = Path(sb3_shiro.__file__).resolve().parent
-    return [package / "zoo_configs", package.parent / "zoo_configs"]
+#: Where the shipped configs live: the package's data (installed with it).
+CONFIG_DIR = Path(__file__).resolve().parent / "zoo_configs"
 
 
 def default_config(algo: str, env_id: str | None = None) -> str | None:
     """The shipped config for ``algo`` (``hsac`` always, the ``FLAT_BASELINES`` for our env ids), or None."""
     if algo != ALGO_KEY and not (algo in FLAT_BASELINES and env_id in ENV_IDS):
         return None
-    for folder in config_dirs():
-        path = folder / f"{algo}.yml"
-        if path.is_file():
-            return str(path)
+    path = CONFIG_DIR / f"{algo}.yml"
+    if path.is_file():
+        return str(path)
     if algo == ALGO_KEY:
-        raise SystemExit(f"no shipped {algo}.yml found (looked in {', '.join(map(str, config_dirs()))}); pass -conf PATH")
+        raise SystemExit(f"no shipped {algo}.yml found (looked in {CONFIG_DIR}); pass -conf PATH")
     return None
 
 
@@ -377,9 +373,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 __all__ = [
     "ALGO_KEY",
+    "CONFIG_DIR",
     "KL_SEARCH_FACTOR",
     "NET_ARCHS",
-    "config_dirs",
     "convert_hsac_params",
     "default_config",
     "main",

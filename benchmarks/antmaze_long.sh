@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # The long AntMaze runs (SHIRO HL-learned and HIRO, seed 0, 2M steps each) from a pinned copy of the code.
 #
-#   scripts/antmaze_long.sh start COMMIT   pin COMMIT in a git worktree with its own venv, start both runs
-#   scripts/antmaze_long.sh resume         resume both runs from their latest complete checkpoints
-#   scripts/antmaze_long.sh status         steps reached, last evaluation, whether each run is alive
+#   benchmarks/antmaze_long.sh start COMMIT   pin COMMIT in a git worktree with its own venv, start both runs
+#   benchmarks/antmaze_long.sh resume         resume both runs from their latest complete checkpoints
+#   benchmarks/antmaze_long.sh status         steps reached, last evaluation, whether each run is alive
 #
 # Each run is one process with one torch thread (one per core); commits made to this checkout later
 # never change a run halfway, and config.json records the commit it runs. BENCH (default /work/bench)
