@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from sb3_shiro.envs import maze_layouts as ml
+import sb3_shiro.envs.maze_layouts as ml
 from sb3_shiro.envs.goal_utils import (
     U_MAZE_EVAL_GOALS,
     DistanceGoalEnv,

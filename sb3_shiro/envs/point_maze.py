@@ -26,7 +26,7 @@ from typing import Any, ClassVar
 import numpy as np
 from gymnasium import spaces
 
-from sb3_shiro.envs import maze_layouts as ml
+import sb3_shiro.envs.maze_layouts as ml
 from sb3_shiro.envs.goal_utils import U_MAZE_EVAL_GOALS, DistanceGoalEnv, check_action, goal_observation_space
 
 POINT_SUBGOAL_HIGH = np.array([10.0, 10.0], dtype=np.float32)
