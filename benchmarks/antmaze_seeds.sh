@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The five-seed AntMaze study (benchmarks/README.md, "AntMaze, five seeds per arm"): seeds 1-4 of
-# shiro-hl-learned and hiro, 1.5M steps each, from a pinned copy of the code.
+# The long AntMaze runs of shiro-hl-learned and hiro from a pinned copy of the code: the five-seed study
+# (benchmarks/README.md, "AntMaze, five seeds per arm": seeds 1-4, 1.5M steps each) by default.
 #
 #   benchmarks/antmaze_seeds.sh start [COMMIT]   pin COMMIT (default 458342e) in a worktree with its own venv, start the lanes
 #   benchmarks/antmaze_seeds.sh resume           start the lanes again after an interruption (same as start, no set-up)
@@ -10,13 +10,16 @@
 # One lane per arm, one process and one torch thread per core: a lane runs its seeds in order (1, 2, 3, 4),
 # so both arms advance together. A lane skips finished runs (done.json), resumes an interrupted one from its
 # latest complete checkpoint, and restarts from step 0 a run that died before its first checkpoint.
-# BENCH (default /work/bench) holds the worktree (BENCH/seeds_code, venv in BENCH/seeds_code/.venv), a copy of
-# this script that the lanes run (so edits to the checkout never reach a running lane) and the runs
-# (BENCH/runs/antmaze_seeds/ShiroAntMaze-v0/VARIANT/seed_N, the layout of `sb3-shiro ablate`).
+# BENCH (default /work/bench) holds the worktree (CODE, default BENCH/seeds_code, venv in CODE/.venv), a copy of
+# this script that the lanes run (so edits to the checkout never reach a running lane), the lanes' log
+# (BENCH/lanes.log) and the runs (BENCH/runs/STUDY/ShiroAntMaze-v0/VARIANT/seed_N, the layout of
+# `sb3-shiro ablate`). STUDY (default antmaze_seeds), SEEDS (default "1 2 3 4") and STEPS (default 1500000)
+# choose the runs: the seed-0 runs of 2M steps were STUDY=antmaze_long SEEDS=0 STEPS=2000000 at 458342e.
 set -euo pipefail
 BENCH=${BENCH:-/work/bench}
-CODE=$BENCH/seeds_code
-RUNS=$BENCH/runs/antmaze_seeds/ShiroAntMaze-v0
+CODE=${CODE:-$BENCH/seeds_code}
+STUDY=${STUDY:-antmaze_seeds}
+RUNS=$BENCH/runs/$STUDY/ShiroAntMaze-v0
 VARIANTS=(shiro-hl-learned hiro)
 SEEDS=(${SEEDS:-1 2 3 4})
 STEPS=${STEPS:-1500000}
@@ -33,33 +36,38 @@ lane() {  # variant: its seeds one after the other, in the foreground
         if [ -e "$dir/done.json" ]; then continue; fi
         export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
         if [ -e "$dir/config.json" ] && has_checkpoint "$dir"; then
-            echo "$(date -u +%FT%TZ) $variant seed $seed: resume" >>"$BENCH/lanes.log"
+            echo "$(date -u +%FT%TZ) $STUDY $variant seed $seed: resume" >>"$BENCH/lanes.log"
             "$CODE/.venv/bin/sb3-shiro" train --resume "$dir" >>"$dir/stdout.log" 2>&1
         else
             if [ -e "$dir" ]; then  # died before its first checkpoint: nothing to resume, start clean
                 mv "$dir" "$dir.lost_$(date -u +%Y%m%dT%H%M%SZ)"
-                echo "$(date -u +%FT%TZ) $variant seed $seed: no checkpoint, restarted from step 0" >>"$BENCH/lanes.log"
+                echo "$(date -u +%FT%TZ) $STUDY $variant seed $seed: no checkpoint, restarted from step 0" >>"$BENCH/lanes.log"
             fi
             mkdir -p "$dir"
-            echo "$(date -u +%FT%TZ) $variant seed $seed: start" >>"$BENCH/lanes.log"
+            echo "$(date -u +%FT%TZ) $STUDY $variant seed $seed: start" >>"$BENCH/lanes.log"
             "$CODE/.venv/bin/sb3-shiro" train --env ShiroAntMaze-v0 --variant "$variant" --seed "$seed" \
                 --timesteps "$STEPS" --threads 1 --checkpoint-every 25000 --eval-freq 50000 --eval-episodes 10 \
                 --log-dir "$dir" >>"$dir/stdout.log" 2>&1
         fi
         if [ ! -e "$dir/done.json" ]; then
-            echo "$(date -u +%FT%TZ) $variant seed $seed: stopped without done.json, lane ends" >>"$BENCH/lanes.log"
+            echo "$(date -u +%FT%TZ) $STUDY $variant seed $seed: stopped without done.json, lane ends" >>"$BENCH/lanes.log"
             return 1
         fi
-        echo "$(date -u +%FT%TZ) $variant seed $seed: done" >>"$BENCH/lanes.log"
+        echo "$(date -u +%FT%TZ) $STUDY $variant seed $seed: done" >>"$BENCH/lanes.log"
     done
 }
 
 start_lanes() {
-    cp "$0" "$BENCH/antmaze_seeds.sh"
+    # a new file, not the old one rewritten: a running lane's bash still reads the copy it started from
+    cp "$0" "$BENCH/antmaze_seeds.sh.new" && mv "$BENCH/antmaze_seeds.sh.new" "$BENCH/antmaze_seeds.sh"
     local v
     for v in "${VARIANTS[@]}"; do
-        if pgrep -f -- "antmaze_seeds.sh lane $v" >/dev/null; then echo "$v: lane already running"; continue; fi
-        BENCH=$BENCH nohup bash "$BENCH/antmaze_seeds.sh" lane "$v" >>"$BENCH/lanes.log" 2>&1 &
+        # a lane of this arm and study, or any process on one of its run folders (one writer per run)
+        if pgrep -f -- "antmaze_seeds.sh lane $v $STUDY" >/dev/null || pgrep -f -- "$RUNS/$v/" >/dev/null; then
+            echo "$v: already running"; continue
+        fi
+        BENCH=$BENCH CODE=$CODE STUDY=$STUDY SEEDS="${SEEDS[*]}" STEPS=$STEPS \
+            nohup bash "$BENCH/antmaze_seeds.sh" lane "$v" "$STUDY" >>"$BENCH/lanes.log" 2>&1 &
         echo "$v: lane pid $!"
     done
 }
@@ -82,7 +90,7 @@ resume)
     start_lanes
     ;;
 lane)
-    lane "${2:?lane needs a variant}"
+    lane "${2:?lane needs a variant}"  # (the study after it only names the lane for pgrep)
     ;;
 status)
     for v in "${VARIANTS[@]}"; do
@@ -118,6 +126,6 @@ collect)
     done
     ;;
 *)
-    sed -n 2,15p "$0"; exit 2
+    sed -n 2,18p "$0"; exit 2
     ;;
 esac
