@@ -386,7 +386,7 @@ def test_learner_kwargs_and_what_the_hierarchy_sets():
         (dict(variant="hiro", low_learner_kwargs=dict(policy_delay=3)), "sets 'policy_delay'.*TD3 level"),
         (dict(high_learner="sac", high_learner_kwargs=dict(critic_loss="mse")), "sets 'critic_loss'.*SAC level"),
         (dict(low_learner="crossq", low_learner_kwargs=dict(n_quantiles=5)), "'n_quantiles' is not an option of the CrossQ"),
-        (dict(low_learner="tqc", low_learner_kwargs=dict(policy_delay=2)), "'policy_delay' is not an option of the TQC"),
+        (dict(low_learner="tqc", low_learner_kwargs=dict(adam_betas=(0.5, 0.9))), "'adam_betas' is not an option of the TQC"),
         (dict(low_learner="tqc", low_learner_kwargs=[("n_quantiles", 5)]), "must be a dict"),
         (
             dict(low_learner="tqc", low_learner_kwargs=dict(n_quantiles=2, top_quantiles_to_drop_per_net=2)),

@@ -192,12 +192,13 @@ class CrossQLearner(SACLearner):
 
 class TQCLearner(SACLearner):
     """TQC: truncated mixture of quantile critics (the spec's TQC group: ``n_quantiles``,
-    ``top_quantiles_to_drop_per_net``; the critic loss is the quantile Huber loss)."""
+    ``top_quantiles_to_drop_per_net``; the critic loss is the quantile Huber loss). ``policy_delay`` d > 1
+    steps the actor, a learned temperature and the targets at every d-th critic update, as ``SACLearner``'s."""
 
     kind = "tqc"
     title = "TQC"
     critic_losses = ("quantile_huber",)
-    options = ("n_critics", "n_quantiles", "top_quantiles_to_drop_per_net")
+    options = ("n_critics", "policy_delay", "n_quantiles", "top_quantiles_to_drop_per_net")
 
     def __init__(self, spec: LevelSpec) -> None:
         self.n_quantiles = int(spec.n_quantiles)
@@ -216,9 +217,13 @@ class TQCLearner(SACLearner):
         return quantile_huber_loss(q.permute(1, 0, 2), target.unsqueeze(1), sum_over_quantiles=False)
 
     def update(self, batch: LevelBatch) -> dict[str, th.Tensor]:
-        actions_pi, log_prob = self.actor.sample(batch.obs)
         out: dict[str, th.Tensor] = {}
-        ent_coef = self._temperature_step(log_prob, out)
+        moves = self.updates_actor_next  # every update unless ``policy_delay`` > 1 (sb3-contrib's: every one)
+        if moves:
+            actions_pi, log_prob = self.actor.sample(batch.obs)
+            ent_coef = self._temperature_step(log_prob, out)
+        else:
+            ent_coef = out["ent_coef"] = self.log_ent_coef.detach().exp()
         with th.no_grad():
             next_actions, next_log_prob = self.actor.sample(batch.next_obs)
             pooled = self.critic_target(batch.next_obs, next_actions).permute(1, 0, 2).reshape(batch.obs.shape[0], -1)
@@ -228,11 +233,12 @@ class TQCLearner(SACLearner):
             )
         out["critic_loss"] = self._fit_critic(self.critic(batch.obs, batch.actions), target)
 
-        q_pi = self.critic(batch.obs, actions_pi, detach_params=True).mean(dim=(0, 2))
-        actor_loss = (ent_coef * log_prob - q_pi).mean()
-        out.update(self._actor_step(actor_loss, batch.obs))
-        out["actor_loss"] = actor_loss.detach()
-        out["entropy"] = -log_prob.detach().mean()
-        polyak_update_(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+        if moves:
+            q_pi = self.critic(batch.obs, actions_pi, detach_params=True).mean(dim=(0, 2))
+            actor_loss = (ent_coef * log_prob - q_pi).mean()
+            out.update(self._actor_step(actor_loss, batch.obs))
+            out["actor_loss"] = actor_loss.detach()
+            out["entropy"] = -log_prob.detach().mean()
+            polyak_update_(self.critic.parameters(), self.critic_target.parameters(), self.tau)
         self.n_updates += 1
         return out

@@ -199,7 +199,7 @@ class LevelLearner(nn.Module):
     critic_losses: tuple[str, ...] = CRITIC_LOSSES
     #: whether the kind keeps a Polyak-averaged copy of its critic (CrossQ has none)
     has_target_critic: bool = True
-    #: critic updates per actor update (TD3's and CrossQ's delayed policy updates; ``LevelSpec.policy_delay``)
+    #: critic updates per actor update (delayed policy updates; ``LevelSpec.policy_delay``)
     policy_delay: int = 1
     #: factor of the summed per-critic MSE (``critic_loss="mse"``): SB3's SAC.train halves it
     mse_factor: float = 0.5
@@ -345,20 +345,33 @@ class LevelLearner(nn.Module):
 
     @property
     def updates_actor_next(self) -> bool:
-        """Whether the next ``update`` changes the actor (TD3 and CrossQ skip it between delayed updates)."""
+        """Whether the next ``update`` changes the actor (it waits ``policy_delay`` critic updates)."""
         return (self.n_updates + 1) % self.policy_delay == 0
 
 
 class SACLearner(LevelLearner):
-    """Soft actor-critic: tanh-Gaussian actor, twin critics, constant or learned temperature."""
+    """Soft actor-critic: tanh-Gaussian actor, twin critics, constant or learned temperature.
+
+    SB3's SAC by default. ``policy_delay`` d > 1 keeps TD3's scaffolding as SHIRO's code does for its soft
+    levels: the critics step at every update, the actor, a learned temperature and the targets at every d-th
+    (``policy_delay``); ``actor_q``, ``ent_coef_loss`` and ``actor_init`` choose the other parts of that code's
+    rule (the first critic in the actor's loss, pfrl's temperature loss, xavier-initialised actors).
+    """
 
     kind = "sac"
     title = "SAC"
     family = "sac"
+    options = ("n_critics", "policy_delay", "actor_q", "ent_coef_loss", "actor_init")
 
     def __init__(self, spec: LevelSpec) -> None:
+        if spec.policy_delay is not None:
+            self.policy_delay = spec.policy_delay
         super().__init__(spec)
         self.actor = self._make_actor(spec)
+        if spec.actor_init == "xavier":
+            for layer in self.actor.modules():
+                if isinstance(layer, nn.Linear):
+                    nn.init.xavier_uniform_(layer.weight)
         self.actor_optimizer = self._make_optimizer(self.actor.parameters(), spec.actor_lr)
         init, self.learn_ent_coef = parse_ent_coef(spec.ent_coef)
         self.target_entropy = -float(spec.action_dim) if spec.target_entropy == "auto" else float(spec.target_entropy)
@@ -397,7 +410,9 @@ class SACLearner(LevelLearner):
         log-probabilities of fresh actions; returns alpha as it was before the step (the update's alpha)."""
         ent_coef = self.log_ent_coef.detach().exp()
         if self.learn_ent_coef:
-            ent_loss = -(self.log_ent_coef * (log_prob.detach() + self.target_entropy)).mean()
+            # minimised over log alpha; pfrl's form weighs its gradient by alpha
+            weight = self.log_ent_coef if self.spec.ent_coef_loss == "log_alpha" else self.log_ent_coef.exp()
+            ent_loss = -(weight * (log_prob.detach() + self.target_entropy)).mean()
             self.ent_coef_optimizer.zero_grad(set_to_none=True)
             ent_loss.backward()
             self.ent_coef_optimizer.step()
@@ -406,24 +421,35 @@ class SACLearner(LevelLearner):
         return ent_coef
 
     def update(self, batch: LevelBatch) -> dict[str, th.Tensor]:
-        actions_pi, log_prob = self.actor.sample(batch.obs)
+        # SB3's order: the fresh actions and the temperature's step first; the critic and the actor then both
+        # use the temperature from before that step (as SHIRO's code, whose temperature steps after the actor)
         out: dict[str, th.Tensor] = {}
-        ent_coef = self._temperature_step(log_prob, out)
+        moves = self.updates_actor_next
+        if moves:
+            actions_pi, log_prob = self.actor.sample(batch.obs)
+            ent_coef = self._temperature_step(log_prob, out)
+        else:
+            ent_coef = out["ent_coef"] = self.log_ent_coef.detach().exp()
 
         with th.no_grad():
             next_actions, next_log_prob = self.actor.sample(batch.next_obs)
             next_q = self.critic_target(batch.next_obs, next_actions).min(0).values - ent_coef * next_log_prob
         out["critic_loss"] = self._critic_step(batch, next_q)
 
-        # the actor's loss needs gradients through the critic to the actions, not to its weights
-        q_pi = self.critic(batch.obs, actions_pi, detach_params=True).min(0).values
-        actor_loss = (ent_coef * log_prob - q_pi).mean()
-        out.update(self._actor_step(actor_loss, batch.obs))
-        out["actor_loss"] = actor_loss.detach()
-        out["entropy"] = -log_prob.detach().mean()
-        polyak_update_(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+        if moves:
+            actor_loss = (ent_coef * log_prob - self._actor_q(batch.obs, actions_pi)).mean()
+            out.update(self._actor_step(actor_loss, batch.obs))
+            out["actor_loss"] = actor_loss.detach()
+            out["entropy"] = -log_prob.detach().mean()
+            polyak_update_(self.critic.parameters(), self.critic_target.parameters(), self.tau)
         self.n_updates += 1
         return out
+
+    def _actor_q(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """The critics' value that the actor maximises (``actor_q``), with gradients to the actions only."""
+        if self.spec.actor_q == "first":
+            return self.critic(obs, actions, members=1, detach_params=True)[0]
+        return self.critic(obs, actions, detach_params=True).min(0).values
 
     def policy_stats(self, obs: th.Tensor) -> tuple[th.Tensor, ...]:
         return self.actor.dist_params(obs)

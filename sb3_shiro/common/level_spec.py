@@ -19,6 +19,14 @@ from torch import nn
 DEFAULT_KL_MULTIPLIER_LR = 1e-2
 
 
+#: the settings that name one of a few rules, and those rules (the first: the default)
+CHOICES = {
+    "ent_coef_loss": ("log_alpha", "alpha"),
+    "actor_q": ("min", "first"),
+    "actor_init": ("default", "xavier"),
+}
+
+
 def check_kl_options(coef: float, target: float | None, multiplier_lr: float) -> None:
     """Refuse KL-constraint settings that cannot work, naming the option."""
     if not (isinstance(coef, (int, float)) and math.isfinite(coef) and coef >= 0):
@@ -80,13 +88,20 @@ class LevelSpec:
     :param n_critics: number of Q-networks (the target takes their minimum; TQC pools their quantiles)
     :param critic_loss: ``"huber"`` or ``"mse"`` (SAC, TD3, CrossQ); None: the kind's (Huber, CrossQ MSE,
         TQC the quantile Huber loss)
-    :param policy_delay: critic updates per actor update of TD3 and CrossQ (None: the kind's, 2 and 3)
+    :param policy_delay: critic updates per actor update (with the temperature's step and, where there are
+        targets, their update); None: the kind's (TD3 2, CrossQ 3, SAC and TQC 1)
     :param kl_coef: soft KL constraint on the actor steps: the penalty's coefficient (0: off)
     :param kl_target: hard KL constraint: the mean KL per actor update held at or below this (None: off)
     :param kl_multiplier_lr: Adam learning rate of the hard constraint's multiplier (its log)
     :param ent_coef: the SAC family's temperature: a float (constant), ``"auto"`` or ``"auto_<init>"``
     :param target_entropy: the target of a learned temperature; ``"auto"`` = -action_dim
     :param ent_coef_lr: learning rate of a learned temperature (its log)
+    :param ent_coef_loss: the learned temperature's loss, a function of ``log alpha``: ``"log_alpha"`` (SB3's
+        ``-log alpha * (log pi + target)``) or ``"alpha"`` (pfrl's, in SHIRO's code: ``-alpha * (log pi + target)``)
+    :param actor_q: SAC: what the actor's loss takes of the critics at its actions: ``"min"`` (SB3's SAC: their
+        minimum) or ``"first"`` (the first critic, TD3's, as SHIRO's code keeps it for its SAC levels)
+    :param actor_init: SAC family: the actor's weights at the start: ``"default"`` (PyTorch's) or ``"xavier"``
+        (xavier-uniform weights of every linear layer, biases PyTorch's: SHIRO's code's SAC actors)
     :param half_range: TD3: half the width of the level's output box in its own units (converts the noises)
     :param noise_std: TD3 exploration std, in the level's own units
     :param target_noise: TD3 target smoothing std, in the level's own units
@@ -122,6 +137,9 @@ class LevelSpec:
     ent_coef: float | str = "auto"
     target_entropy: float | str = "auto"
     ent_coef_lr: float = 3e-5
+    ent_coef_loss: str = "log_alpha"
+    actor_q: str = "min"
+    actor_init: str = "default"
     # TD3
     half_range: Sequence[float] | None = None
     noise_std: float = 1.0
@@ -149,6 +167,9 @@ class LevelSpec:
                 raise ValueError(f"{name} must be a non-negative finite number, got {value!r}")
         if self.policy_delay is not None:
             _positive_int("policy_delay", self.policy_delay)
+        for name, choices in CHOICES.items():
+            if getattr(self, name) not in choices:
+                raise ValueError(f"{name} must be one of {choices}, got {getattr(self, name)!r}")
         if not 0.0 < self.batch_norm_momentum <= 1.0:
             raise ValueError(f"batch_norm_momentum must lie in (0, 1], got {self.batch_norm_momentum!r}")
         if not (math.isfinite(self.batch_norm_eps) and self.batch_norm_eps > 0):
