@@ -16,14 +16,19 @@ from __future__ import annotations
 import copy
 import math
 
+import numpy as np
 import pytest
 import torch as th
+from stable_baselines3.common.env_util import make_vec_env
 from torch import distributions, nn
 from torch.nn import functional as F
 
+import sb3_shiro  # noqa: F401  (registers the env ids)
 from sb3_shiro.common.contrib_learners import TQCLearner
 from sb3_shiro.common.learners import LevelBatch, SACLearner
 from sb3_shiro.common.level_spec import LevelSpec
+from sb3_shiro.hsac import HierarchicalSAC
+from sb3_shiro.hsac.levels import SHIRO_CODE_ACTOR, parse_variant
 
 th.set_num_threads(1)
 
@@ -267,3 +272,105 @@ def test_each_part_of_shiros_rule_is_checked(rule):
     ref = ShiroSoftLevel(ours, delay=2)
     with pytest.raises(AssertionError):
         run_both(ours, ref, 2)
+
+
+# ------------------------------------------------------------------------------------------------
+# reference="shiro-code" (+code) in the hierarchy
+def toy(variant: str = "shiro-bl-learned", **kw) -> HierarchicalSAC:
+    opts = dict(learning_starts=100, batch_size=32, buffer_size=2000, seed=0)
+    return HierarchicalSAC("GoalMlp", "ShiroPointMaze-v0", variant=variant, **{**opts, **kw})
+
+
+def test_code_mode_sets_shiros_sac_levels():
+    model = toy(reference="shiro-code")
+    assert model.reference == "shiro-code" and model._correction_fitness == "mean"
+    for level in ("high", "low"):
+        s = getattr(model.policy, level).spec
+        assert (s.policy_delay, s.actor_q, s.ent_coef_loss, s.actor_init) == (2, "first", "alpha", "xavier")
+        assert s.actor_layers == SHIRO_CODE_ACTOR and s.net_arch == (300, 300), "critics keep the paper's size"
+    paper = toy()
+    assert paper.reference == "paper" and paper._correction_fitness == "log_prob"
+    for level in ("high", "low"):
+        s = getattr(paper.policy, level).spec
+        assert (s.policy_delay, s.actor_q, s.ent_coef_loss, s.actor_init) == (None, "min", "log_alpha", "default")
+        assert getattr(paper.policy, level).policy_delay == 1 and s.actor_layers == (300, 300)
+    # the hierarchy's policy_delay is the code mode's SAC delay too; sizes other than the paper's are kept;
+    # a TD3 level is the same in both modes; an explicit fitness wins
+    model = toy("shiro-hl", reference="shiro-code", policy_delay=3, policy_kwargs=dict(net_arch=[32, 32]))
+    high, low = model.policy.high, model.policy.low
+    assert high.policy_delay == low.policy_delay == 3 and high.spec.actor_layers == (32, 32)
+    assert (
+        low.kind == "td3"
+        and low.spec == toy("shiro-hl", policy_delay=3, policy_kwargs=dict(net_arch=[32, 32])).policy.low.spec
+    )
+    assert toy(reference="shiro-code", correction_fitness="log_prob")._correction_fitness == "log_prob"
+    # another kind beside a SAC level keeps its own rule
+    model = toy("shiro-bl", reference="shiro-code", low_learner="tqc")
+    assert model.policy.high.spec.actor_q == "first" and model.policy.low.policy_delay == 1
+    assert model._correction_fitness == "log_prob"
+
+
+def test_code_mode_refusals():
+    with pytest.raises(ValueError, match="neither level is SAC"):
+        toy("hiro", reference="shiro-code")
+    with pytest.raises(ValueError, match="reference 'code' unknown"):
+        toy(reference="code")
+    with pytest.raises(ValueError, match="sets 'policy_delay', which reference='shiro-code' sets"):
+        toy(reference="shiro-code", low_learner_kwargs=dict(policy_delay=1))
+    with pytest.raises(ValueError, match="sets 'actor_q', which reference='shiro-code' sets"):
+        toy(reference="shiro-code", high_learner_kwargs=dict(actor_q="min"))
+    # the paper mode takes each part as a SAC option, and a TQC level its policy delay
+    model = toy(
+        high_learner_kwargs=dict(policy_delay=2, actor_q="first", ent_coef_loss="alpha", actor_init="xavier"),
+        low_learner="tqc",
+        low_learner_kwargs=dict(policy_delay=3),
+    )
+    assert model.policy.high.policy_delay == 2 and model.policy.high.spec.actor_init == "xavier"
+    assert model.policy.low.policy_delay == 3
+    with pytest.raises(ValueError, match="'actor_q' is not an option of the TD3 learner"):
+        toy("shiro-hl", low_learner_kwargs=dict(actor_q="first"))
+
+
+def test_parse_variant_code_modifier():
+    assert parse_variant("shiro-hl-learned+code") == ("shiro-hl-learned", {"reference": "shiro-code"})
+    assert parse_variant("shiro-bl+low=tqc+code") == ("shiro-bl", {"low_learner": "tqc", "reference": "shiro-code"})
+    assert parse_variant("hiro+high=sac+code") == ("hiro", {"high_learner": "sac", "reference": "shiro-code"})
+    for bad, match in [
+        ("hiro+code", "neither level is SAC"),
+        ("shiro-hl+code+code", r"gives \+code twice"),
+        ("sac+code", "unknown variant"),
+        ("shiro-hl+codes", r"nor \+code"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            parse_variant(bad)
+
+
+def test_code_mode_save_load_and_learn(tmp_path):
+    """The mode and its learners' rule survive a save and load: the same parameters, counters and actions."""
+    env = make_vec_env("ShiroPointMaze-v0", n_envs=1, seed=0)
+    model = HierarchicalSAC(
+        "GoalMlp",
+        env,
+        variant="shiro-bl-learned",
+        reference="shiro-code",
+        learning_starts=100,
+        batch_size=32,
+        buffer_size=2000,
+        seed=0,
+        policy_kwargs=dict(net_arch=[16, 16]),
+    )
+    model.learn(300)
+    assert model.policy.high.actor_updates == model.policy.high.n_updates // 2 > 0
+    model.save(tmp_path / "m")
+    loaded = HierarchicalSAC.load(tmp_path / "m", env=env, device="cpu")
+    assert loaded.reference == "shiro-code" and loaded._correction_fitness == "mean"
+    for level in ("high", "low"):
+        a, b = getattr(model.policy, level), getattr(loaded.policy, level)
+        assert a.spec == b.spec and a.n_updates == b.n_updates
+        for (k, x), (_, y) in zip(a.state_dict().items(), b.state_dict().items()):
+            if isinstance(x, th.Tensor):
+                assert th.equal(x, y), k
+    obs = env.reset()
+    a1, _ = model.predict(obs, deterministic=True)
+    a2, _ = loaded.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(a1, a2)

@@ -95,12 +95,12 @@ def _cpu_has_bf16() -> bool:
     return "avx512_bf16" in flags or "amx_bf16" in flags
 
 
-def resolve_fitness(fitness: str, low: LevelLearner) -> str:
+def resolve_fitness(fitness: str, low: LevelLearner, mode_action: bool = False) -> str:
     """``"auto"`` means the log-likelihood for a SAC-family (SAC, CrossQ, TQC) low level and the mean-action
-    error for TD3."""
+    error for TD3, or with ``mode_action`` for every kind (SHIRO's code scores its SAC low level so)."""
     soft = low.family == "sac"
     if fitness == "auto":
-        return "log_prob" if soft else "mean"
+        return "log_prob" if soft and not mode_action else "mean"
     if fitness not in FITNESSES:
         raise ValueError(f"correction_fitness {fitness!r} unknown; choose 'auto' or one of {FITNESSES}")
     if fitness == "log_prob" and not soft:

@@ -54,6 +54,11 @@ class HierarchicalSAC(OffPolicyAlgorithm):
     :param policy: ``"GoalMlp"`` (or the policy class)
     :param env: a Gymnasium env (or id) with a Dict observation holding ``observation`` and ``desired_goal``
     :param variant: preset of learner kinds and temperatures, one of ``VARIANTS`` (explicit keywords override it)
+    :param reference: where SHIRO's paper text and its code differ, whose choice the SAC levels take:
+        ``"paper"`` (the text: SB3's SAC) or ``"shiro-code"`` (``+code`` on the command line; what SHIRO's code
+        runs: actor, temperature and targets every ``policy_delay`` critic updates, the first critic in the
+        actor's loss, pfrl's temperature loss, 256x256 xavier-initialised actors in place of the paper's
+        300x300, and ``correction_fitness="auto"`` scoring a SAC low level by its mode action's squared error)
     :param learning_rate: critic learning rate of both levels (float or schedule)
     :param actor_learning_rate: actor learning rate of both levels (float or schedule)
     :param ent_coef_learning_rate: learning rate of learned temperatures (on log alpha)
@@ -87,15 +92,16 @@ class HierarchicalSAC(OffPolicyAlgorithm):
     :param low_noise_std: TD3 exploration std of the low level, in action units
     :param target_policy_noise: TD3 target smoothing std, in the level's own units
     :param target_noise_clip: TD3 target smoothing clip, in the level's own units
-    :param policy_delay: TD3 critic updates per actor (and target) update (a CrossQ level's: its learner kwargs)
+    :param policy_delay: TD3 critic updates per actor (and target) update, and with ``reference="shiro-code"``
+        a SAC level's (with its temperature); other SAC-family levels take theirs from their learner kwargs
     :param critic_loss: ``"huber"`` (HIRO's and SHIRO's code) or ``"mse"`` (SB3's), for SAC and TD3 levels
         (CrossQ's is MSE and TQC's the quantile Huber loss, as in sb3-contrib)
     :param high_reward_scale: factor on the high level's summed env reward
     :param low_reward_scale: factor on the low level's intrinsic reward
     :param off_policy_correction: relabel sampled high-level subgoals (HIRO's correction)
     :param n_candidates: candidates per relabelling (stored, s_{t+c} - s_t, and random draws)
-    :param correction_fitness: ``"auto"`` (log-likelihood for a SAC low level, mean-action error for TD3),
-        ``"mean"`` or ``"log_prob"``
+    :param correction_fitness: ``"auto"`` (log-likelihood for a SAC-family low level, mean-action error for TD3
+        and, with ``reference="shiro-code"``, for SAC), ``"mean"`` or ``"log_prob"``
     :param correction_precision: ``"float32"`` scores every candidate exactly; ``"bfloat16"`` scores in bf16
         and re-checks near-ties in float32 (same winner in our measurements, about 3x faster where bf16
         units exist); ``"auto"`` picks bfloat16 on GPUs and bf16-capable CPUs
@@ -140,6 +146,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         policy: str | type[GoalMlpPolicy],
         env: GymEnv | str,
         variant: str = DEFAULT_VARIANT,
+        reference: str = "paper",
         learning_rate: float | Schedule = 1e-3,
         actor_learning_rate: float | Schedule = 1e-4,
         ent_coef_learning_rate: float = 3e-5,
@@ -215,7 +222,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             support_multi_env=True,
             supported_action_spaces=(spaces.Box,),
         )
-        self.variant = variant
+        self.variant, self.reference = variant, reference
         self.subgoal_key = subgoal_key
         self.actor_learning_rate = actor_learning_rate
         self.ent_coef_learning_rate = ent_coef_learning_rate
@@ -257,6 +264,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 high_noise_std=high_noise_std,
                 low_noise_std=low_noise_std,
             ),
+            reference,
         )
         self._refuse_vec_normalize()
         if _init_setup_model:  # ``load`` restores the subgoal space from the saved data instead
@@ -373,7 +381,9 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             subgoal_freq=self.subgoal_freq,
             **self.policy_kwargs,
         ).to(self.device)
-        self._correction_fitness = resolve_fitness(self.correction_fitness, self.policy.low)
+        self._correction_fitness = resolve_fitness(
+            self.correction_fitness, self.policy.low, mode_action=bool(self.level_options["low"].get("shiro_code"))
+        )
         self._correction_precision = resolve_precision(self.correction_precision, self.device)
         obs_dim = self.observation_space["observation"].shape[0]
         goal_dim = self.observation_space["desired_goal"].shape[0]

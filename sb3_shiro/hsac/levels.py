@@ -7,6 +7,10 @@ of each level and the temperatures of its SAC levels; the per-level keywords (``
 level's sizes and nets, and its ``learner_kwargs``, and ``make_learner`` builds the learner the spec describes.
 On the command line a variant may also carry other kinds (``PRESET+low=KIND``, ``parse_variant``) or name a flat
 baseline (``FLAT_BASELINES``).
+
+Where SHIRO's paper text and its code differ, ``reference`` chooses (``REFERENCES``): ``"paper"`` (the default)
+follows the text, whose SAC levels are SB3's SAC; ``"shiro-code"`` (``+code`` in a variant's name) runs the SAC
+levels as SHIRO's code does (``SHIRO_CODE_SAC``, ``SHIRO_CODE_ACTOR``; the correction's fitness in ``hsac``).
 """
 
 from __future__ import annotations
@@ -66,6 +70,17 @@ _SET_FOR_FAMILY = {
     "td3": ("noise_std", "half_range", "target_noise", "target_noise_clip", "policy_delay"),
 }
 
+#: What ``reference`` takes: whose choices the SAC levels follow where SHIRO's paper text and code differ.
+REFERENCES = ("paper", "shiro-code")
+#: The variant-name modifier of ``reference="shiro-code"`` (``shiro-hl-learned+code``).
+CODE_MODIFIER = "code"
+#: SHIRO's code's SAC levels (the HIRO group's pfrl fork: ``hrl_controllers.py`` builds them, the TD3 scaffolding of
+#: ``goal_conditioned_td3.py`` updates them): LevelSpec fields it fixes. Their policy delay is the hierarchy's
+#: ``policy_delay`` (its ``policy_freq``, 2, shared with TD3 levels).
+SHIRO_CODE_SAC = dict(actor_q="first", ent_coef_loss="alpha", actor_init="xavier")
+#: Its SAC actors' hidden layers, which replace the paper's (300, 300) (``DEFAULT_NET_ARCH``) in that mode.
+SHIRO_CODE_ACTOR = (256, 256)
+
 #: The per-level keywords of ``HierarchicalSAC`` that override its variant preset (``resolve_levels``).
 LEVEL_KEYWORDS = tuple(
     f"{level}_{name}"
@@ -84,48 +99,68 @@ def make_learner(spec: LevelSpec) -> LevelLearner:
 
 
 def all_variants() -> list[str]:
-    """The presets and the flat baselines (a preset also takes ``+high=KIND`` / ``+low=KIND``)."""
+    """The presets and the flat baselines (a preset also takes ``+high=KIND`` / ``+low=KIND`` / ``+code``)."""
     return [*sorted(VARIANTS), *FLAT_BASELINES]
 
 
 def parse_variant(name: str) -> tuple[str, dict[str, str]]:
-    """``PRESET[+high=KIND][+low=KIND]`` -> (preset, ``{"high_learner": KIND, ...}``); a flat baseline has none.
-    ``ValueError`` names what is wrong."""
+    """``PRESET[+high=KIND][+low=KIND][+code]`` -> (preset, ``HierarchicalSAC`` keywords: ``high_learner`` /
+    ``low_learner`` = KIND, ``reference="shiro-code"`` for ``+code``); a flat baseline has none. The result is
+    checked as the model would check it (``+code`` needs a SAC level); ``ValueError`` names what is wrong."""
     preset, *overrides = name.split("+")
     if preset not in VARIANTS and not (preset in FLAT_BASELINES and not overrides):
         raise ValueError(
             f"unknown variant {name!r}; choose one of {all_variants()}, a preset optionally followed by "
-            f"+high=KIND and/or +low=KIND (KIND: {', '.join(LEARNER_KINDS)})"
+            f"+high=KIND and/or +low=KIND (KIND: {', '.join(LEARNER_KINDS)}) and/or +{CODE_MODIFIER} (SHIRO's code)"
         )
-    learners: dict[str, str] = {}
+    keywords: dict[str, str] = {}
     for item in overrides:
+        if item == CODE_MODIFIER:
+            if "reference" in keywords:
+                raise ValueError(f"variant {name!r} gives +{CODE_MODIFIER} twice")
+            keywords["reference"] = "shiro-code"
+            continue
         level, eq, kind = item.partition("=")
         if level not in ("high", "low") or not eq or kind not in LEARNER_KINDS:
-            raise ValueError(f"variant {name!r}: {item!r} is not high=KIND or low=KIND with KIND one of {LEARNER_KINDS}")
-        if f"{level}_learner" in learners:
+            raise ValueError(
+                f"variant {name!r}: {item!r} is not high=KIND or low=KIND with KIND one of {LEARNER_KINDS}, "
+                f"nor +{CODE_MODIFIER}"
+            )
+        if f"{level}_learner" in keywords:
             raise ValueError(f"variant {name!r} sets the {level} level twice")
-        learners[f"{level}_learner"] = kind
-    return preset, learners
+        keywords[f"{level}_learner"] = kind
+    if preset in VARIANTS:
+        try:
+            resolve_levels(preset, {k: v for k, v in keywords.items() if k != "reference"}, keywords.get("reference", "paper"))
+        except ValueError as err:
+            raise ValueError(f"variant {name!r}: {err}") from None
+    return preset, keywords
 
 
-def hierarchy_fields(kind: str) -> tuple[str, ...]:
+def hierarchy_fields(kind: str, shiro_code: bool = False) -> tuple[str, ...]:
     """The ``LevelSpec`` fields that HierarchicalSAC sets for a level of ``kind`` from its own keywords and the
-    spaces (``{level}_learner_kwargs`` may change only those in the kind's ``options``, ``n_critics``)."""
+    spaces (``{level}_learner_kwargs`` may change only those in the kind's ``options``, ``n_critics``); a SAC
+    level run as SHIRO's code runs it (``shiro_code``) also has its policy delay and ``SHIRO_CODE_SAC`` set."""
     cls = LEARNERS[kind]
     names = [*_SET_FOR_EVERY_KIND, *_SET_FOR_FAMILY[cls.family]]
     if cls.has_target_critic:
         names.append("tau")
     if kind in HIERARCHY_CRITIC_KINDS:
         names.append("critic_loss")
+    if shiro_code:
+        names += ["policy_delay", *SHIRO_CODE_SAC]
     return tuple(names)
 
 
-def resolve_levels(variant: str, explicit: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """Per-level learner options (``kind``, the kind's temperature or noise, ``learner_kwargs``): the
-    ``variant`` preset overridden by the explicit per-level keywords (``LEVEL_KEYWORDS``; None: the
-    preset's), checked for sense. The one merge of presets and keywords: the zoo bridge uses it too."""
+def resolve_levels(variant: str, explicit: dict[str, Any], reference: str = "paper") -> dict[str, dict[str, Any]]:
+    """Per-level learner options (``kind``, the kind's temperature or noise, ``learner_kwargs``, and
+    ``shiro_code`` for a SAC level that ``reference="shiro-code"`` runs as SHIRO's code does): the ``variant``
+    preset overridden by the explicit per-level keywords (``LEVEL_KEYWORDS``; None: the preset's), checked for
+    sense. The one merge of presets and keywords: the zoo bridge uses it too."""
     if variant not in VARIANTS:
         raise ValueError(f"variant {variant!r} unknown; choose one of {sorted(VARIANTS)}")
+    if reference not in REFERENCES:
+        raise ValueError(f"reference {reference!r} unknown; choose one of {REFERENCES}")
     unknown = sorted(set(explicit) - set(LEVEL_KEYWORDS))
     if unknown:
         raise ValueError(f"not per-level keywords: {unknown}; they are {LEVEL_KEYWORDS}")
@@ -147,20 +182,34 @@ def resolve_levels(variant: str, explicit: dict[str, Any]) -> dict[str, dict[str
         for option in _FAMILY_OPTIONS[family]:
             value = merged.get(f"{level}_{option}")
             opts[option] = defaults[option] if value is None else value
+        shiro_code = reference == "shiro-code" and kind == "sac"
+        if shiro_code:
+            opts["shiro_code"] = True
         if f"{level}_learner_kwargs" in merged:
-            learner_kwargs = _checked_learner_kwargs(level, kind, merged[f"{level}_learner_kwargs"])
+            learner_kwargs = _checked_learner_kwargs(level, kind, merged[f"{level}_learner_kwargs"], shiro_code)
             if learner_kwargs:
                 opts["learner_kwargs"] = learner_kwargs
         levels[level] = opts
+    if reference == "shiro-code" and not any(opts.get("shiro_code") for opts in levels.values()):
+        raise ValueError(
+            "reference='shiro-code' (+code) runs the SAC levels as SHIRO's code does, and neither level is SAC "
+            f"(high {levels['high']['kind']}, low {levels['low']['kind']}); give one a SAC learner or use reference='paper'"
+        )
     return levels
 
 
-def _checked_learner_kwargs(level: str, kind: str, kwargs: Any) -> dict[str, Any]:
-    """``{level}_learner_kwargs`` as a dict of the kind's own ``options`` (the hierarchy sets the others)."""
+def _checked_learner_kwargs(level: str, kind: str, kwargs: Any, shiro_code: bool = False) -> dict[str, Any]:
+    """``{level}_learner_kwargs`` as a dict of the kind's own ``options`` (the hierarchy sets the others;
+    ``shiro_code``: a SAC level run as SHIRO's code runs it, whose rule the hierarchy sets too)."""
     if not isinstance(kwargs, dict):
         raise ValueError(f"{level}_learner_kwargs must be a dict of learner options, got {kwargs!r}")
     cls = LEARNERS[kind]
     for key in kwargs:
+        if shiro_code and key in hierarchy_fields(kind, shiro_code) and key not in hierarchy_fields(kind):
+            raise ValueError(
+                f"{level}_learner_kwargs sets {key!r}, which reference='shiro-code' sets for a SAC level "
+                "(its policy delay is the hierarchy's policy_delay); use reference='paper' to choose it yourself"
+            )
         if key in cls.options:
             continue
         if key in hierarchy_fields(kind):
@@ -195,11 +244,12 @@ def split_net_arch(net_arch: NetArch, name: str = "net_arch") -> tuple[list[int]
 
 def level_spec(level: str, options: dict[str, Any], hierarchy: dict[str, Any], arch_name: str, arch: NetArch) -> LevelSpec:
     """The ``LevelSpec`` of ``level``: its ``resolve_levels`` entry ``options`` (kind, temperature or noise,
-    ``learner_kwargs``) over the fields the hierarchy sets for that kind (``hierarchy_fields``), taken from
+    ``learner_kwargs``, ``shiro_code``: ``SHIRO_CODE_SAC`` and, for actors of the paper's (300, 300),
+    ``SHIRO_CODE_ACTOR``) over the fields the hierarchy sets for that kind (``hierarchy_fields``), taken from
     ``hierarchy`` (shared settings, sizes, half-range, activation, critics; absent ones keep the spec's
     defaults), with the nets ``arch`` (a list or a ``pi``/``qf`` dict, called ``arch_name`` in errors).
     A ``pi``/``qf`` dict and a CrossQ ``critic_net_arch`` that would both size the critics are refused."""
-    kind = options["kind"]
+    kind, shiro_code = options["kind"], bool(options.get("shiro_code"))
     learner_kwargs = options.get("learner_kwargs", {})
     if isinstance(arch, dict) and learner_kwargs.get("critic_net_arch") is not None:
         raise ValueError(
@@ -207,11 +257,14 @@ def level_spec(level: str, options: dict[str, Any], hierarchy: dict[str, Any], a
             "critic_net_arch; give one of them"
         )
     actor_layers, critic_layers = split_net_arch(arch, arch_name)
+    if shiro_code and tuple(actor_layers) == DEFAULT_NET_ARCH:
+        actor_layers = list(SHIRO_CODE_ACTOR)  # the paper's size becomes that code's; other sizes stay
     given = {
         **hierarchy,
-        **{k: v for k, v in options.items() if k not in ("kind", "learner_kwargs")},
+        **{k: v for k, v in options.items() if k not in ("kind", "learner_kwargs", "shiro_code")},
+        **(SHIRO_CODE_SAC if shiro_code else {}),
         "net_arch": critic_layers,
         "actor_net_arch": actor_layers,
     }
-    values = {name: given[name] for name in hierarchy_fields(kind) if name in given}
+    values = {name: given[name] for name in hierarchy_fields(kind, shiro_code) if name in given}
     return LevelSpec(kind=kind, **{**values, **learner_kwargs})
