@@ -5,7 +5,8 @@
     sb3-shiro plot   runs/grid
 
 A variant is a HierarchicalSAC preset, optionally with other learner kinds for its levels
-(``shiro-hl-learned+low=crossq``, ``hiro+high=sac+low=tqc``), or a flat baseline: ``sac`` (or the
+(``shiro-hl-learned+low=crossq``, ``hiro+high=sac+low=tqc``) and/or ``+code`` (its SAC levels as SHIRO's code
+runs them, ``reference="shiro-code"``: ``shiro-hl-learned+code``), or a flat baseline: ``sac`` (or the
 ``flat-sac`` command) trains SB3's plain SAC, the paper's non-hierarchical baseline, and ``tqc`` / ``crossq``
 sb3-contrib's TQC / CrossQ, all logged and evaluated the same way.
 """
@@ -151,7 +152,8 @@ def _add_train_options(t: argparse.ArgumentParser, command: str) -> None:
             "--variant",
             default=DEFAULT_VARIANT,
             help="a HierarchicalSAC preset (PRESET+low=KIND / +high=KIND: another learner kind for a "
-            f"level: {', '.join(LEARNER_KINDS)}), or a flat baseline: {', '.join(FLAT_BASELINES)}",
+            f"level: {', '.join(LEARNER_KINDS)}; +code: its SAC levels as SHIRO's code runs them), or a flat "
+            f"baseline: {', '.join(FLAT_BASELINES)}",
         )
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--log-dir", default="runs/demo")
@@ -314,7 +316,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--variants",
         nargs="+",
         default=["hiro", DEFAULT_VARIANT],
-        help=f"presets (PRESET+low=KIND for another low-level learner) and flat baselines ({', '.join(FLAT_BASELINES)})",
+        help="presets (PRESET+low=KIND for another low-level learner, PRESET+code for SHIRO's code's SAC levels) "
+        f"and flat baselines ({', '.join(FLAT_BASELINES)})",
     )
     a.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     a.add_argument("--log-dir", default="runs/ablate")

@@ -58,6 +58,16 @@ def run_label(config: dict) -> str:
     return ", ".join(parts)
 
 
+def zoo_variant_label(config: dict) -> str:
+    """A zoo run's variant in the command line's spelling (its ``config.yml``: the preset, ``+high=`` / ``+low=``
+    for learner kinds it sets, ``+code`` for ``reference: shiro-code``)."""
+    parts = [str(config.get("variant", "shiro-hl-learned"))]
+    parts += [f"{level}={config[f'{level}_learner']}" for level in ("high", "low") if config.get(f"{level}_learner")]
+    if config.get("reference") == "shiro-code":
+        parts.append("code")
+    return "+".join(parts)
+
+
 def _load_yaml(path: str) -> dict:
     """An rl-zoo3 ``args.yml`` / ``config.yml`` (OrderedDict dumps), read without running arbitrary tags."""
     import yaml
@@ -82,7 +92,7 @@ def _zoo_run_info(root: str, folders: list[str]) -> tuple[str, str, int] | None:
             config_path = os.path.join(root, name, "config.yml")
             config = _load_yaml(config_path) if os.path.exists(config_path) else {}
             algo = str(args.get("algo", "zoo"))
-            variant = str(config.get("variant", "shiro-hl-learned")) if algo == "hsac" else algo
+            variant = zoo_variant_label(config) if algo == "hsac" else algo
             return str(args.get("env", name)), variant, int(args.get("seed") or 0)
     return None
 

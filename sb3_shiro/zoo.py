@@ -16,7 +16,9 @@ What the bridge adds to the zoo's command line:
 
 * ``train`` without ``-conf`` reads the shipped ``sb3_shiro/zoo_configs/<algo>.yml`` (``hsac``; the flat baselines
   ``sac``, ``tqc`` and ``crossq`` on our env ids).
-* ``train --variant NAME`` sets the ``variant`` hyperparameter (same as ``--hyperparams variant:"'NAME'"``).
+* ``train --variant NAME`` sets the ``variant`` hyperparameter (same as ``--hyperparams variant:"'NAME'"``); a
+  name with the command line's modifiers (``PRESET+low=KIND``, ``PRESET+code``) sets their keywords too
+  (``low_learner``, ``reference: shiro-code``).
 * ``-optimize`` samples the hierarchy's own hyperparameters (``sample_hsac_params``) and merges the sampled
   network sizes into the config's ``policy_kwargs`` instead of replacing them; reloading a trial with
   ``--storage ... --study-name ... --trial-id N`` merges the same way.
@@ -34,7 +36,7 @@ from typing import Any
 import sb3_shiro  # noqa: F401  (registers the env ids before the zoo validates --env)
 from sb3_shiro.envs import ENV_IDS
 from sb3_shiro.hsac import VARIANTS, HierarchicalSAC
-from sb3_shiro.hsac.levels import FLAT_BASELINES, LEARNERS, LEVEL_KEYWORDS, resolve_levels
+from sb3_shiro.hsac.levels import FLAT_BASELINES, LEARNERS, LEVEL_KEYWORDS, parse_variant, resolve_levels
 
 #: rl_zoo3 key of the algorithm.
 ALGO_KEY = "hsac"
@@ -63,7 +65,8 @@ _SAMPLER_CONTEXT = threading.local()  # the hyperparameters of the study being o
 def _level_kinds(hyperparams: dict[str, Any]) -> dict[str, tuple[str, bool]]:
     """(learner kind, temperature learned?) per level, from the variant preset and explicit keywords."""
     variant = hyperparams.get("variant", sb3_shiro.DEFAULT_VARIANT)
-    levels = resolve_levels(variant, {k: hyperparams[k] for k in LEVEL_KEYWORDS if k in hyperparams})
+    explicit = {k: hyperparams[k] for k in LEVEL_KEYWORDS if k in hyperparams}
+    levels = resolve_levels(variant, explicit, hyperparams.get("reference", "paper"))
     return {level: (opts["kind"], str(opts.get("ent_coef", "")).startswith("auto")) for level, opts in levels.items()}
 
 
@@ -268,19 +271,26 @@ def prepare_train_args(args: Sequence[str]) -> list[str]:
     if variant is not None:
         if algo != ALGO_KEY:
             raise SystemExit(f"--variant applies to --algo {ALGO_KEY}, not {algo}")
-        if variant not in VARIANTS:
-            raise SystemExit(f"--variant {variant!r} unknown; choose one of {sorted(VARIANTS)}")
+        try:
+            preset, keywords = parse_variant(variant)
+        except ValueError as err:
+            raise SystemExit(f"--variant: {err}") from None
+        if preset not in VARIANTS:
+            raise SystemExit(f"--variant {variant!r} is a flat baseline: use --algo {preset}")
+        given = [f"{key}:{value!r}" for key, value in {"variant": preset, **keywords}.items()]
         flags = [i for i, t in enumerate(args) if _is_hyperparams_flag(t)]
         if flags:  # rl_zoo3 keeps only the last --hyperparams: add the variant to it
             i = flags[-1]
             name, eq, first = args[i].partition("=")
             values = args[i + 1 :]
             end = next((j for j, t in enumerate(values) if t.startswith("-")), len(values))
-            if any(v.startswith("variant:") for v in ([first] if eq else []) + values[:end]):
-                raise SystemExit("the variant is given both by --variant and by --hyperparams")
-            args[i : i + 1] = [name, f"variant:{variant!r}"] + ([first] if eq else [])
+            for value in ([first] if eq else []) + values[:end]:
+                key = value.partition(":")[0]
+                if any(g.partition(":")[0] == key for g in given):
+                    raise SystemExit(f"{key} is given both by --variant {variant} and by --hyperparams")
+            args[i : i + 1] = [name, *given] + ([first] if eq else [])
         else:
-            args += ["--hyperparams", f"variant:{variant!r}"]
+            args += ["--hyperparams", *given]
     if _option_value(args, ["-conf", "--conf-file", "--conf"]) is None:
         conf = default_config(algo, env_id)
         if conf is not None:

@@ -73,6 +73,7 @@ def params(model) -> dict[str, th.Tensor]:
         ("hiro", {}),
         ("shiro-bl-learned", dict(high_learner="tqc", low_learner="crossq")),
         ("hiro", dict(high_learner="crossq", low_learner="tqc")),
+        ("shiro-bl-learned", dict(reference="shiro-code")),
     ],
 )
 @pytest.mark.slow  # over 8 s on a loaded 2-core machine
@@ -89,6 +90,7 @@ def test_resumed_run_equals_uninterrupted(tmp_path, variant, kw):
     assert ckpt.endswith("step_300")
     resumed = load_checkpoint(ckpt, point_env(seed=123), variant=variant)  # the env's own seed no longer matters
     assert resumed.num_timesteps == 300 and resumed.replay_buffer.size() == 300
+    assert resumed.reference == a.reference and resumed.policy.low.spec == a.policy.low.spec
     resumed.learn(total - 300, reset_num_timesteps=False, callback=HierarchyCheckpointCallback(300, str(tmp_path / "b")))
 
     assert resumed.num_timesteps == a.num_timesteps == total

@@ -341,9 +341,10 @@ def test_flat_contrib_baselines_write_a_run_folder(tmp_path, variant, cls):
         main(["train", "--resume", out, "--net-arch", "8"])
 
 
-def test_ablate_other_low_level_kinds_and_resume(tmp_path):
+@pytest.mark.parametrize("variant", ["shiro-hl-learned+low=crossq", "shiro-bl-learned+code"])
+def test_ablate_other_low_level_kinds_and_resume(tmp_path, variant):
+    """A variant with modifiers: its run folder and label carry the full name, its checkpoint resumes it."""
     log = str(tmp_path / "grid")
-    variant = "shiro-hl-learned+low=crossq"
     argv = [
         "ablate",
         "--envs",
@@ -365,7 +366,14 @@ def test_ablate_other_low_level_kinds_and_resume(tmp_path):
     assert args.func(args) == [folder]
     check_run_folder(folder, variant)
     model = HierarchicalSAC.load(os.path.join(folder, "model.zip"), device="cpu")
-    assert model.variant == "shiro-hl-learned" and model.policy.low.kind == "crossq" and model.policy.high.kind == "sac"
+    if variant.endswith("+code"):
+        assert model.variant == "shiro-bl-learned" and model.reference == "shiro-code"
+        assert model.policy.low.policy_delay == model.policy.high.policy_delay == 2
+    else:
+        assert model.variant == "shiro-hl-learned" and model.policy.low.kind == "crossq" and model.policy.high.kind == "sac"
+    from sb3_shiro.plotting import find_runs
+
+    assert [r.variant for r in find_runs([log])] == [variant]
     # interrupted after its checkpoint: the grid resumes it (the checkpoint holds the preset's name)
     os.remove(os.path.join(folder, "done.json"))
     args = parse(argv)

@@ -374,3 +374,14 @@ def test_code_mode_save_load_and_learn(tmp_path):
     a1, _ = model.predict(obs, deterministic=True)
     a2, _ = loaded.predict(obs, deterministic=True)
     np.testing.assert_array_equal(a1, a2)
+
+
+def test_zoo_runs_are_labelled_in_the_command_lines_spelling():
+    from sb3_shiro.plotting import zoo_variant_label
+
+    assert zoo_variant_label({"variant": "shiro-hl-learned", "reference": "paper"}) == "shiro-hl-learned"
+    assert zoo_variant_label({"variant": "shiro-hl-learned", "reference": "shiro-code"}) == "shiro-hl-learned+code"
+    assert (
+        zoo_variant_label({"variant": "shiro-bl", "low_learner": "tqc", "reference": "shiro-code"}) == "shiro-bl+low=tqc+code"
+    )
+    assert zoo_variant_label({}) == "shiro-hl-learned"

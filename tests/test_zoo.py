@@ -193,7 +193,11 @@ BUILD_SCRIPT = textwrap.dedent(
 
     log_folder = sys.argv[1]
     flat = {"sac": SAC, "tqc": TQC, "crossq": CrossQ}
-    other_kinds = [dict(low_learner="crossq", buffer_size=1000), dict(high_learner="tqc", low_learner="sac", buffer_size=1000)]
+    other_kinds = [
+        dict(low_learner="crossq", buffer_size=1000),
+        dict(high_learner="tqc", low_learner="sac", buffer_size=1000),
+        dict(variant="shiro-bl-learned", reference="shiro-code", buffer_size=1000),
+    ]
     for algo in ("hsac", "sac", "tqc", "crossq"):
         path = default_config(algo, "ShiroAntMaze-v0")
         assert path.endswith(f"zoo_configs/{algo}.yml"), path
@@ -213,6 +217,9 @@ BUILD_SCRIPT = textwrap.dedent(
                 if algo == "hsac":
                     assert isinstance(model, HierarchicalSAC)
                     assert model.variant == (override or {}).get("variant", "shiro-hl-learned")
+                    assert model.reference == (override or {}).get("reference", "paper")
+                    if model.reference == "shiro-code":
+                        assert model.policy.low.policy_delay == 2 and model._correction_fitness == "mean"
                     assert [c for c in saved["callback"] if "KLDivergence" in str(c)], saved["callback"]
                     assert (model.gamma, model.tau, model.batch_size, model.subgoal_freq) == (0.99, 0.005, 100, 10)
                     assert (model.high_reward_scale, model.low_reward_scale) == (0.1, 1.0)
@@ -411,12 +418,20 @@ def test_prepare_train_args_variant_and_default_config():
         conf = str(ROOT / "sb3_shiro" / "zoo_configs" / f"{algo}.yml")
         assert prepare_train_args(["--algo", algo, "--env", POINT])[:2] == ["-conf", conf]
     assert prepare_train_args(["--algo", "sac", "--env", "Pendulum-v1"]) == ["--algo", "sac", "--env", "Pendulum-v1"]
-    for bad in (
-        ["--algo", "hsac", "--variant", "nope"],
-        ["--algo", "sac", "--variant", "hiro"],
-        ["--algo", "hsac", "--variant", "hiro", "-params", "variant:'shiro-hl'"],
+    # the command line's modifiers set their keywords beside the preset
+    args = prepare_train_args(
+        ["--algo", "hsac", "--env", POINT, "--variant", "shiro-bl+low=tqc+code", "-params", "n_timesteps:10"]
+    )
+    assert args[-5:] == ["-params", "variant:'shiro-bl'", "low_learner:'tqc'", "reference:'shiro-code'", "n_timesteps:10"]
+    for bad, match in (
+        (["--algo", "hsac", "--variant", "nope"], "unknown variant 'nope'"),
+        (["--algo", "sac", "--variant", "hiro"], "applies to --algo hsac"),
+        (["--algo", "hsac", "--variant", "hiro", "-params", "variant:'shiro-hl'"], "variant is given both"),
+        (["--algo", "hsac", "--variant", "hiro+code"], "neither level is SAC"),
+        (["--algo", "hsac", "--variant", "sac"], "flat baseline: use --algo sac"),
+        (["--algo", "hsac", "--variant", "shiro-hl+code", "--hyperparams", "reference:'paper'"], "reference is given both"),
     ):
-        with pytest.raises(SystemExit):
+        with pytest.raises(SystemExit, match=match):
             prepare_train_args(bad)
 
 

@@ -3,6 +3,7 @@
 #   python -m sb3_shiro.zoo train --algo hsac --env ShiroAntMaze-v0            # this file is the default -conf
 #   python -m sb3_shiro.zoo train --algo hsac --env ShiroAntMaze-v0 --variant hiro
 #   python -m sb3_shiro.zoo train --algo hsac --env ShiroAntMaze-v0 --hyperparams variant:"'shiro-bl'"  # zoo's override
+#   python -m sb3_shiro.zoo train --algo hsac --env ShiroAntMaze-v0 --variant shiro-hl-learned+code   # SHIRO's code
 #
 # The ablation variant is one hyperparameter, `variant` (HierarchicalSAC.VARIANTS):
 #   hiro              TD3 / TD3
@@ -16,6 +17,10 @@
 # log alpha (SHIRO's code). The temperatures are left to the preset on purpose: an explicit high_ent_coef here
 # would be rejected when a variant makes that level TD3. TD3 levels: exploration std 1.0 in the level's own
 # units (HIRO's code), target smoothing 0.2 clipped at 0.5, policy delay 2.
+# `reference` chooses where SHIRO's paper text and its code differ (README: "Choices where the reference codes
+# differ"): `paper` (below) or `shiro-code`, whose SAC levels keep TD3's scaffolding (policy_delay above, the first
+# critic in the actor's loss), pfrl's temperature loss, 256x256 xavier actors, and score the correction by the
+# mode action (`--variant PRESET+code` sets it).
 #
 # Everything else is the paper's (HIRO appendix C.1/C.2 and its TF code; = HierarchicalSAC's defaults, written
 # out for readers). Budgets (n_timesteps; override with -n):
@@ -36,6 +41,7 @@ ShiroAntMaze-v0: &ant
   n_timesteps: !!float 5e6
   policy: GoalMlp
   variant: shiro-hl-learned
+  reference: paper                # or shiro-code: the SAC levels as SHIRO's code runs them
   learning_rate: 0.001            # critics of both levels (constant)
   actor_learning_rate: 0.0001     # actors of both levels
   ent_coef_learning_rate: 3.0e-5  # learned temperatures only
@@ -51,7 +57,7 @@ ShiroAntMaze-v0: &ant
   low_reward_scale: 1.0           # times -||s + g - s'||
   target_policy_noise: 0.2        # TD3 levels
   target_noise_clip: 0.5
-  policy_delay: 2
+  policy_delay: 2                 # TD3 levels (and SAC levels with reference shiro-code)
   critic_loss: huber              # HIRO's and SHIRO's code
   off_policy_correction: true     # HIRO's subgoal relabelling, 10 candidates
   n_candidates: 10
