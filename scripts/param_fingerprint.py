@@ -2,8 +2,10 @@
 
     python scripts/param_fingerprint.py --out before.json        # on the old commit
     python scripts/param_fingerprint.py --compare before.json    # on the new one: exits 1 on any difference
+                                                                 # (variants the file lacks are listed, not compared)
 
-Each variant (the seven presets, and a CrossQ and a TQC low level) trains on ShiroPointMaze-v0 for
+Each variant (the seven presets, a CrossQ and a TQC low level, and SHIRO's code's mode of the presets with a SAC
+level, ``PRESET+code``) trains on ShiroPointMaze-v0 for
 ``--steps`` env steps from seed 3 with small nets; the fingerprint is a SHA-256 of every parameter, buffer
 and optimiser state of both levels, in a fixed order, and of what ``predict`` then does: the actions and
 subgoal states of 25 deterministic and 25 stochastic steps on two seeded envs (episode starts included).
@@ -24,7 +26,12 @@ import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
 from sb3_shiro.hsac.levels import VARIANTS, parse_variant
 
-VARIANT_NAMES = (*sorted(VARIANTS), "shiro-hl-learned+low=crossq", "shiro-hl-learned+low=tqc")
+VARIANT_NAMES = (
+    *sorted(VARIANTS),
+    "shiro-hl-learned+low=crossq",
+    "shiro-hl-learned+low=tqc",
+    *(f"{v}+code" for v in sorted(VARIANTS) if v != "hiro"),
+)
 
 
 def fingerprint(model: HierarchicalSAC) -> str:
@@ -95,8 +102,11 @@ def main() -> None:
         before = json.load(f)
     if before["steps"] != args.steps:
         raise SystemExit(f"{args.compare} was made with --steps {before['steps']}, not {args.steps}")
-    differ = [v for v in prints if before["fingerprints"].get(v) != prints[v]]
-    print("identical" if not differ else f"DIFFERENT: {', '.join(differ)}")
+    new = [v for v in prints if v not in before["fingerprints"]]
+    differ = [v for v in prints if v not in new and before["fingerprints"][v] != prints[v]]
+    if new:  # variants the file predates: nothing to compare them with
+        print(f"not in {args.compare}: {', '.join(new)}")
+    print(f"identical ({len(prints) - len(new)} variants)" if not differ else f"DIFFERENT: {', '.join(differ)}")
     sys.exit(1 if differ else 0)
 
 
