@@ -7,6 +7,9 @@
     python benchmarks/point_maze_learning.py --report runs/kl_study --figure kl_study.png   # and the figure
     python benchmarks/point_maze_learning.py --variants shiro-hl-learned shiro-hl-learned+low=crossq \
         shiro-hl-learned+low=tqc tqc crossq --seeds 0 1 2 --timesteps 60000 --workers 1 --out runs/bench_point_maze_kinds
+    python benchmarks/point_maze_learning.py --variants shiro-hl-learned shiro-hl-learned+code shiro-bl-learned \
+        shiro-bl-learned+code --seeds 0 1 2 --timesteps 60000 --workers 1 --out runs/bench_point_maze_code
+    python benchmarks/point_maze_learning.py --report runs/bench_point_maze_code --csv docs/results/point_maze_code
 
 Runs through ``sb3-shiro ablate`` (resumable: finished runs are not rerun, and with ``--checkpoint-every N``
 interrupted hierarchies continue from their last checkpoint), one worker process and
@@ -15,7 +18,8 @@ baselines). Evaluation is the paper's protocol (deterministic episodes, success 
 < 5 on the last step) on ``ablate``'s evaluation goals, for the point maze HIRO's three AntMaze goals
 (16, 0), (16, 16) and (0, 16); the success rate is over all of their episodes. Prints one line per run, then
 one per setting, then a Markdown table: steps to 50% and to 80% success (mean and min-max over the seeds that
-reach it, and how many do), final success per seed.
+reach it, and how many do), final success per seed. ``--csv DIR`` also writes them as ``DIR/runs.csv`` (one row
+per run) and ``DIR/curves.csv`` (every evaluation: run, seed, env steps, success rate).
 
 ``--study kl-constraint`` is the low-level KL constraint's study (README, Results): ``shiro-ll-learned``
 and ``shiro-bl-learned`` unconstrained, with the soft coefficient and with the hard target, and ``shiro-bl``
@@ -152,6 +156,27 @@ def print_table(runs: list[dict]) -> None:
         )
 
 
+def write_csvs(runs: list[dict], folder: str) -> list[str]:
+    """``runs.csv`` (per run: steps to 50% / 80% success, final and best success, run time) and ``curves.csv``
+    (per evaluation: the success rate) in ``folder``; returns their paths."""
+    import csv
+
+    os.makedirs(folder, exist_ok=True)
+    paths = [os.path.join(folder, "runs.csv"), os.path.join(folder, "curves.csv")]
+    with open(paths[0], "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["run", "seed", "first_50", "first_80", "final", "best", "seconds"])
+        for r in runs:
+            reach = [first_reach(r["steps"], r["rate"], level) for level in (0.5, 0.8)]
+            w.writerow([r["label"], r["seed"], *reach, r["rate"][-1], r["rate"].max(), round(r["seconds"], 1)])
+    with open(paths[1], "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["run", "seed", "timesteps", "success_rate"])
+        for r in runs:
+            w.writerows([r["label"], r["seed"], int(t), float(v)] for t, v in zip(r["steps"], r["rate"]))
+    return paths
+
+
 def constraint_of(config: dict) -> str:
     """The run's constraint setting, as the study names it: ``unconstrained``, ``soft C`` or ``hard EPS``."""
     if config.get("low_kl_target") is not None:
@@ -275,6 +300,7 @@ def main() -> None:
         metavar="DIR",
         help="train nothing: print the table of the finished runs under these folders",
     )
+    parser.add_argument("--csv", default=None, metavar="DIR", help="also write runs.csv and curves.csv here")
     parser.add_argument(
         "--figure",
         default=None,
@@ -285,6 +311,8 @@ def main() -> None:
     if args.report:
         runs = finished_runs(args.report)
         print_table(runs)
+        if args.csv and runs:
+            print(*write_csvs(runs, args.csv), sep="\n")
         if args.figure and runs:
             print(plot_study(runs, args.figure))
         return
@@ -338,6 +366,8 @@ def main() -> None:
     print(f"\n{n_runs} runs done in {time.time() - start:.0f} s wall ({args.workers} workers)\n")
     runs = finished_runs([out for out, _, _ in settings])
     print_table(runs)
+    if args.csv and runs:
+        print(*write_csvs(runs, args.csv), sep="\n")
     if args.figure and runs:
         print(plot_study(runs, args.figure))
 
