@@ -81,7 +81,9 @@ class HierarchicalSAC(OffPolicyAlgorithm):
     :param high_learner_kwargs: further options of the high level's learner, for the settings the hierarchy
         does not fix itself, e.g. CrossQ's ``critic_net_arch``, ``policy_delay``, ``critic_loss``,
         ``batch_norm_momentum``, ``renorm_warmup_steps``, ``adam_betas``; TQC's ``n_quantiles``,
-        ``top_quantiles_to_drop_per_net``; any kind's ``n_critics`` (overrides ``policy_kwargs``' for this level)
+        ``top_quantiles_to_drop_per_net``, ``policy_delay``; SAC's ``policy_delay``, ``actor_q``,
+        ``ent_coef_loss``, ``actor_init`` (``LevelSpec``; ``reference="shiro-code"`` sets these four); any kind's
+        ``n_critics`` (overrides ``policy_kwargs``' for this level)
     :param low_learner_kwargs: the same for the low level
     :param high_ent_coef: temperature of a SAC, CrossQ or TQC high level: a float (constant), ``"auto"`` or
         ``"auto_<init>"``
