@@ -1,6 +1,7 @@
-"""Helpers of the tests that run one of our level learners beside SB3's or sb3-contrib's own algorithm: a
-spaces-only env, fixed transitions in their replay buffer, weight copies between their plain ``nn.Linear``
-networks and ours, one update of each from the same batch and random state, and the comparisons."""
+"""Helpers of the tests that run one of our level learners beside SB3's or sb3-contrib's own algorithm, or beside
+a rule written in the test: a spaces-only env, fixed transitions in their replay buffer, random batches, weight
+copies between their plain ``nn.Linear`` networks and ours, one update of each from the same batch and random
+state, and the comparisons."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import pytest
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.logger import configure
+from torch import nn
 
 from sb3_shiro.common.learners import LevelBatch
 from sb3_shiro.common.level_spec import LevelSpec
@@ -77,6 +79,35 @@ def copy_actor(ours, theirs) -> None:
     with th.no_grad():
         ours.head.weight.copy_(th.cat([theirs.mu.weight, theirs.log_std.weight]))
         ours.head.bias.copy_(th.cat([theirs.mu.bias, theirs.log_std.bias]))
+
+
+def random_batch(seed: int, n: int, obs_dim: int, act_dim: int, done_fraction: float = 0.1) -> LevelBatch:
+    """A fixed random batch of ``n`` transitions (actions in [-1, 1], about ``done_fraction`` terminal)."""
+    g = th.Generator().manual_seed(seed)
+    return LevelBatch(
+        th.randn(n, obs_dim, generator=g),
+        th.rand(n, act_dim, generator=g) * 2 - 1,
+        th.randn(n, generator=g),
+        th.randn(n, obs_dim, generator=g),
+        (th.rand(n, generator=g) < done_fraction).float(),
+    )
+
+
+def plain_critics(ens) -> list[nn.Sequential]:
+    """Separate Linear-ReLU critics carrying the ensemble's weights (EnsembleLinear computes x W + b)."""
+    nets = []
+    for i in range(ens.n_critics):
+        layers: list[nn.Module] = []
+        for j, layer in enumerate(ens.layers):
+            lin = nn.Linear(layer.in_features, layer.out_features)
+            with th.no_grad():
+                lin.weight.copy_(layer.weight[i].T)
+                lin.bias.copy_(layer.bias[i, 0])
+            layers.append(lin)
+            if j < len(ens.layers) - 1:
+                layers.append(nn.ReLU())
+        nets.append(nn.Sequential(*layers))
+    return nets
 
 
 def stacked_to_plain(ens, plain_nets) -> None:

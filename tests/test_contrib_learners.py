@@ -16,6 +16,7 @@ from sb3_contrib.common.torch_layers import BatchRenorm
 from sb3_contrib.crossq.policies import CrossQPolicy
 from sb3_contrib.tqc.policies import TQCPolicy
 from sb3_contrib.tqc.tqc import TQC
+from sb3_match import random_batch
 from stable_baselines3.common.env_util import make_vec_env
 from test_correction import IDX, LAYOUT, _random_batch, _ref_candidates, _ref_scores, segment_sample
 from test_hsac import _rollout_actions, point_model, point_vec
@@ -46,14 +47,7 @@ def _tqc(obs_dim=OBS_DIM, net_arch=(16, 16), **kw) -> TQCLearner:
 
 
 def _batch(n=32, seed=0) -> LevelBatch:
-    g = th.Generator().manual_seed(seed)
-    return LevelBatch(
-        th.randn(n, OBS_DIM, generator=g),
-        th.rand(n, ACT_DIM, generator=g) * 2 - 1,
-        th.randn(n, generator=g),
-        th.randn(n, OBS_DIM, generator=g),
-        (th.rand(n, generator=g) < 0.1).float(),
-    )
+    return random_batch(seed, n, OBS_DIM, ACT_DIM)
 
 
 def _norms(module) -> list[BatchRenorm]:

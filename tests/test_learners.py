@@ -7,6 +7,7 @@ import math
 
 import pytest
 import torch as th
+from sb3_match import random_batch
 from torch.distributions import Normal, kl_divergence
 
 from sb3_shiro.common.learners import (
@@ -38,14 +39,7 @@ def _td3(half_range=(1.0, 1.0), **kw) -> TD3Learner:
 
 
 def _batch(n: int = 64, seed: int = 0) -> LevelBatch:
-    g = th.Generator().manual_seed(seed)
-    return LevelBatch(
-        th.randn(n, OBS_DIM, generator=g),
-        th.rand(n, ACT_DIM, generator=g) * 2 - 1,
-        th.randn(n, generator=g),
-        th.randn(n, OBS_DIM, generator=g),
-        (th.rand(n, generator=g) < 0.1).float(),
-    )
+    return random_batch(seed, n, OBS_DIM, ACT_DIM)
 
 
 def _params(module: th.nn.Module) -> list[th.Tensor]:

@@ -19,6 +19,7 @@ import math
 import numpy as np
 import pytest
 import torch as th
+from sb3_match import plain_critics, random_batch
 from stable_baselines3.common.env_util import make_vec_env
 from torch import distributions, nn
 from torch.nn import functional as F
@@ -41,14 +42,7 @@ def spec(kind: str = "sac", **kw) -> LevelSpec:
 
 
 def batch(seed: int) -> LevelBatch:
-    g = th.Generator().manual_seed(seed)
-    return LevelBatch(
-        th.randn(B, OBS, generator=g),
-        th.rand(B, ACT, generator=g) * 2 - 1,
-        th.randn(B, generator=g),
-        th.randn(B, OBS, generator=g),
-        (th.rand(B, generator=g) < 0.1).float(),
-    )
+    return random_batch(seed, B, OBS, ACT)
 
 
 def snapshot(module: nn.Module) -> list[th.Tensor]:
@@ -137,25 +131,13 @@ class ShiroSoftLevel:
         trunk = copy.deepcopy(ours.actor.trunk)
         head = copy.deepcopy(ours.actor.head)
         self.policy = nn.Sequential(*trunk, head)
-        self.q = [self._plain(ours.critic, i) for i in range(2)]
-        self.q_target = [self._plain(ours.critic_target, i) for i in range(2)]
+        self.q, self.q_target = plain_critics(ours.critic), plain_critics(ours.critic_target)
         self.log_temperature = nn.Parameter(ours.log_ent_coef.detach().clone())
         self.target_entropy = -float(ACT)
         self.learned = ours.learn_ent_coef
         self.policy_optimizer = th.optim.Adam(self.policy.parameters(), lr=LR)
         self.q_optimizers = [th.optim.Adam(q.parameters(), lr=LR) for q in self.q]
         self.temperature_optimizer = th.optim.Adam([self.log_temperature], lr=LR)
-
-    @staticmethod
-    def _plain(ens, i: int) -> nn.Sequential:
-        layers: list[nn.Module] = []
-        for j, layer in enumerate(ens.layers):
-            lin = nn.Linear(layer.in_features, layer.out_features)
-            with th.no_grad():
-                lin.weight.copy_(layer.weight[i].T)
-                lin.bias.copy_(layer.bias[i, 0])
-            layers += [lin] + ([nn.ReLU()] if j < len(ens.layers) - 1 else [])
-        return nn.Sequential(*layers)
 
     def distribution(self, obs: th.Tensor) -> distributions.TransformedDistribution:
         """pfrl's squashed diagonal Gaussian head, as SHIRO's ``hrl_controllers.py`` defines it."""
@@ -276,9 +258,9 @@ def test_each_part_of_shiros_rule_is_checked(rule):
 
 # ------------------------------------------------------------------------------------------------
 # reference="shiro-code" (+code) in the hierarchy
-def toy(variant: str = "shiro-bl-learned", **kw) -> HierarchicalSAC:
+def toy(variant: str = "shiro-bl-learned", env="ShiroPointMaze-v0", **kw) -> HierarchicalSAC:
     opts = dict(learning_starts=100, batch_size=32, buffer_size=2000, seed=0)
-    return HierarchicalSAC("GoalMlp", "ShiroPointMaze-v0", variant=variant, **{**opts, **kw})
+    return HierarchicalSAC("GoalMlp", env, variant=variant, **{**opts, **kw})
 
 
 def test_code_mode_sets_shiros_sac_levels():
@@ -348,17 +330,7 @@ def test_parse_variant_code_modifier():
 def test_code_mode_save_load_and_learn(tmp_path):
     """The mode and its learners' rule survive a save and load: the same parameters, counters and actions."""
     env = make_vec_env("ShiroPointMaze-v0", n_envs=1, seed=0)
-    model = HierarchicalSAC(
-        "GoalMlp",
-        env,
-        variant="shiro-bl-learned",
-        reference="shiro-code",
-        learning_starts=100,
-        batch_size=32,
-        buffer_size=2000,
-        seed=0,
-        policy_kwargs=dict(net_arch=[16, 16]),
-    )
+    model = toy(env=env, reference="shiro-code", policy_kwargs=dict(net_arch=[16, 16]))
     model.learn(300)
     assert model.policy.high.actor_updates == model.policy.high.n_updates // 2 > 0
     model.save(tmp_path / "m")

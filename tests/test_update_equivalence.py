@@ -8,7 +8,7 @@ import math
 
 import pytest
 import torch as th
-from torch import nn
+from sb3_match import plain_critics, random_batch
 from torch.nn import functional as F
 
 from sb3_shiro.common.learners import LevelBatch, SACLearner, TD3Learner
@@ -19,31 +19,7 @@ TOL = dict(rtol=1e-4, atol=1e-5)
 
 
 def batch(seed: int = 0) -> LevelBatch:
-    g = th.Generator().manual_seed(seed)
-    return LevelBatch(
-        th.randn(B, OBS, generator=g),
-        th.rand(B, ACT, generator=g) * 2 - 1,
-        th.randn(B, generator=g),
-        th.randn(B, OBS, generator=g),
-        (th.rand(B, generator=g) < 0.2).float(),
-    )
-
-
-def plain_critics(ens) -> list[nn.Sequential]:
-    """Separate Linear-ReLU critics carrying the ensemble's weights (EnsembleLinear computes x W + b)."""
-    nets = []
-    for i in range(ens.n_critics):
-        layers: list[nn.Module] = []
-        for j, layer in enumerate(ens.layers):
-            lin = nn.Linear(layer.in_features, layer.out_features)
-            with th.no_grad():
-                lin.weight.copy_(layer.weight[i].T)
-                lin.bias.copy_(layer.bias[i, 0])
-            layers.append(lin)
-            if j < len(ens.layers) - 1:
-                layers.append(nn.ReLU())
-        nets.append(nn.Sequential(*layers))
-    return nets
+    return random_batch(seed, B, OBS, ACT, done_fraction=0.2)
 
 
 def plain_q(critics, obs, act) -> list[th.Tensor]:
