@@ -158,7 +158,7 @@ class ShiroSoftLevel:
 
     def update(self, b: LevelBatch, noise_pi: th.Tensor | None, noise_next: th.Tensor) -> dict[str, float]:
         """One update; returns its losses (the actor's and the temperature's where they step)."""
-        temperature = float(self.log_temperature.exp())
+        temperature = float(self.log_temperature.detach().exp())
         with th.no_grad():
             next_action, next_log_prob = self.sample(self.distribution(b.next_obs), noise_next)
             next_q = th.min(*self.q_value(self.q_target, b.next_obs, next_action))

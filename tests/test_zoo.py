@@ -265,7 +265,8 @@ BUILD_SCRIPT = textwrap.dedent(
 @pytest.mark.slow  # over 8 s on a loaded 2-core machine
 def test_every_shipped_entry_and_variant_builds_a_model(tmp_path):
     out = run(["-c", BUILD_SCRIPT, str(tmp_path / "logs")]).stdout
-    assert "ALL OK" in out and out.count("built hsac") == 6 * 10
+    # per env: the shipped entry, the seven presets, two other-kind pairs and SHIRO's code's mode
+    assert "ALL OK" in out and out.count("built hsac") == 6 * 11
     assert out.count("built sac") == out.count("built tqc") == out.count("built crossq") == 4
 
 
