@@ -169,7 +169,7 @@ class ShiroSoftLevel:
             opt.zero_grad()
             loss.backward()
             opt.step()
-            losses["critic_loss"] += float(loss)
+            losses["critic_loss"] += loss.item()
         self.n += 1
         if self.n % self.delay:
             return losses
@@ -179,7 +179,7 @@ class ShiroSoftLevel:
         self.policy_optimizer.zero_grad()
         loss.backward()
         self.policy_optimizer.step()
-        losses["actor_loss"] = float(loss)
+        losses["actor_loss"] = loss.item()
         if self.learned:
             temperature_loss = -th.mean(self.log_temperature.exp() * (log_prob.detach() + self.target_entropy))
             self.temperature_optimizer.zero_grad()
@@ -235,7 +235,7 @@ def test_policy_delay_2_matches_shiros_rule(ent_coef, steps):
             for layer, lin in zip(ens.layers, linears, strict=True):
                 assert th.allclose(layer.weight[i].T, lin.weight, **TOL)
                 assert th.allclose(layer.bias[i, 0], lin.bias, **TOL)
-    assert float(ours.log_ent_coef) == pytest.approx(float(ref.log_temperature), rel=1e-6)
+    assert ours.log_ent_coef.item() == pytest.approx(ref.log_temperature.item(), rel=1e-6)
     initial = 0.5 if ent_coef == "auto_0.5" else 0.3
     moved = ent_coef == "auto_0.5" and steps >= 2
     assert (ours.temperature != pytest.approx(initial, rel=1e-7)) == moved, "the temperature waits for the actor"
