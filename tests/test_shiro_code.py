@@ -185,7 +185,7 @@ class ShiroSoftLevel:
             self.temperature_optimizer.zero_grad()
             temperature_loss.backward()
             self.temperature_optimizer.step()
-            losses["ent_coef_loss"] = float(temperature_loss)
+            losses["ent_coef_loss"] = temperature_loss.item()
         with th.no_grad():
             for q, q_target in zip(self.q, self.q_target):
                 for p, tp in zip(q.parameters(), q_target.parameters()):
