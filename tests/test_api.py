@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -68,6 +70,31 @@ def test_predict_names_the_expected_shape():
         model.predict(dict(obs, observation=np.zeros((2, 3))))
     with pytest.raises(ValueError, match=r"observation has shape \(4,\), expected \(3,\)"):
         model.low_policy.predict(np.zeros(4), np.zeros(2))
+
+
+@pytest.mark.parametrize("key", ["observation", "desired_goal"])
+def test_predict_refuses_nan_naming_the_field(key):
+    model = toy_model()
+    obs, _ = OpenPlaneGoalEnv().reset(seed=0)
+    bad = obs[key].copy()
+    bad[1] = np.nan
+    with pytest.raises(ValueError, match=rf"observation\['{key}'\] holds NaN or inf .*predict needs finite inputs"):
+        model.predict(dict(obs, **{key: bad}))
+    with pytest.raises(ValueError, match=r"^subgoal holds NaN or inf"):
+        model.low_policy.predict(obs["observation"], [0.0, np.inf])
+    with pytest.raises(ValueError, match=r"^goal holds NaN or inf"):
+        model.high_policy.predict(obs["observation"], [np.nan, 0.0])
+
+
+def test_multi_input_policy_is_goal_mlp_with_a_warning():
+    """SB3 users name the Dict-observation policy "MultiInputPolicy": accepted, saying what it is here."""
+    env = DummyVecEnv([lambda: OpenPlaneGoalEnv(max_steps=20)])
+    with pytest.warns(UserWarning, match="'MultiInputPolicy' is taken as GoalMlpPolicy.*pass 'GoalMlp'"):
+        model = HierarchicalSAC("MultiInputPolicy", env, buffer_size=50, **TOY_KW)
+    assert model.policy_class is sb3_shiro.GoalMlpPolicy
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        HierarchicalSAC("GoalMlp", env, buffer_size=50, **TOY_KW)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -200,6 +227,17 @@ def test_low_level_alone_walks_to_a_target():
     for _ in range(10):
         obs, *_ = env.step(model.low_policy.predict(obs["observation"], target - model.subgoal_values(obs)))
     assert np.linalg.norm(target - model.subgoal_values(obs)) < 0.5 * start
+
+
+def test_readme_level_policy_block_runs_as_written():
+    """The README's block on the level policies, run with the model its first block makes (untrained here)."""
+    readme = open(os.path.join(os.path.dirname(os.path.dirname(__file__)), "README.md")).read()
+    blocks = re.findall(r"```python\n(.*?)```", readme, re.S)
+    block = next(b for b in blocks if "model.low_policy.predict" in b)
+    model = HierarchicalSAC("GoalMlp", POINT, buffer_size=50, policy_kwargs=dict(net_arch=[8]), seed=0)
+    namespace = {"model": model}
+    exec(block, namespace)
+    assert namespace["action"].shape == (2,) and namespace["subgoal"].shape == (2,)
 
 
 # ------------------------------------------------------------------------------------------------

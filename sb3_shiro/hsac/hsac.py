@@ -266,6 +266,20 @@ class HierarchicalSAC(OffPolicyAlgorithm):
 
     # ------------------------------------------------------------------------------------------
     # configuration
+    def _get_policy_from_name(self, policy_name: str) -> type[BasePolicy]:
+        """SB3's alias lookup; ``"MultiInputPolicy"`` (SB3's name for the Dict-observation policy of every
+        algorithm, so an SB3 user's habit) is accepted as ``GoalMlpPolicy``, with a warning saying what differs."""
+        if policy_name == "MultiInputPolicy":
+            warnings.warn(
+                "HierarchicalSAC has one policy, GoalMlp: 'MultiInputPolicy' is taken as GoalMlpPolicy, which reads "
+                "the observation's 'observation' and 'desired_goal' entries (and 'achieved_goal' with "
+                "subgoal_key='achieved_goal'), not every key through SB3's CombinedExtractor; pass 'GoalMlp' to "
+                "silence this warning",
+                UserWarning,
+                stacklevel=3,
+            )
+        return super()._get_policy_from_name(policy_name)
+
     def _check_options(self) -> None:
         """Refuse option values that cannot work, naming the option."""
         check_subgoal_key(self.subgoal_key)

@@ -30,10 +30,14 @@ def _copy_arch(net_arch: NetArch) -> list[int] | dict[str, list[int]]:
 
 
 def as_rows(name: str, value: Any, dim: int) -> tuple[np.ndarray, bool]:
-    """``value`` as float32 rows ``(n, dim)`` and whether it was batched; a wrong shape names the expected one."""
+    """``value`` as float32 rows ``(n, dim)`` and whether it was batched; a wrong shape names the expected one, and
+    NaN or inf is refused naming the input (a network would turn it into a NaN action without a word)."""
     array = np.asarray(value, dtype=np.float32)
     if array.ndim not in (1, 2) or array.shape[-1] != dim:
         raise ValueError(f"{name} has shape {array.shape}, expected ({dim},) or (n_envs, {dim})")
+    if not np.isfinite(array).all():
+        shown = array.reshape(-1)[:8].tolist()
+        raise ValueError(f"{name} holds NaN or inf ({shown}): predict needs finite inputs")
     return array.reshape(-1, dim), array.ndim == 2
 
 
