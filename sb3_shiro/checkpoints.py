@@ -67,20 +67,34 @@ def checkpoint_seed(seed: int | None, step: int) -> int:
     return int(((seed or 0) * 1_000_003 + step) % (2**31 - 1))
 
 
-def complete_checkpoints(root: str) -> list[tuple[int, str]]:
-    """``(step, folder)`` of every checkpoint under ``root`` with a ``COMPLETE`` marker, oldest first
-    (its files are verified when it is loaded)."""
+def checkpoint_folders(root: str) -> list[tuple[int, str]]:
+    """``(step, folder)`` of every ``step_<N>`` folder under ``root``, complete or not, oldest first."""
     if not os.path.isdir(root):
         return []
     found = []
     for name in os.listdir(root):
-        path = os.path.join(root, name)
-        if name.startswith(PREFIX) and os.path.exists(os.path.join(path, COMPLETE)):
-            try:
-                found.append((int(name[len(PREFIX) :]), path))
-            except ValueError:
-                continue
+        step = name[len(PREFIX) :]
+        if name.startswith(PREFIX) and step.isdigit() and os.path.isdir(os.path.join(root, name)):
+            found.append((int(step), os.path.join(root, name)))
     return sorted(found)
+
+
+def complete_checkpoints(root: str) -> list[tuple[int, str]]:
+    """``(step, folder)`` of every checkpoint under ``root`` with a ``COMPLETE`` marker, oldest first
+    (its files are verified when it is loaded)."""
+    return [(step, path) for step, path in checkpoint_folders(root) if os.path.exists(os.path.join(path, COMPLETE))]
+
+
+def corrupt_folders(root: str) -> list[str]:
+    """The ``corrupt_step_<N>[.<n>]`` folders under ``root`` (checkpoints set aside), oldest first."""
+    if not os.path.isdir(root):
+        return []
+    found = []
+    for name in os.listdir(root):
+        step, _, n = name[len(CORRUPT_PREFIX + PREFIX) :].partition(".")
+        if name.startswith(CORRUPT_PREFIX + PREFIX) and step.isdigit() and (n.isdigit() or not n):
+            found.append(((int(step), int(n or 1)), os.path.join(root, name)))
+    return [path for _, path in sorted(found)]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -144,7 +158,7 @@ def remove_stale_temporaries(root: str, all_stale: bool = False) -> list[str]:
 
 def set_aside(path: str) -> str:
     """Rename a checkpoint that failed its checks to ``corrupt_step_<N>`` (kept for inspection, never
-    loaded or pruned); returns the new path."""
+    loaded; the next checkpoint's pruning keeps only the newest such folder); returns the new path."""
     root, name = os.path.split(os.path.normpath(path))
     target, n = os.path.join(root, CORRUPT_PREFIX + name), 1
     while os.path.exists(target):
@@ -199,6 +213,8 @@ def save_checkpoint(model: HierarchicalSAC, root: str, keep_last: int = KEEP_LAS
         raise
     for _, old in complete_checkpoints(root)[:-keep_last]:
         _remove_tree(old)
+    for old in corrupt_folders(root)[:-1]:  # the newest set-aside checkpoint is kept for inspection
+        _remove_tree(old)
     return final
 
 
@@ -241,7 +257,8 @@ def verify_checkpoint(path: str) -> dict[str, Any]:
     marker = os.path.join(path, COMPLETE)
     if not os.path.exists(marker):
         raise CorruptCheckpointError(
-            f"{path!r} is not a complete checkpoint (no {COMPLETE} marker): it was cut off while being written"
+            f"{path!r} is not a complete checkpoint (no {COMPLETE} marker): it was cut off while being written, "
+            "or its marker was removed"
         )
     try:
         with open(marker, "rb") as f:
@@ -355,14 +372,21 @@ class ResumePoint(NamedTuple):
 
 def load_latest_checkpoint(root: str, env, variant: str | None = None, device: str = "auto") -> ResumePoint:
     """Load the newest checkpoint under ``root`` that passes its checks, falling back past corrupt ones
-    (``CorruptCheckpointError``); other errors (another variant, an env that does not fit) propagate."""
-    corrupt: list[tuple[str, str]] = []
-    for _, path in reversed(complete_checkpoints(root)):
+    (``CorruptCheckpointError``); other errors (another variant, an env that does not fit) propagate. Every
+    ``step_<N>`` folder without a ``COMPLETE`` marker, older ones included, is reported among the corrupt."""
+    model, found, corrupt = None, None, []
+    for _, path in reversed(checkpoint_folders(root)):
+        complete = os.path.exists(os.path.join(path, COMPLETE))
+        if found is not None and complete:
+            continue  # older than the one loaded: not read
         try:
-            return ResumePoint(load_checkpoint(path, env, variant=variant, device=device), path, corrupt)
+            if found is None:
+                model, found = load_checkpoint(path, env, variant=variant, device=device), path
+            else:
+                verify_checkpoint(path)  # raises: it has no marker
         except CorruptCheckpointError as err:
             corrupt.append((path, str(err)))
-    return ResumePoint(None, None, corrupt)
+    return ResumePoint(model, found, corrupt)
 
 
 class HierarchyCheckpointCallback(BaseCallback):

@@ -265,6 +265,25 @@ def test_missing_folder_and_garbage_model_data(folder, tmp_path):
 
 # ------------------------------------------------------------------------------------------------
 # no leftovers
+def test_folders_without_a_marker_are_reported_as_corrupt(folder):
+    """A ``step_N`` without ``COMPLETE`` (newer or older than the one loaded) is named among the corrupt ones."""
+    steps = [s for s, _ in complete_checkpoints(str(folder))]
+    for step in (steps[0] - 1, steps[-1] + 100):
+        (folder / f"step_{step}").mkdir()
+        (folder / f"step_{step}" / "model.zip").write_bytes(b"partial")
+    model, path, corrupt = load_latest_checkpoint(str(folder), point_env())
+    assert path.endswith(f"step_{steps[-1]}") and model.num_timesteps == steps[-1]
+    assert [os.path.basename(p) for p, _ in corrupt] == [f"step_{steps[-1] + 100}", f"step_{steps[0] - 1}"]
+    assert all("no COMPLETE marker" in why for _, why in corrupt)
+
+
+def test_set_aside_checkpoints_are_pruned_but_the_newest(tmp_path):
+    for name in ("corrupt_step_100", "corrupt_step_300", "corrupt_step_300.2", "corrupt_step_200", "corrupt_notes"):
+        (tmp_path / name).mkdir()
+    save_checkpoint(small_model().learn(60), str(tmp_path))
+    assert sorted(os.listdir(tmp_path)) == ["corrupt_notes", "corrupt_step_300.2", "step_60"]
+
+
 def test_stale_temporaries_are_removed(folder):
     dead, live = folder / ".tmp_step_900_999999999", folder / f".tmp_step_800_{os.getppid()}"
     for d in (dead, live):
@@ -405,9 +424,13 @@ def test_resume_falls_back_past_a_corrupt_checkpoint(tmp_path, capsys):
     buffers = run / "checkpoints" / "step_150" / "buffers.pkl"
     buffers.write_bytes(buffers.read_bytes()[:500])
     (run / "checkpoints" / ".tmp_step_200_1").mkdir()
+    (run / "checkpoints" / "step_120").mkdir()  # no COMPLETE marker
     assert main(["train", "--resume", str(run)]) == 0
     out = capsys.readouterr().out
     assert "skipping checkpoint" in out and "buffers.pkl' has 500 bytes" in out and "step_100 (100 steps)" in out
+    assert f"skipping checkpoint {run / 'checkpoints' / 'step_120'}: " in out and "no COMPLETE marker" in out
+    assert f"renamed to {run / 'checkpoints' / 'corrupt_step_120'}" in out
+    # the resumed run's next checkpoint pruned the set-aside ones but the newest
     assert sorted(os.listdir(run / "checkpoints")) == ["corrupt_step_150", "step_100", "step_150"]
     assert json.loads((run / "done.json").read_text())["low_transitions"] == 150
     train, evals = progress_rows(run / "progress.csv")
@@ -425,7 +448,8 @@ def test_no_intact_checkpoint_starts_afresh_keeping_the_old_logs(tmp_path, capsy
     assert "starting" in capsys.readouterr().out
     assert (run / "restarted_1" / "progress.csv").read_bytes() == old_progress
     assert (run / "restarted_1" / "evaluations.npz").exists()
-    assert sorted(os.listdir(run / "checkpoints")) == ["corrupt_step_100", "corrupt_step_150", "step_100", "step_150"]
+    # the resumed run's checkpoints pruned the set-aside ones but the newest
+    assert sorted(os.listdir(run / "checkpoints")) == ["corrupt_step_150", "step_100", "step_150"]
     assert progress_rows(run / "progress.csv")[1] == [75, 150]
 
 
@@ -614,6 +638,29 @@ def test_bad_env_values_are_named(key, value, match):
     with pytest.raises(ValueError, match=match):
         model.learn(30)
     assert model.replay_buffer.size() == 9 and model.high_replay_buffer.size() == 0, "nothing of step 10 stored"
+
+
+class SetAtReset(gym.Wrapper):
+    """Put ``value`` into ``key`` of the observation that ``reset`` returns."""
+
+    def __init__(self, env, key, value):
+        super().__init__(env)
+        self.key, self.value = key, value
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return {**obs, self.key: np.full_like(obs[self.key], self.value)}, info
+
+
+@pytest.mark.parametrize("key", ["observation", "desired_goal", "achieved_goal"])
+def test_a_bad_first_observation_is_named_before_any_step(key):
+    """The first ``reset()``'s observation and goals get the guard every step gets, before anything is stored."""
+    env = make_vec_env(POINT, n_envs=1, seed=0, wrapper_class=SetAtReset, wrapper_kwargs=dict(key=key, value=np.nan))
+    model = small_model(env)
+    field = key.replace("_", " ")
+    with pytest.raises(ValueError, match=rf"non-finite {field} \(NaN or inf\) from reset\(\) at step 0"):
+        model.learn(30)
+    assert model.num_timesteps == 0 and model.replay_buffer.size() == 0
 
 
 def test_high_level_buffer_checks_the_end_goal():

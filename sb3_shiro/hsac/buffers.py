@@ -51,14 +51,15 @@ def _check_finite(name: str, **arrays: np.ndarray) -> None:
             )
 
 
-def check_env_step(new_obs: dict[str, np.ndarray], rewards: np.ndarray | None, step: int) -> None:
+def check_env_step(new_obs: dict[str, np.ndarray], rewards: np.ndarray | None, step: int, where: str = "") -> None:
     """Refuse a step whose observation, achieved or desired goal or reward holds NaN or inf, naming the
-    field, before anything of it is stored in either buffer."""
+    field, before anything of it is stored in either buffer; ``where`` (e.g. ``"from reset() "``) says which
+    call returned it, for the observations of a reset, which are checked the same way."""
     for key in ("observation", "achieved_goal", "desired_goal"):
         if key in new_obs and not np.isfinite(new_obs[key]).all():
-            raise ValueError(_bad_env_value(key.replace("_", " "), new_obs[key], step))
+            raise ValueError(_bad_env_value(key.replace("_", " "), new_obs[key], step, where))
     if rewards is not None and not np.isfinite(rewards).all():
-        raise ValueError(_bad_env_value("reward", rewards, step))
+        raise ValueError(_bad_env_value("reward", rewards, step, where))
 
 
 def check_intrinsic_reward(distances: np.ndarray, observation: np.ndarray, step: int) -> None:
@@ -71,9 +72,12 @@ def check_intrinsic_reward(distances: np.ndarray, observation: np.ndarray, step:
         )
 
 
-def _bad_env_value(field: str, values: np.ndarray, step: int) -> str:
+def _bad_env_value(field: str, values: np.ndarray, step: int, where: str = "") -> str:
     shown = np.asarray(values, dtype=np.float64).reshape(-1)[:8].tolist()
-    return f"the env returned a non-finite {field} (NaN or inf) at step {step}: {shown}; refused before it reached the replay buffers"
+    return (
+        f"the env returned a non-finite {field} (NaN or inf) {where}at step {step}: {shown}; refused before it "
+        "reached the replay buffers"
+    )
 
 
 def _filled_rows_finite(buffer: _RingBuffer, label: str) -> None:

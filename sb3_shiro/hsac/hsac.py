@@ -425,6 +425,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
         if env_reset:  # SB3 reset the env: drop the open segments, they belong to the old episodes
             self._reset_rollout_state()
+            check_env_step(self._last_obs, None, self.num_timesteps, "from reset() ")
         return result
 
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
@@ -552,6 +553,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         env = self.get_env()
         env.seed(env_seed)
         self._last_obs = env.reset()
+        check_env_step(self._last_obs, None, self.num_timesteps, "from reset() ")
         self._last_episode_starts = np.ones((env.num_envs,), dtype=bool)
         self._reset_rollout_state()
 
