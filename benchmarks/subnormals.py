@@ -11,7 +11,7 @@ runs ``--updates`` gradient steps of the whole algorithm (low level every step, 
 correction every 10) *without* flushing, printing the subnormal count of every parameter and optimiser
 state as they grow. Then two copies of that state keep training, one without flushing and one with, in
 alternating short blocks, and the per-step times of each pair of blocks give the speed-up. With
-``--checkpoint`` the model is a saved one (a checkpoint folder: ``model.zip`` and ``buffers.pkl``, e.g. of a
+``--checkpoint`` the model is a saved one (a checkpoint folder: ``model.zip`` and ``buffers.bin``, e.g. of a
 long AntMaze run, trained with flushing on and so free of subnormals) that trains on its own buffers.
 ``benchmarks/throughput.py --trained`` runs the same comparison after its throughput table.
 """
@@ -31,6 +31,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
+from sb3_shiro.checkpoints import buffer_file
 from sb3_shiro.common.denormals import flush_denormal_enabled
 
 TINY = th.finfo(th.float32).tiny  # the smallest normal float32
@@ -93,7 +94,7 @@ def load_trained(path: str, seed: int) -> HierarchicalSAC:
     model = HierarchicalSAC.load(
         os.path.join(path, "model.zip"), env=make_vec_env("ShiroAntMaze-v0", n_envs=1, seed=seed), flush_denormal=False
     )
-    model.load_replay_buffer(os.path.join(path, "buffers.pkl"))
+    model.load_replay_buffer(buffer_file(path))
     model.learn(1, reset_num_timesteps=False)  # logger and learning state set up, past learning_starts
     return model
 
@@ -161,7 +162,7 @@ def flush_comparison(
     print_table(model)
     with tempfile.TemporaryDirectory() as tmp:
         model.save(os.path.join(tmp, "model.zip"))
-        model.save_replay_buffer(os.path.join(tmp, "buffers.pkl"))
+        model.save_replay_buffer(buffer_file(tmp))
         print(f"\ntwo copies of that state, {blocks} alternating blocks of {block_updates} updates each:")
         off, on, plain = paired_timing(tmp, blocks, block_updates, seed)
     ratios = off / on
@@ -183,7 +184,8 @@ def model_to_study(variant: str, warmup: int, seed: int, checkpoint: str | None)
     """The saved model of ``checkpoint`` with its buffers, or a fresh paper-size AntMaze model after
     ``warmup`` random steps; flushing off either way."""
     if checkpoint is not None:
-        missing = [f for f in ("model.zip", "buffers.pkl") if not os.path.exists(os.path.join(checkpoint, f))]
+        files = (os.path.join(checkpoint, "model.zip"), buffer_file(checkpoint))
+        missing = [os.path.basename(f) for f in files if not os.path.exists(f)]
         if missing:
             raise SystemExit(f"--checkpoint {checkpoint!r}: no {' or '.join(missing)} there (a checkpoint folder has both)")
         model = load_trained(checkpoint, seed)
@@ -203,7 +205,7 @@ def add_arguments(parser: argparse.ArgumentParser, prefix: str = "") -> None:
         f"--{prefix}checkpoint",
         default=None,
         metavar="DIR",
-        help="a checkpoint folder (model.zip, buffers.pkl) to study instead of a fresh model",
+        help="a checkpoint folder (model.zip, buffers.bin) to study instead of a fresh model",
     )
     parser.add_argument(f"--{prefix}updates", type=int, default=20_000, help="gradient steps without flushing before timing")
     parser.add_argument(f"--{prefix}report-every", type=int, default=2500)

@@ -1,8 +1,10 @@
 """Checkpoints that survive a kill, verified on load, and exact resumption from them.
 
 A checkpoint is a folder ``step_<N>`` holding the model (``model.zip``: both levels, temperatures,
-optimisers, counters), both replay buffers (``buffers.pkl``) and ``state.pkl`` (torch, numpy and Python
-random states, the KL probe batch, the env seed used at the checkpoint, the buffers' write positions).
+optimisers, counters), both replay buffers (``buffers.bin``: their filled rows only, see ``buffer_file``) and
+``state.pkl`` (torch, numpy and Python random states, the KL probe batch, the env seed used at the checkpoint,
+the buffers' write positions). Checkpoints of manifest version 1 (sb3-shiro before buffer files held only
+their filled rows) hold ``buffers.pkl``, the pickled whole-capacity buffers, instead; they load as before.
 It is written under a temporary name (``.tmp_*``), every file and the folder are fsynced, and it is renamed
 when complete; its ``COMPLETE`` marker holds a manifest (size and SHA-256 of every file), which loading
 checks before it unpickles anything. The last ``keep_last`` are kept; older ones are renamed before they
@@ -20,7 +22,7 @@ does the same reseed and reset, continues exactly as the uninterrupted one (same
 With ``n_envs > 1`` the other envs' episodes are cut there: their open high-level segments are stored as
 truncated (bootstrapped) segments, so no transition is lost.
 
-Loading unpickles ``state.pkl``, ``buffers.pkl`` and the model's cloudpickled entries, which can run any
+Loading unpickles ``state.pkl`` (and a version 1 ``buffers.pkl``) and the model's cloudpickled entries, which can run any
 code hidden in them: load only checkpoints you trust.
 """
 
@@ -46,8 +48,11 @@ COMPLETE = "COMPLETE"
 TMP_PREFIX = ".tmp_"
 CORRUPT_PREFIX = "corrupt_"
 STATE_VERSION = 1
-MANIFEST_VERSION = 1
-FILES = ("model.zip", "buffers.pkl", "state.pkl")
+MANIFEST_VERSION = 2
+#: The buffer file of each manifest version (1: the pickled whole-capacity buffers of older versions).
+BUFFER_FILES = {1: "buffers.pkl", 2: "buffers.bin"}
+#: The files of a checkpoint of each manifest version.
+FILES = {version: ("model.zip", buffers, "state.pkl") for version, buffers in BUFFER_FILES.items()}
 #: How many complete checkpoints a run keeps (the newest).
 KEEP_LAST = 3
 #: Checkpoint periods past a due checkpoint without an episode end before the callback warns.
@@ -60,6 +65,15 @@ class CorruptCheckpointError(ValueError):
 
 class LegacyCheckpointError(ValueError):
     """A checkpoint without a manifest (written by an sb3-shiro before manifests): its files cannot be verified."""
+
+
+def buffer_file(path: str) -> str:
+    """The replay buffer file of a checkpoint folder: ``buffers.bin``, or a version 1 checkpoint's ``buffers.pkl``
+    (the newest version's name where neither exists yet)."""
+    for name in reversed(BUFFER_FILES.values()):
+        if os.path.exists(os.path.join(path, name)):
+            return os.path.join(path, name)
+    return os.path.join(path, BUFFER_FILES[MANIFEST_VERSION])
 
 
 def checkpoint_seed(seed: int | None, step: int) -> int:
@@ -195,10 +209,11 @@ def save_checkpoint(model: HierarchicalSAC, root: str, keep_last: int = KEEP_LAS
     os.makedirs(tmp)
     try:
         model.save(os.path.join(tmp, "model.zip"))
-        model.save_replay_buffer(os.path.join(tmp, "buffers.pkl"))
+        model.save_replay_buffer(os.path.join(tmp, BUFFER_FILES[MANIFEST_VERSION]))
         with open(os.path.join(tmp, "state.pkl"), "wb") as f:
             pickle.dump(_checkpoint_state(model), f)
-        manifest = {"version": MANIFEST_VERSION, "step": step, "files": {n: _describe(os.path.join(tmp, n)) for n in FILES}}
+        files = {n: _describe(os.path.join(tmp, n)) for n in FILES[MANIFEST_VERSION]}
+        manifest = {"version": MANIFEST_VERSION, "step": step, "files": files}
         with open(os.path.join(tmp, COMPLETE), "w") as f:
             json.dump(manifest, f, indent=1)
             f.flush()
@@ -271,7 +286,7 @@ def verify_checkpoint(path: str) -> dict[str, Any]:
                 f"HierarchicalSAC.load({os.path.join(path, 'model.zip')!r}) (no replay buffers: not an exact resume)"
             )
         manifest = json.loads(text)
-        files, step = manifest["files"], int(manifest["step"])
+        files, step, version = manifest["files"], int(manifest["step"]), manifest["version"]
     except LegacyCheckpointError:
         raise
     except (OSError, ValueError, KeyError, TypeError) as err:
@@ -279,7 +294,9 @@ def verify_checkpoint(path: str) -> dict[str, Any]:
     name = os.path.basename(os.path.normpath(path))
     if name.startswith(PREFIX) and name[len(PREFIX) :].isdigit() and int(name[len(PREFIX) :]) != step:
         raise CorruptCheckpointError(f"{marker!r} is the manifest of step {step}, not of this folder's step")
-    for file in FILES:
+    if version not in FILES:
+        raise CorruptCheckpointError(f"{marker!r}: a manifest of version {version!r}, not one of {sorted(FILES)}")
+    for file in FILES[version]:
         entry, where = files.get(file) if isinstance(files, dict) else None, os.path.join(path, file)
         if not isinstance(entry, dict) or "size" not in entry or "sha256" not in entry:
             raise CorruptCheckpointError(f"{marker!r}: the manifest does not describe {file}")
@@ -310,9 +327,10 @@ def _read_state(path: str) -> dict[str, Any]:
     return state
 
 
-def _check_buffers(model, state: dict[str, Any], path: str) -> None:
-    """The loaded buffers belong to the state's step (their recorded write positions) and hold finite values only."""
-    file, step = os.path.join(path, "buffers.pkl"), state["num_timesteps"]
+def _check_buffers(model, state: dict[str, Any], file: str) -> None:
+    """The buffers loaded from ``file`` belong to the state's step (their recorded write positions) and hold
+    finite values only."""
+    step = state["num_timesteps"]
     low, high = model.replay_buffer, model.high_replay_buffer
     recorded = state["buffer_positions"]
     expected = {"low": list(recorded["low"]), "high": list(recorded["high"])}
@@ -339,7 +357,7 @@ def load_checkpoint(path: str, env, variant: str | None = None, device: str = "a
     """
     if not os.path.isdir(path):
         raise FileNotFoundError(f"no checkpoint folder at {path!r}")
-    verify_checkpoint(path)
+    buffers = os.path.join(path, BUFFER_FILES[verify_checkpoint(path)["version"]])
     state = _read_state(path)
     if variant is not None and state["variant"] != variant:
         raise ValueError(f"{path!r} is a checkpoint of variant {state['variant']!r}, not {variant!r}")
@@ -348,12 +366,12 @@ def load_checkpoint(path: str, env, variant: str | None = None, device: str = "a
         model = HierarchicalSAC.load(model_file, env=env, device=device, variant=state["variant"])
     except Exception as err:
         raise ValueError(f"{model_file!r} cannot be loaded ({type(err).__name__}: {err})") from err
-    model.load_replay_buffer(os.path.join(path, "buffers.pkl"))
+    model.load_replay_buffer(buffers)
     if model.num_timesteps != state["num_timesteps"]:
         raise CorruptCheckpointError(
             f"{path!r}: model.zip is at step {model.num_timesteps} but state.pkl at step {state['num_timesteps']}"
         )
-    _check_buffers(model, state, path)
+    _check_buffers(model, state, buffers)
     model.restart_episodes(state["env_seed"])
     _set_rng_state(state["rng"])  # after load: building the model reseeded the global generators
     if state["kl_probe"] is not None:

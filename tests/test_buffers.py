@@ -9,6 +9,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from toy_env import OpenPlaneGoalEnv
 
 from sb3_shiro.hsac import HierarchicalSAC
+from sb3_shiro.hsac.buffer_file import MAGIC
 from sb3_shiro.hsac.buffers import HighLevelBuffer, LowLevelBuffer
 
 th.set_num_threads(1)
@@ -228,3 +229,94 @@ def test_load_replay_buffer_rejects_foreign_file(tmp_path):
     save_to_pkl(path, {"low": 1, "high": 2})
     with pytest.raises(ValueError, match="not HIRO buffers"):
         _model().load_replay_buffer(path)
+
+
+# ------------------------------------------------------------------------------------------------
+# the buffer file: filled rows only, ring position kept, older pickled files still read
+def _row_bytes(buffer) -> int:
+    return sum(getattr(buffer, f)[0].numel() * getattr(buffer, f).element_size() for f in buffer.FIELDS)
+
+
+def _data_bytes(model) -> int:
+    return sum(b.size() * _row_bytes(b) for b in (model.replay_buffer, model.high_replay_buffer))
+
+
+def test_buffer_file_holds_the_filled_rows_only(tmp_path):
+    """A file grows with what the buffers hold, not with their capacity (known sizes: header + rows)."""
+    sizes = {}
+    for steps in (40, 80):
+        model = _model(buffer_size=10_000).learn(steps)
+        path = tmp_path / f"b{steps}.bin"
+        model.save_replay_buffer(path)
+        sizes[steps] = path.stat().st_size - _data_bytes(model)  # what is not rows: the header
+        assert model.replay_buffer.size() == steps and model.high_replay_buffer.size() == steps // 4
+    assert 0 < sizes[40] < 2000 and abs(sizes[80] - sizes[40]) <= 4, sizes  # the same header (its numbers grow)
+
+
+def test_a_wrapped_ring_round_trips_with_its_position(tmp_path):
+    model = _model(buffer_size=50).learn(130)  # the low ring wrapped twice, its next write at 30
+    low = model.replay_buffer
+    assert low.full and low.pos == 30
+    path = tmp_path / "b.bin"
+    model.save_replay_buffer(path)
+    assert path.stat().st_size - _data_bytes(model) < 2000, "a full ring writes its capacity, once"
+    other = _model(buffer_size=50, seed=1)
+    before = {f: getattr(other.replay_buffer, f).data_ptr() for f in _LOW_FIELDS}
+    other.load_replay_buffer(path)
+    assert {f: getattr(other.replay_buffer, f).data_ptr() for f in _LOW_FIELDS} == before, (
+        "read into the model's own (empty) buffers: no second full-capacity allocation"
+    )
+    for name, fields in (("replay_buffer", _LOW_FIELDS), ("high_replay_buffer", _HIGH_FIELDS)):
+        src, dst = getattr(model, name), getattr(other, name)
+        assert (dst.pos, dst.full, dst.buffer_size) == (src.pos, src.full, src.buffer_size)
+        for f in fields:
+            assert th.equal(getattr(dst, f), getattr(src, f)), f"{name}.{f} differs after load"
+    other.learn(5, reset_num_timesteps=False)
+    assert other.replay_buffer.pos == 35
+
+
+def test_a_buffer_file_of_another_capacity_gets_buffers_of_its_own(tmp_path):
+    model = _model(buffer_size=300).learn(60)
+    model.save_replay_buffer(tmp_path / "b.bin")
+    other = _model(buffer_size=100)
+    other.load_replay_buffer(tmp_path / "b.bin")
+    assert other.replay_buffer.buffer_size == 300 and other.replay_buffer.size() == 60
+
+
+def test_pickled_buffers_of_older_versions_still_load(tmp_path):
+    """Before buffer files held only their rows, the buffer objects were pickled whole (SB3's save_to_pkl)."""
+    from stable_baselines3.common.save_util import save_to_pkl
+
+    model = _model().learn(60)
+    save_to_pkl(tmp_path / "old.pkl", {"low": model.replay_buffer, "high": model.high_replay_buffer})
+    other = _model(seed=1)
+    other.load_replay_buffer(tmp_path / "old.pkl")
+    assert other.replay_buffer.size() == 60 and th.equal(other.replay_buffer.obs, model.replay_buffer.obs)
+
+
+@pytest.mark.parametrize(
+    "cut, match",
+    [
+        (len(MAGIC) + 4, "cut off in the header's length"),
+        (len(MAGIC) + 20, "cut off in the header: 12 of"),
+        (-7, r"cut off in 'seg_actions' of the high buffer: \d+ of \d+ bytes"),
+    ],
+)
+def test_a_cut_off_buffer_file_is_named_and_leaves_the_buffers_empty(tmp_path, cut, match):
+    model = _model().learn(60)
+    path = tmp_path / "b.bin"
+    model.save_replay_buffer(path)
+    path.write_bytes(path.read_bytes()[:cut])
+    other = _model(seed=1)
+    with pytest.raises(ValueError, match=rf"b.bin' is not a readable replay buffer file: truncated or corrupt .*{match}"):
+        other.load_replay_buffer(path)
+    assert other.replay_buffer.size() == 0 and other.high_replay_buffer.size() == 0
+
+
+def test_a_buffer_file_with_bytes_past_its_end_is_refused(tmp_path):
+    model = _model().learn(60)
+    path = tmp_path / "b.bin"
+    model.save_replay_buffer(path)
+    path.write_bytes(path.read_bytes() + b"\0")
+    with pytest.raises(ValueError, match="more bytes than its header describes"):
+        _model(seed=1).load_replay_buffer(path)

@@ -111,7 +111,7 @@ def test_checkpoints_are_atomic_and_pruned(tmp_path):
     assert steps == [800, 1000] or steps == [600, 800], steps  # the last two complete ones
     assert all(s % 100 == 0 for s in steps), "checkpoints are taken at episode boundaries (100-step episodes)"
     for _, path in complete_checkpoints(str(tmp_path)):
-        assert sorted(os.listdir(path)) == sorted([COMPLETE, "model.zip", "buffers.pkl", "state.pkl"])
+        assert sorted(os.listdir(path)) == sorted([COMPLETE, "model.zip", "buffers.bin", "state.pkl"])
     # half-written folders are never picked
     os.makedirs(tmp_path / ".tmp_step_5000_1")
     os.makedirs(tmp_path / "step_4000")  # no COMPLETE marker: cut off mid-write

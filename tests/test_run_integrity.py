@@ -40,6 +40,7 @@ from sb3_shiro.cli import main
 from sb3_shiro.common.env_checks import ObservationShapeCheck, check_vec_observation
 from sb3_shiro.envs import ShiroPointMazeEnv
 from sb3_shiro.hsac import HierarchicalSAC
+from sb3_shiro.hsac.buffer_file import MAGIC
 from sb3_shiro.hsac.buffers import HighLevelBuffer
 from sb3_shiro.log_formats import resumed_rows
 from sb3_shiro.runs import LOCK_FILE, RunLock
@@ -144,11 +145,11 @@ def reseal(ckpt):
 
 def damage(ckpt, kind: str, older: str) -> None:
     """Damage a checkpoint folder as a full disk, a bad sector, a careless copy or a killed pruning would."""
-    buffers, state = ckpt / "buffers.pkl", ckpt / "state.pkl"
+    buffers, state = ckpt / "buffers.bin", ckpt / "state.pkl"
     if kind == "truncate":
         buffers.write_bytes(buffers.read_bytes()[: buffers.stat().st_size // 2])
     elif kind == "header":
-        flip(buffers, 2)  # the pickle's first FRAME opcode
+        flip(buffers, len(MAGIC) + 8 + 2)  # in the JSON header
     elif kind == "data":
         flip(buffers, buffers.stat().st_size // 2, 0x01)
     elif kind == "state_frame":
@@ -156,22 +157,23 @@ def damage(ckpt, kind: str, older: str) -> None:
         data[4:12] = (2**62).to_bytes(8, "little")  # the first frame's length
         state.write_bytes(bytes(data))
     elif kind == "swap_older":
-        shutil.copy(os.path.join(older, "buffers.pkl"), buffers)
+        shutil.copy(os.path.join(older, "buffers.bin"), buffers)
     elif kind == "missing":
         buffers.unlink()
     elif kind == "only_complete":  # a kill while the code before this one pruned it
-        for name in ("model.zip", "buffers.pkl", "state.pkl"):
+        for name in ("model.zip", "buffers.bin", "state.pkl"):
             (ckpt / name).unlink()
     elif kind == "nan_data":
-        data = pickle.loads(buffers.read_bytes())
-        data["low"].obs[3, 0] = float("nan")
-        buffers.write_bytes(pickle.dumps(data))
+        model = small_model()
+        model.load_replay_buffer(buffers)
+        model.replay_buffer.obs[3, 0] = float("nan")
+        model.save_replay_buffer(buffers)
 
 
 def test_manifest_describes_every_file(folder):
     _, path = newest(folder)
     manifest = json.loads(open(os.path.join(path, COMPLETE)).read())
-    assert set(manifest["files"]) == {"model.zip", "buffers.pkl", "state.pkl"}
+    assert manifest["version"] == 2 and set(manifest["files"]) == {"model.zip", "buffers.bin", "state.pkl"}
     for name, entry in manifest["files"].items():
         assert entry["size"] == os.path.getsize(os.path.join(path, name)) and len(entry["sha256"]) == 64
     assert load_checkpoint(path, point_env()).num_timesteps == manifest["step"]
@@ -180,12 +182,12 @@ def test_manifest_describes_every_file(folder):
 @pytest.mark.parametrize(
     "kind, match",
     [
-        ("truncate", r"buffers.pkl' has \d+ bytes, but \d+ were written"),
-        ("header", r"buffers.pkl' changed since it was written"),
-        ("data", r"buffers.pkl' changed since it was written"),
+        ("truncate", r"buffers.bin' has \d+ bytes, but \d+ were written"),
+        ("header", r"buffers.bin' changed since it was written"),
+        ("data", r"buffers.bin' changed since it was written"),
         ("state_frame", r"state.pkl' changed since it was written"),
-        ("swap_older", r"buffers.pkl' has \d+ bytes|buffers.pkl' changed"),
-        ("missing", r"buffers.pkl' is missing"),
+        ("swap_older", r"buffers.bin' has \d+ bytes|buffers.bin' changed"),
+        ("missing", r"buffers.bin' is missing"),
         ("only_complete", r"model.zip' is missing"),
     ],
 )
@@ -194,7 +196,7 @@ def test_corrupt_checkpoint_is_named_and_skipped(folder, kind, match):
     damage(folder / os.path.basename(path), kind, older)
     with pytest.raises(CorruptCheckpointError, match=match) as err:
         load_checkpoint(path, point_env())
-    assert ".pkl.pkl" not in str(err.value)
+    assert ".pkl.pkl" not in str(err.value) and ".bin.pkl" not in str(err.value)
     point = load_latest_checkpoint(str(folder), point_env())
     assert point.path == older and point.model.num_timesteps == older_step
     assert [p for p, _ in point.corrupt] == [path]
@@ -215,12 +217,12 @@ def test_a_checkpoint_without_a_manifest_is_refused_naming_the_way_out(folder):
 @pytest.mark.parametrize(
     "kind, error, match",
     [
-        ("truncate", ValueError, r"buffers.pkl' is not a readable replay buffer file: truncated or corrupt"),
+        ("truncate", ValueError, r"buffers.bin' is not a readable replay buffer file: truncated or corrupt"),
         ("state_frame", ValueError, r"state.pkl': unreadable checkpoint state"),
         (
             "swap_older",
             CorruptCheckpointError,
-            r"buffers.pkl' does not belong to this checkpoint of step \d+: its buffers hold",
+            r"buffers.bin' does not belong to this checkpoint of step \d+: its buffers hold",
         ),
         ("nan_data", CorruptCheckpointError, r"non-finite values .* in 'obs'"),
     ],
@@ -335,7 +337,7 @@ def test_pruning_renames_before_deleting_and_everything_is_fsynced(tmp_path, mon
     names = sorted(os.listdir(tmp_path))
     assert names == [f".tmp_del_step_60_{pid}", "step_100"], names
     new = str(tmp_path / "step_100")
-    assert {os.path.join(new, n) for n in ("model.zip", "buffers.pkl", "state.pkl", COMPLETE)} <= {
+    assert {os.path.join(new, n) for n in ("model.zip", "buffers.bin", "state.pkl", COMPLETE)} <= {
         p.replace(f".tmp_step_100_{pid}", "step_100") for p in synced
     }
     assert str(tmp_path) in synced and any(p.endswith(f".tmp_step_100_{pid}") for p in synced), synced
@@ -421,13 +423,13 @@ def test_resume_falls_back_past_a_corrupt_checkpoint(tmp_path, capsys):
     run = tmp_path / "run"
     main(["train", *TINY, "--checkpoint-every", "50", "--log-dir", str(run)])
     (run / "done.json").unlink()  # as if killed during the final save
-    buffers = run / "checkpoints" / "step_150" / "buffers.pkl"
+    buffers = run / "checkpoints" / "step_150" / "buffers.bin"
     buffers.write_bytes(buffers.read_bytes()[:500])
     (run / "checkpoints" / ".tmp_step_200_1").mkdir()
     (run / "checkpoints" / "step_120").mkdir()  # no COMPLETE marker
     assert main(["train", "--resume", str(run)]) == 0
     out = capsys.readouterr().out
-    assert "skipping checkpoint" in out and "buffers.pkl' has 500 bytes" in out and "step_100 (100 steps)" in out
+    assert "skipping checkpoint" in out and "buffers.bin' has 500 bytes" in out and "step_100 (100 steps)" in out
     assert f"skipping checkpoint {run / 'checkpoints' / 'step_120'}: " in out and "no COMPLETE marker" in out
     assert f"renamed to {run / 'checkpoints' / 'corrupt_step_120'}" in out
     # the resumed run's next checkpoint pruned the set-aside ones but the newest

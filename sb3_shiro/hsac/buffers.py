@@ -15,7 +15,7 @@ Rows are sampled uniformly with replacement, like SB3's buffers.
 from __future__ import annotations
 
 import functools
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 import torch as th
@@ -105,7 +105,13 @@ class HighLevelSamples(NamedTuple):
 
 
 class _RingBuffer:
-    """Shared bookkeeping: fixed capacity, write position, fill level, uniform sampling."""
+    """Shared bookkeeping: fixed capacity, write position, fill level, uniform sampling.
+
+    ``FIELDS`` names the stored tensors (one row per transition or segment) and ``init_args`` the constructor's
+    sizes, which is all a buffer file (``buffer_file``) needs to write a buffer and to rebuild it.
+    """
+
+    FIELDS: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, buffer_size: int, device: th.device | str) -> None:
         if int(buffer_size) < 1:
@@ -134,6 +140,10 @@ class _RingBuffer:
             raise RuntimeError(f"{type(self).__name__} is empty: nothing to sample")
         return th.randint(0, self.size(), (batch_size,), device=self.device)
 
+    def init_args(self) -> dict[str, int]:
+        """The constructor's sizes (``buffer_size`` and the dims), without the device."""
+        raise NotImplementedError
+
     def _tensor(self, array: np.ndarray) -> th.Tensor:
         return th.as_tensor(np.asarray(array, dtype=np.float32), device=self.device)
 
@@ -148,6 +158,8 @@ class _RingBuffer:
 class LowLevelBuffer(_RingBuffer):
     """Low-level transitions; ``obs`` rows are the low level's input ``[observation, subgoal]``."""
 
+    FIELDS = ("obs", "next_obs", "actions", "rewards", "dones")
+
     def __init__(self, buffer_size: int, input_dim: int, action_dim: int, device: th.device | str = "cpu") -> None:
         super().__init__(buffer_size, device)
         self.input_dim, self.action_dim = input_dim, action_dim
@@ -157,6 +169,9 @@ class LowLevelBuffer(_RingBuffer):
         self.actions = th.zeros(n, action_dim, device=self.device)
         self.rewards = th.zeros(n, device=self.device)
         self.dones = th.zeros(n, device=self.device)
+
+    def init_args(self) -> dict[str, int]:
+        return dict(buffer_size=self.buffer_size, input_dim=self.input_dim, action_dim=self.action_dim)
 
     def add(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, next_obs: np.ndarray, dones: np.ndarray) -> None:
         """Store one row per env: ``obs`` (n, input_dim), ``actions`` (n, action_dim) scaled, ..."""
@@ -180,6 +195,8 @@ class LowLevelBuffer(_RingBuffer):
 
 class HighLevelBuffer(_RingBuffer):
     """High-level c-step segments with the low-level steps inside them."""
+
+    FIELDS = ("obs", "goals", "subgoals", "rewards", "next_obs", "next_goals", "dones", "seg_len", "seg_obs", "seg_actions")
 
     def __init__(
         self,
@@ -205,6 +222,16 @@ class HighLevelBuffer(_RingBuffer):
         self.seg_len = th.zeros(n, dtype=th.long, device=d)
         self.seg_obs = th.zeros(n, segment_len, obs_dim, device=d)
         self.seg_actions = th.zeros(n, segment_len, action_dim, device=d)
+
+    def init_args(self) -> dict[str, int]:
+        return dict(
+            buffer_size=self.buffer_size,
+            obs_dim=self.obs_dim,
+            goal_dim=self.goal_dim,
+            subgoal_dim=self.subgoal_dim,
+            action_dim=self.action_dim,
+            segment_len=self.segment_len,
+        )
 
     def add(
         self,

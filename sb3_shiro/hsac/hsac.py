@@ -15,9 +15,11 @@ updates the low level every call and the high level (with the off-policy correct
 
 from __future__ import annotations
 
+import functools
 import io
 import math
 import pathlib
+import pickle
 import warnings
 from collections import defaultdict
 from typing import Any, ClassVar, TypeVar
@@ -28,7 +30,7 @@ from gymnasium import spaces
 from stable_baselines3.common.env_util import is_wrapped
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
+from stable_baselines3.common.save_util import open_path
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import FloatSchedule
 from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
@@ -37,6 +39,8 @@ from sb3_shiro.common.denormals import flush_denormal_enabled
 from sb3_shiro.common.env_checks import ObservationShapeCheck, check_vec_observation
 from sb3_shiro.common.learners import LevelBatch
 from sb3_shiro.common.level_spec import DEFAULT_KL_MULTIPLIER_LR
+from sb3_shiro.hsac.buffer_file import MAGIC as BUFFER_FILE_MAGIC
+from sb3_shiro.hsac.buffer_file import BufferFileError, is_buffer_file, read_buffers, write_buffers
 from sb3_shiro.hsac.buffers import HighLevelBuffer, LowLevelBuffer, check_env_step, check_intrinsic_reward
 from sb3_shiro.hsac.correction import relabel_subgoals, resolve_fitness, resolve_precision
 from sb3_shiro.hsac.levels import DEFAULT_VARIANT, VARIANTS, resolve_levels
@@ -759,11 +763,17 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         )
 
     def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
-        """Pickle both levels' buffers to one file."""
-        save_to_pkl(path, {"low": self.replay_buffer, "high": self.high_replay_buffer}, self.verbose)
+        """Write both levels' buffers to one file (``buffer_file``): their filled rows only, so the file is as
+        large as what they hold; a path without a suffix gets ``.pkl``, as in SB3."""
+        file = open_path(path, "w", self.verbose, suffix="pkl")
+        try:
+            write_buffers(file, {"low": self.replay_buffer, "high": self.high_replay_buffer})
+        finally:
+            file.close()
 
     def load_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase, truncate_last_traj: bool = True) -> None:
-        """Load both buffers saved by ``save_replay_buffer``; they must match this model's spaces.
+        """Load both buffers saved by ``save_replay_buffer`` (or the pickled ones of older versions); they must
+        match this model's spaces (refused otherwise, the model's buffers left as they were).
 
         ``truncate_last_traj`` is accepted for SB3/rl-zoo compatibility: these buffers hold only
         finished transitions and segments, so there is nothing to truncate.
@@ -773,12 +783,40 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             name = repr(str(path))
             if not pathlib.Path(path).exists() and not pathlib.Path(f"{path}.pkl").exists():  # SB3 tries PATH.pkl too
                 raise FileNotFoundError(f"no replay buffer file at {name}")
+        file = open_path(path, "r", self.verbose, suffix="pkl")
         try:
-            data = load_from_pkl(path, self.verbose)
+            low, high = self._read_buffers(file, name)
+        finally:
+            file.close()
+        low.to(self.device)
+        high.to(self.device)
+        self.replay_buffer, self.high_replay_buffer = low, high
+
+    def _read_buffers(self, file: io.BufferedIOBase, name: str) -> tuple[LowLevelBuffer, HighLevelBuffer]:
+        """The buffers of a file: this version's format, read into this model's buffers where they fit, or the
+        pickled whole-capacity buffers of older versions; either checked against this model's spaces."""
+        unreadable = f"{name} is not a readable replay buffer file: truncated or corrupt"
+        start = file.read(len(BUFFER_FILE_MAGIC))
+        if is_buffer_file(start):
+            check = functools.partial(self._check_buffer_spaces, name=name)
+            try:
+                data = read_buffers(file, self.device, {"low": self.replay_buffer, "high": self.high_replay_buffer}, check)
+            except BufferFileError as err:
+                raise ValueError(f"{unreadable} ({err})") from None
+            return data["low"], data["high"]
+        try:
+            if file.seekable():
+                file.seek(0)
+                data = pickle.load(file)
+            else:
+                data = pickle.loads(start + file.read())
         except Exception as err:  # unpickling a damaged file raises almost anything (EOFError, MemoryError, ...)
-            raise ValueError(
-                f"{name} is not a readable replay buffer file: truncated or corrupt ({type(err).__name__}: {err})"
-            ) from None
+            raise ValueError(f"{unreadable} ({type(err).__name__}: {err})") from None
+        self._check_buffer_spaces(data, name)
+        return data["low"], data["high"]
+
+    def _check_buffer_spaces(self, data: Any, name: str) -> None:
+        """``data`` is a low and a high buffer whose spaces are this model's (ValueError saying what differs)."""
         if not isinstance(data, dict) or set(data) != {"low", "high"}:
             raise ValueError(f"{name} is not a HierarchicalSAC replay buffer file (expected 'low' and 'high' buffers)")
         low, high = data["low"], data["high"]
@@ -799,9 +837,6 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 f"replay buffer spaces do not match this model: low (input, action) dims {got_low} vs {expect_low}, "
                 f"high (obs, goal, subgoal, action, c) {got_high} vs {expect_high}"
             )
-        low.to(self.device)
-        high.to(self.device)
-        self.replay_buffer, self.high_replay_buffer = low, high
 
 
 __all__ = ["DEFAULT_VARIANT", "VARIANTS", "HierarchicalSAC", "HierarchyState"]
