@@ -19,7 +19,7 @@ from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
-from sb3_shiro.checkpoints import HierarchyCheckpointCallback
+from sb3_shiro.checkpoints import HierarchyCheckpointCallback, checkpoint_seed
 from sb3_shiro.common.env_checks import ObservationShapeCheck
 from sb3_shiro.hsac import HierarchicalSAC
 
@@ -100,7 +100,10 @@ class HierarchyEvalCallback(BaseCallback):
     :param n_eval_episodes: episodes per evaluation (per goal, with ``eval_goals``)
     :param log_path: folder for ``evaluations.npz`` (no file if None)
     :param deterministic: use the mean action at both levels
-    :param seed: seed of the eval env (applied once, at the first evaluation's reset)
+    :param seed: the evaluations' seed: each evaluation reseeds the eval env with one derived from it and the
+        step (``checkpoint_seed``), so that its episodes (goals, start noise) depend on the run's seed and step
+        only, not on the evaluations before it (a resumed run evaluates as the uninterrupted one); None: never
+        reseeded
     :param resume: continue an existing ``evaluations.npz`` in ``log_path`` (evaluations past the model's
         current step, made after the checkpoint a run resumes from, are dropped)
     :param eval_goals: goals to evaluate on, each of the env's goal dimension (None: the env's own goals)
@@ -166,8 +169,6 @@ class HierarchyEvalCallback(BaseCallback):
                 raise ValueError(
                     f"eval_goals have {self.eval_goals.shape[1]} dims, but the eval env's desired_goal has {goal_dim}"
                 )
-        if self.seed is not None:  # reproducible evaluation episodes (goals, start noise)
-            env.seed(self.seed)
         if self.log_path is not None:
             os.makedirs(self.log_path, exist_ok=True)
             if self.resume:
@@ -232,6 +233,8 @@ class HierarchyEvalCallback(BaseCallback):
 
     def evaluate(self) -> float:
         """Run the evaluation now; returns the success rate."""
+        if self.seed is not None:  # applied at the next reset, this evaluation's first
+            self.eval_env.seed(checkpoint_seed(self.seed, self.num_timesteps))
         runs = []
         if self.eval_goals is None:
             obs = self.eval_env.reset()
@@ -303,8 +306,9 @@ class HierarchyEvalCallback(BaseCallback):
 
 class KLDivergenceCallback(BaseCallback):
     """Records the run-long summary of the low-level KL between consecutive policy snapshots (the quantity
-    SHIRO's theory needs small): ``kl/low_mean`` (running mean of the model's measurements) and ``kl/low_max``. The
-    measurements themselves are the model's ``train/low_kl``.
+    SHIRO's theory needs small): ``kl/low_mean`` (the mean of the model's ``train/low_kl`` records) and
+    ``kl/low_max``. The measurements themselves are the model's ``train/low_kl``; the summary is the model's
+    (``low_kl_sum``, ``low_kl_records``, ``low_kl_max``, saved with it), so a resumed run goes on from where it stood.
 
     The model measures the KL across one update on a fixed probe batch every ``interval`` low-level
     updates; ``interval`` and ``probe_size`` (None: keep the model's settings) are applied to it here.
@@ -319,7 +323,7 @@ class KLDivergenceCallback(BaseCallback):
         if probe_size is not None and probe_size < 1:
             raise ValueError(f"probe_size must be >= 1, got {probe_size}")
         self.interval, self.probe_size = interval, probe_size
-        self._seen, self._sum, self._count, self.max_kl = 0, 0.0, 0, 0.0
+        self._seen = 0
 
     def _init_callback(self) -> None:
         if not isinstance(self.model, HierarchicalSAC):
@@ -327,14 +331,17 @@ class KLDivergenceCallback(BaseCallback):
         self.model.set_kl_measurement(self.interval, self.probe_size)
         self._seen = self.model.n_kl_measurements
 
+    @property
+    def max_kl(self) -> float:
+        """The largest ``train/low_kl`` record of the model's life so far."""
+        return self.model.low_kl_max
+
     def _on_step(self) -> bool:
-        if self.model.n_kl_measurements != self._seen:
-            kl = float(self.model.last_low_kl)
-            self._seen = self.model.n_kl_measurements
-            self._sum, self._count = self._sum + kl, self._count + 1
-            self.max_kl = max(self.max_kl, kl)
-            self.logger.record("kl/low_mean", self._sum / self._count)
-            self.logger.record("kl/low_max", self.max_kl)
+        model = self.model
+        if model.n_kl_measurements != self._seen:
+            self._seen = model.n_kl_measurements
+            self.logger.record("kl/low_mean", model.low_kl_sum / model.low_kl_records)
+            self.logger.record("kl/low_max", model.low_kl_max)
         return True
 
 

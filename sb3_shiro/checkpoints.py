@@ -3,8 +3,9 @@
 A checkpoint is a folder ``step_<N>`` holding the model (``model.zip``: both levels, temperatures,
 optimisers, counters), both replay buffers (``buffers.bin``: their filled rows only, see ``buffer_file``) and
 ``state.pkl`` (torch, numpy and Python random states, the KL probe batch, the env seed used at the checkpoint,
-the buffers' write positions). Checkpoints of manifest version 1 (sb3-shiro before buffer files held only
-their filled rows) hold ``buffers.pkl``, the pickled whole-capacity buffers, instead; they load as before.
+the buffers' write positions, and what the logs gathered since their last dump: ``log_state``). Checkpoints
+of manifest version 1 (before buffer files held only their filled rows) hold ``buffers.pkl``, the pickled
+whole-capacity buffers, instead, and a state without the logs'; they load as before.
 It is written under a temporary name (``.tmp_*``), every file and the folder are fsynced, and it is renamed
 when complete; its ``COMPLETE`` marker holds a manifest (size and SHA-256 of every file), which loading
 checks before it unpickles anything. The last ``keep_last`` are kept; older ones are renamed before they
@@ -47,7 +48,9 @@ PREFIX = "step_"
 COMPLETE = "COMPLETE"
 TMP_PREFIX = ".tmp_"
 CORRUPT_PREFIX = "corrupt_"
-STATE_VERSION = 1
+STATE_VERSION = 2
+#: The state versions this code reads: 1 (before the logs' pending state was kept) and 2.
+STATE_VERSIONS = (1, 2)
 MANIFEST_VERSION = 2
 #: The buffer file of each manifest version (1: the pickled whole-capacity buffers of older versions).
 BUFFER_FILES = {1: "buffers.pkl", 2: "buffers.bin"}
@@ -248,6 +251,7 @@ def _checkpoint_state(model: HierarchicalSAC) -> dict[str, Any]:
         "rng": _rng_state(),
         "kl_probe": None if model.kl_probe is None else model.kl_probe.cpu(),
         "buffer_positions": {"low": _position(model.replay_buffer), "high": _position(model.high_replay_buffer)},
+        "log": model.log_state(),
     }
 
 
@@ -319,9 +323,10 @@ def _read_state(path: str) -> dict[str, Any]:
             state = pickle.load(f)
     except Exception as err:  # a damaged pickle raises almost anything (EOFError, MemoryError, UnicodeDecodeError, ...)
         raise ValueError(f"{file!r}: unreadable checkpoint state ({type(err).__name__}: {err})") from None
-    if not isinstance(state, dict) or state.get("version") != STATE_VERSION:
+    if not isinstance(state, dict) or state.get("version") not in STATE_VERSIONS:
         raise ValueError(f"{file!r}: not a checkpoint state of this sb3_shiro version")
-    missing = {"num_timesteps", "variant", "env_seed", "rng", "kl_probe", "buffer_positions"} - set(state)
+    required = {"num_timesteps", "variant", "env_seed", "rng", "kl_probe", "buffer_positions"}
+    missing = required.union(["log"] if state["version"] >= 2 else []) - set(state)
     if missing:
         raise ValueError(f"{file!r}: checkpoint state without {sorted(missing)}")
     return state
@@ -376,6 +381,8 @@ def load_checkpoint(path: str, env, variant: str | None = None, device: str = "a
     _set_rng_state(state["rng"])  # after load: building the model reseeded the global generators
     if state["kl_probe"] is not None:
         model.kl_probe = state["kl_probe"].to(model.device)
+    if "log" in state:  # version 1 kept none: the first row after its resume averages from the resume on
+        model.restore_log_state(state["log"])
     return model
 
 

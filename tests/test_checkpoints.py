@@ -205,6 +205,60 @@ def test_sigkill_then_resume_loses_no_transition(tmp_path):
     assert eval_steps == evals.tolist(), "one evaluation row per evaluation, with its step"
 
 
+#: The progress.csv columns a resumed run cannot repeat: they measure the process's own speed and age.
+TIME_COLUMNS = {"time/fps", "time/time_elapsed"}
+
+
+def _columns(path) -> tuple[list[str], list[dict[str, str]]]:
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        return list(reader.fieldnames), list(reader)
+
+
+@pytest.mark.slow  # two training runs and a resume in subprocesses
+def test_killed_and_resumed_logs_equal_the_uninterrupted_ones(tmp_path):
+    """Every progress.csv column but the time ones, and every array of evaluations.npz: the KL summary, the
+    first training row after the resume (the logger's pending means and the subgoal statistics come from the
+    checkpoint) and the evaluations (seeded from the run's seed and step) included."""
+    options = [
+        *("--env", POINT, "--variant", "shiro-bl-learned", "--timesteps", "1200", "--net-arch", "16", "16"),
+        *("--learning-starts", "100", "--eval-freq", "300", "--eval-episodes", "2", "--checkpoint-every", "200"),
+        *("--log-interval", "3"),
+    ]
+    env = {**os.environ, "PYTHONHASHSEED": "0"}
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    cli = [sys.executable, "-m", "sb3_shiro", "train"]
+    proc = subprocess.Popen([*cli, *options, "--log-dir", str(killed)], cwd=ROOT, env=env, stdout=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    try:
+        while time.time() < deadline and proc.poll() is None:
+            done = complete_checkpoints(str(killed / "checkpoints"))
+            if done and done[-1][0] >= 400:  # between two log dumps (every 300 steps) and two evaluations
+                break
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait(timeout=30)
+    assert not (killed / "done.json").exists(), "killed before the end"
+    out = subprocess.run([*cli, *options, "--log-dir", str(whole)], cwd=ROOT, env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    out = subprocess.run([*cli, "--resume", str(killed)], cwd=ROOT, env=env, capture_output=True, text=True)
+    assert out.returncode == 0 and "resuming" in out.stdout, out.stderr[-2000:]
+    assert "checkpoints/step_400 (400 steps)" in out.stdout, out.stdout  # with logs pending since the dump at 300
+
+    (keys_a, rows_a), (keys_b, rows_b) = _columns(whole / "progress.csv"), _columns(killed / "progress.csv")
+    assert sorted(keys_a) == sorted(keys_b)
+    assert len(rows_a) == len(rows_b) == 8, "4 training rows, 4 evaluation rows"
+    assert {"kl/low_mean", "kl/low_max", "rollout/subgoal_progress", "train/low_critic_loss"} <= set(keys_a)
+    for key in sorted(set(keys_a) - TIME_COLUMNS):
+        column_a, column_b = [r[key] for r in rows_a], [r[key] for r in rows_b]
+        assert column_a == column_b, f"{key} differs after the resume: {column_a} vs {column_b}"
+    eval_a, eval_b = np.load(whole / "evaluations.npz"), np.load(killed / "evaluations.npz")
+    assert sorted(eval_a) == sorted(eval_b)
+    for key in eval_a:
+        np.testing.assert_array_equal(eval_a[key], eval_b[key], err_msg=f"evaluations.npz[{key!r}]")
+
+
 class NaNRewardAt(gym.Wrapper):
     def __init__(self, env, step):
         super().__init__(env)

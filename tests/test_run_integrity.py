@@ -237,6 +237,40 @@ def test_damage_the_manifest_cannot_see_is_caught_on_load(folder, kind, error, m
         load_checkpoint(path, point_env())
 
 
+def as_version_1(ckpt):
+    """What sb3-shiro wrote before buffer files held only their rows (manifest and state version 1): the buffer
+    objects pickled whole as buffers.pkl, no logs' state."""
+    model = small_model()
+    model.load_replay_buffer(ckpt / "buffers.bin")
+    (ckpt / "buffers.bin").unlink()
+    with open(ckpt / "buffers.pkl", "wb") as f:
+        pickle.dump({"low": model.replay_buffer, "high": model.high_replay_buffer}, f)
+    state = pickle.loads((ckpt / "state.pkl").read_bytes())
+    del state["log"]
+    (ckpt / "state.pkl").write_bytes(pickle.dumps({**state, "version": 1}))
+    manifest = json.loads((ckpt / COMPLETE).read_text())
+    manifest["files"]["buffers.pkl"] = manifest["files"].pop("buffers.bin")
+    (ckpt / COMPLETE).write_text(json.dumps({**manifest, "version": 1}))
+    reseal(ckpt)
+
+
+def test_a_version_1_checkpoint_loads_and_resumes_exactly(folder, tmp_path):
+    _, path = newest(folder)
+    old = tmp_path / "old"
+    shutil.copytree(path, old)
+    as_version_1(old)
+    assert (old / "buffers.pkl").stat().st_size > 10 * (folder / os.path.basename(path) / "buffers.bin").stat().st_size
+    resumed = []
+    for ckpt in (path, str(old)):  # one after the other: loading sets the global random generators
+        model = load_checkpoint(ckpt, point_env())
+        resumed.append((model.replay_buffer.obs.clone(), model.high_replay_buffer.size()))
+        model.learn(100, reset_num_timesteps=False)
+        resumed[-1] += (model.policy.state_dict(),)
+    (obs_a, high_a, pa), (obs_b, high_b, pb) = resumed
+    assert th.equal(obs_a, obs_b) and high_a == high_b > 0
+    assert all(th.equal(pa[k], pb[k]) for k in pa if isinstance(pa[k], th.Tensor))
+
+
 def test_intact_but_unusable_checkpoint_is_no_corruption(folder):
     """Another variant, or a verified file that cannot be read, stops the fallback (no fresh start)."""
     _, path = newest(folder)

@@ -246,6 +246,11 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self._low_updates_since_high = 0
         self.last_low_kl: float | None = None
         self.n_kl_measurements = 0
+        #: the run-long summary of ``train/low_kl`` (its sum, the number of records, the largest), saved with the
+        #: model so that a resumed run's ``kl/low_mean`` and ``kl/low_max`` go on from where it stood
+        self.low_kl_sum, self.low_kl_records, self.low_kl_max = 0.0, 0, 0.0
+        #: what a checkpoint's logger had gathered since its last dump (``log_state``), applied at the next ``learn``
+        self._restored_log: dict[str, Any] | None = None
         self.high_replay_buffer: HighLevelBuffer | None = None
         self.level_options = resolve_levels(
             variant,
@@ -430,7 +435,36 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         if env_reset:  # SB3 reset the env: drop the open segments, they belong to the old episodes
             self._reset_rollout_state()
             check_env_step(self._last_obs, None, self.num_timesteps, "from reset() ")
+        if self._restored_log is not None:  # a checkpoint's logger state, into this run's logger
+            for key, value in self._restored_log["values"].items():
+                self.logger.name_to_value[key] = value
+            self.logger.name_to_count.update(self._restored_log["counts"])
+            self.logger.name_to_excluded.update(self._restored_log["excluded"])
+            self._restored_log = None
         return result
+
+    def log_state(self) -> dict[str, Any]:
+        """What the logs have gathered since their last dump: the logger's pending values (``record_mean``'s
+        running means with their counts, the latest ``record``ed values) and the subgoal statistics. A checkpoint
+        keeps it, so that the first row a resumed run writes is the uninterrupted run's."""
+        subgoal_stats = self._subgoal_stats.state()
+        if self._restored_log is not None:  # restored, not yet applied: still what the logs hold
+            return {**self._restored_log, "subgoal_stats": subgoal_stats}
+        logger = vars(self).get("_logger")  # none before the first learn or set_logger
+        if logger is None:
+            return {"values": {}, "counts": {}, "excluded": {}, "subgoal_stats": subgoal_stats}
+        return {
+            "values": dict(logger.name_to_value),
+            "counts": dict(logger.name_to_count),
+            "excluded": dict(logger.name_to_excluded),
+            "subgoal_stats": subgoal_stats,
+        }
+
+    def restore_log_state(self, state: dict[str, Any]) -> None:
+        """Take up ``log_state()`` of a checkpoint: the subgoal statistics now, the logger's values at the start of
+        the next ``learn`` (whose logger may not exist yet)."""
+        self._subgoal_stats.load_state(state["subgoal_stats"])
+        self._restored_log = {key: dict(state[key]) for key in ("values", "counts", "excluded")}
 
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
         """SB3's ``set_env``; a VecNormalize env or a wrong observation space is refused before anything changes."""
@@ -675,6 +709,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             if key == "low_kl":
                 self.last_low_kl = value
                 self.n_kl_measurements += len(values)
+                self.low_kl_sum, self.low_kl_records = self.low_kl_sum + value, self.low_kl_records + 1
+                self.low_kl_max = max(self.low_kl_max, value)
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
 
     def dump_logs(self) -> None:
@@ -730,6 +766,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             "_subgoal_stats",
             "last_train_stats",
             "_subgoal_watch",
+            "_restored_log",
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:

@@ -4,6 +4,8 @@ logged under ``rollout/`` (``SubgoalStats``)."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from sb3_shiro.hsac.buffers import HighLevelBuffer
@@ -110,6 +112,15 @@ class SubgoalStats:
         """Forget what was gathered (after a dump)."""
         self.dist_sum, self.dist_n = 0.0, 0
         self.progress = {"all": np.zeros(2), "xy": np.zeros(2)}  # (closed distance, start distance)
+
+    def state(self) -> dict[str, Any]:
+        """What was gathered since the last dump (a copy), for a checkpoint."""
+        return {"dist_sum": self.dist_sum, "dist_n": self.dist_n, "progress": {k: v.copy() for k, v in self.progress.items()}}
+
+    def load_state(self, state: dict[str, Any]) -> None:
+        """Take up ``state()`` of another run (a resumed one)."""
+        self.dist_sum, self.dist_n = float(state["dist_sum"]), int(state["dist_n"])
+        self.progress = {k: np.array(v, dtype=np.float64) for k, v in state["progress"].items()}
 
     def add_distances(self, dist: np.ndarray) -> None:
         """One step's distances to the subgoal, one per env."""
