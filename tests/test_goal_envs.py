@@ -171,6 +171,7 @@ def test_warns_on_antmaze_with_observation_indices():
     model = HierarchicalSAC(
         "GoalMlp",
         "AntMaze_UMaze-v5",
+        subgoal_key="observation",  # the default is achieved_goal (env_subgoals)
         subgoal_indices=[0, 1],
         subgoal_limits=[5, 5],
         learning_starts=200,
@@ -245,6 +246,63 @@ def test_gymnasium_robotics_maze_trains_saves_and_evaluates(env_id, limits, epis
     assert data["ep_lengths"].tolist() == [[episode, episode]]
     assert np.all(np.isfinite(data["final_distance"])) and np.all(data["final_distance"] > 0)
     assert np.all(np.isfinite(data["subgoals_xy"])) and data["subgoals_xy"].shape == (1, 2, math.ceil(episode / 5), 2)
+
+
+# ------------------------------------------------------------------------------------------------
+# gymnasium-robotics envs with no subgoal option: the space derived from the env
+DERIVED = [
+    # env id, subgoal key, dims, half-range: +-1.25 cells x c / 10 for the mazes, the longest side of Fetch's workspace
+    ("PointMaze_UMaze-v3", "observation", [0, 1], 1.25),
+    ("PointMaze_Medium-v3", "observation", [0, 1], 1.25),
+    ("AntMaze_UMaze-v5", "achieved_goal", [0, 1], 5.0),
+    ("AntMaze_Medium-v5", "achieved_goal", [0, 1], 5.0),
+    ("FetchReach-v4", "observation", [0, 1, 2], 0.3),
+    ("FetchPush-v4", "observation", [3, 4, 5], 0.3),
+    ("FetchPickAndPlace-v4", "observation", [3, 4, 5], 0.45),
+    ("FetchSlide-v4", "observation", [3, 4, 5], 0.8),
+]
+
+
+@pytest.mark.parametrize("env_id, key, dims, half", DERIVED)
+def test_gymnasium_robotics_subgoal_space_is_derived(env_id, key, dims, half):
+    model = HierarchicalSAC("GoalMlp", env_id, buffer_size=10, policy_kwargs=dict(net_arch=[8]))
+    assert (model.subgoal_key, model.subgoal_indices) == (key, dims)
+    np.testing.assert_allclose(model.subgoal_high, [half] * len(dims))
+    np.testing.assert_allclose(model.subgoal_low, [-half] * len(dims))
+    # the derivation's claim: those dims hold the achieved goal's values (the position, the object, the gripper)
+    env = gym.make(env_id)
+    for seed in (0, 1):
+        obs, _ = env.reset(seed=seed)
+        np.testing.assert_array_equal(model.subgoal_values(obs), obs["achieved_goal"][: len(dims)])
+    env.close()
+
+
+def test_the_maze_limits_follow_the_period():
+    model = HierarchicalSAC("GoalMlp", "AntMaze_UMaze-v5", subgoal_freq=20, buffer_size=10, policy_kwargs=dict(net_arch=[8]))
+    assert model.subgoal_high == [10.0, 10.0], "1.25 x cells of 4 x 20 / 10"
+    model = HierarchicalSAC(
+        "GoalMlp", "PointMaze_UMaze-v3", subgoal_key="achieved_goal", buffer_size=10, policy_kwargs=dict(net_arch=[8])
+    )
+    assert (model.subgoal_key, model.subgoal_high) == ("achieved_goal", [1.25, 1.25]), "either key holds x, y there"
+
+
+def test_no_derivable_limits_name_the_keyword_and_the_flag():
+    """AntMaze's observation holds no position: with subgoal_key='observation' nothing is derived for it."""
+    with pytest.raises(ValueError) as err:
+        HierarchicalSAC("GoalMlp", "AntMaze_UMaze-v5", subgoal_key="observation", buffer_size=10)
+    text = str(err.value)
+    assert "subgoal_limits is missing for subgoal_indices [0, 1, 2, 3, 4, 5, 6, 7, ...] (105 dims)" in text
+    assert "is for 'achieved_goal' dims, not 'observation' ones" in text and "--subgoal-key achieved_goal" in text
+    assert "e.g. subgoal_limits=[1.0] * 105" in text and "--subgoal-limits 1 1 1" in text
+    with pytest.raises(ValueError, match=r"e\.g\. subgoal_limits=\[1\.0, 1\.0\] .*--subgoal-limits 1 1$"):
+        HierarchicalSAC("GoalMlp", HiddenXYEnv(), subgoal_key="achieved_goal", buffer_size=10)
+
+
+@pytest.mark.slow  # 2,600 Fetch steps and 100 updates of the paper's 300x300 nets
+def test_fetch_push_learns_as_written():
+    model = HierarchicalSAC("GoalMlp", "FetchPush-v4").learn(2600)
+    assert model.num_timesteps == 2600 and model.policy.low.n_updates == 100
+    assert (model.subgoal_key, model.subgoal_indices) == ("observation", [3, 4, 5])
 
 
 # ------------------------------------------------------------------------------------------------

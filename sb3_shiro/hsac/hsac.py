@@ -43,6 +43,7 @@ from sb3_shiro.hsac.buffer_file import MAGIC as BUFFER_FILE_MAGIC
 from sb3_shiro.hsac.buffer_file import BufferFileError, is_buffer_file, read_buffers, write_buffers
 from sb3_shiro.hsac.buffers import HighLevelBuffer, LowLevelBuffer, check_env_step, check_intrinsic_reward
 from sb3_shiro.hsac.correction import relabel_subgoals, resolve_fitness, resolve_precision
+from sb3_shiro.hsac.env_subgoals import env_subgoal_declaration
 from sb3_shiro.hsac.levels import DEFAULT_VARIANT, VARIANTS, resolve_levels
 from sb3_shiro.hsac.model_file import check_model_file
 from sb3_shiro.hsac.policies import GoalMlpPolicy, HierarchyState, HighLevelPolicy, LowLevelPolicy
@@ -103,13 +104,15 @@ class HierarchicalSAC(OffPolicyAlgorithm):
     :param correction_precision: ``"float32"`` scores every candidate exactly; ``"bfloat16"`` scores in bf16
         and re-checks near-ties in float32 (same winner in our measurements, about 3x faster where bf16
         units exist); ``"auto"`` picks bfloat16 on GPUs and bf16-capable CPUs
-    :param subgoal_key: the observation key the subgoal dimensions index into: ``"observation"`` (default) or
-        ``"achieved_goal"`` (e.g. gymnasium-robotics' mazes, whose ``observation`` has no x, y); with
-        ``"achieved_goal"`` the high level reads ``[observation, achieved_goal, desired_goal]``
+    :param subgoal_key: the observation key the subgoal dimensions index into: ``"observation"`` or
+        ``"achieved_goal"`` (e.g. gymnasium-robotics' AntMaze, whose ``observation`` has no x, y); with
+        ``"achieved_goal"`` the high level reads ``[observation, achieved_goal, desired_goal]``. None (default):
+        the env's choice (``env_subgoals``: ``achieved_goal`` for AntMaze), else ``"observation"``
     :param subgoal_indices: dimensions of ``observation[subgoal_key]`` forming the subgoal space (integers;
-        default: the env's ``subgoal_indices`` for ``"observation"``, else all dims of the key)
+        default: the env's ``subgoal_indices``, or those derived for gymnasium-robotics' mazes and Fetch envs,
+        else all dims of the key)
     :param subgoal_limits: symmetric half-ranges of the subgoal box (default: the env's ``subgoal_space``
-        entries of those dims, for ``"observation"``)
+        entries of those dims, or the limits derived for gymnasium-robotics' mazes and Fetch envs)
     :param low_zero_xy: zero x, y (the first two subgoal dimensions) in the low level's observation input,
         as HIRO's official code does (``ZERO_OBS``); off by default, as in SHIRO's code. The subgoal input,
         the intrinsic reward and the correction's goal drift still use the real x, y. Refused with
@@ -181,7 +184,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         correction_precision: str = "auto",
         subgoal_indices: list[int] | None = None,
         subgoal_limits: list[float] | None = None,
-        subgoal_key: str = "observation",
+        subgoal_key: str | None = None,
         low_zero_xy: bool = False,
         low_kl_coef: float = 0.0,
         low_kl_target: float | None = None,
@@ -269,7 +272,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         )
         self._refuse_vec_normalize()
         if _init_setup_model:  # ``load`` restores the subgoal space from the saved data instead
-            self._check_observation_space(self.observation_space, subgoal_key)
+            self._check_observation_space(self.observation_space, subgoal_key or "observation")
             self._resolve_subgoal_space(subgoal_indices, subgoal_limits)
             self._setup_model()
 
@@ -304,18 +307,32 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 raise ValueError(f"{name} must be >= 1, got {value}")
         if self.n_candidates < 2:
             raise ValueError(f"n_candidates must be >= 2 (the stored subgoal and s_(t+c) - s_t), got {self.n_candidates}")
-        if self.low_zero_xy and self.subgoal_key == "achieved_goal":
+
+    def _resolve_subgoal_space(self, indices: list[int] | None, limits: list[float] | None) -> None:
+        """Set ``subgoal_key``, ``subgoal_indices``, ``subgoal_low`` and ``subgoal_high`` from the keywords, else the
+        env's declaration or the one derived from it (``env_subgoals``: gymnasium-robotics' mazes and Fetch)."""
+        declaration = env_subgoal_declaration(self.env, self.subgoal_freq)
+        key = self.subgoal_key or (declaration.key if declaration else "observation")
+        self._check_observation_space(self.observation_space, key)
+        if self.low_zero_xy and key == "achieved_goal":
             raise ValueError(
                 "low_zero_xy hides the subgoal's x, y in the low level's observation; with "
                 "subgoal_key='achieved_goal' they are not part of that observation (it sees no x, y already)"
             )
-
-    def _resolve_subgoal_space(self, indices: list[int] | None, limits: list[float] | None) -> None:
-        """Set ``subgoal_indices``, ``subgoal_low`` and ``subgoal_high`` from the keywords or the env's declaration."""
-        key = self.subgoal_key
-        declared, box = self._env_subgoal_declaration() if key == "observation" else (None, None)
+        if declaration is None:
+            declared, box = None, None
+            source = "the env declares no subgoal space (no subgoal_indices / subgoal_space) and none is derived for it"
+        elif key in declaration.spaces:
+            (declared, box), source = declaration.spaces[key], declaration.source
+        else:
+            declared, box = None, None
+            source = (
+                f"{declaration.source} is for {' and '.join(map(repr, declaration.spaces))} dims, not {key!r} ones "
+                f"(leave subgoal_key to the env, {declaration.key!r}, or give --subgoal-key {declaration.key})"
+            )
+        self.subgoal_key = key
         self.subgoal_indices, self.subgoal_low, self.subgoal_high = resolve_subgoal_space(
-            key, self.observation_space[key].shape[0], indices, limits, declared, box
+            key, self.observation_space[key], indices, limits, declared, box, source
         )
 
     def _refuse_vec_normalize(self, env: GymEnv | None = None) -> None:
@@ -338,18 +355,6 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             sub = space[key]
             if not isinstance(sub, spaces.Box) or len(sub.shape) != 1:
                 raise ValueError(f"observation[{key!r}] must be a 1-D Box, got {sub}")
-
-    def _env_subgoal_declaration(self) -> tuple[list[int] | None, spaces.Box | None]:
-        """The env's own ``subgoal_indices`` and ``subgoal_space`` (None where it declares none)."""
-        if self.env is None:
-            return None, None
-        found = []
-        for name in ("subgoal_indices", "subgoal_space"):
-            try:
-                found.append(self.env.get_attr(name, [0])[0])
-            except AttributeError:
-                found.append(None)
-        return (None if found[0] is None else [int(i) for i in found[0]]), found[1]
 
     def _learner_settings(self) -> dict[str, dict[str, Any]]:
         """Each level's learner settings from the hierarchy's own keywords, as ``LevelSpec`` fields (a level

@@ -16,9 +16,9 @@ from gymnasium import spaces
 SUBGOAL_KEYS = ("observation", "achieved_goal")
 
 
-def check_subgoal_key(key: str) -> None:
-    """Refuse a ``subgoal_key`` that is not one of ``SUBGOAL_KEYS``."""
-    if key not in SUBGOAL_KEYS:
+def check_subgoal_key(key: str | None) -> None:
+    """Refuse a ``subgoal_key`` that is not one of ``SUBGOAL_KEYS`` (None: the env's choice, see ``env_subgoals``)."""
+    if key is not None and key not in SUBGOAL_KEYS:
         raise ValueError(f"subgoal_key {key!r} unknown; choose one of {SUBGOAL_KEYS}")
 
 
@@ -66,16 +66,18 @@ def integer_indices(indices: Any) -> list[int]:
 
 def resolve_subgoal_space(
     key: str,
-    key_dim: int,
+    key_space: spaces.Box,
     indices: list[int] | None,
     limits: list[float] | None,
     declared: list[int] | None = None,
     declared_box: spaces.Box | None = None,
+    source: str = "the env's subgoal_space",
 ) -> tuple[list[int], list[float], list[float]]:
-    """Subgoal dims (of ``observation[key]``, ``key_dim`` wide) and box: from the keywords ``indices`` and
-    ``limits``, else the env's declaration (``declared`` indices and ``declared_box``, about ``observation``),
-    else all dims of the key; errors say where each came from."""
-    indices, index_source = _resolve_indices(key, key_dim, indices, declared)
+    """Subgoal dims (of ``observation[key]``, whose space is ``key_space``) and box: from the keywords ``indices``
+    and ``limits``, else the declaration for that key (``declared`` indices and ``declared_box``, from
+    ``source``: the env's, or one derived from it), else all dims of the key. Errors say where each came from
+    and, for missing limits, name the keyword and the command line's flag with a value to start from."""
+    indices, index_source = _resolve_indices(key, key_space.shape[0], indices, declared)
     if limits is not None:
         high, source = np.asarray(limits, dtype=np.float64).reshape(-1), "subgoal_limits"
         low = -high
@@ -83,22 +85,15 @@ def resolve_subgoal_space(
         rows = [declared.index(i) for i in indices]  # the declared box's entries of these dims
         low = np.asarray(declared_box.low, np.float64).reshape(-1)[rows]
         high = np.asarray(declared_box.high, np.float64).reshape(-1)[rows]
-        source = "the env's subgoal_space"
     elif declared_box is not None and declared is not None:
         raise ValueError(
-            f"subgoal_limits is missing: the env's subgoal_space covers observation dims {declared}, not "
-            f"{sorted(set(indices) - set(declared))} of subgoal_indices {indices}; pass subgoal_limits=[...] "
-            "(the half-range of each subgoal dimension)"
+            f"subgoal_limits is missing: {source} covers {key} dims {declared}, not "
+            f"{sorted(set(indices) - set(declared))} of subgoal_indices {indices}; {_limits_hint(key_space, indices)}"
         )
     else:
-        where = (
-            "the env declares no subgoal space (no subgoal_indices / subgoal_space)"
-            if key == "observation"
-            else "an env's own subgoal_space declares 'observation' dims, not 'achieved_goal' ones"
-        )
         raise ValueError(
-            f"subgoal_limits is missing for subgoal_indices {indices} ({index_source}): {where}; pass "
-            "subgoal_limits=[...] (the symmetric half-range of each subgoal dimension)"
+            f"subgoal_limits is missing for subgoal_indices {_shown(indices)} ({index_source}): {source}; "
+            f"{_limits_hint(key_space, indices)}"
         )
     if len(high) != len(indices):
         raise ValueError(
@@ -110,6 +105,26 @@ def resolve_subgoal_space(
             f"subgoal limits from {source} must be finite with high > low, got low={low.tolist()} high={high.tolist()}"
         )
     return indices, low.tolist(), high.tolist()
+
+
+def _shown(indices: list[int]) -> str:
+    """A list of indices for a message: in full, or its first ones and how many there are."""
+    return str(indices) if len(indices) <= 12 else f"[{', '.join(map(str, indices[:8]))}, ...] ({len(indices)} dims)"
+
+
+def _limits_hint(key_space: spaces.Box, indices: list[int]) -> str:
+    """How to give the limits, in Python and on the command line, with a value to start from: the width of the
+    key's space on each dim where it is bounded, else 1 (a guess to adjust: about the distance the agent covers
+    in one high-level period)."""
+    width = np.asarray(key_space.high, np.float64)[indices] - np.asarray(key_space.low, np.float64)[indices]
+    values = [float(f"{w:.3g}") if np.isfinite(w) and w > 0 else 1.0 for w in width]
+    guess = "" if all(np.isfinite(width)) else " (about the distance the agent covers in one high-level period of c steps)"
+    shown = values if len(values) <= 12 else f"[{values[0]}] * {len(values)}"
+    flags = " ".join(f"{v:g}" for v in values[:12]) + (" ..." if len(values) > 12 else "")
+    return (
+        f"pass subgoal_limits (the half-range of each subgoal dim; on the command line --subgoal-limits), e.g. "
+        f"subgoal_limits={shown}{guess}, --subgoal-limits {flags}"
+    )
 
 
 def _resolve_indices(key: str, key_dim: int, indices: list[int] | None, declared: list[int] | None) -> tuple[list[int], str]:
