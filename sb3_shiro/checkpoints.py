@@ -226,6 +226,11 @@ def save_checkpoint(model: HierarchicalSAC, root: str, keep_last: int = KEEP_LAS
             _remove_tree(final)
         os.replace(tmp, final)
         _fsync_dir(root)
+    except OSError as err:  # a full disk, a folder made read-only or removed: name where
+        shutil.rmtree(tmp, ignore_errors=True)
+        if err.filename is None and err.errno is not None:
+            raise OSError(err.errno, err.strerror, final) from err
+        raise
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

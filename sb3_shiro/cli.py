@@ -13,14 +13,13 @@ sb3-contrib's TQC / CrossQ, all logged and evaluated the same way.
 from __future__ import annotations
 
 import argparse
-import functools
 import inspect
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
-from sb3_shiro import runs
+from sb3_shiro import failures, runs
 from sb3_shiro.checkpoints import KEEP_LAST
 from sb3_shiro.common.level_spec import parse_ent_coef
 from sb3_shiro.hsac import HierarchicalSAC
@@ -39,10 +38,17 @@ def _ent_coef_arg(text: str) -> float | str:
 #: The options every training command shares, one entry each: the parser adds them, and a run's config holds
 #: their values under their names (``--n-envs`` -> ``n_envs``); ``runs.HIERARCHY_OPTIONS`` are the model's.
 RUN_OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
-    ("--timesteps", dict(type=int, default=30_000)),
-    ("--n-envs", dict(type=int, default=1)),
-    ("--learning-starts", dict(type=int, default=inspect.signature(HierarchicalSAC).parameters["learning_starts"].default)),
-    ("--net-arch", dict(type=int, nargs="+", default=list(DEFAULT_NET_ARCH))),
+    ("--timesteps", dict(type=int, default=30_000, help="env steps of the run (a total)")),
+    ("--n-envs", dict(type=int, default=1, help="training envs, stepped together")),
+    (
+        "--learning-starts",
+        dict(
+            type=int,
+            default=inspect.signature(HierarchicalSAC).parameters["learning_starts"].default,
+            help="warm-up steps of random actions before the first update",
+        ),
+    ),
+    ("--net-arch", dict(type=int, nargs="+", default=list(DEFAULT_NET_ARCH), help="hidden layers of every network")),
     ("--eval-freq", dict(type=int, default=5000, help="env steps between evaluations")),
     ("--eval-episodes", dict(type=int, default=10, help="episodes per evaluation goal")),
     (
@@ -95,8 +101,8 @@ RUN_OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
         dict(
             choices=("observation", "achieved_goal"),
             default=None,
-            help="observation key the subgoal dims index into (default: observation; achieved_goal for "
-            "gymnasium-robotics' mazes)",
+            help="observation key the subgoal dims index into (default: the env's: achieved_goal for "
+            "gymnasium-robotics' AntMaze, else observation)",
         ),
     ),
     (
@@ -106,7 +112,8 @@ RUN_OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
             nargs="+",
             default=None,
             metavar="I",
-            help="subgoal dims of that key (default: the env's declaration, else all of its dims)",
+            help="subgoal dims of that key (default: the env's declaration, or those derived for gymnasium-robotics' "
+            "mazes and Fetch envs, else all of its dims)",
         ),
     ),
     (
@@ -116,11 +123,12 @@ RUN_OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
             nargs="+",
             default=None,
             metavar="L",
-            help="half-range of each subgoal dim (default: the env's subgoal_space)",
+            help="half-range of each subgoal dim (default: the env's subgoal_space, or the limits derived for "
+            "gymnasium-robotics' mazes and Fetch envs)",
         ),
     ),
     ("--log-interval", dict(type=int, default=4, help="episodes between log dumps")),
-    ("--device", dict(default="auto")),
+    ("--device", dict(default="auto", help="torch device (auto: a GPU where there is one)")),
     ("--threads", dict(type=int, default=1, help="torch threads per run (runs in parallel want 1 each)")),
     (
         "--checkpoint-every",
@@ -145,7 +153,7 @@ def _flag(key: str) -> str:
 def _add_train_options(t: argparse.ArgumentParser, command: str) -> None:
     """``train``'s and ``flat-sac``'s options: the run's own (env, variant, seed, folder, reporting, resume) and
     ``RUN_OPTIONS``."""
-    t.add_argument("--env", default="ShiroPointMaze-v0")
+    t.add_argument("--env", default="ShiroPointMaze-v0", help="a goal env's Gymnasium id")
     if command == "train":
         t.add_argument(
             "--variant",
@@ -153,8 +161,8 @@ def _add_train_options(t: argparse.ArgumentParser, command: str) -> None:
             help="a HierarchicalSAC preset (PRESET+low=KIND / +high=KIND: another learner kind for a "
             f"level: {', '.join(LEARNER_KINDS)}), or a flat baseline: {', '.join(FLAT_BASELINES)}",
         )
-    t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--log-dir", default="runs/demo")
+    t.add_argument("--seed", type=int, default=0, help="seed of the model and the envs")
+    t.add_argument("--log-dir", default="runs/demo", help="the run folder (logs, checkpoints, model)")
     for flag, options in RUN_OPTIONS:
         t.add_argument(flag, **options)
     t.add_argument("--progress-bar", action="store_true", help="SB3's progress bar (default on a terminal)")
@@ -163,7 +171,8 @@ def _add_train_options(t: argparse.ArgumentParser, command: str) -> None:
         type=int,
         default=10_000,
         metavar="N",
-        help="without a progress bar, print a one-line status every N env steps (0: none)",
+        help="without a progress bar, print a one-line status every N env steps and at least once a minute "
+        "(0: none), and a line per evaluation",
     )
     t.add_argument(
         "--resume",
@@ -173,7 +182,7 @@ def _add_train_options(t: argparse.ArgumentParser, command: str) -> None:
         "--timesteps, a new total, --verbose, --progress-bar and --status-every can be given); a finished run is "
         "left alone unless --timesteps asks for more steps",
     )
-    t.add_argument("--verbose", action="store_true", help="also print the SB3 log table")
+    t.add_argument("--verbose", action="store_true", help="also print SB3's log table")
 
 
 def given_options(args: argparse.Namespace) -> set[str]:
@@ -208,41 +217,27 @@ def check_hierarchy_options(args: argparse.Namespace, variants: Sequence[str]) -
     given = [_flag(key) for key in runs.HIERARCHY_OPTIONS if getattr(args, key) != defaults[key]]
     flat = [v for v in variants if v in FLAT_BASELINES]
     if given and flat:
-        raise SystemExit(
+        raise runs.BadOptions(
             f"{', '.join(given)} is for HierarchicalSAC variants (the flat {flat[0]} baseline has no "
             "low level and no subgoals)"
         )
-
-
-def _exits_on_refusal(command: Callable[[argparse.Namespace], Any]) -> Callable[[argparse.Namespace], Any]:
-    """A command whose refused runs (``runs.RunRefused``) end the program with their message."""
-
-    @functools.wraps(command)
-    def run(args: argparse.Namespace) -> Any:
-        try:
-            return command(args)
-        except runs.RunRefused as err:
-            raise SystemExit(str(err)) from None
-
-    return run
 
 
 def _resume_config(args: argparse.Namespace) -> dict[str, Any]:
     """The run's config.json, after refusing the options a resume cannot honour (it uses the run's own)."""
     config = runs.read_config(args.resume)
     if config is None:
-        raise SystemExit(f"--resume {args.resume!r}: no config.json there (not a run folder)")
+        raise runs.BadOptions(f"--resume {args.resume!r}: no config.json there (not a run folder)")
     refused = sorted(given_options(args) - set(RESUME_OPTIONS))
     if refused:
         shown = ", ".join(f"{_flag(d)} (the run's: {config.get(d, 'none')!r})" for d in refused)
-        raise SystemExit(
+        raise runs.BadOptions(
             f"--resume {args.resume!r} continues the run with its own config.json; refused: {shown}. "
             "With --resume only --timesteps (a new total), --verbose, --progress-bar and --status-every can be given"
         )
     return config
 
 
-@_exits_on_refusal
 def cmd_train(args: argparse.Namespace) -> None:
     """Train one run, or resume one (``--resume``)."""
     if args.resume:
@@ -253,7 +248,7 @@ def cmd_train(args: argparse.Namespace) -> None:
         return
     runs.check_names([args.env], [args.variant])
     if args.variant in FLAT_BASELINES and args.checkpoint_every:
-        raise SystemExit(f"--checkpoint-every is for HierarchicalSAC variants, not the flat {args.variant} baseline")
+        raise runs.BadOptions(f"--checkpoint-every is for HierarchicalSAC variants, not the flat {args.variant} baseline")
     check_hierarchy_options(args, [args.variant])
     config = {**run_config(args), "env": args.env, "variant": args.variant, "seed": args.seed, "log_dir": args.log_dir}
     runs.train_run(config)
@@ -265,7 +260,6 @@ def cmd_flat_sac(args: argparse.Namespace) -> None:
     cmd_train(args)
 
 
-@_exits_on_refusal
 def cmd_ablate(args: argparse.Namespace) -> list[str]:
     """Run the grid, skipping finished runs (their folder has ``done.json``) and resuming interrupted
     ones from their latest checkpoint; returns the folders run."""
@@ -279,7 +273,7 @@ def cmd_ablate(args: argparse.Namespace) -> list[str]:
     results = runs.run_grid(todo, args.backend, args.workers, args.address)
     problems = [why for _, why in results if why is not None]
     if problems:
-        raise SystemExit(f"{len(problems)} of the grid's runs were not run:\n" + "\n".join(problems))
+        raise runs.RunRefused(f"{len(problems)} of the grid's runs were not run:\n" + "\n".join(problems))
     return [log_dir for log_dir, _ in results]
 
 
@@ -290,52 +284,93 @@ def cmd_plot(args: argparse.Namespace) -> list[str]:
     try:
         paths = plot_all(args.dirs, args.out)
     except (FileNotFoundError, ValueError) as err:  # no runs; runs that cannot be drawn together (it says which)
-        raise SystemExit(str(err)) from None
+        raise runs.BadOptions(str(err)) from None
     for p in paths:
         print(p)
     return paths
 
 
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """The description as written, and each option's default after its help (where the help does not say it)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        hidden = action.default is None or action.default is False or action.default == argparse.SUPPRESS
+        if "default" in text or hidden or not action.option_strings:
+            return text
+        shown = " ".join(map(str, action.default)) if isinstance(action.default, list) else action.default
+        return f"{text} (default: {shown})"
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="sb3-shiro", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = argparse.ArgumentParser(prog="sb3-shiro", description=__doc__, formatter_class=_HelpFormatter)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", help=f"show a failure's traceback (also: {failures.DEBUG_VARIABLE}=1)")
     sub = parser.add_subparsers(dest="command", required=True)
+
+    def command(name: str, help_text: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=help_text, parents=[common], formatter_class=_HelpFormatter)
+
     for name, func, help_text in (
         ("train", cmd_train, "train one variant on one env"),
         ("flat-sac", cmd_flat_sac, "train SB3's flat SAC baseline on one env"),
     ):
-        t = sub.add_parser(name, help=help_text)
+        t = command(name, help_text)
         _add_train_options(t, name)
         t.set_defaults(func=func)
-    a = sub.add_parser("ablate", help="the grid envs x variants x seeds, resumable, in parallel")
-    a.add_argument("--envs", nargs="+", default=["ShiroPointMaze-v0"])
+    a = command("ablate", "the grid envs x variants x seeds, resumable, in parallel")
+    a.add_argument("--envs", nargs="+", default=["ShiroPointMaze-v0"], help="goal envs' Gymnasium ids")
     a.add_argument(
         "--variants",
         nargs="+",
         default=["hiro", DEFAULT_VARIANT],
         help=f"presets (PRESET+low=KIND for another low-level learner) and flat baselines ({', '.join(FLAT_BASELINES)})",
     )
-    a.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    a.add_argument("--log-dir", default="runs/ablate")
+    a.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="one run per seed")
+    a.add_argument("--log-dir", default="runs/ablate", help="the grid's folder: a run per LOG_DIR/ENV/VARIANT/seed_S")
     a.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)")
-    a.add_argument("--backend", choices=("process", "ray"), default="process")
+    a.add_argument("--backend", choices=("process", "ray"), default="process", help="worker processes, or Ray tasks")
     a.add_argument("--address", default=None, help="Ray cluster address (default: a local Ray)")
     for flag, options in RUN_OPTIONS:
         a.add_argument(flag, **options)
     a.set_defaults(func=cmd_ablate)
-    p = sub.add_parser("plot", help="draw the paper's figures from the runs under the given folders")
-    p.add_argument("dirs", nargs="+")
+    p = command("plot", "draw the paper's figures from the runs under the given folders")
+    p.add_argument("dirs", nargs="+", help="folders holding runs (searched below)")
     p.add_argument("--out", default=None, help="folder for the PNGs (default: the first dir)")
     p.set_defaults(func=cmd_plot)
     return parser
 
 
+class CommandFailed(SystemExit):
+    """A failed command: its exit status (2 for a usage error), its message (printed to stderr) as ``str()``."""
+
+    def __init__(self, message: str, status: int) -> None:
+        super().__init__(status)
+        self.message = message
+
+    def __str__(self) -> str:
+        return self.message
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run a command; a failure prints one or two lines to stderr and exits with its status (no traceback
+    unless ``--debug`` or ``SB3_SHIRO_DEBUG=1``)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
     args.argv = argv  # for given_options
-    args.func(args)
+    debug = failures.debugging(args.debug)
+    try:
+        with failures.quiet_threads(not debug) as thread_failures:
+            args.func(args)
+    except (Exception, KeyboardInterrupt) as err:
+        if debug:
+            raise
+        failure = failures.describe(err, getattr(args, "resume", None) or getattr(args, "log_dir", None))
+        for line in failure.lines:
+            print(f"sb3-shiro {args.command}: {line}" if line is failure.lines[0] else f"  {line}", file=sys.stderr)
+        raise CommandFailed("\n".join(failure.lines), failure.status) from None
+    for err in thread_failures:  # the command went on: say what failed beside it
+        print(f"sb3-shiro {args.command}: {failures.describe(err).lines[0]} (in a background thread)", file=sys.stderr)
     return 0
 
 

@@ -10,6 +10,8 @@ import warnings
 from stable_baselines3.common.logger import CSVOutputFormat
 from stable_baselines3.common.logger import TensorBoardOutputFormat as SB3TensorBoardOutputFormat
 
+from sb3_shiro.common.files import naming
+
 STEP_KEY = "time/total_timesteps"
 
 
@@ -40,6 +42,7 @@ class AppendingCSVOutputFormat(CSVOutputFormat):
     """
 
     def __init__(self, filename: str, resume_step: int | None = None) -> None:
+        self.filename = filename
         if resume_step is None or not os.path.exists(filename):
             super().__init__(filename)
             return
@@ -65,6 +68,11 @@ class AppendingCSVOutputFormat(CSVOutputFormat):
         self.separator = ","
         self.quotechar = '"'
 
+    def write(self, key_values: dict, key_excluded: dict, step: int = 0) -> None:
+        """SB3's write; a failed write (a full disk) names the file."""
+        with naming(self.filename):
+            super().write(key_values, key_excluded, step)
+
 
 class TensorBoardOutputFormat(SB3TensorBoardOutputFormat):
     """SB3's TensorBoard format; ``purge_step`` (a resumed run: its checkpoint's step + 1) marks the events
@@ -72,6 +80,7 @@ class TensorBoardOutputFormat(SB3TensorBoardOutputFormat):
     mechanism for restarts), and every step is shown once."""
 
     def __init__(self, folder: str, purge_step: int | None = None) -> None:
+        self.folder = folder
         if purge_step is None:
             super().__init__(folder)
             return
@@ -79,3 +88,12 @@ class TensorBoardOutputFormat(SB3TensorBoardOutputFormat):
 
         self.writer = SummaryWriter(log_dir=folder, purge_step=purge_step)
         self._is_closed = False
+
+    def write(self, key_values: dict, key_excluded: dict, step: int = 0) -> None:
+        """SB3's write; a failed write of the events file names its folder."""
+        with naming(self.folder):
+            super().write(key_values, key_excluded, step)
+
+    def close(self) -> None:
+        with naming(self.folder):
+            super().close()

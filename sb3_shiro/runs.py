@@ -15,13 +15,15 @@ evaluation, the checkpoints and the hierarchy's options (``HIERARCHY_OPTIONS``).
 
 ``run_grid`` runs many configs (``grid_configs``: ``LOG_DIR/ENV/VARIANT/seed_S``) in worker processes or as
 Ray tasks, resuming interrupted runs and skipping finished ones; a run that cannot run, or fails, is reported
-and the others go on. Refusals are ``RunRefused`` (the message says why).
+and the others go on. Refusals are ``RunRefused`` (the message says why); ``BadOptions`` among them are the
+command line's fault (an unknown name, an env of the wrong kind, a missing or impossible option). A fresh run
+that fails before its ``config.json`` is written leaves nothing behind; one that fails later stays resumable.
 """
 
 from __future__ import annotations
 
-import json
 import os
+import shutil
 import socket
 import sys
 import time
@@ -41,6 +43,7 @@ from sb3_shiro.checkpoints import (
     remove_stale_temporaries,
     set_aside,
 )
+from sb3_shiro.common.files import naming, read_json, write_json
 from sb3_shiro.hsac import HierarchicalSAC
 from sb3_shiro.hsac.levels import FLAT_BASELINES, parse_variant
 
@@ -51,6 +54,8 @@ DONE_FILE = "done.json"
 LOCK_FILE = "run.lock"
 #: The logs of a run (besides TensorBoard's events files), moved aside when a resume must start afresh.
 LOG_FILES = ("progress.csv", "evaluations.npz")
+#: The temporaries of the run's atomic writes that a kill can leave (the evaluations' own: its callback removes it).
+LEFTOVERS = (f"{CONFIG_FILE}.tmp", f"{DONE_FILE}.tmp", "progress.csv.tmp")
 #: The config entries a resumed run may change (a new total, and how it reports); the others are the run's.
 RESUMABLE = ("timesteps", "verbose", "progress_bar", "status_every")
 #: Config entries that are ``HierarchicalSAC`` keywords of the same name (None or absent: its default); a flat
@@ -72,6 +77,11 @@ class RunRefused(RuntimeError):
     """A run that cannot be started or resumed as asked (the message says why)."""
 
 
+class BadOptions(RunRefused):
+    """Options that cannot work: an unknown name, an env of the wrong kind, a missing or impossible option (a
+    usage error: the command line exits with status 2)."""
+
+
 class RunLocked(RunRefused):
     """Another process is writing the run folder."""
 
@@ -90,7 +100,7 @@ def check_names(envs: Sequence[str], variants: Sequence[str]) -> None:
     e.g. gymnasium-robotics' PointMaze_UMaze-v3)."""
     for env in envs:
         if env not in train_ids() and env not in gym.registry:
-            raise RunRefused(
+            raise BadOptions(
                 f"unknown env {env!r}; choose one of {train_ids()} or a registered Gymnasium id "
                 "(e.g. gymnasium-robotics' PointMaze_UMaze-v3, AntMaze_UMaze-v5)"
             )
@@ -98,12 +108,25 @@ def check_names(envs: Sequence[str], variants: Sequence[str]) -> None:
         try:
             parse_variant(variant)
         except ValueError as err:
-            raise RunRefused(str(err)) from None
+            raise BadOptions(str(err)) from None
 
 
 def make_eval_env(env: str) -> gym.Env:
-    """The evaluation env of a training env id."""
-    return gym.make(f"sb3_shiro:{EVAL_IDS.get(env, env)}")
+    """The evaluation env of a training env id; ``BadOptions`` where it cannot be made or is no goal env (a Dict
+    observation with ``observation`` and ``desired_goal``, which every run here needs)."""
+    try:
+        made = gym.make(f"sb3_shiro:{EVAL_IDS.get(env, env)}")
+    except gym.error.Error as err:  # a missing dependency, an unknown version, ...
+        raise BadOptions(f"--env {env} cannot be made: {type(err).__name__}: {err}") from None
+    space = made.observation_space
+    if not isinstance(space, gym.spaces.Dict) or not {"observation", "desired_goal"} <= set(space.spaces):
+        made.close()
+        raise BadOptions(
+            f"--env {env} is not a goal env: its observation space is {space}, and sb3-shiro trains envs whose "
+            "observation is a Dict with 'observation' and 'desired_goal' (ours, or gymnasium-robotics' mazes and "
+            "Fetch envs)"
+        )
+    return made
 
 
 def build_env(config: dict[str, Any]):
@@ -164,7 +187,7 @@ def resolve_eval_goals(flat: Sequence[float] | None, eval_env) -> list[list[floa
         goals = getattr(eval_env.unwrapped, "eval_goals", None)
         return None if goals is None else [[float(v) for v in g] for g in goals]
     if len(flat) == 0 or len(flat) % goal_dim:
-        raise RunRefused(
+        raise BadOptions(
             f"--eval-goals needs a multiple of the goal dimension ({goal_dim}) of numbers, got {len(flat)}: {list(flat)}"
         )
     return [[float(v) for v in flat[i : i + goal_dim]] for i in range(0, len(flat), goal_dim)]
@@ -207,11 +230,14 @@ def make_logger(log_dir: str, verbose: bool, resume_step: int | None):
 # the run folder
 class RunLock:
     """One writer per run folder: an exclusive ``flock`` on ``LOG_DIR/run.lock``, held while the run trains.
-    The kernel releases it when the process ends, however it ends, so a killed run never blocks its resume."""
+    The kernel releases it when the process ends, however it ends, so a killed run never blocks its resume.
+    The lock file names its holder (pid and host) once the run ``claim``s the folder, after every check has
+    passed, so that a refused command leaves the previous holder's name there."""
 
     def __init__(self, folder: str) -> None:
         self.folder, self.path = folder, os.path.join(folder, LOCK_FILE)
         self._fd: int | None = None
+        self.created = False  # whether this lock made the lock file
 
     def __enter__(self) -> RunLock:
         try:
@@ -221,6 +247,7 @@ class RunLock:
 
             warnings.warn(f"no fcntl here: {self.folder!r} is not locked against a second writer", stacklevel=2)
             return self
+        self.created = not os.path.exists(self.path)
         fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -231,33 +258,20 @@ class RunLock:
                 f"{self.folder!r} is in use by another sb3-shiro process ({holder}): a run folder takes "
                 "one writer at a time; wait for it to end (or stop it) and resume then"
             ) from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"pid {os.getpid()} on {socket.gethostname()}\n".encode(), 0)
         self._fd = fd
         return self
+
+    def claim(self) -> None:
+        """Write this process's pid and host into the lock file: the run now writes the folder."""
+        if self._fd is not None:
+            with naming(self.path):
+                os.ftruncate(self._fd, 0)
+                os.pwrite(self._fd, f"pid {os.getpid()} on {socket.gethostname()}\n".encode(), 0)
 
     def __exit__(self, *exc: object) -> None:
         if self._fd is not None:
             os.close(self._fd)  # releases the lock
             self._fd = None
-
-
-def read_json(path: str) -> dict[str, Any] | None:
-    """The JSON file at ``path``, or None where there is none."""
-    if not os.path.exists(path):
-        return None
-    with open(path) as f:
-        return json.load(f)
-
-
-def _write_json(path: str, data: dict[str, Any]) -> None:
-    """Write ``data`` atomically (a kill leaves the old file or the new one)."""
-    tmp = f"{path}.tmp"
-    with open(tmp, "w") as f:
-        json.dump(data, f, indent=2)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def read_config(log_dir: str) -> dict[str, Any] | None:
@@ -330,13 +344,16 @@ def train_run(config: dict[str, Any], resume: bool = False, timesteps: int | Non
         done = read_json(os.path.join(log_dir, DONE_FILE))
         if done is not None and _nothing_to_do(log_dir, done, timesteps):
             return log_dir  # before the lock: a finished run's folder is not touched at all
-        with RunLock(log_dir):
-            return _resume_locked(config, timesteps)
+        with RunLock(log_dir) as lock:
+            return _resume_locked(config, timesteps, lock)
     already = f"{log_dir!r} already holds a run (config.json): continue it with `train --resume {log_dir}`, or choose another --log-dir"
-    if os.path.isdir(log_dir):  # a folder in use, or holding a run, is refused before the run is built
+    # a folder in use (a writer holds its lock file), or holding a run, is refused before the run is built
+    if os.path.exists(os.path.join(log_dir, LOCK_FILE)):
         with RunLock(log_dir):
-            if os.path.exists(config_path):
-                raise RunRefused(already)
+            pass
+    if os.path.exists(config_path):
+        raise RunRefused(already)
+    check_budget(config)
     _set_threads(config)
     eval_env = make_eval_env(config["env"])
     # the goals are recorded resolved, so that a resume evaluates on the same ones
@@ -345,16 +362,48 @@ def train_run(config: dict[str, Any], resume: bool = False, timesteps: int | Non
     try:
         model = build_model(config, env)
     except ValueError as err:  # an option that cannot work: refused before the folder is touched
-        raise RunRefused(f"{log_dir}: {err}") from None
-    os.makedirs(log_dir, exist_ok=True)
-    with RunLock(log_dir):
-        if os.path.exists(config_path):  # again, under the lock
-            raise RunRefused(already)
-        remove_stale_temporaries(_checkpoint_dir(config), all_stale=True)  # the lock is ours: no other writer
-        recorded = {"sb3_shiro_version": sb3_shiro.__version__, "sb3_shiro_commit": code_revision()}
-        _write_json(config_path, {**config, **recorded})
-        _train(config, model, eval_env, checkpoint=None, total=config["timesteps"])
+        raise BadOptions(f"--env {config['env']}: {err}") from None
+    created = not os.path.isdir(log_dir)
+    try:
+        os.makedirs(log_dir, exist_ok=True)
+        with RunLock(log_dir) as lock:
+            try:
+                if os.path.exists(config_path):  # again, under the lock
+                    raise RunRefused(already)
+                lock.claim()
+                _remove_leftovers(config)
+                recorded = {"sb3_shiro_version": sb3_shiro.__version__, "sb3_shiro_commit": code_revision()}
+                write_json(config_path, {**config, **recorded})
+            except BaseException:
+                if lock.created and not created:  # under the lock: no other process holds this file
+                    os.remove(lock.path)
+                raise
+            _train(config, model, eval_env, checkpoint=None, total=config["timesteps"])
+    except BaseException:
+        if created and not os.path.exists(config_path):  # failed before it was a run: nothing half-made is left
+            shutil.rmtree(log_dir, ignore_errors=True)
+        raise
     return log_dir
+
+
+def _remove_leftovers(config: dict[str, Any]) -> None:
+    """Remove what killed writers left: temporaries of the run's files and of its checkpoints (the caller holds the
+    run's lock, so no other writer exists)."""
+    for name in LEFTOVERS:
+        path = os.path.join(config["log_dir"], name)
+        if os.path.exists(path):
+            os.remove(path)
+    remove_stale_temporaries(_checkpoint_dir(config), all_stale=True)
+
+
+def check_budget(config: dict[str, Any]) -> None:
+    """``BadOptions`` for a budget at or below the warm-up (``learning_starts``): no update would happen."""
+    if config["timesteps"] <= config["learning_starts"]:
+        raise BadOptions(
+            f"--timesteps {config['timesteps']} is at or below --learning-starts {config['learning_starts']}: the "
+            "run would end in its warm-up of random actions, without a single update; give more steps or a "
+            "shorter warm-up"
+        )
 
 
 def _set_threads(config: dict[str, Any]) -> None:
@@ -362,8 +411,9 @@ def _set_threads(config: dict[str, Any]) -> None:
         th.set_num_threads(config["threads"])
 
 
-def _resume_locked(config: dict[str, Any], timesteps: int | None) -> str:
-    """``train_run(resume=True)`` under the run's lock: check everything, then load (or build) the model and train."""
+def _resume_locked(config: dict[str, Any], timesteps: int | None, lock: RunLock) -> str:
+    """``train_run(resume=True)`` under the run's ``lock``: check everything, then claim the folder, load (or
+    build) the model and train."""
     log_dir = config["log_dir"]
     done_path, config_path = os.path.join(log_dir, DONE_FILE), os.path.join(log_dir, CONFIG_FILE)
     done = read_json(done_path)  # again, under the lock
@@ -388,7 +438,8 @@ def _resume_locked(config: dict[str, Any], timesteps: int | None) -> str:
     if model is not None and total < model.num_timesteps:
         raise RunRefused(f"--timesteps {total}: {log_dir} is already at step {model.num_timesteps} (checkpoint {checkpoint})")
     # every check passed: from here on the folder changes
-    remove_stale_temporaries(_checkpoint_dir(config), all_stale=True)  # the lock is ours: no other writer exists
+    lock.claim()
+    _remove_leftovers(config)
     for path, _ in corrupt:
         print(f"  {path} renamed to {set_aside(path)}", flush=True)
     if model is None:
@@ -400,7 +451,7 @@ def _resume_locked(config: dict[str, Any], timesteps: int | None) -> str:
         print(f"resuming {log_dir} from {checkpoint} ({model.num_timesteps} steps)", flush=True)
     if total != config["timesteps"]:
         config = {**config, "timesteps": total}
-        _write_json(config_path, {**(read_json(config_path) or {}), **config})
+        write_json(config_path, {**(read_json(config_path) or {}), **config})
     if done is not None:
         os.remove(done_path)  # running again: no longer finished
     _train(config, model, eval_env, checkpoint, total)
@@ -439,7 +490,7 @@ def _run_callbacks(config: dict[str, Any], eval_env, eval_period: int, resumed: 
             seed=config["seed"] + 10_000,
             resume=resumed,
             eval_goals=config.get("eval_goals"),
-            verbose=0,
+            verbose=1,  # a line per evaluation
         )
     ]
     progress_bar = config.get("progress_bar", False) or sys.stdout.isatty()
@@ -454,19 +505,23 @@ def _run_callbacks(config: dict[str, Any], eval_env, eval_period: int, resumed: 
 
 
 def _finish_run(config: dict[str, Any], model, eval_callback, start: float, total: int) -> None:
-    """Save the trained model and a final checkpoint (hierarchies with checkpoints on), write ``done.json`` (its
-    ``seconds`` count from ``start``, the training's ``time.time()``, to here) and print the run's summary."""
+    """Save the trained model and a final checkpoint (hierarchies with checkpoints on), write ``done.json`` and print
+    the run's summary. ``done.json``'s ``seconds``: a hierarchy's ``training_seconds`` (the time in ``learn`` of
+    every attempt, each up to the checkpoint the next one resumed from); a flat baseline's from ``start``."""
     log_dir = config["log_dir"]
     model.logger.close()  # flushes the TensorBoard events still queued
-    model.save(os.path.join(log_dir, "model"))
+    with naming(os.path.join(log_dir, "model.zip")):
+        model.save(os.path.join(log_dir, "model"))
     if _checkpoints_on(config) and not _has_checkpoint_at(config, model.num_timesteps):
         # the final state, to continue from exactly
         checkpoint_now(model, _checkpoint_dir(config), config.get("keep_checkpoints", KEEP_LAST))
-    seconds = time.time() - start
+    # a hierarchy counts every attempt (its model carries the seconds of those it was resumed from), a flat
+    # baseline (never resumed) this one
+    seconds = model.training_seconds if isinstance(model, HierarchicalSAC) else time.time() - start
     done = {"timesteps": model.num_timesteps, "seconds": seconds}
     if isinstance(model, HierarchicalSAC):
         done.update(low_transitions=model.replay_buffer.size(), high_segments=model.high_replay_buffer.size())
-    _write_json(os.path.join(log_dir, DONE_FILE), done)
+    write_json(os.path.join(log_dir, DONE_FILE), done)
     results = eval_callback.results["successes"]
     final = results[-1].mean() if results else float("nan")
     print(

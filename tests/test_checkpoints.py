@@ -179,7 +179,7 @@ def test_sigkill_then_resume_loses_no_transition(tmp_path):
         proc.wait(timeout=30)
     assert not (run / "done.json").exists(), "the run must have been killed before finishing"
     killed_at = complete_checkpoints(str(run / "checkpoints"))[-1][1]
-    assert killed_at is not None
+    before = HierarchicalSAC.load(os.path.join(killed_at, "model.zip")).training_seconds
 
     out = subprocess.run(
         [sys.executable, "-m", "sb3_shiro", "train", "--resume", str(run)],
@@ -193,6 +193,7 @@ def test_sigkill_then_resume_loses_no_transition(tmp_path):
     assert "resuming" in out.stdout
     done = json.loads((run / "done.json").read_text())
     assert done["timesteps"] == 3000
+    assert done["seconds"] > before > 0, "the killed attempt's seconds up to its checkpoint count too"
     assert done["low_transitions"] == 3000, "every env step is in the low-level buffer exactly once"
     # 100-step episodes, c = 10: every segment is complete; the checkpoints cut none
     assert done["high_segments"] == 300

@@ -332,6 +332,19 @@ def test_stale_temporaries_are_removed(folder):
     assert remove_stale_temporaries(str(folder), all_stale=True) == [live.name]  # under the run's lock
 
 
+def test_a_killed_writers_temporaries_are_removed_when_the_run_goes_on(tmp_path):
+    """A kill mid-write leaves a temporary (a 0-byte ``evaluations.npz.tmp.npz``, ``config.json.tmp``); the
+    resume removes them before it writes anything, not at the next evaluation."""
+    run = tmp_path / "run"
+    main(["train", *TINY, "--checkpoint-every", "50", "--log-dir", str(run)])
+    leftovers = ["evaluations.npz.tmp.npz", "config.json.tmp", "done.json.tmp", "progress.csv.tmp"]
+    for name in leftovers:
+        (run / name).write_bytes(b"")
+    assert main(["train", "--resume", str(run), "--timesteps", "160"]) == 0  # no evaluation in the 10 steps
+    assert [name for name in leftovers if (run / name).exists()] == []
+    assert np.load(run / "evaluations.npz")["timesteps"].tolist() == [75, 150]
+
+
 def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
     model = small_model().learn(60)
 
@@ -397,9 +410,12 @@ def test_more_steps_continue_a_finished_run_exactly(tmp_path, capsys):
     main(["train", *opts, "--timesteps", "200", "--log-dir", str(whole)])
     main(["train", *opts, "--timesteps", "100", "--log-dir", str(parts)])
     assert [s for s, _ in complete_checkpoints(str(parts / "checkpoints"))] == [100], "a final checkpoint"
+    first = json.loads((parts / "done.json").read_text())["seconds"]
+    checkpointed = HierarchicalSAC.load(parts / "checkpoints" / "step_100" / "model.zip").training_seconds
     assert main(["train", "--resume", str(parts), "--timesteps", "200"]) == 0
     assert f"from {parts / 'checkpoints' / 'step_100'}" in capsys.readouterr().out
     done = json.loads((parts / "done.json").read_text())
+    assert 0 < checkpointed <= first < done["seconds"], "done.json's seconds count both attempts"
     assert done["timesteps"] == 200 and done["low_transitions"] == 200 and done["high_segments"] == 20
     assert json.loads((parts / "config.json").read_text())["timesteps"] == 200
     a, b = params(whole / "model.zip"), params(parts / "model.zip")
@@ -415,14 +431,14 @@ def test_more_steps_without_a_final_state_are_refused(tmp_path):
     before = snapshot(run)
     with pytest.raises(SystemExit, match="finished at 150 steps without checkpoints"):
         main(["train", "--resume", str(run), "--timesteps", "300"])
-    assert snapshot(run, skip=[LOCK_FILE]) == {k: v for k, v in before.items() if k != LOCK_FILE}
+    assert snapshot(run) == before, "a refused command leaves the folder, its lock file's pid included, as it was"
     old = tmp_path / "old"  # as written before the final checkpoint existed
     main(["train", *TINY, "--checkpoint-every", "50", "--log-dir", str(old)])
     shutil.rmtree(old / "checkpoints" / "step_150")
     before = snapshot(old)
     with pytest.raises(SystemExit, match=r"latest checkpoint is at step 100 .* remove .*done.json"):
         main(["train", "--resume", str(old), "--timesteps", "300"])
-    assert snapshot(old, skip=[LOCK_FILE]) == {k: v for k, v in before.items() if k != LOCK_FILE}
+    assert snapshot(old) == before, "a refused command leaves the folder, its lock file's pid included, as it was"
 
 
 @pytest.mark.parametrize(
@@ -450,7 +466,7 @@ def test_fresh_train_over_an_existing_run_is_refused(tmp_path):
     before = snapshot(run)
     with pytest.raises(SystemExit, match="already holds a run .* --resume"):
         main(["train", *TINY, "--seed", "5", "--log-dir", str(run)])
-    assert snapshot(run, skip=[LOCK_FILE]) == {k: v for k, v in before.items() if k != LOCK_FILE}
+    assert snapshot(run) == before, "a refused command leaves the folder, its lock file's pid included, as it was"
 
 
 def test_resume_falls_back_past_a_corrupt_checkpoint(tmp_path, capsys):
@@ -492,14 +508,16 @@ def test_no_intact_checkpoint_starts_afresh_keeping_the_old_logs(tmp_path, capsy
 def test_a_second_writer_is_refused(tmp_path):
     run = tmp_path / "run"
     os.makedirs(run)
-    with RunLock(str(run)):
+    with RunLock(str(run)) as lock:
+        lock.claim()
         with pytest.raises(SystemExit, match=r"in use by another sb3-shiro process \(pid \d+ on "):
             main(["train", *TINY, "--log-dir", str(run)])
         assert os.listdir(run) == [LOCK_FILE], "nothing written by the refused writer"
         grid = tmp_path / "grid"
         folder = grid / POINT / "hiro" / "seed_1"
         os.makedirs(folder)
-        with RunLock(str(folder)):
+        with RunLock(str(folder)) as lock:
+            lock.claim()
             with pytest.raises(SystemExit, match=r"(?s)1 of the grid's runs were not run.*seed_1"):
                 main(
                     [

@@ -20,6 +20,7 @@ import io
 import math
 import pathlib
 import pickle
+import time
 import warnings
 from collections import defaultdict
 from typing import Any, ClassVar, TypeVar
@@ -254,6 +255,10 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self.low_kl_sum, self.low_kl_records, self.low_kl_max = 0.0, 0, 0.0
         #: what a checkpoint's logger had gathered since its last dump (``log_state``), applied at the next ``learn``
         self._restored_log: dict[str, Any] | None = None
+        #: wall seconds spent in ``learn`` since the run's start (``reset_num_timesteps``), over every process that
+        #: continued it from a saved model or checkpoint: each adds its own; saved with the model
+        self.training_seconds = 0.0
+        self._learn_clock: tuple[float, float] | None = None  # inside ``learn``: (its start, training_seconds then)
         self.high_replay_buffer: HighLevelBuffer | None = None
         self.level_options = resolve_levels(
             variant,
@@ -734,6 +739,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         previous = flush_denormal_enabled()
         if self.flush_denormal:
             th.set_flush_denormal(True)  # a no-op returning False where the CPU cannot
+        self._learn_clock = (time.perf_counter(), 0.0 if reset_num_timesteps else self.training_seconds)
         try:
             return super().learn(
                 total_timesteps=total_timesteps,
@@ -744,8 +750,21 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 progress_bar=progress_bar,
             )
         finally:
+            self._tick_clock()
+            self._learn_clock = None
             if self.flush_denormal:
                 th.set_flush_denormal(previous)
+
+    def _tick_clock(self) -> None:
+        """Bring ``training_seconds`` up to now while ``learn`` runs."""
+        if self._learn_clock is not None:
+            start, before = self._learn_clock
+            self.training_seconds = before + time.perf_counter() - start
+
+    def save(self, path: str | pathlib.Path | io.BufferedIOBase, *args: Any, **kwargs: Any) -> None:
+        """SB3's ``save``, with ``training_seconds`` brought up to now (a checkpoint taken inside ``learn``)."""
+        self._tick_clock()
+        super().save(path, *args, **kwargs)
 
     # ------------------------------------------------------------------------------------------
     # evaluation
@@ -772,6 +791,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             "last_train_stats",
             "_subgoal_watch",
             "_restored_log",
+            "_learn_clock",
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
