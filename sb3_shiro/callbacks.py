@@ -6,6 +6,7 @@ Constructors never need the model (rl-zoo builds callbacks before the model exis
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import time
@@ -21,11 +22,14 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from sb3_shiro.checkpoints import HierarchyCheckpointCallback, checkpoint_seed
 from sb3_shiro.common.env_checks import ObservationShapeCheck
+from sb3_shiro.common.files import naming
 from sb3_shiro.hsac import HierarchicalSAC
 
 #: Info keys an env may report success under: Gymnasium-Robotics' Fetch/Hand envs and ours use ``is_success``,
 #: its mazes (PointMaze, AntMaze) ``success``.
 SUCCESS_KEYS = ("is_success", "success")
+#: The evaluations' file, and the suffix of the temporary it is written to (then renamed).
+EVALUATIONS_FILE, TMP_SUFFIX = "evaluations.npz", ".tmp.npz"
 #: Step cap of an evaluation episode where neither ``max_episode_steps`` nor the env's spec gives one.
 DEFAULT_EVAL_EPISODE_CAP = 10_000
 
@@ -171,6 +175,9 @@ class HierarchyEvalCallback(BaseCallback):
                 )
         if self.log_path is not None:
             os.makedirs(self.log_path, exist_ok=True)
+            leftover = os.path.join(self.log_path, EVALUATIONS_FILE + TMP_SUFFIX)  # of a writer killed mid-write
+            if os.path.exists(leftover):
+                os.remove(leftover)
             if self.resume:
                 self._load_results()
         # scheduled on env steps, not calls, so that a resumed run evaluates where the original would
@@ -179,7 +186,7 @@ class HierarchyEvalCallback(BaseCallback):
 
     def _load_results(self) -> None:
         """Continue ``evaluations.npz`` of a resumed run: keep the evaluations up to the current step."""
-        path = os.path.join(self.log_path, "evaluations.npz")
+        path = os.path.join(self.log_path, EVALUATIONS_FILE)
         if not os.path.exists(path):
             return
         data = dict(np.load(path))
@@ -277,10 +284,26 @@ class HierarchyEvalCallback(BaseCallback):
         self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")  # as SB3's EvalCallback
         self.logger.dump(self.num_timesteps)
         if self.verbose:
-            print(f"eval at {self.num_timesteps} steps: success {rate:.2f}, final distance {np.nanmean(distances):.2f}")
+            print(self.summary(successes, distances), flush=True)
         if self.log_path is not None:
             self._save()
         return rate
+
+    def summary(self, successes: np.ndarray, distances: np.ndarray) -> str:
+        """One evaluation as a line: its step, the success rate and mean final distance, and with ``eval_goals``
+        the same per goal, e.g. ``eval at 20000 steps: success 0.40, final distance 6.32 | goal (16, 0): 1.00,
+        2.10 | ...``."""
+        line = (
+            f"eval at {self.num_timesteps} steps: success {successes.mean():.2f}, final distance {np.nanmean(distances):.2f}"
+        )
+        if self.eval_goals is None:
+            return line
+        n, parts = self.n_eval_episodes, [line]
+        for i, goal in enumerate(self.eval_goals):
+            where = ", ".join(f"{float(v):g}" for v in goal)
+            chunk = slice(i * n, (i + 1) * n)
+            parts.append(f"goal ({where}): {successes[chunk].mean():.2f}, {np.nanmean(distances[chunk]):.2f}")
+        return " | ".join(parts)
 
     def _save(self) -> None:
         longest = max(a.shape[1] for a in self.results["subgoals_xy"])
@@ -288,8 +311,18 @@ class HierarchyEvalCallback(BaseCallback):
         subgoals = np.full((len(self.results["subgoals_xy"]), episodes, longest, 2), np.nan)
         for i, a in enumerate(self.results["subgoals_xy"]):
             subgoals[i, :, : a.shape[1]] = a
-        path = os.path.join(self.log_path, "evaluations.npz")
-        tmp = path + ".tmp.npz"
+        path = os.path.join(self.log_path, EVALUATIONS_FILE)
+        tmp = path + TMP_SUFFIX
+        with naming(path):
+            try:
+                self._write_npz(tmp, subgoals)
+                os.replace(tmp, path)
+            except BaseException:
+                with contextlib.suppress(OSError):
+                    os.remove(tmp)
+                raise
+
+    def _write_npz(self, tmp: str, subgoals: np.ndarray) -> None:
         np.savez(
             tmp,
             timesteps=np.array(self.results["timesteps"]),
@@ -301,7 +334,6 @@ class HierarchyEvalCallback(BaseCallback):
             ep_lengths=np.array(self.results["ep_lengths"]),
             **({} if self.eval_goals is None else {"goals": self.eval_goals}),
         )
-        os.replace(tmp, path)
 
 
 class KLDivergenceCallback(BaseCallback):
@@ -364,8 +396,9 @@ class TemperatureCallback(BaseCallback):
 
 
 class StatusLineCallback(BaseCallback):
-    """Every ``every`` env steps, print one line: steps done (of the run's total), steps/s since the previous
-    line, and the latest evaluation's success rate (from ``eval_callback``, when given and it has evaluated).
+    """Every ``every`` env steps, and at least every ``every_seconds`` seconds, print one line: steps done (of the
+    run's total), steps/s since the previous line, and the latest evaluation's success rate (from
+    ``eval_callback``, when given and it has evaluated).
 
     For runs whose output is no terminal (logs, ``make demo`` piped); a terminal gets SB3's progress bar.
     """
@@ -375,12 +408,14 @@ class StatusLineCallback(BaseCallback):
         every: int = 10_000,
         eval_callback: HierarchyEvalCallback | None = None,
         file: TextIO | None = None,
+        every_seconds: float = 60.0,
         verbose: int = 0,
     ) -> None:
         super().__init__(verbose)
-        if every < 1:
-            raise ValueError(f"every must be >= 1, got {every}")
+        if every < 1 or every_seconds <= 0:
+            raise ValueError(f"every must be >= 1 and every_seconds > 0, got {every}, {every_seconds}")
         self.every, self.eval_callback, self.file = int(every), eval_callback, file
+        self.every_seconds = float(every_seconds)
         self._next, self._last_step, self._last_time, self._total = 0, 0, 0.0, None
 
     def _on_training_start(self) -> None:
@@ -389,7 +424,7 @@ class StatusLineCallback(BaseCallback):
         self._next = (self.num_timesteps // self.every + 1) * self.every
 
     def _on_step(self) -> bool:
-        if self.num_timesteps >= self._next:
+        if self.num_timesteps >= self._next or time.perf_counter() - self._last_time >= self.every_seconds:
             self.print_status()
             self._next = (self.num_timesteps // self.every + 1) * self.every
         return True

@@ -259,6 +259,16 @@ def test_status_line_every_n_steps(capsys):
         StatusLineCallback(every=0)
 
 
+def test_status_line_at_least_once_a_minute(capsys, monkeypatch):
+    """A slow run prints between its every-N-steps lines: here each clock reading is 61 s after the last."""
+    model = toy_model()
+    readings = iter(range(0, 10**9, 61))
+    monkeypatch.setattr(sb3_shiro.callbacks.time, "perf_counter", lambda: float(next(readings)))
+    model.learn(5, callback=StatusLineCallback(every=10_000))
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert [line.split(" | ")[0] for line in lines] == [f"steps {n}/5" for n in range(1, 6)]
+
+
 def test_cli_trains_a_gymnasium_robotics_maze_with_status_lines(tmp_path, capsys):
     out = str(tmp_path / "run")
     main(
@@ -292,6 +302,10 @@ def test_cli_trains_a_gymnasium_robotics_maze_with_status_lines(tmp_path, capsys
     assert data["timesteps"].tolist() == [100, 200] and data["successes"].shape == (2, 2)
     status = [line for line in lines if line.startswith("steps ")]
     assert [line.split(" | ")[0] for line in status] == ["steps 100/200", "steps 200/200"]
+    evals = [line for line in lines if line.startswith("eval at ")]
+    assert [line.split(":")[0] for line in evals] == ["eval at 100 steps", "eval at 200 steps"], "a line per evaluation"
+    final = data["final_distance"][-1].mean()
+    assert evals[-1] == f"eval at 200 steps: success {data['successes'][-1].mean():.2f}, final distance {final:.2f}"
     # the status after an evaluation reports that evaluation's success rate (the mazes' info["success"])
     assert status[-1].endswith(f"last success {data['successes'][-1].mean():.2f}")
     with open(os.path.join(out, "config.json")) as f:

@@ -76,10 +76,17 @@ def mtimes(folder):
 
 
 # ------------------------------------------------------------------------------------------------
-def test_train_writes_a_run_folder(tmp_path):
+def test_train_writes_a_run_folder(tmp_path, capsys):
     out = str(tmp_path / "run")
     assert main(["train", "--env", ENV, "--variant", "hiro", "--seed", "3", "--log-dir", out, *TINY]) == 0
     data, cols = check_run_folder(out, "hiro", seed=3)
+    # a line per evaluation: the step, success and final distance, and per goal
+    evals = [line for line in capsys.readouterr().out.splitlines() if line.startswith("eval at ")]
+    s, d = data["successes"][-1], data["final_distance"][-1]
+    per_goal = [f"goal ({x:g}, {y:g}): {s[i]:.2f}, {d[i]:.2f}" for i, (x, y) in enumerate(data["goals"])]
+    assert len(evals) == 2 and evals[-1] == " | ".join(
+        [f"eval at 150 steps: success {s.mean():.2f}, final distance {d.mean():.2f}", *per_goal]
+    )
     assert data["subgoals_xy"].shape == (2, 3, 10, 2)  # 100-step episodes, a decision every 10 steps
     assert {"kl/low_mean", "train/low_kl", "rollout/subgoal_dist"} <= cols  # the hierarchical callbacks ran
     model = HierarchicalSAC.load(os.path.join(out, "model.zip"), device="cpu")
@@ -427,3 +434,33 @@ def test_crossq_levels_and_flat_crossq_on_a_gymnasium_robotics_maze(tmp_path):
     assert np.all(np.isfinite(data["final_distance"])) and np.all(data["ep_lengths"] > 0)
     model = CrossQ.load(os.path.join(flat, "model.zip"), device="cpu")
     assert len(model.observation_space.shape) == 1  # observation, achieved_goal and desired_goal in one vector
+
+
+@pytest.mark.slow  # 2,600 AntMaze steps
+@pytest.mark.parametrize(
+    "env_id, steps, key, limits",
+    [("AntMaze_UMaze-v5", "2600", "achieved_goal", [5.0, 5.0]), ("PointMaze_Medium-v3", "200", "observation", [1.25, 1.25])],
+)
+def test_gymnasium_robotics_mazes_train_with_no_subgoal_option(tmp_path, env_id, steps, key, limits):
+    """The subgoal space is derived from the env (key, dims and limits), recorded in the model."""
+    out = str(tmp_path / "run")
+    argv = ["train", "--env", env_id, "--timesteps", steps, "--net-arch", "16", "16", "--eval-episodes", "1"]
+    if steps == "200":
+        argv += ["--learning-starts", "50"]
+    assert main([*argv, "--eval-freq", steps, "--log-dir", out]) == 0
+    model = HierarchicalSAC.load(os.path.join(out, "model.zip"), device="cpu")
+    assert (model.subgoal_key, model.subgoal_indices, model.subgoal_high) == (key, [0, 1], limits)
+    assert model.num_timesteps == int(steps) and np.load(os.path.join(out, "evaluations.npz"))["timesteps"].tolist() == [
+        int(steps)
+    ]
+
+
+def test_help_shows_the_defaults(capsys):
+    """Each option's help ends with its default, where the help does not say it already."""
+    with pytest.raises(SystemExit) as exit_:
+        main(["train", "--help"])
+    text = " ".join(capsys.readouterr().out.split())  # argparse wraps the lines
+    assert exit_.value.code == 0
+    for shown in ("(a total) (default: 30000)", "(default: ShiroPointMaze-v0)", "(default: 5000)", "(default: 300 300)"):
+        assert shown in text, shown
+    assert "--debug" in text and "SB3_SHIRO_DEBUG=1" in text
