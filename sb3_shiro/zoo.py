@@ -21,12 +21,14 @@ What the bridge adds to the zoo's command line:
   network sizes into the config's ``policy_kwargs`` instead of replacing them; reloading a trial with
   ``--storage ... --study-name ... --trial-id N`` merges the same way.
 * a trial whose update produced a non-finite loss (``FloatingPointError``) is pruned, not fatal to the study.
+* a budget (``-n``) at or below the config's ``learning_starts`` is warned about: no update would happen.
 """
 
 from __future__ import annotations
 
 import sys
 import threading
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -173,6 +175,12 @@ def _experiment_manager_class() -> type:
                 print(f"policy_kwargs merged with the trial's: {merged}")
             return hyperparams, saved
 
+        def setup_experiment(self) -> tuple[Any, dict[str, Any]] | None:
+            result = super().setup_experiment()
+            if result is not None:
+                warn_if_no_update(result[0], self.n_timesteps)
+            return result
+
         def objective(self, trial: optuna.Trial) -> float:
             _SAMPLER_CONTEXT.hyperparams = self._hyperparams
             try:
@@ -183,6 +191,23 @@ def _experiment_manager_class() -> type:
 
     _MANAGER_CLASS = ShiroExperimentManager
     return _MANAGER_CLASS
+
+
+def warn_if_no_update(model: Any, n_timesteps: int) -> bool:
+    """Warn where an off-policy model's budget is at or below its warm-up (``learning_starts``): the zoo would
+    train no update and still save a "best" model; returns whether it warned."""
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+    if not isinstance(model, OffPolicyAlgorithm) or n_timesteps > model.learning_starts:
+        return False
+    warnings.warn(
+        f"-n {n_timesteps} is at or below learning_starts {model.learning_starts}: the run ends in its warm-up of "
+        "random actions, with no gradient update (its saved and 'best' models are untrained); give -n more than "
+        f"{model.learning_starts}, or a shorter warm-up (--hyperparams learning_starts:N)",
+        UserWarning,
+        stacklevel=2,
+    )
+    return True
 
 
 def register(key: str = ALGO_KEY) -> None:
@@ -383,6 +408,7 @@ __all__ = [
     "prepare_train_args",
     "register",
     "sample_hsac_params",
+    "warn_if_no_update",
 ]
 
 if __name__ == "__main__":  # run the imported module, so that a later ``import sb3_shiro.zoo`` gets the same objects

@@ -11,6 +11,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -178,6 +179,26 @@ def test_rl_zoo3_all_plots_reads_a_cli_run(tmp_path):
     ours = np.load(run_dir / "evaluations.npz")
     np.testing.assert_array_equal(entry["timesteps"], ours["timesteps"])
     np.testing.assert_allclose(entry["mean"], ours["results"].mean(axis=1))
+
+
+def test_a_budget_within_the_warm_up_is_warned_about(tmp_path):
+    """rl_zoo3 would train no update and save an untrained "best" model without a word."""
+    conf = tmp_path / "tiny.yml"
+    conf.write_text(TINY_YAML)
+    out = zoo("train", "--algo", "hsac", "--env", POINT, "-conf", str(conf), "-n", "50", "-f", str(tmp_path / "logs"))
+    assert "-n 50 is at or below learning_starts 50: the run ends in its warm-up" in out.stderr, out.stderr[-3000:]
+
+
+def test_warn_if_no_update_only_within_the_warm_up():
+    from sb3_shiro.hsac import HierarchicalSAC
+    from sb3_shiro.zoo import warn_if_no_update
+
+    model = HierarchicalSAC("GoalMlp", POINT, learning_starts=50, buffer_size=10, policy_kwargs=dict(net_arch=[8]))
+    with pytest.warns(UserWarning, match="no gradient update"):
+        assert warn_if_no_update(model, 50)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert not warn_if_no_update(model, 51) and not warn_if_no_update(object(), 1)
 
 
 # ------------------------------------------------------------------------------------------------
