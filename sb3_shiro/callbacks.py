@@ -6,7 +6,6 @@ Constructors never need the model (rl-zoo builds callbacks before the model exis
 
 from __future__ import annotations
 
-import contextlib
 import os
 import sys
 import time
@@ -22,7 +21,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from sb3_shiro.checkpoints import HierarchyCheckpointCallback, checkpoint_seed
 from sb3_shiro.common.env_checks import ObservationShapeCheck
-from sb3_shiro.common.files import naming
+from sb3_shiro.common.files import replacing
 from sb3_shiro.hsac import HierarchicalSAC
 
 #: Info keys an env may report success under: Gymnasium-Robotics' Fetch/Hand envs and ours use ``is_success``,
@@ -312,15 +311,8 @@ class HierarchyEvalCallback(BaseCallback):
         for i, a in enumerate(self.results["subgoals_xy"]):
             subgoals[i, :, : a.shape[1]] = a
         path = os.path.join(self.log_path, EVALUATIONS_FILE)
-        tmp = path + TMP_SUFFIX
-        with naming(path):
-            try:
-                self._write_npz(tmp, subgoals)
-                os.replace(tmp, path)
-            except BaseException:
-                with contextlib.suppress(OSError):
-                    os.remove(tmp)
-                raise
+        with replacing(path, path + TMP_SUFFIX) as tmp:
+            self._write_npz(tmp, subgoals)
 
     def _write_npz(self, tmp: str, subgoals: np.ndarray) -> None:
         np.savez(

@@ -42,6 +42,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
+from sb3_shiro.common.files import naming
 from sb3_shiro.hsac import HierarchicalSAC
 
 PREFIX = "step_"
@@ -211,26 +212,22 @@ def save_checkpoint(model: HierarchicalSAC, root: str, keep_last: int = KEEP_LAS
     shutil.rmtree(tmp, ignore_errors=True)
     os.makedirs(tmp)
     try:
-        model.save(os.path.join(tmp, "model.zip"))
-        model.save_replay_buffer(os.path.join(tmp, BUFFER_FILES[MANIFEST_VERSION]))
-        with open(os.path.join(tmp, "state.pkl"), "wb") as f:
-            pickle.dump(_checkpoint_state(model), f)
-        files = {n: _describe(os.path.join(tmp, n)) for n in FILES[MANIFEST_VERSION]}
-        manifest = {"version": MANIFEST_VERSION, "step": step, "files": files}
-        with open(os.path.join(tmp, COMPLETE), "w") as f:
-            json.dump(manifest, f, indent=1)
-            f.flush()
-            os.fsync(f.fileno())
-        _fsync_dir(tmp)
-        if os.path.exists(final):  # a rerun reaching the same step replaces it
-            _remove_tree(final)
-        os.replace(tmp, final)
-        _fsync_dir(root)
-    except OSError as err:  # a full disk, a folder made read-only or removed: name where
-        shutil.rmtree(tmp, ignore_errors=True)
-        if err.filename is None and err.errno is not None:
-            raise OSError(err.errno, err.strerror, final) from err
-        raise
+        with naming(final):  # a failed write (a full disk, a folder made read-only or removed) names where
+            model.save(os.path.join(tmp, "model.zip"))
+            model.save_replay_buffer(os.path.join(tmp, BUFFER_FILES[MANIFEST_VERSION]))
+            with open(os.path.join(tmp, "state.pkl"), "wb") as f:
+                pickle.dump(_checkpoint_state(model), f)
+            files = {n: _describe(os.path.join(tmp, n)) for n in FILES[MANIFEST_VERSION]}
+            manifest = {"version": MANIFEST_VERSION, "step": step, "files": files}
+            with open(os.path.join(tmp, COMPLETE), "w") as f:
+                json.dump(manifest, f, indent=1)
+                f.flush()
+                os.fsync(f.fileno())
+            _fsync_dir(tmp)
+            if os.path.exists(final):  # a rerun reaching the same step replaces it
+                _remove_tree(final)
+            os.replace(tmp, final)
+            _fsync_dir(root)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -33,17 +33,23 @@ def read_json(path: str) -> dict[str, Any] | None:
         return json.load(f)
 
 
-def write_json(path: str, data: dict[str, Any]) -> None:
-    """Write ``data`` atomically (a kill leaves the old file or the new one; a failed write leaves no
-    temporary file and names ``path``)."""
-    tmp = f"{path}.tmp"
+@contextlib.contextmanager
+def replacing(path: str, tmp: str) -> Iterator[str]:
+    """Yield ``tmp`` to write, then rename it over ``path``: a kill leaves the old file or the new one, a failure
+    leaves no temporary and raises an ``OSError`` naming ``path``."""
     try:
-        with naming(path), open(tmp, "w") as f:
-            json.dump(data, f, indent=2)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
+        with naming(path):
+            yield tmp
+            os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
             os.remove(tmp)
         raise
+
+
+def write_json(path: str, data: dict[str, Any]) -> None:
+    """Write ``data`` atomically (``replacing``), fsynced."""
+    with replacing(path, f"{path}.tmp") as tmp, open(tmp, "w") as f:
+        json.dump(data, f, indent=2)
+        f.flush()
+        os.fsync(f.fileno())
