@@ -19,13 +19,16 @@ from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
-from sb3_shiro.checkpoints import HierarchyCheckpointCallback
+from sb3_shiro.checkpoints import HierarchyCheckpointCallback, checkpoint_seed
 from sb3_shiro.common.env_checks import ObservationShapeCheck
+from sb3_shiro.common.files import replacing
 from sb3_shiro.hsac import HierarchicalSAC
 
 #: Info keys an env may report success under: Gymnasium-Robotics' Fetch/Hand envs and ours use ``is_success``,
 #: its mazes (PointMaze, AntMaze) ``success``.
 SUCCESS_KEYS = ("is_success", "success")
+#: The evaluations' file, and the suffix of the temporary it is written to (then renamed).
+EVALUATIONS_FILE, TMP_SUFFIX = "evaluations.npz", ".tmp.npz"
 #: Step cap of an evaluation episode where neither ``max_episode_steps`` nor the env's spec gives one.
 DEFAULT_EVAL_EPISODE_CAP = 10_000
 
@@ -100,7 +103,10 @@ class HierarchyEvalCallback(BaseCallback):
     :param n_eval_episodes: episodes per evaluation (per goal, with ``eval_goals``)
     :param log_path: folder for ``evaluations.npz`` (no file if None)
     :param deterministic: use the mean action at both levels
-    :param seed: seed of the eval env (applied once, at the first evaluation's reset)
+    :param seed: the evaluations' seed: each evaluation reseeds the eval env with one derived from it and the
+        step (``checkpoint_seed``), so that its episodes (goals, start noise) depend on the run's seed and step
+        only, not on the evaluations before it (a resumed run evaluates as the uninterrupted one); None: never
+        reseeded
     :param resume: continue an existing ``evaluations.npz`` in ``log_path`` (evaluations past the model's
         current step, made after the checkpoint a run resumes from, are dropped)
     :param eval_goals: goals to evaluate on, each of the env's goal dimension (None: the env's own goals)
@@ -166,10 +172,11 @@ class HierarchyEvalCallback(BaseCallback):
                 raise ValueError(
                     f"eval_goals have {self.eval_goals.shape[1]} dims, but the eval env's desired_goal has {goal_dim}"
                 )
-        if self.seed is not None:  # reproducible evaluation episodes (goals, start noise)
-            env.seed(self.seed)
         if self.log_path is not None:
             os.makedirs(self.log_path, exist_ok=True)
+            leftover = os.path.join(self.log_path, EVALUATIONS_FILE + TMP_SUFFIX)  # of a writer killed mid-write
+            if os.path.exists(leftover):
+                os.remove(leftover)
             if self.resume:
                 self._load_results()
         # scheduled on env steps, not calls, so that a resumed run evaluates where the original would
@@ -178,7 +185,7 @@ class HierarchyEvalCallback(BaseCallback):
 
     def _load_results(self) -> None:
         """Continue ``evaluations.npz`` of a resumed run: keep the evaluations up to the current step."""
-        path = os.path.join(self.log_path, "evaluations.npz")
+        path = os.path.join(self.log_path, EVALUATIONS_FILE)
         if not os.path.exists(path):
             return
         data = dict(np.load(path))
@@ -232,6 +239,8 @@ class HierarchyEvalCallback(BaseCallback):
 
     def evaluate(self) -> float:
         """Run the evaluation now; returns the success rate."""
+        if self.seed is not None:  # applied at the next reset, this evaluation's first
+            self.eval_env.seed(checkpoint_seed(self.seed, self.num_timesteps))
         runs = []
         if self.eval_goals is None:
             obs = self.eval_env.reset()
@@ -274,10 +283,26 @@ class HierarchyEvalCallback(BaseCallback):
         self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")  # as SB3's EvalCallback
         self.logger.dump(self.num_timesteps)
         if self.verbose:
-            print(f"eval at {self.num_timesteps} steps: success {rate:.2f}, final distance {np.nanmean(distances):.2f}")
+            print(self.summary(successes, distances), flush=True)
         if self.log_path is not None:
             self._save()
         return rate
+
+    def summary(self, successes: np.ndarray, distances: np.ndarray) -> str:
+        """One evaluation as a line: its step, the success rate and mean final distance, and with ``eval_goals``
+        the same per goal, e.g. ``eval at 20000 steps: success 0.40, final distance 6.32 | goal (16, 0): 1.00,
+        2.10 | ...``."""
+        line = (
+            f"eval at {self.num_timesteps} steps: success {successes.mean():.2f}, final distance {np.nanmean(distances):.2f}"
+        )
+        if self.eval_goals is None:
+            return line
+        n, parts = self.n_eval_episodes, [line]
+        for i, goal in enumerate(self.eval_goals):
+            where = ", ".join(f"{float(v):g}" for v in goal)
+            chunk = slice(i * n, (i + 1) * n)
+            parts.append(f"goal ({where}): {successes[chunk].mean():.2f}, {np.nanmean(distances[chunk]):.2f}")
+        return " | ".join(parts)
 
     def _save(self) -> None:
         longest = max(a.shape[1] for a in self.results["subgoals_xy"])
@@ -285,8 +310,11 @@ class HierarchyEvalCallback(BaseCallback):
         subgoals = np.full((len(self.results["subgoals_xy"]), episodes, longest, 2), np.nan)
         for i, a in enumerate(self.results["subgoals_xy"]):
             subgoals[i, :, : a.shape[1]] = a
-        path = os.path.join(self.log_path, "evaluations.npz")
-        tmp = path + ".tmp.npz"
+        path = os.path.join(self.log_path, EVALUATIONS_FILE)
+        with replacing(path, path + TMP_SUFFIX) as tmp:
+            self._write_npz(tmp, subgoals)
+
+    def _write_npz(self, tmp: str, subgoals: np.ndarray) -> None:
         np.savez(
             tmp,
             timesteps=np.array(self.results["timesteps"]),
@@ -298,13 +326,13 @@ class HierarchyEvalCallback(BaseCallback):
             ep_lengths=np.array(self.results["ep_lengths"]),
             **({} if self.eval_goals is None else {"goals": self.eval_goals}),
         )
-        os.replace(tmp, path)
 
 
 class KLDivergenceCallback(BaseCallback):
     """Records the run-long summary of the low-level KL between consecutive policy snapshots (the quantity
-    SHIRO's theory needs small): ``kl/low_mean`` (running mean of the model's measurements) and ``kl/low_max``. The
-    measurements themselves are the model's ``train/low_kl``.
+    SHIRO's theory needs small): ``kl/low_mean`` (the mean of the model's ``train/low_kl`` records) and
+    ``kl/low_max``. The measurements themselves are the model's ``train/low_kl``; the summary is the model's
+    (``low_kl_sum``, ``low_kl_records``, ``low_kl_max``, saved with it), so a resumed run goes on from where it stood.
 
     The model measures the KL across one update on a fixed probe batch every ``interval`` low-level
     updates; ``interval`` and ``probe_size`` (None: keep the model's settings) are applied to it here.
@@ -319,7 +347,7 @@ class KLDivergenceCallback(BaseCallback):
         if probe_size is not None and probe_size < 1:
             raise ValueError(f"probe_size must be >= 1, got {probe_size}")
         self.interval, self.probe_size = interval, probe_size
-        self._seen, self._sum, self._count, self.max_kl = 0, 0.0, 0, 0.0
+        self._seen = 0
 
     def _init_callback(self) -> None:
         if not isinstance(self.model, HierarchicalSAC):
@@ -327,14 +355,17 @@ class KLDivergenceCallback(BaseCallback):
         self.model.set_kl_measurement(self.interval, self.probe_size)
         self._seen = self.model.n_kl_measurements
 
+    @property
+    def max_kl(self) -> float:
+        """The largest ``train/low_kl`` record of the model's life so far."""
+        return self.model.low_kl_max
+
     def _on_step(self) -> bool:
-        if self.model.n_kl_measurements != self._seen:
-            kl = float(self.model.last_low_kl)
-            self._seen = self.model.n_kl_measurements
-            self._sum, self._count = self._sum + kl, self._count + 1
-            self.max_kl = max(self.max_kl, kl)
-            self.logger.record("kl/low_mean", self._sum / self._count)
-            self.logger.record("kl/low_max", self.max_kl)
+        model = self.model
+        if model.n_kl_measurements != self._seen:
+            self._seen = model.n_kl_measurements
+            self.logger.record("kl/low_mean", model.low_kl_sum / model.low_kl_records)
+            self.logger.record("kl/low_max", model.low_kl_max)
         return True
 
 
@@ -357,8 +388,9 @@ class TemperatureCallback(BaseCallback):
 
 
 class StatusLineCallback(BaseCallback):
-    """Every ``every`` env steps, print one line: steps done (of the run's total), steps/s since the previous
-    line, and the latest evaluation's success rate (from ``eval_callback``, when given and it has evaluated).
+    """Every ``every`` env steps, and at least every ``every_seconds`` seconds, print one line: steps done (of the
+    run's total), steps/s since the previous line, and the latest evaluation's success rate (from
+    ``eval_callback``, when given and it has evaluated).
 
     For runs whose output is no terminal (logs, ``make demo`` piped); a terminal gets SB3's progress bar.
     """
@@ -368,12 +400,14 @@ class StatusLineCallback(BaseCallback):
         every: int = 10_000,
         eval_callback: HierarchyEvalCallback | None = None,
         file: TextIO | None = None,
+        every_seconds: float = 60.0,
         verbose: int = 0,
     ) -> None:
         super().__init__(verbose)
-        if every < 1:
-            raise ValueError(f"every must be >= 1, got {every}")
+        if every < 1 or every_seconds <= 0:
+            raise ValueError(f"every must be >= 1 and every_seconds > 0, got {every}, {every_seconds}")
         self.every, self.eval_callback, self.file = int(every), eval_callback, file
+        self.every_seconds = float(every_seconds)
         self._next, self._last_step, self._last_time, self._total = 0, 0, 0.0, None
 
     def _on_training_start(self) -> None:
@@ -382,7 +416,7 @@ class StatusLineCallback(BaseCallback):
         self._next = (self.num_timesteps // self.every + 1) * self.every
 
     def _on_step(self) -> bool:
-        if self.num_timesteps >= self._next:
+        if self.num_timesteps >= self._next or time.perf_counter() - self._last_time >= self.every_seconds:
             self.print_status()
             self._next = (self.num_timesteps // self.every + 1) * self.every
         return True

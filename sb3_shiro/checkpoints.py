@@ -1,8 +1,11 @@
 """Checkpoints that survive a kill, verified on load, and exact resumption from them.
 
 A checkpoint is a folder ``step_<N>`` holding the model (``model.zip``: both levels, temperatures,
-optimisers, counters), both replay buffers (``buffers.pkl``) and ``state.pkl`` (torch, numpy and Python
-random states, the KL probe batch, the env seed used at the checkpoint, the buffers' write positions).
+optimisers, counters), both replay buffers (``buffers.bin``: their filled rows only, see ``buffer_file``) and
+``state.pkl`` (torch, numpy and Python random states, the KL probe batch, the env seed used at the checkpoint,
+the buffers' write positions, and what the logs gathered since their last dump: ``log_state``). Checkpoints
+of manifest version 1 (before buffer files held only their filled rows) hold ``buffers.pkl``, the pickled
+whole-capacity buffers, instead, and a state without the logs'; they load as before.
 It is written under a temporary name (``.tmp_*``), every file and the folder are fsynced, and it is renamed
 when complete; its ``COMPLETE`` marker holds a manifest (size and SHA-256 of every file), which loading
 checks before it unpickles anything. The last ``keep_last`` are kept; older ones are renamed before they
@@ -20,7 +23,7 @@ does the same reseed and reset, continues exactly as the uninterrupted one (same
 With ``n_envs > 1`` the other envs' episodes are cut there: their open high-level segments are stored as
 truncated (bootstrapped) segments, so no transition is lost.
 
-Loading unpickles ``state.pkl``, ``buffers.pkl`` and the model's cloudpickled entries, which can run any
+Loading unpickles ``state.pkl`` (and a version 1 ``buffers.pkl``) and the model's cloudpickled entries, which can run any
 code hidden in them: load only checkpoints you trust.
 """
 
@@ -39,15 +42,21 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
+from sb3_shiro.common.files import naming
 from sb3_shiro.hsac import HierarchicalSAC
 
 PREFIX = "step_"
 COMPLETE = "COMPLETE"
 TMP_PREFIX = ".tmp_"
 CORRUPT_PREFIX = "corrupt_"
-STATE_VERSION = 1
-MANIFEST_VERSION = 1
-FILES = ("model.zip", "buffers.pkl", "state.pkl")
+STATE_VERSION = 2
+#: The state versions this code reads: 1 (before the logs' pending state was kept) and 2.
+STATE_VERSIONS = (1, 2)
+MANIFEST_VERSION = 2
+#: The buffer file of each manifest version (1: the pickled whole-capacity buffers of older versions).
+BUFFER_FILES = {1: "buffers.pkl", 2: "buffers.bin"}
+#: The files of a checkpoint of each manifest version.
+FILES = {version: ("model.zip", buffers, "state.pkl") for version, buffers in BUFFER_FILES.items()}
 #: How many complete checkpoints a run keeps (the newest).
 KEEP_LAST = 3
 #: Checkpoint periods past a due checkpoint without an episode end before the callback warns.
@@ -62,25 +71,48 @@ class LegacyCheckpointError(ValueError):
     """A checkpoint without a manifest (written by an sb3-shiro before manifests): its files cannot be verified."""
 
 
+def buffer_file(path: str) -> str:
+    """The replay buffer file of a checkpoint folder: ``buffers.bin``, or a version 1 checkpoint's ``buffers.pkl``
+    (the newest version's name where neither exists yet)."""
+    for name in reversed(BUFFER_FILES.values()):
+        if os.path.exists(os.path.join(path, name)):
+            return os.path.join(path, name)
+    return os.path.join(path, BUFFER_FILES[MANIFEST_VERSION])
+
+
 def checkpoint_seed(seed: int | None, step: int) -> int:
     """The env seed used at the checkpoint of ``step`` (both by the run and by its resumption)."""
     return int(((seed or 0) * 1_000_003 + step) % (2**31 - 1))
 
 
-def complete_checkpoints(root: str) -> list[tuple[int, str]]:
-    """``(step, folder)`` of every checkpoint under ``root`` with a ``COMPLETE`` marker, oldest first
-    (its files are verified when it is loaded)."""
+def checkpoint_folders(root: str) -> list[tuple[int, str]]:
+    """``(step, folder)`` of every ``step_<N>`` folder under ``root``, complete or not, oldest first."""
     if not os.path.isdir(root):
         return []
     found = []
     for name in os.listdir(root):
-        path = os.path.join(root, name)
-        if name.startswith(PREFIX) and os.path.exists(os.path.join(path, COMPLETE)):
-            try:
-                found.append((int(name[len(PREFIX) :]), path))
-            except ValueError:
-                continue
+        step = name[len(PREFIX) :]
+        if name.startswith(PREFIX) and step.isdigit() and os.path.isdir(os.path.join(root, name)):
+            found.append((int(step), os.path.join(root, name)))
     return sorted(found)
+
+
+def complete_checkpoints(root: str) -> list[tuple[int, str]]:
+    """``(step, folder)`` of every checkpoint under ``root`` with a ``COMPLETE`` marker, oldest first
+    (its files are verified when it is loaded)."""
+    return [(step, path) for step, path in checkpoint_folders(root) if os.path.exists(os.path.join(path, COMPLETE))]
+
+
+def corrupt_folders(root: str) -> list[str]:
+    """The ``corrupt_step_<N>[.<n>]`` folders under ``root`` (checkpoints set aside), oldest first."""
+    if not os.path.isdir(root):
+        return []
+    found = []
+    for name in os.listdir(root):
+        step, _, n = name[len(CORRUPT_PREFIX + PREFIX) :].partition(".")
+        if name.startswith(CORRUPT_PREFIX + PREFIX) and step.isdigit() and (n.isdigit() or not n):
+            found.append(((int(step), int(n or 1)), os.path.join(root, name)))
+    return [path for _, path in sorted(found)]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -144,7 +176,7 @@ def remove_stale_temporaries(root: str, all_stale: bool = False) -> list[str]:
 
 def set_aside(path: str) -> str:
     """Rename a checkpoint that failed its checks to ``corrupt_step_<N>`` (kept for inspection, never
-    loaded or pruned); returns the new path."""
+    loaded; the next checkpoint's pruning keeps only the newest such folder); returns the new path."""
     root, name = os.path.split(os.path.normpath(path))
     target, n = os.path.join(root, CORRUPT_PREFIX + name), 1
     while os.path.exists(target):
@@ -180,24 +212,28 @@ def save_checkpoint(model: HierarchicalSAC, root: str, keep_last: int = KEEP_LAS
     shutil.rmtree(tmp, ignore_errors=True)
     os.makedirs(tmp)
     try:
-        model.save(os.path.join(tmp, "model.zip"))
-        model.save_replay_buffer(os.path.join(tmp, "buffers.pkl"))
-        with open(os.path.join(tmp, "state.pkl"), "wb") as f:
-            pickle.dump(_checkpoint_state(model), f)
-        manifest = {"version": MANIFEST_VERSION, "step": step, "files": {n: _describe(os.path.join(tmp, n)) for n in FILES}}
-        with open(os.path.join(tmp, COMPLETE), "w") as f:
-            json.dump(manifest, f, indent=1)
-            f.flush()
-            os.fsync(f.fileno())
-        _fsync_dir(tmp)
-        if os.path.exists(final):  # a rerun reaching the same step replaces it
-            _remove_tree(final)
-        os.replace(tmp, final)
-        _fsync_dir(root)
+        with naming(final):  # a failed write (a full disk, a folder made read-only or removed) names where
+            model.save(os.path.join(tmp, "model.zip"))
+            model.save_replay_buffer(os.path.join(tmp, BUFFER_FILES[MANIFEST_VERSION]))
+            with open(os.path.join(tmp, "state.pkl"), "wb") as f:
+                pickle.dump(_checkpoint_state(model), f)
+            files = {n: _describe(os.path.join(tmp, n)) for n in FILES[MANIFEST_VERSION]}
+            manifest = {"version": MANIFEST_VERSION, "step": step, "files": files}
+            with open(os.path.join(tmp, COMPLETE), "w") as f:
+                json.dump(manifest, f, indent=1)
+                f.flush()
+                os.fsync(f.fileno())
+            _fsync_dir(tmp)
+            if os.path.exists(final):  # a rerun reaching the same step replaces it
+                _remove_tree(final)
+            os.replace(tmp, final)
+            _fsync_dir(root)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     for _, old in complete_checkpoints(root)[:-keep_last]:
+        _remove_tree(old)
+    for old in corrupt_folders(root)[:-1]:  # the newest set-aside checkpoint is kept for inspection
         _remove_tree(old)
     return final
 
@@ -217,6 +253,7 @@ def _checkpoint_state(model: HierarchicalSAC) -> dict[str, Any]:
         "rng": _rng_state(),
         "kl_probe": None if model.kl_probe is None else model.kl_probe.cpu(),
         "buffer_positions": {"low": _position(model.replay_buffer), "high": _position(model.high_replay_buffer)},
+        "log": model.log_state(),
     }
 
 
@@ -241,7 +278,8 @@ def verify_checkpoint(path: str) -> dict[str, Any]:
     marker = os.path.join(path, COMPLETE)
     if not os.path.exists(marker):
         raise CorruptCheckpointError(
-            f"{path!r} is not a complete checkpoint (no {COMPLETE} marker): it was cut off while being written"
+            f"{path!r} is not a complete checkpoint (no {COMPLETE} marker): it was cut off while being written, "
+            "or its marker was removed"
         )
     try:
         with open(marker, "rb") as f:
@@ -254,7 +292,7 @@ def verify_checkpoint(path: str) -> dict[str, Any]:
                 f"HierarchicalSAC.load({os.path.join(path, 'model.zip')!r}) (no replay buffers: not an exact resume)"
             )
         manifest = json.loads(text)
-        files, step = manifest["files"], int(manifest["step"])
+        files, step, version = manifest["files"], int(manifest["step"]), manifest["version"]
     except LegacyCheckpointError:
         raise
     except (OSError, ValueError, KeyError, TypeError) as err:
@@ -262,7 +300,9 @@ def verify_checkpoint(path: str) -> dict[str, Any]:
     name = os.path.basename(os.path.normpath(path))
     if name.startswith(PREFIX) and name[len(PREFIX) :].isdigit() and int(name[len(PREFIX) :]) != step:
         raise CorruptCheckpointError(f"{marker!r} is the manifest of step {step}, not of this folder's step")
-    for file in FILES:
+    if version not in FILES:
+        raise CorruptCheckpointError(f"{marker!r}: a manifest of version {version!r}, not one of {sorted(FILES)}")
+    for file in FILES[version]:
         entry, where = files.get(file) if isinstance(files, dict) else None, os.path.join(path, file)
         if not isinstance(entry, dict) or "size" not in entry or "sha256" not in entry:
             raise CorruptCheckpointError(f"{marker!r}: the manifest does not describe {file}")
@@ -285,17 +325,19 @@ def _read_state(path: str) -> dict[str, Any]:
             state = pickle.load(f)
     except Exception as err:  # a damaged pickle raises almost anything (EOFError, MemoryError, UnicodeDecodeError, ...)
         raise ValueError(f"{file!r}: unreadable checkpoint state ({type(err).__name__}: {err})") from None
-    if not isinstance(state, dict) or state.get("version") != STATE_VERSION:
+    if not isinstance(state, dict) or state.get("version") not in STATE_VERSIONS:
         raise ValueError(f"{file!r}: not a checkpoint state of this sb3_shiro version")
-    missing = {"num_timesteps", "variant", "env_seed", "rng", "kl_probe", "buffer_positions"} - set(state)
+    required = {"num_timesteps", "variant", "env_seed", "rng", "kl_probe", "buffer_positions"}
+    missing = required.union(["log"] if state["version"] >= 2 else []) - set(state)
     if missing:
         raise ValueError(f"{file!r}: checkpoint state without {sorted(missing)}")
     return state
 
 
-def _check_buffers(model, state: dict[str, Any], path: str) -> None:
-    """The loaded buffers belong to the state's step (their recorded write positions) and hold finite values only."""
-    file, step = os.path.join(path, "buffers.pkl"), state["num_timesteps"]
+def _check_buffers(model, state: dict[str, Any], file: str) -> None:
+    """The buffers loaded from ``file`` belong to the state's step (their recorded write positions) and hold
+    finite values only."""
+    step = state["num_timesteps"]
     low, high = model.replay_buffer, model.high_replay_buffer
     recorded = state["buffer_positions"]
     expected = {"low": list(recorded["low"]), "high": list(recorded["high"])}
@@ -322,7 +364,7 @@ def load_checkpoint(path: str, env, variant: str | None = None, device: str = "a
     """
     if not os.path.isdir(path):
         raise FileNotFoundError(f"no checkpoint folder at {path!r}")
-    verify_checkpoint(path)
+    buffers = os.path.join(path, BUFFER_FILES[verify_checkpoint(path)["version"]])
     state = _read_state(path)
     if variant is not None and state["variant"] != variant:
         raise ValueError(f"{path!r} is a checkpoint of variant {state['variant']!r}, not {variant!r}")
@@ -331,16 +373,18 @@ def load_checkpoint(path: str, env, variant: str | None = None, device: str = "a
         model = HierarchicalSAC.load(model_file, env=env, device=device, variant=state["variant"])
     except Exception as err:
         raise ValueError(f"{model_file!r} cannot be loaded ({type(err).__name__}: {err})") from err
-    model.load_replay_buffer(os.path.join(path, "buffers.pkl"))
+    model.load_replay_buffer(buffers)
     if model.num_timesteps != state["num_timesteps"]:
         raise CorruptCheckpointError(
             f"{path!r}: model.zip is at step {model.num_timesteps} but state.pkl at step {state['num_timesteps']}"
         )
-    _check_buffers(model, state, path)
+    _check_buffers(model, state, buffers)
     model.restart_episodes(state["env_seed"])
     _set_rng_state(state["rng"])  # after load: building the model reseeded the global generators
     if state["kl_probe"] is not None:
         model.kl_probe = state["kl_probe"].to(model.device)
+    if "log" in state:  # version 1 kept none: the first row after its resume averages from the resume on
+        model.restore_log_state(state["log"])
     return model
 
 
@@ -355,14 +399,21 @@ class ResumePoint(NamedTuple):
 
 def load_latest_checkpoint(root: str, env, variant: str | None = None, device: str = "auto") -> ResumePoint:
     """Load the newest checkpoint under ``root`` that passes its checks, falling back past corrupt ones
-    (``CorruptCheckpointError``); other errors (another variant, an env that does not fit) propagate."""
-    corrupt: list[tuple[str, str]] = []
-    for _, path in reversed(complete_checkpoints(root)):
+    (``CorruptCheckpointError``); other errors (another variant, an env that does not fit) propagate. Every
+    ``step_<N>`` folder without a ``COMPLETE`` marker, older ones included, is reported among the corrupt."""
+    model, found, corrupt = None, None, []
+    for _, path in reversed(checkpoint_folders(root)):
+        complete = os.path.exists(os.path.join(path, COMPLETE))
+        if found is not None and complete:
+            continue  # older than the one loaded: not read
         try:
-            return ResumePoint(load_checkpoint(path, env, variant=variant, device=device), path, corrupt)
+            if found is None:
+                model, found = load_checkpoint(path, env, variant=variant, device=device), path
+            else:
+                verify_checkpoint(path)  # raises: it has no marker
         except CorruptCheckpointError as err:
             corrupt.append((path, str(err)))
-    return ResumePoint(None, None, corrupt)
+    return ResumePoint(model, found, corrupt)
 
 
 class HierarchyCheckpointCallback(BaseCallback):

@@ -40,6 +40,7 @@ from sb3_shiro.cli import main
 from sb3_shiro.common.env_checks import ObservationShapeCheck, check_vec_observation
 from sb3_shiro.envs import ShiroPointMazeEnv
 from sb3_shiro.hsac import HierarchicalSAC
+from sb3_shiro.hsac.buffer_file import MAGIC
 from sb3_shiro.hsac.buffers import HighLevelBuffer
 from sb3_shiro.log_formats import resumed_rows
 from sb3_shiro.runs import LOCK_FILE, RunLock
@@ -144,11 +145,11 @@ def reseal(ckpt):
 
 def damage(ckpt, kind: str, older: str) -> None:
     """Damage a checkpoint folder as a full disk, a bad sector, a careless copy or a killed pruning would."""
-    buffers, state = ckpt / "buffers.pkl", ckpt / "state.pkl"
+    buffers, state = ckpt / "buffers.bin", ckpt / "state.pkl"
     if kind == "truncate":
         buffers.write_bytes(buffers.read_bytes()[: buffers.stat().st_size // 2])
     elif kind == "header":
-        flip(buffers, 2)  # the pickle's first FRAME opcode
+        flip(buffers, len(MAGIC) + 8 + 2)  # in the JSON header
     elif kind == "data":
         flip(buffers, buffers.stat().st_size // 2, 0x01)
     elif kind == "state_frame":
@@ -156,22 +157,23 @@ def damage(ckpt, kind: str, older: str) -> None:
         data[4:12] = (2**62).to_bytes(8, "little")  # the first frame's length
         state.write_bytes(bytes(data))
     elif kind == "swap_older":
-        shutil.copy(os.path.join(older, "buffers.pkl"), buffers)
+        shutil.copy(os.path.join(older, "buffers.bin"), buffers)
     elif kind == "missing":
         buffers.unlink()
     elif kind == "only_complete":  # a kill while the code before this one pruned it
-        for name in ("model.zip", "buffers.pkl", "state.pkl"):
+        for name in ("model.zip", "buffers.bin", "state.pkl"):
             (ckpt / name).unlink()
     elif kind == "nan_data":
-        data = pickle.loads(buffers.read_bytes())
-        data["low"].obs[3, 0] = float("nan")
-        buffers.write_bytes(pickle.dumps(data))
+        model = small_model()
+        model.load_replay_buffer(buffers)
+        model.replay_buffer.obs[3, 0] = float("nan")
+        model.save_replay_buffer(buffers)
 
 
 def test_manifest_describes_every_file(folder):
     _, path = newest(folder)
     manifest = json.loads(open(os.path.join(path, COMPLETE)).read())
-    assert set(manifest["files"]) == {"model.zip", "buffers.pkl", "state.pkl"}
+    assert manifest["version"] == 2 and set(manifest["files"]) == {"model.zip", "buffers.bin", "state.pkl"}
     for name, entry in manifest["files"].items():
         assert entry["size"] == os.path.getsize(os.path.join(path, name)) and len(entry["sha256"]) == 64
     assert load_checkpoint(path, point_env()).num_timesteps == manifest["step"]
@@ -180,12 +182,12 @@ def test_manifest_describes_every_file(folder):
 @pytest.mark.parametrize(
     "kind, match",
     [
-        ("truncate", r"buffers.pkl' has \d+ bytes, but \d+ were written"),
-        ("header", r"buffers.pkl' changed since it was written"),
-        ("data", r"buffers.pkl' changed since it was written"),
+        ("truncate", r"buffers.bin' has \d+ bytes, but \d+ were written"),
+        ("header", r"buffers.bin' changed since it was written"),
+        ("data", r"buffers.bin' changed since it was written"),
         ("state_frame", r"state.pkl' changed since it was written"),
-        ("swap_older", r"buffers.pkl' has \d+ bytes|buffers.pkl' changed"),
-        ("missing", r"buffers.pkl' is missing"),
+        ("swap_older", r"buffers.bin' has \d+ bytes|buffers.bin' changed"),
+        ("missing", r"buffers.bin' is missing"),
         ("only_complete", r"model.zip' is missing"),
     ],
 )
@@ -194,7 +196,7 @@ def test_corrupt_checkpoint_is_named_and_skipped(folder, kind, match):
     damage(folder / os.path.basename(path), kind, older)
     with pytest.raises(CorruptCheckpointError, match=match) as err:
         load_checkpoint(path, point_env())
-    assert ".pkl.pkl" not in str(err.value)
+    assert ".pkl.pkl" not in str(err.value) and ".bin.pkl" not in str(err.value)
     point = load_latest_checkpoint(str(folder), point_env())
     assert point.path == older and point.model.num_timesteps == older_step
     assert [p for p, _ in point.corrupt] == [path]
@@ -215,12 +217,12 @@ def test_a_checkpoint_without_a_manifest_is_refused_naming_the_way_out(folder):
 @pytest.mark.parametrize(
     "kind, error, match",
     [
-        ("truncate", ValueError, r"buffers.pkl' is not a readable replay buffer file: truncated or corrupt"),
+        ("truncate", ValueError, r"buffers.bin' is not a readable replay buffer file: truncated or corrupt"),
         ("state_frame", ValueError, r"state.pkl': unreadable checkpoint state"),
         (
             "swap_older",
             CorruptCheckpointError,
-            r"buffers.pkl' does not belong to this checkpoint of step \d+: its buffers hold",
+            r"buffers.bin' does not belong to this checkpoint of step \d+: its buffers hold",
         ),
         ("nan_data", CorruptCheckpointError, r"non-finite values .* in 'obs'"),
     ],
@@ -233,6 +235,40 @@ def test_damage_the_manifest_cannot_see_is_caught_on_load(folder, kind, error, m
     reseal(ckpt)
     with pytest.raises(error, match=match):
         load_checkpoint(path, point_env())
+
+
+def as_version_1(ckpt):
+    """What sb3-shiro wrote before buffer files held only their rows (manifest and state version 1): the buffer
+    objects pickled whole as buffers.pkl, no logs' state."""
+    model = small_model()
+    model.load_replay_buffer(ckpt / "buffers.bin")
+    (ckpt / "buffers.bin").unlink()
+    with open(ckpt / "buffers.pkl", "wb") as f:
+        pickle.dump({"low": model.replay_buffer, "high": model.high_replay_buffer}, f)
+    state = pickle.loads((ckpt / "state.pkl").read_bytes())
+    del state["log"]
+    (ckpt / "state.pkl").write_bytes(pickle.dumps({**state, "version": 1}))
+    manifest = json.loads((ckpt / COMPLETE).read_text())
+    manifest["files"]["buffers.pkl"] = manifest["files"].pop("buffers.bin")
+    (ckpt / COMPLETE).write_text(json.dumps({**manifest, "version": 1}))
+    reseal(ckpt)
+
+
+def test_a_version_1_checkpoint_loads_and_resumes_exactly(folder, tmp_path):
+    _, path = newest(folder)
+    old = tmp_path / "old"
+    shutil.copytree(path, old)
+    as_version_1(old)
+    assert (old / "buffers.pkl").stat().st_size > 10 * (folder / os.path.basename(path) / "buffers.bin").stat().st_size
+    resumed = []
+    for ckpt in (path, str(old)):  # one after the other: loading sets the global random generators
+        model = load_checkpoint(ckpt, point_env())
+        resumed.append((model.replay_buffer.obs.clone(), model.high_replay_buffer.size()))
+        model.learn(100, reset_num_timesteps=False)
+        resumed[-1] += (model.policy.state_dict(),)
+    (obs_a, high_a, pa), (obs_b, high_b, pb) = resumed
+    assert th.equal(obs_a, obs_b) and high_a == high_b > 0
+    assert all(th.equal(pa[k], pb[k]) for k in pa if isinstance(pa[k], th.Tensor))
 
 
 def test_intact_but_unusable_checkpoint_is_no_corruption(folder):
@@ -265,6 +301,25 @@ def test_missing_folder_and_garbage_model_data(folder, tmp_path):
 
 # ------------------------------------------------------------------------------------------------
 # no leftovers
+def test_folders_without_a_marker_are_reported_as_corrupt(folder):
+    """A ``step_N`` without ``COMPLETE`` (newer or older than the one loaded) is named among the corrupt ones."""
+    steps = [s for s, _ in complete_checkpoints(str(folder))]
+    for step in (steps[0] - 1, steps[-1] + 100):
+        (folder / f"step_{step}").mkdir()
+        (folder / f"step_{step}" / "model.zip").write_bytes(b"partial")
+    model, path, corrupt = load_latest_checkpoint(str(folder), point_env())
+    assert path.endswith(f"step_{steps[-1]}") and model.num_timesteps == steps[-1]
+    assert [os.path.basename(p) for p, _ in corrupt] == [f"step_{steps[-1] + 100}", f"step_{steps[0] - 1}"]
+    assert all("no COMPLETE marker" in why for _, why in corrupt)
+
+
+def test_set_aside_checkpoints_are_pruned_but_the_newest(tmp_path):
+    for name in ("corrupt_step_100", "corrupt_step_300", "corrupt_step_300.2", "corrupt_step_200", "corrupt_notes"):
+        (tmp_path / name).mkdir()
+    save_checkpoint(small_model().learn(60), str(tmp_path))
+    assert sorted(os.listdir(tmp_path)) == ["corrupt_notes", "corrupt_step_300.2", "step_60"]
+
+
 def test_stale_temporaries_are_removed(folder):
     dead, live = folder / ".tmp_step_900_999999999", folder / f".tmp_step_800_{os.getppid()}"
     for d in (dead, live):
@@ -275,6 +330,19 @@ def test_stale_temporaries_are_removed(folder):
     assert not dead.exists(), "a killed writer's leftover is removed when checkpointing starts"
     assert live.exists(), "a live process's folder is kept (it may be writing)"
     assert remove_stale_temporaries(str(folder), all_stale=True) == [live.name]  # under the run's lock
+
+
+def test_a_killed_writers_temporaries_are_removed_when_the_run_goes_on(tmp_path):
+    """A kill mid-write leaves a temporary (a 0-byte ``evaluations.npz.tmp.npz``, ``config.json.tmp``); the
+    resume removes them before it writes anything, not at the next evaluation."""
+    run = tmp_path / "run"
+    main(["train", *TINY, "--checkpoint-every", "50", "--log-dir", str(run)])
+    leftovers = ["evaluations.npz.tmp.npz", "config.json.tmp", "done.json.tmp", "progress.csv.tmp"]
+    for name in leftovers:
+        (run / name).write_bytes(b"")
+    assert main(["train", "--resume", str(run), "--timesteps", "160"]) == 0  # no evaluation in the 10 steps
+    assert [name for name in leftovers if (run / name).exists()] == []
+    assert np.load(run / "evaluations.npz")["timesteps"].tolist() == [75, 150]
 
 
 def test_failed_write_leaves_nothing(tmp_path, monkeypatch):
@@ -316,7 +384,7 @@ def test_pruning_renames_before_deleting_and_everything_is_fsynced(tmp_path, mon
     names = sorted(os.listdir(tmp_path))
     assert names == [f".tmp_del_step_60_{pid}", "step_100"], names
     new = str(tmp_path / "step_100")
-    assert {os.path.join(new, n) for n in ("model.zip", "buffers.pkl", "state.pkl", COMPLETE)} <= {
+    assert {os.path.join(new, n) for n in ("model.zip", "buffers.bin", "state.pkl", COMPLETE)} <= {
         p.replace(f".tmp_step_100_{pid}", "step_100") for p in synced
     }
     assert str(tmp_path) in synced and any(p.endswith(f".tmp_step_100_{pid}") for p in synced), synced
@@ -342,9 +410,12 @@ def test_more_steps_continue_a_finished_run_exactly(tmp_path, capsys):
     main(["train", *opts, "--timesteps", "200", "--log-dir", str(whole)])
     main(["train", *opts, "--timesteps", "100", "--log-dir", str(parts)])
     assert [s for s, _ in complete_checkpoints(str(parts / "checkpoints"))] == [100], "a final checkpoint"
+    first = json.loads((parts / "done.json").read_text())["seconds"]
+    checkpointed = HierarchicalSAC.load(parts / "checkpoints" / "step_100" / "model.zip").training_seconds
     assert main(["train", "--resume", str(parts), "--timesteps", "200"]) == 0
     assert f"from {parts / 'checkpoints' / 'step_100'}" in capsys.readouterr().out
     done = json.loads((parts / "done.json").read_text())
+    assert 0 < checkpointed <= first < done["seconds"], "done.json's seconds count both attempts"
     assert done["timesteps"] == 200 and done["low_transitions"] == 200 and done["high_segments"] == 20
     assert json.loads((parts / "config.json").read_text())["timesteps"] == 200
     a, b = params(whole / "model.zip"), params(parts / "model.zip")
@@ -360,14 +431,14 @@ def test_more_steps_without_a_final_state_are_refused(tmp_path):
     before = snapshot(run)
     with pytest.raises(SystemExit, match="finished at 150 steps without checkpoints"):
         main(["train", "--resume", str(run), "--timesteps", "300"])
-    assert snapshot(run, skip=[LOCK_FILE]) == {k: v for k, v in before.items() if k != LOCK_FILE}
+    assert snapshot(run) == before, "a refused command leaves the folder, its lock file's pid included, as it was"
     old = tmp_path / "old"  # as written before the final checkpoint existed
     main(["train", *TINY, "--checkpoint-every", "50", "--log-dir", str(old)])
     shutil.rmtree(old / "checkpoints" / "step_150")
     before = snapshot(old)
     with pytest.raises(SystemExit, match=r"latest checkpoint is at step 100 .* remove .*done.json"):
         main(["train", "--resume", str(old), "--timesteps", "300"])
-    assert snapshot(old, skip=[LOCK_FILE]) == {k: v for k, v in before.items() if k != LOCK_FILE}
+    assert snapshot(old) == before, "a refused command leaves the folder, its lock file's pid included, as it was"
 
 
 @pytest.mark.parametrize(
@@ -395,19 +466,23 @@ def test_fresh_train_over_an_existing_run_is_refused(tmp_path):
     before = snapshot(run)
     with pytest.raises(SystemExit, match="already holds a run .* --resume"):
         main(["train", *TINY, "--seed", "5", "--log-dir", str(run)])
-    assert snapshot(run, skip=[LOCK_FILE]) == {k: v for k, v in before.items() if k != LOCK_FILE}
+    assert snapshot(run) == before, "a refused command leaves the folder, its lock file's pid included, as it was"
 
 
 def test_resume_falls_back_past_a_corrupt_checkpoint(tmp_path, capsys):
     run = tmp_path / "run"
     main(["train", *TINY, "--checkpoint-every", "50", "--log-dir", str(run)])
     (run / "done.json").unlink()  # as if killed during the final save
-    buffers = run / "checkpoints" / "step_150" / "buffers.pkl"
+    buffers = run / "checkpoints" / "step_150" / "buffers.bin"
     buffers.write_bytes(buffers.read_bytes()[:500])
     (run / "checkpoints" / ".tmp_step_200_1").mkdir()
+    (run / "checkpoints" / "step_120").mkdir()  # no COMPLETE marker
     assert main(["train", "--resume", str(run)]) == 0
     out = capsys.readouterr().out
-    assert "skipping checkpoint" in out and "buffers.pkl' has 500 bytes" in out and "step_100 (100 steps)" in out
+    assert "skipping checkpoint" in out and "buffers.bin' has 500 bytes" in out and "step_100 (100 steps)" in out
+    assert f"skipping checkpoint {run / 'checkpoints' / 'step_120'}: " in out and "no COMPLETE marker" in out
+    assert f"renamed to {run / 'checkpoints' / 'corrupt_step_120'}" in out
+    # the resumed run's next checkpoint pruned the set-aside ones but the newest
     assert sorted(os.listdir(run / "checkpoints")) == ["corrupt_step_150", "step_100", "step_150"]
     assert json.loads((run / "done.json").read_text())["low_transitions"] == 150
     train, evals = progress_rows(run / "progress.csv")
@@ -425,21 +500,24 @@ def test_no_intact_checkpoint_starts_afresh_keeping_the_old_logs(tmp_path, capsy
     assert "starting" in capsys.readouterr().out
     assert (run / "restarted_1" / "progress.csv").read_bytes() == old_progress
     assert (run / "restarted_1" / "evaluations.npz").exists()
-    assert sorted(os.listdir(run / "checkpoints")) == ["corrupt_step_100", "corrupt_step_150", "step_100", "step_150"]
+    # the resumed run's checkpoints pruned the set-aside ones but the newest
+    assert sorted(os.listdir(run / "checkpoints")) == ["corrupt_step_150", "step_100", "step_150"]
     assert progress_rows(run / "progress.csv")[1] == [75, 150]
 
 
 def test_a_second_writer_is_refused(tmp_path):
     run = tmp_path / "run"
     os.makedirs(run)
-    with RunLock(str(run)):
+    with RunLock(str(run)) as lock:
+        lock.claim()
         with pytest.raises(SystemExit, match=r"in use by another sb3-shiro process \(pid \d+ on "):
             main(["train", *TINY, "--log-dir", str(run)])
         assert os.listdir(run) == [LOCK_FILE], "nothing written by the refused writer"
         grid = tmp_path / "grid"
         folder = grid / POINT / "hiro" / "seed_1"
         os.makedirs(folder)
-        with RunLock(str(folder)):
+        with RunLock(str(folder)) as lock:
+            lock.claim()
             with pytest.raises(SystemExit, match=r"(?s)1 of the grid's runs were not run.*seed_1"):
                 main(
                     [
@@ -614,6 +692,29 @@ def test_bad_env_values_are_named(key, value, match):
     with pytest.raises(ValueError, match=match):
         model.learn(30)
     assert model.replay_buffer.size() == 9 and model.high_replay_buffer.size() == 0, "nothing of step 10 stored"
+
+
+class SetAtReset(gym.Wrapper):
+    """Put ``value`` into ``key`` of the observation that ``reset`` returns."""
+
+    def __init__(self, env, key, value):
+        super().__init__(env)
+        self.key, self.value = key, value
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return {**obs, self.key: np.full_like(obs[self.key], self.value)}, info
+
+
+@pytest.mark.parametrize("key", ["observation", "desired_goal", "achieved_goal"])
+def test_a_bad_first_observation_is_named_before_any_step(key):
+    """The first ``reset()``'s observation and goals get the guard every step gets, before anything is stored."""
+    env = make_vec_env(POINT, n_envs=1, seed=0, wrapper_class=SetAtReset, wrapper_kwargs=dict(key=key, value=np.nan))
+    model = small_model(env)
+    field = key.replace("_", " ")
+    with pytest.raises(ValueError, match=rf"non-finite {field} \(NaN or inf\) from reset\(\) at step 0"):
+        model.learn(30)
+    assert model.num_timesteps == 0 and model.replay_buffer.size() == 0
 
 
 def test_high_level_buffer_checks_the_end_goal():

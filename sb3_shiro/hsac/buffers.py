@@ -15,7 +15,7 @@ Rows are sampled uniformly with replacement, like SB3's buffers.
 from __future__ import annotations
 
 import functools
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 import torch as th
@@ -51,14 +51,15 @@ def _check_finite(name: str, **arrays: np.ndarray) -> None:
             )
 
 
-def check_env_step(new_obs: dict[str, np.ndarray], rewards: np.ndarray | None, step: int) -> None:
+def check_env_step(new_obs: dict[str, np.ndarray], rewards: np.ndarray | None, step: int, where: str = "") -> None:
     """Refuse a step whose observation, achieved or desired goal or reward holds NaN or inf, naming the
-    field, before anything of it is stored in either buffer."""
+    field, before anything of it is stored in either buffer; ``where`` (e.g. ``"from reset() "``) says which
+    call returned it, for the observations of a reset, which are checked the same way."""
     for key in ("observation", "achieved_goal", "desired_goal"):
         if key in new_obs and not np.isfinite(new_obs[key]).all():
-            raise ValueError(_bad_env_value(key.replace("_", " "), new_obs[key], step))
+            raise ValueError(_bad_env_value(key.replace("_", " "), new_obs[key], step, where))
     if rewards is not None and not np.isfinite(rewards).all():
-        raise ValueError(_bad_env_value("reward", rewards, step))
+        raise ValueError(_bad_env_value("reward", rewards, step, where))
 
 
 def check_intrinsic_reward(distances: np.ndarray, observation: np.ndarray, step: int) -> None:
@@ -71,9 +72,12 @@ def check_intrinsic_reward(distances: np.ndarray, observation: np.ndarray, step:
         )
 
 
-def _bad_env_value(field: str, values: np.ndarray, step: int) -> str:
+def _bad_env_value(field: str, values: np.ndarray, step: int, where: str = "") -> str:
     shown = np.asarray(values, dtype=np.float64).reshape(-1)[:8].tolist()
-    return f"the env returned a non-finite {field} (NaN or inf) at step {step}: {shown}; refused before it reached the replay buffers"
+    return (
+        f"the env returned a non-finite {field} (NaN or inf) {where}at step {step}: {shown}; refused before it "
+        "reached the replay buffers"
+    )
 
 
 def _filled_rows_finite(buffer: _RingBuffer, label: str) -> None:
@@ -101,7 +105,13 @@ class HighLevelSamples(NamedTuple):
 
 
 class _RingBuffer:
-    """Shared bookkeeping: fixed capacity, write position, fill level, uniform sampling."""
+    """Shared bookkeeping: fixed capacity, write position, fill level, uniform sampling.
+
+    ``FIELDS`` names the stored tensors (one row per transition or segment) and ``init_args`` the constructor's
+    sizes, which is all a buffer file (``buffer_file``) needs to write a buffer and to rebuild it.
+    """
+
+    FIELDS: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, buffer_size: int, device: th.device | str) -> None:
         if int(buffer_size) < 1:
@@ -130,6 +140,10 @@ class _RingBuffer:
             raise RuntimeError(f"{type(self).__name__} is empty: nothing to sample")
         return th.randint(0, self.size(), (batch_size,), device=self.device)
 
+    def init_args(self) -> dict[str, int]:
+        """The constructor's sizes (``buffer_size`` and the dims), without the device."""
+        raise NotImplementedError
+
     def _tensor(self, array: np.ndarray) -> th.Tensor:
         return th.as_tensor(np.asarray(array, dtype=np.float32), device=self.device)
 
@@ -144,6 +158,8 @@ class _RingBuffer:
 class LowLevelBuffer(_RingBuffer):
     """Low-level transitions; ``obs`` rows are the low level's input ``[observation, subgoal]``."""
 
+    FIELDS = ("obs", "next_obs", "actions", "rewards", "dones")
+
     def __init__(self, buffer_size: int, input_dim: int, action_dim: int, device: th.device | str = "cpu") -> None:
         super().__init__(buffer_size, device)
         self.input_dim, self.action_dim = input_dim, action_dim
@@ -153,6 +169,9 @@ class LowLevelBuffer(_RingBuffer):
         self.actions = th.zeros(n, action_dim, device=self.device)
         self.rewards = th.zeros(n, device=self.device)
         self.dones = th.zeros(n, device=self.device)
+
+    def init_args(self) -> dict[str, int]:
+        return dict(buffer_size=self.buffer_size, input_dim=self.input_dim, action_dim=self.action_dim)
 
     def add(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, next_obs: np.ndarray, dones: np.ndarray) -> None:
         """Store one row per env: ``obs`` (n, input_dim), ``actions`` (n, action_dim) scaled, ..."""
@@ -176,6 +195,8 @@ class LowLevelBuffer(_RingBuffer):
 
 class HighLevelBuffer(_RingBuffer):
     """High-level c-step segments with the low-level steps inside them."""
+
+    FIELDS = ("obs", "goals", "subgoals", "rewards", "next_obs", "next_goals", "dones", "seg_len", "seg_obs", "seg_actions")
 
     def __init__(
         self,
@@ -201,6 +222,16 @@ class HighLevelBuffer(_RingBuffer):
         self.seg_len = th.zeros(n, dtype=th.long, device=d)
         self.seg_obs = th.zeros(n, segment_len, obs_dim, device=d)
         self.seg_actions = th.zeros(n, segment_len, action_dim, device=d)
+
+    def init_args(self) -> dict[str, int]:
+        return dict(
+            buffer_size=self.buffer_size,
+            obs_dim=self.obs_dim,
+            goal_dim=self.goal_dim,
+            subgoal_dim=self.subgoal_dim,
+            action_dim=self.action_dim,
+            segment_len=self.segment_len,
+        )
 
     def add(
         self,

@@ -15,9 +15,12 @@ updates the low level every call and the high level (with the off-policy correct
 
 from __future__ import annotations
 
+import functools
 import io
 import math
 import pathlib
+import pickle
+import time
 import warnings
 from collections import defaultdict
 from typing import Any, ClassVar, TypeVar
@@ -28,7 +31,7 @@ from gymnasium import spaces
 from stable_baselines3.common.env_util import is_wrapped
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
+from stable_baselines3.common.save_util import open_path
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import FloatSchedule
 from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
@@ -37,8 +40,11 @@ from sb3_shiro.common.denormals import flush_denormal_enabled
 from sb3_shiro.common.env_checks import ObservationShapeCheck, check_vec_observation
 from sb3_shiro.common.learners import LevelBatch
 from sb3_shiro.common.level_spec import DEFAULT_KL_MULTIPLIER_LR
+from sb3_shiro.hsac.buffer_file import MAGIC as BUFFER_FILE_MAGIC
+from sb3_shiro.hsac.buffer_file import BufferFileError, is_buffer_file, read_buffers, write_buffers
 from sb3_shiro.hsac.buffers import HighLevelBuffer, LowLevelBuffer, check_env_step, check_intrinsic_reward
 from sb3_shiro.hsac.correction import relabel_subgoals, resolve_fitness, resolve_precision
+from sb3_shiro.hsac.env_subgoals import env_subgoal_declaration
 from sb3_shiro.hsac.levels import DEFAULT_VARIANT, VARIANTS, resolve_levels
 from sb3_shiro.hsac.model_file import check_model_file
 from sb3_shiro.hsac.policies import GoalMlpPolicy, HierarchyState, HighLevelPolicy, LowLevelPolicy
@@ -107,13 +113,15 @@ class HierarchicalSAC(OffPolicyAlgorithm):
     :param correction_precision: ``"float32"`` scores every candidate exactly; ``"bfloat16"`` scores in bf16
         and re-checks near-ties in float32 (same winner in our measurements, about 3x faster where bf16
         units exist); ``"auto"`` picks bfloat16 on GPUs and bf16-capable CPUs
-    :param subgoal_key: the observation key the subgoal dimensions index into: ``"observation"`` (default) or
-        ``"achieved_goal"`` (e.g. gymnasium-robotics' mazes, whose ``observation`` has no x, y); with
-        ``"achieved_goal"`` the high level reads ``[observation, achieved_goal, desired_goal]``
+    :param subgoal_key: the observation key the subgoal dimensions index into: ``"observation"`` or
+        ``"achieved_goal"`` (e.g. gymnasium-robotics' AntMaze, whose ``observation`` has no x, y); with
+        ``"achieved_goal"`` the high level reads ``[observation, achieved_goal, desired_goal]``. None (default):
+        the env's choice (``env_subgoals``: ``achieved_goal`` for AntMaze), else ``"observation"``
     :param subgoal_indices: dimensions of ``observation[subgoal_key]`` forming the subgoal space (integers;
-        default: the env's ``subgoal_indices`` for ``"observation"``, else all dims of the key)
+        default: the env's ``subgoal_indices``, or those derived for gymnasium-robotics' mazes and Fetch envs,
+        else all dims of the key)
     :param subgoal_limits: symmetric half-ranges of the subgoal box (default: the env's ``subgoal_space``
-        entries of those dims, for ``"observation"``)
+        entries of those dims, or the limits derived for gymnasium-robotics' mazes and Fetch envs)
     :param low_zero_xy: zero x, y (the first two subgoal dimensions) in the low level's observation input,
         as HIRO's official code does (``ZERO_OBS``); off by default, as in SHIRO's code. The subgoal input,
         the intrinsic reward and the correction's goal drift still use the real x, y. Refused with
@@ -186,7 +194,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         correction_precision: str = "auto",
         subgoal_indices: list[int] | None = None,
         subgoal_limits: list[float] | None = None,
-        subgoal_key: str = "observation",
+        subgoal_key: str | None = None,
         low_zero_xy: bool = False,
         low_kl_coef: float = 0.0,
         low_kl_target: float | None = None,
@@ -251,6 +259,15 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self._low_updates_since_high = 0
         self.last_low_kl: float | None = None
         self.n_kl_measurements = 0
+        #: the run-long summary of ``train/low_kl`` (its sum, the number of records, the largest), saved with the
+        #: model so that a resumed run's ``kl/low_mean`` and ``kl/low_max`` go on from where it stood
+        self.low_kl_sum, self.low_kl_records, self.low_kl_max = 0.0, 0, 0.0
+        #: what a checkpoint's logger had gathered since its last dump (``log_state``), applied at the next ``learn``
+        self._restored_log: dict[str, Any] | None = None
+        #: wall seconds spent in ``learn`` since the run's start (``reset_num_timesteps``), over every process that
+        #: continued it from a saved model or checkpoint: each adds its own; saved with the model
+        self.training_seconds = 0.0
+        self._learn_clock: tuple[float, float] | None = None  # inside ``learn``: (its start, training_seconds then)
         self.high_replay_buffer: HighLevelBuffer | None = None
         self.level_options = resolve_levels(
             variant,
@@ -270,12 +287,26 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         )
         self._refuse_vec_normalize()
         if _init_setup_model:  # ``load`` restores the subgoal space from the saved data instead
-            self._check_observation_space(self.observation_space, subgoal_key)
+            self._check_observation_space(self.observation_space, subgoal_key or "observation")
             self._resolve_subgoal_space(subgoal_indices, subgoal_limits)
             self._setup_model()
 
     # ------------------------------------------------------------------------------------------
     # configuration
+    def _get_policy_from_name(self, policy_name: str) -> type[BasePolicy]:
+        """SB3's alias lookup; ``"MultiInputPolicy"`` (SB3's name for the Dict-observation policy of every
+        algorithm, so an SB3 user's habit) is accepted as ``GoalMlpPolicy``, with a warning saying what differs."""
+        if policy_name == "MultiInputPolicy":
+            warnings.warn(
+                "HierarchicalSAC has one policy, GoalMlp: 'MultiInputPolicy' is taken as GoalMlpPolicy, which reads "
+                "the observation's 'observation' and 'desired_goal' entries (and 'achieved_goal' with "
+                "subgoal_key='achieved_goal'), not every key through SB3's CombinedExtractor; pass 'GoalMlp' to "
+                "silence this warning",
+                UserWarning,
+                stacklevel=3,
+            )
+        return super()._get_policy_from_name(policy_name)
+
     def _check_options(self) -> None:
         """Refuse option values that cannot work, naming the option."""
         check_subgoal_key(self.subgoal_key)
@@ -291,18 +322,32 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 raise ValueError(f"{name} must be >= 1, got {value}")
         if self.n_candidates < 2:
             raise ValueError(f"n_candidates must be >= 2 (the stored subgoal and s_(t+c) - s_t), got {self.n_candidates}")
-        if self.low_zero_xy and self.subgoal_key == "achieved_goal":
+
+    def _resolve_subgoal_space(self, indices: list[int] | None, limits: list[float] | None) -> None:
+        """Set ``subgoal_key``, ``subgoal_indices``, ``subgoal_low`` and ``subgoal_high`` from the keywords, else the
+        env's declaration or the one derived from it (``env_subgoals``: gymnasium-robotics' mazes and Fetch)."""
+        declaration = env_subgoal_declaration(self.env, self.subgoal_freq)
+        key = self.subgoal_key or (declaration.key if declaration else "observation")
+        self._check_observation_space(self.observation_space, key)
+        if self.low_zero_xy and key == "achieved_goal":
             raise ValueError(
                 "low_zero_xy hides the subgoal's x, y in the low level's observation; with "
                 "subgoal_key='achieved_goal' they are not part of that observation (it sees no x, y already)"
             )
-
-    def _resolve_subgoal_space(self, indices: list[int] | None, limits: list[float] | None) -> None:
-        """Set ``subgoal_indices``, ``subgoal_low`` and ``subgoal_high`` from the keywords or the env's declaration."""
-        key = self.subgoal_key
-        declared, box = self._env_subgoal_declaration() if key == "observation" else (None, None)
+        if declaration is None:
+            declared, box = None, None
+            source = "the env declares no subgoal space (no subgoal_indices / subgoal_space) and none is derived for it"
+        elif key in declaration.spaces:
+            (declared, box), source = declaration.spaces[key], declaration.source
+        else:
+            declared, box = None, None
+            source = (
+                f"{declaration.source} is for {' and '.join(map(repr, declaration.spaces))} dims, not {key!r} ones "
+                f"(leave subgoal_key to the env, {declaration.key!r}, or give --subgoal-key {declaration.key})"
+            )
+        self.subgoal_key = key
         self.subgoal_indices, self.subgoal_low, self.subgoal_high = resolve_subgoal_space(
-            key, self.observation_space[key].shape[0], indices, limits, declared, box
+            key, self.observation_space[key], indices, limits, declared, box, source
         )
 
     def _refuse_vec_normalize(self, env: GymEnv | None = None) -> None:
@@ -325,18 +370,6 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             sub = space[key]
             if not isinstance(sub, spaces.Box) or len(sub.shape) != 1:
                 raise ValueError(f"observation[{key!r}] must be a 1-D Box, got {sub}")
-
-    def _env_subgoal_declaration(self) -> tuple[list[int] | None, spaces.Box | None]:
-        """The env's own ``subgoal_indices`` and ``subgoal_space`` (None where it declares none)."""
-        if self.env is None:
-            return None, None
-        found = []
-        for name in ("subgoal_indices", "subgoal_space"):
-            try:
-                found.append(self.env.get_attr(name, [0])[0])
-            except AttributeError:
-                found.append(None)
-        return (None if found[0] is None else [int(i) for i in found[0]]), found[1]
 
     def _learner_settings(self) -> dict[str, dict[str, Any]]:
         """Each level's learner settings from the hierarchy's own keywords, as ``LevelSpec`` fields (a level
@@ -423,7 +456,37 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
         if env_reset:  # SB3 reset the env: drop the open segments, they belong to the old episodes
             self._reset_rollout_state()
+            check_env_step(self._last_obs, None, self.num_timesteps, "from reset() ")
+        if self._restored_log is not None:  # a checkpoint's logger state, into this run's logger
+            for key, value in self._restored_log["values"].items():
+                self.logger.name_to_value[key] = value
+            self.logger.name_to_count.update(self._restored_log["counts"])
+            self.logger.name_to_excluded.update(self._restored_log["excluded"])
+            self._restored_log = None
         return result
+
+    def log_state(self) -> dict[str, Any]:
+        """What the logs have gathered since their last dump: the logger's pending values (``record_mean``'s
+        running means with their counts, the latest ``record``ed values) and the subgoal statistics. A checkpoint
+        keeps it, so that the first row a resumed run writes is the uninterrupted run's."""
+        subgoal_stats = self._subgoal_stats.state()
+        if self._restored_log is not None:  # restored, not yet applied: still what the logs hold
+            return {**self._restored_log, "subgoal_stats": subgoal_stats}
+        logger = vars(self).get("_logger")  # none before the first learn or set_logger
+        if logger is None:
+            return {"values": {}, "counts": {}, "excluded": {}, "subgoal_stats": subgoal_stats}
+        return {
+            "values": dict(logger.name_to_value),
+            "counts": dict(logger.name_to_count),
+            "excluded": dict(logger.name_to_excluded),
+            "subgoal_stats": subgoal_stats,
+        }
+
+    def restore_log_state(self, state: dict[str, Any]) -> None:
+        """Take up ``log_state()`` of a checkpoint: the subgoal statistics now, the logger's values at the start of
+        the next ``learn`` (whose logger may not exist yet)."""
+        self._subgoal_stats.load_state(state["subgoal_stats"])
+        self._restored_log = {key: dict(state[key]) for key in ("values", "counts", "excluded")}
 
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
         """SB3's ``set_env``; a VecNormalize env or a wrong observation space is refused before anything changes."""
@@ -550,6 +613,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         env = self.get_env()
         env.seed(env_seed)
         self._last_obs = env.reset()
+        check_env_step(self._last_obs, None, self.num_timesteps, "from reset() ")
         self._last_episode_starts = np.ones((env.num_envs,), dtype=bool)
         self._reset_rollout_state()
 
@@ -667,6 +731,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             if key == "low_kl":
                 self.last_low_kl = value
                 self.n_kl_measurements += len(values)
+                self.low_kl_sum, self.low_kl_records = self.low_kl_sum + value, self.low_kl_records + 1
+                self.low_kl_max = max(self.low_kl_max, value)
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
 
     def dump_logs(self) -> None:
@@ -685,6 +751,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         previous = flush_denormal_enabled()
         if self.flush_denormal:
             th.set_flush_denormal(True)  # a no-op returning False where the CPU cannot
+        self._learn_clock = (time.perf_counter(), 0.0 if reset_num_timesteps else self.training_seconds)
         try:
             return super().learn(
                 total_timesteps=total_timesteps,
@@ -695,8 +762,21 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 progress_bar=progress_bar,
             )
         finally:
+            self._tick_clock()
+            self._learn_clock = None
             if self.flush_denormal:
                 th.set_flush_denormal(previous)
+
+    def _tick_clock(self) -> None:
+        """Bring ``training_seconds`` up to now while ``learn`` runs."""
+        if self._learn_clock is not None:
+            start, before = self._learn_clock
+            self.training_seconds = before + time.perf_counter() - start
+
+    def save(self, path: str | pathlib.Path | io.BufferedIOBase, *args: Any, **kwargs: Any) -> None:
+        """SB3's ``save``, with ``training_seconds`` brought up to now (a checkpoint taken inside ``learn``)."""
+        self._tick_clock()
+        super().save(path, *args, **kwargs)
 
     # ------------------------------------------------------------------------------------------
     # evaluation
@@ -722,6 +802,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             "_subgoal_stats",
             "last_train_stats",
             "_subgoal_watch",
+            "_restored_log",
+            "_learn_clock",
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
@@ -755,11 +837,17 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         )
 
     def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
-        """Pickle both levels' buffers to one file."""
-        save_to_pkl(path, {"low": self.replay_buffer, "high": self.high_replay_buffer}, self.verbose)
+        """Write both levels' buffers to one file (``buffer_file``): their filled rows only, so the file is as
+        large as what they hold; a path without a suffix gets ``.pkl``, as in SB3."""
+        file = open_path(path, "w", self.verbose, suffix="pkl")
+        try:
+            write_buffers(file, {"low": self.replay_buffer, "high": self.high_replay_buffer})
+        finally:
+            file.close()
 
     def load_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase, truncate_last_traj: bool = True) -> None:
-        """Load both buffers saved by ``save_replay_buffer``; they must match this model's spaces.
+        """Load both buffers saved by ``save_replay_buffer`` (or the pickled ones of older versions); they must
+        match this model's spaces (refused otherwise, the model's buffers left as they were).
 
         ``truncate_last_traj`` is accepted for SB3/rl-zoo compatibility: these buffers hold only
         finished transitions and segments, so there is nothing to truncate.
@@ -769,12 +857,40 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             name = repr(str(path))
             if not pathlib.Path(path).exists() and not pathlib.Path(f"{path}.pkl").exists():  # SB3 tries PATH.pkl too
                 raise FileNotFoundError(f"no replay buffer file at {name}")
+        file = open_path(path, "r", self.verbose, suffix="pkl")
         try:
-            data = load_from_pkl(path, self.verbose)
+            low, high = self._read_buffers(file, name)
+        finally:
+            file.close()
+        low.to(self.device)
+        high.to(self.device)
+        self.replay_buffer, self.high_replay_buffer = low, high
+
+    def _read_buffers(self, file: io.BufferedIOBase, name: str) -> tuple[LowLevelBuffer, HighLevelBuffer]:
+        """The buffers of a file: this version's format, read into this model's buffers where they fit, or the
+        pickled whole-capacity buffers of older versions; either checked against this model's spaces."""
+        unreadable = f"{name} is not a readable replay buffer file: truncated or corrupt"
+        start = file.read(len(BUFFER_FILE_MAGIC))
+        if is_buffer_file(start):
+            check = functools.partial(self._check_buffer_spaces, name=name)
+            try:
+                data = read_buffers(file, self.device, {"low": self.replay_buffer, "high": self.high_replay_buffer}, check)
+            except BufferFileError as err:
+                raise ValueError(f"{unreadable} ({err})") from None
+            return data["low"], data["high"]
+        try:
+            if file.seekable():
+                file.seek(0)
+                data = pickle.load(file)
+            else:
+                data = pickle.loads(start + file.read())
         except Exception as err:  # unpickling a damaged file raises almost anything (EOFError, MemoryError, ...)
-            raise ValueError(
-                f"{name} is not a readable replay buffer file: truncated or corrupt ({type(err).__name__}: {err})"
-            ) from None
+            raise ValueError(f"{unreadable} ({type(err).__name__}: {err})") from None
+        self._check_buffer_spaces(data, name)
+        return data["low"], data["high"]
+
+    def _check_buffer_spaces(self, data: Any, name: str) -> None:
+        """``data`` is a low and a high buffer whose spaces are this model's (ValueError saying what differs)."""
         if not isinstance(data, dict) or set(data) != {"low", "high"}:
             raise ValueError(f"{name} is not a HierarchicalSAC replay buffer file (expected 'low' and 'high' buffers)")
         low, high = data["low"], data["high"]
@@ -795,9 +911,6 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 f"replay buffer spaces do not match this model: low (input, action) dims {got_low} vs {expect_low}, "
                 f"high (obs, goal, subgoal, action, c) {got_high} vs {expect_high}"
             )
-        low.to(self.device)
-        high.to(self.device)
-        self.replay_buffer, self.high_replay_buffer = low, high
 
 
 __all__ = ["DEFAULT_VARIANT", "VARIANTS", "HierarchicalSAC", "HierarchyState"]
