@@ -127,6 +127,12 @@ def test_a_read_only_folder_is_named(tmp_path):
     assert os.listdir(parent) == []
 
 
+def _default_sigint() -> None:
+    """SIGINT's default in the child: a suite started in the background (``cmd &``, nohup) ignores SIGINT, the
+    child would inherit that, and Python raises no KeyboardInterrupt for an ignored signal."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(run, steps: str = "100000") -> subprocess.Popen:
     return subprocess.Popen(
         [*CLI, "train", *RUN, "--timesteps", steps, "--log-dir", str(run)],
@@ -135,6 +141,7 @@ def _start(run, steps: str = "100000") -> subprocess.Popen:
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_default_sigint,
     )
 
 
