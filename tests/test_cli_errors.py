@@ -60,6 +60,19 @@ def test_usage_errors_exit_2_in_one_line_leaving_nothing(tmp_path, args, expecte
     assert not run.exists(), "nothing half-made"
 
 
+def test_the_installed_console_script_fails_the_same_way(tmp_path):
+    """``sb3-shiro`` as pip installs it (``sb3_shiro.cli:main``), not only ``python -m sb3_shiro``."""
+    script = os.path.join(os.path.dirname(sys.executable), "sb3-shiro")
+    if not os.path.exists(script):
+        pytest.skip(f"no console script beside {sys.executable} (the package is not installed in this env)")
+    run = tmp_path / "run"
+    out = subprocess.run(
+        [script, "train", "--env", "Pendulum-v1", "--log-dir", str(run)], env=ENV, capture_output=True, text=True
+    )
+    assert_clean_failure(out, 2, "sb3-shiro train: --env Pendulum-v1 is not a goal env")
+    assert not run.exists()
+
+
 def test_debug_shows_the_traceback():
     for args, env in ((["--debug"], ENV), ([], {**ENV, "SB3_SHIRO_DEBUG": "1"})):
         out = sb3_shiro("train", "--env", "Nope-v0", *args, env=env)
