@@ -10,7 +10,7 @@ import warnings
 from stable_baselines3.common.logger import CSVOutputFormat
 from stable_baselines3.common.logger import TensorBoardOutputFormat as SB3TensorBoardOutputFormat
 
-from sb3_shiro.common.files import naming
+from sb3_shiro.common.files import naming, replacing
 
 STEP_KEY = "time/total_timesteps"
 
@@ -53,15 +53,13 @@ class AppendingCSVOutputFormat(CSVOutputFormat):
         if len(whole) < len(body):
             warnings.warn(f"{filename}: {len(body) - len(whole)} rows with a wrong number of fields dropped", stacklevel=2)
         keep = resumed_rows(header, whole, resume_step)
-        tmp = filename + ".tmp"
-        with open(tmp, "w", newline="") as f:
+        with replacing(filename, filename + ".tmp") as tmp, open(tmp, "w", newline="") as f:
             writer = csv.writer(f, lineterminator="\n")
             if header:
                 writer.writerow(header)
             writer.writerows(keep)
             f.flush()
             os.fsync(f.fileno())
-        os.replace(tmp, filename)
         self.file = open(filename, "r+")
         self.file.seek(0, os.SEEK_END)
         self.keys = list(header)
