@@ -53,7 +53,7 @@ class AppendingCSVOutputFormat(CSVOutputFormat):
         if len(whole) < len(body):
             warnings.warn(f"{filename}: {len(body) - len(whole)} rows with a wrong number of fields dropped", stacklevel=2)
         keep = resumed_rows(header, whole, resume_step)
-        with replacing(filename, filename + ".tmp") as tmp, open(tmp, "w", newline="") as f:
+        with replacing(filename) as tmp, open(tmp, "w", newline="") as f:
             writer = csv.writer(f, lineterminator="\n")
             if header:
                 writer.writerow(header)

@@ -34,6 +34,13 @@ import gymnasium as gym
 import torch as th
 
 import sb3_shiro
+from sb3_shiro.callbacks import (
+    EVALUATIONS_FILE,
+    HierarchyEvalCallback,
+    KLDivergenceCallback,
+    StatusLineCallback,
+    TemperatureCallback,
+)
 from sb3_shiro.checkpoints import (
     KEEP_LAST,
     HierarchyCheckpointCallback,
@@ -43,7 +50,7 @@ from sb3_shiro.checkpoints import (
     remove_stale_temporaries,
     set_aside,
 )
-from sb3_shiro.common.files import naming, read_json, write_json
+from sb3_shiro.common.files import naming, read_json, temporary, write_json
 from sb3_shiro.hsac import HierarchicalSAC
 from sb3_shiro.hsac.levels import FLAT_BASELINES, parse_variant
 
@@ -52,10 +59,11 @@ EVAL_IDS = {"ShiroAntMaze-v0": "ShiroAntMazeEval-v0", "ShiroPointMaze-v0": "Shir
 CONFIG_FILE = "config.json"
 DONE_FILE = "done.json"
 LOCK_FILE = "run.lock"
+PROGRESS_FILE = "progress.csv"
 #: The logs of a run (besides TensorBoard's events files), moved aside when a resume must start afresh.
-LOG_FILES = ("progress.csv", "evaluations.npz")
+LOG_FILES = (PROGRESS_FILE, EVALUATIONS_FILE)
 #: The temporaries of the run's atomic writes that a kill can leave (the evaluations' own: its callback removes it).
-LEFTOVERS = (f"{CONFIG_FILE}.tmp", f"{DONE_FILE}.tmp", "progress.csv.tmp")
+LEFTOVERS = tuple(temporary(name) for name in (CONFIG_FILE, DONE_FILE, PROGRESS_FILE))
 #: The config entries a resumed run may change (a new total, and how it reports); the others are the run's.
 RESUMABLE = ("timesteps", "verbose", "progress_bar", "status_every")
 #: Config entries that are ``HierarchicalSAC`` keywords of the same name (None or absent: its default); a flat
@@ -218,7 +226,7 @@ def make_logger(log_dir: str, verbose: bool, resume_step: int | None):
     from sb3_shiro.log_formats import AppendingCSVOutputFormat, TensorBoardOutputFormat
 
     formats = [
-        AppendingCSVOutputFormat(os.path.join(log_dir, "progress.csv"), resume_step),
+        AppendingCSVOutputFormat(os.path.join(log_dir, PROGRESS_FILE), resume_step),
         TensorBoardOutputFormat(log_dir, None if resume_step is None else resume_step + 1),
     ]
     if verbose:
@@ -479,8 +487,6 @@ def _train(config: dict[str, Any], model, eval_env, checkpoint: str | None, tota
 def _run_callbacks(config: dict[str, Any], eval_env, eval_period: int, resumed: bool) -> tuple[list, bool]:
     """The run's callbacks (evaluation first; a status line, KL, temperatures and checkpoints as configured)
     and whether to show a progress bar."""
-    from sb3_shiro.callbacks import HierarchyEvalCallback, KLDivergenceCallback, StatusLineCallback, TemperatureCallback
-
     callbacks = [
         HierarchyEvalCallback(
             eval_env,

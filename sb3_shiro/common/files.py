@@ -13,6 +13,9 @@ import os
 from collections.abc import Iterator
 from typing import Any
 
+#: The suffix of the temporary a file is written to before it is renamed over the file (``replacing``).
+TMP_SUFFIX = ".tmp"
+
 
 @contextlib.contextmanager
 def naming(path: str) -> Iterator[None]:
@@ -33,10 +36,16 @@ def read_json(path: str) -> dict[str, Any] | None:
         return json.load(f)
 
 
+def temporary(path: str) -> str:
+    """The temporary ``path`` is written to (``replacing``'s default): what a writer killed mid-write leaves."""
+    return path + TMP_SUFFIX
+
+
 @contextlib.contextmanager
-def replacing(path: str, tmp: str) -> Iterator[str]:
-    """Yield ``tmp`` to write, then rename it over ``path``: a kill leaves the old file or the new one, a failure
-    leaves no temporary and raises an ``OSError`` naming ``path``."""
+def replacing(path: str, tmp: str | None = None) -> Iterator[str]:
+    """Yield ``tmp`` (default ``temporary(path)``) to write, then rename it over ``path``: a kill leaves the old file
+    or the new one, a failure leaves no temporary and raises an ``OSError`` naming ``path``."""
+    tmp = temporary(path) if tmp is None else tmp
     try:
         with naming(path):
             yield tmp
@@ -49,7 +58,7 @@ def replacing(path: str, tmp: str) -> Iterator[str]:
 
 def write_json(path: str, data: dict[str, Any]) -> None:
     """Write ``data`` atomically (``replacing``), fsynced."""
-    with replacing(path, f"{path}.tmp") as tmp, open(tmp, "w") as f:
+    with replacing(path) as tmp, open(tmp, "w") as f:
         json.dump(data, f, indent=2)
         f.flush()
         os.fsync(f.fileno())
