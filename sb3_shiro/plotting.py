@@ -153,31 +153,30 @@ class MazeGeometry(NamedTuple):
 @functools.cache
 def maze_geometry(env_id: str) -> MazeGeometry:
     """The env's fixed walls, evaluation goal and success radius, read once per id: ours declare them (the
-    radius is ``envs.goal_utils.SUCCESS_RADIUS``); gymnasium-robotics' mazes give their cell map; other envs
-    have no walls."""
+    radius is ``envs.goal_utils.SUCCESS_RADIUS``); gymnasium-robotics' mazes give their cell map (no single
+    goal or radius); other envs have no walls."""
     import gymnasium as gym
+    from gymnasium_robotics.envs.maze import maze, maze_v4
 
-    import sb3_shiro  # noqa: F401  (registers the ids)
+    from sb3_shiro.envs.goal_utils import DistanceGoalEnv  # importing sb3_shiro registers the ids
 
     env = gym.make(env_id)
     try:
         u = env.unwrapped
-        radius = getattr(u, "success_radius", None)
-        radius = None if radius is None else float(radius)
-        if hasattr(u, "wall_rects"):
+        if isinstance(u, DistanceGoalEnv):
             walls = tuple(tuple(float(v) for v in rect) for rect in u.wall_rects())
-            return MazeGeometry(walls, tuple(float(v) for v in u.eval_goal), radius)
-        maze = getattr(u, "maze", None)
-        if maze is None or not hasattr(maze, "maze_map"):
-            return MazeGeometry((), None, radius)
-        half = maze.maze_size_scaling / 2
+            return MazeGeometry(walls, tuple(float(v) for v in u.eval_goal), float(u.success_radius))
+        if not isinstance(u, (maze.MazeEnv, maze_v4.MazeEnv)):  # maze.py: AntMaze v3; maze_v4.py: AntMaze v4, v5, PointMaze v3
+            return MazeGeometry((), None, None)
+        cells_of = u.maze
+        half = cells_of.maze_size_scaling / 2
         walls = []
-        for row, cells in enumerate(maze.maze_map):
+        for row, cells in enumerate(cells_of.maze_map):
             for col, cell in enumerate(cells):
                 if cell == 1:
-                    x, y = (float(v) for v in maze.cell_rowcol_to_xy(np.array([row, col])))
+                    x, y = (float(v) for v in cells_of.cell_rowcol_to_xy(np.array([row, col])))
                     walls.append((x - half, y - half, x + half, y + half))
-        return MazeGeometry(tuple(walls), None, radius)
+        return MazeGeometry(tuple(walls), None, None)
     finally:
         env.close()
 

@@ -416,3 +416,29 @@ def test_diagnostics_grid_without_empty_panels(tmp_path, drawn):
 @pytest.mark.parametrize("n, columns", [(1, 1), (2, 2), (3, 3), (4, 2), (5, 3), (7, 3)])
 def test_diagnostics_columns(n, columns):
     assert plotting.diagnostics_columns(n) == columns
+
+
+def test_maze_geometry_of_each_kind_of_env():
+    """Ours give their walls, evaluation goal and radius; gymnasium-robotics' mazes their wall cells (no goal,
+    no radius), each cell a square of the maze's scale around its centre; other envs nothing."""
+    import gymnasium as gym
+
+    ours = plotting.maze_geometry("ShiroAntMaze-v0")
+    env = gym.make("ShiroAntMaze-v0")
+    assert ours.walls == tuple(tuple(float(v) for v in r) for r in env.unwrapped.wall_rects()) and len(ours.walls) > 0
+    assert ours.goal == (0.0, 16.0) and ours.success_radius == SUCCESS_RADIUS
+    env.close()
+
+    theirs = plotting.maze_geometry("PointMaze_UMaze-v3")
+    env = gym.make("PointMaze_UMaze-v3")
+    maze = env.unwrapped.maze
+    assert len(theirs.walls) == int(np.sum(np.array(maze.maze_map) == 1))
+    assert theirs.goal is None and theirs.success_radius is None
+    x0, y0, x1, y1 = theirs.walls[0]
+    assert x1 - x0 == pytest.approx(maze.maze_size_scaling) and y1 - y0 == pytest.approx(maze.maze_size_scaling)
+    assert tuple(maze.cell_rowcol_to_xy(np.array([0, 0]))) == pytest.approx(((x0 + x1) / 2, (y0 + y1) / 2))
+    env.close()
+
+    for env_id in ("AntMaze_UMaze-v4", "AntMaze_UMaze-v3"):  # the two maze base classes (v4, v5 share one)
+        assert len(plotting.maze_geometry(env_id).walls) == len(theirs.walls), env_id
+    assert plotting.maze_geometry("Pendulum-v1") == plotting.MazeGeometry((), None, None)

@@ -125,6 +125,10 @@ class DistanceGoalEnv(GoalEnv):
         self.success_radius = SUCCESS_RADIUS
         self.goal = self.eval_goal.copy()
 
+    def wall_rects(self) -> list[tuple[float, float, float, float]]:
+        """The maze's fixed walls as (x_min, y_min, x_max, y_max) in world coordinates (the plots draw them)."""
+        raise NotImplementedError
+
     @staticmethod
     def _goal_option(options: dict[str, Any] | None) -> Any:
         """The ``goal`` reset option (None when absent); ValueError on any other option."""
