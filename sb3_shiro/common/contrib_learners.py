@@ -36,7 +36,7 @@ from torch import nn
 
 from sb3_shiro.common.learners import LevelBatch, SACLearner, make_adam
 from sb3_shiro.common.level_spec import LevelSpec
-from sb3_shiro.common.networks import EnsembleCritic, SquashedGaussianActor, eval_mode, polyak_update_
+from sb3_shiro.common.networks import EnsembleCritic, SquashedGaussianActor, eval_mode
 
 
 def batch_renorm_mlp(
@@ -192,8 +192,9 @@ class CrossQLearner(SACLearner):
 
 class TQCLearner(SACLearner):
     """TQC: truncated mixture of quantile critics (the spec's TQC group: ``n_quantiles``,
-    ``top_quantiles_to_drop_per_net``; the critic loss is the quantile Huber loss). ``policy_delay`` d > 1
-    steps the actor, a learned temperature and the targets at every d-th critic update, as ``SACLearner``'s."""
+    ``top_quantiles_to_drop_per_net``; the critic loss is the quantile Huber loss). ``SACLearner``'s update with
+    TQC's target and actor value: ``policy_delay`` d > 1 steps the actor, a learned temperature and the targets
+    at every d-th critic update, as there."""
 
     kind = "tqc"
     title = "TQC"
@@ -216,29 +217,16 @@ class TQCLearner(SACLearner):
         ``(batch, n_target_quantiles)`` truncated target, averaged over every pair (``sum_over_quantiles=False``)."""
         return quantile_huber_loss(q.permute(1, 0, 2), target.unsqueeze(1), sum_over_quantiles=False)
 
-    def update(self, batch: LevelBatch) -> dict[str, th.Tensor]:
-        out: dict[str, th.Tensor] = {}
-        moves = self.updates_actor_next  # every update unless ``policy_delay`` > 1 (sb3-contrib's: every one)
-        if moves:
-            actions_pi, log_prob = self.actor.sample(batch.obs)
-            ent_coef = self._temperature_step(log_prob, out)
-        else:
-            ent_coef = out["ent_coef"] = self.log_ent_coef.detach().exp()
-        with th.no_grad():
-            next_actions, next_log_prob = self.actor.sample(batch.next_obs)
-            pooled = self.critic_target(batch.next_obs, next_actions).permute(1, 0, 2).reshape(batch.obs.shape[0], -1)
-            kept = pooled.sort(dim=1).values[:, : self.n_target_quantiles]
-            target = batch.rewards.unsqueeze(1) + (1.0 - batch.dones).unsqueeze(1) * self.gamma * (
-                kept - ent_coef * next_log_prob.unsqueeze(1)
-            )
-        out["critic_loss"] = self._fit_critic(self.critic(batch.obs, batch.actions), target)
+    def _soft_target(self, batch: LevelBatch, ent_coef: th.Tensor) -> th.Tensor:
+        """sb3-contrib's truncated target: the lowest ``n_target_quantiles`` of all target critics' quantiles at
+        (s', a'), a' ~ pi(s'), less alpha log pi(a' | s'), discounted onto the reward; ``(batch, n_target_quantiles)``."""
+        next_actions, next_log_prob = self.actor.sample(batch.next_obs)
+        pooled = self.critic_target(batch.next_obs, next_actions).permute(1, 0, 2).reshape(batch.obs.shape[0], -1)
+        kept = pooled.sort(dim=1).values[:, : self.n_target_quantiles]
+        return batch.rewards.unsqueeze(1) + (1.0 - batch.dones).unsqueeze(1) * self.gamma * (
+            kept - ent_coef * next_log_prob.unsqueeze(1)
+        )
 
-        if moves:
-            q_pi = self.critic(batch.obs, actions_pi, detach_params=True).mean(dim=(0, 2))
-            actor_loss = (ent_coef * log_prob - q_pi).mean()
-            out.update(self._actor_step(actor_loss, batch.obs))
-            out["actor_loss"] = actor_loss.detach()
-            out["entropy"] = -log_prob.detach().mean()
-            polyak_update_(self.critic.parameters(), self.critic_target.parameters(), self.tau)
-        self.n_updates += 1
-        return out
+    def _actor_q(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """sb3-contrib's: the mean of every critic's quantiles, with gradients to the actions only."""
+        return self.critic(obs, actions, detach_params=True).mean(dim=(0, 2))

@@ -432,9 +432,8 @@ class SACLearner(LevelLearner):
             ent_coef = out["ent_coef"] = self.log_ent_coef.detach().exp()
 
         with th.no_grad():
-            next_actions, next_log_prob = self.actor.sample(batch.next_obs)
-            next_q = self.critic_target(batch.next_obs, next_actions).min(0).values - ent_coef * next_log_prob
-        out["critic_loss"] = self._critic_step(batch, next_q)
+            target = self._soft_target(batch, ent_coef)
+        out["critic_loss"] = self._fit_critic(self.critic(batch.obs, batch.actions), target)
 
         if moves:
             actor_loss = (ent_coef * log_prob - self._actor_q(batch.obs, actions_pi)).mean()
@@ -444,6 +443,12 @@ class SACLearner(LevelLearner):
             polyak_update_(self.critic.parameters(), self.critic_target.parameters(), self.tau)
         self.n_updates += 1
         return out
+
+    def _soft_target(self, batch: LevelBatch, ent_coef: th.Tensor) -> th.Tensor:
+        """The soft TD target r + gamma (1 - done) (min_i Q'_i(s', a') - alpha log pi(a' | s')), a' ~ pi(s')."""
+        next_actions, next_log_prob = self.actor.sample(batch.next_obs)
+        next_q = self.critic_target(batch.next_obs, next_actions).min(0).values - ent_coef * next_log_prob
+        return batch.rewards + (1.0 - batch.dones) * self.gamma * next_q
 
     def _actor_q(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
         """The critics' value that the actor maximises (``actor_q``), with gradients to the actions only."""
