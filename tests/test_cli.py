@@ -177,6 +177,7 @@ def test_parser_defaults_and_choices():
     assert parse(["plot", "a", "b"]).dirs == ["a", "b"]
 
 
+@pytest.mark.filterwarnings("ignore:rich is experimental")  # SB3's ProgressBarCallback uses tqdm.rich, which says so
 def test_train_with_progress_bar(tmp_path, capsys):
     """SB3's progress_bar=True works on a HierarchicalSAC run (tqdm + rich are dependencies)."""
     from sb3_shiro.cli import main
