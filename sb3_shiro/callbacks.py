@@ -22,13 +22,12 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from sb3_shiro.checkpoints import HierarchyCheckpointCallback, checkpoint_seed
 from sb3_shiro.common.env_checks import ObservationShapeCheck
 from sb3_shiro.common.files import replacing
+from sb3_shiro.common.run_files import EVALUATIONS_FILE, EVALUATIONS_TMP
 from sb3_shiro.hsac import HierarchicalSAC
 
 #: Info keys an env may report success under: Gymnasium-Robotics' Fetch/Hand envs and ours use ``is_success``,
 #: its mazes (PointMaze, AntMaze) ``success``.
 SUCCESS_KEYS = ("is_success", "success")
-#: The evaluations' file, and the suffix of the temporary it is written to (then renamed).
-EVALUATIONS_FILE, TMP_SUFFIX = "evaluations.npz", ".tmp.npz"
 #: Step cap of an evaluation episode where neither ``max_episode_steps`` nor the env's spec gives one.
 DEFAULT_EVAL_EPISODE_CAP = 10_000
 
@@ -174,7 +173,7 @@ class HierarchyEvalCallback(BaseCallback):
                 )
         if self.log_path is not None:
             os.makedirs(self.log_path, exist_ok=True)
-            leftover = os.path.join(self.log_path, EVALUATIONS_FILE + TMP_SUFFIX)  # of a writer killed mid-write
+            leftover = os.path.join(self.log_path, EVALUATIONS_TMP)  # of a writer killed mid-write
             if os.path.exists(leftover):
                 os.remove(leftover)
             if self.resume:
@@ -310,8 +309,7 @@ class HierarchyEvalCallback(BaseCallback):
         subgoals = np.full((len(self.results["subgoals_xy"]), episodes, longest, 2), np.nan)
         for i, a in enumerate(self.results["subgoals_xy"]):
             subgoals[i, :, : a.shape[1]] = a
-        path = os.path.join(self.log_path, EVALUATIONS_FILE)
-        with replacing(path, path + TMP_SUFFIX) as tmp:
+        with replacing(os.path.join(self.log_path, EVALUATIONS_FILE), os.path.join(self.log_path, EVALUATIONS_TMP)) as tmp:
             self._write_npz(tmp, subgoals)
 
     def _write_npz(self, tmp: str, subgoals: np.ndarray) -> None:

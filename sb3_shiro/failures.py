@@ -10,7 +10,8 @@ import threading
 from collections.abc import Iterator
 from typing import NamedTuple
 
-from sb3_shiro.runs import CONFIG_FILE, DONE_FILE, BadOptions, RunRefused
+from sb3_shiro.common.run_files import CONFIG_FILE, DONE_FILE
+from sb3_shiro.runs import BadOptions, RunRefused
 
 #: The environment variable that, set to 1, makes the command line show the traceback of a failure.
 DEBUG_VARIABLE = "SB3_SHIRO_DEBUG"

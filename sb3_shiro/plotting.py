@@ -22,6 +22,8 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Rectangle
 from numpy.typing import ArrayLike
 
+from sb3_shiro.common.run_files import CONFIG_FILE, EVALUATIONS_FILE, PROGRESS_FILE
+
 
 @dataclass
 class Run:
@@ -98,7 +100,7 @@ def _zoo_run_info(root: str, folders: list[str]) -> tuple[str, str, int] | None:
 
 
 def _read_run(root: str, env_id: str, variant: str, seed: int) -> Run:
-    data = np.load(os.path.join(root, "evaluations.npz"))
+    data = np.load(os.path.join(root, EVALUATIONS_FILE))
     n = len(data["timesteps"])
     # a zoo run whose env reports no ``is_success`` has no successes; neither has it positions or subgoals
     successes = data["successes"].astype(bool) if "successes" in data else None
@@ -127,10 +129,10 @@ def find_runs(dirs: Sequence[str]) -> list[Run]:
         if not os.path.isdir(top):
             raise FileNotFoundError(f"{top!r} is not a folder")
         for root, folders, files in os.walk(top):
-            if "evaluations.npz" not in files:
+            if EVALUATIONS_FILE not in files:
                 continue
-            if "config.json" in files:
-                with open(os.path.join(root, "config.json")) as f:
+            if CONFIG_FILE in files:
+                with open(os.path.join(root, CONFIG_FILE)) as f:
                     cfg = json.load(f)
                 runs.append(_read_run(root, cfg["env"], run_label(cfg), int(cfg.get("seed") or 0)))
             elif (info := _zoo_run_info(root, folders)) is not None:
@@ -692,7 +694,7 @@ def plot_diagnostics(runs: list[Run], out: str) -> list[str]:
     for env_id in sorted({r.env_id for r in runs}):
         logs = []
         for r in runs:
-            path = os.path.join(r.path, "progress.csv")
+            path = os.path.join(r.path, PROGRESS_FILE)
             if r.env_id == env_id and os.path.exists(path):
                 cols = read_progress(path)
                 if any(_logged(cols, key) for panel in DIAGNOSTICS for key, _ in panel.columns):

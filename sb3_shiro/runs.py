@@ -35,7 +35,6 @@ import torch as th
 
 import sb3_shiro
 from sb3_shiro.callbacks import (
-    EVALUATIONS_FILE,
     HierarchyEvalCallback,
     KLDivergenceCallback,
     StatusLineCallback,
@@ -51,15 +50,12 @@ from sb3_shiro.checkpoints import (
     set_aside,
 )
 from sb3_shiro.common.files import naming, read_json, temporary, write_json
+from sb3_shiro.common.run_files import CONFIG_FILE, DONE_FILE, EVALUATIONS_FILE, LOCK_FILE, PROGRESS_FILE
 from sb3_shiro.hsac import HierarchicalSAC
 from sb3_shiro.hsac.levels import FLAT_BASELINES, parse_variant
 
 #: The evaluation env of each training env (the paper's fixed goal); the others evaluate on themselves.
 EVAL_IDS = {"ShiroAntMaze-v0": "ShiroAntMazeEval-v0", "ShiroPointMaze-v0": "ShiroPointMazeEval-v0"}
-CONFIG_FILE = "config.json"
-DONE_FILE = "done.json"
-LOCK_FILE = "run.lock"
-PROGRESS_FILE = "progress.csv"
 #: The logs of a run (besides TensorBoard's events files), moved aside when a resume must start afresh.
 LOG_FILES = (PROGRESS_FILE, EVALUATIONS_FILE)
 #: The temporaries of the run's atomic writes that a kill can leave (the evaluations' own: its callback removes it).
