@@ -32,6 +32,22 @@ from sb3_shiro.envs.goal_utils import U_MAZE_EVAL_GOALS, DistanceGoalEnv, check_
 POINT_SUBGOAL_HIGH = np.array([10.0, 10.0], dtype=np.float32)
 
 
+def _slide(p: float, d: float, q: float, walls: Sequence[tuple[float, float, float, float]]) -> float:
+    """Where a move from ``p`` by ``d`` along one axis, at ``q`` on the other, ends: ``p + d``, or the first wall face
+    it would cross. ``walls`` give each wall as (lo, q_lo, hi, q_hi): its extent along the move, then across it."""
+    if d == 0.0:
+        return p
+    end = p + d
+    for lo, q_lo, hi, q_hi in walls:
+        if q_lo < q < q_hi:
+            if d > 0.0:
+                if p <= lo < end:
+                    end = lo
+            elif end < hi <= p:
+                end = hi
+    return end
+
+
 class ShiroPointMazeEnv(DistanceGoalEnv):
     """Point mass in HIRO's U-maze; ``eval_mode=True`` (or id ``ShiroPointMazeEval-v0``) = goal (0, 16)."""
 
@@ -69,6 +85,7 @@ class ShiroPointMazeEnv(DistanceGoalEnv):
         # maze_layouts.merged_wall_rects): no seams between adjacent wall cells, few tests per step.
         self._rects_x = self._merged("cols")
         self._rects_y = self._merged("rows")
+        self._rects_y_across = tuple((y0, x0, y1, x1) for x0, y0, x1, y1 in self._rects_y)  # as _slide takes them
 
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.observation_space = goal_observation_space(3, 2)
@@ -146,30 +163,8 @@ class ShiroPointMazeEnv(DistanceGoalEnv):
             dx += float(nx)
             dy += float(ny)
 
-        x, y = self._x, self._y
-        # x move at fixed y: stop at the first wall face crossed
-        if dx != 0.0:
-            nx = x + dx
-            for x0, y0, x1, y1 in self._rects_x:
-                if y0 < y < y1:
-                    if dx > 0.0:
-                        if x <= x0 < nx:
-                            nx = x0
-                    elif nx < x1 <= x:
-                        nx = x1
-            x = nx
-        # y move at the new x
-        if dy != 0.0:
-            ny = y + dy
-            for x0, y0, x1, y1 in self._rects_y:
-                if x0 < x < x1:
-                    if dy > 0.0:
-                        if y <= y0 < ny:
-                            ny = y0
-                    elif ny < y1 <= y:
-                        ny = y1
-            y = ny
-        self._x, self._y = x, y
+        x = _slide(self._x, dx, self._y, self._rects_x)  # x move at fixed y
+        self._x, self._y = x, _slide(self._y, dy, x, self._rects_y_across)  # then y at the new x
         self._t += 1
         obs, info = self._obs_info()
         return obs, -info["distance"], False, False, info
