@@ -16,7 +16,7 @@ interrupted hierarchies continue from their last checkpoint), one worker process
 one torch thread per run; ``--variants`` takes the CLI's names (presets, ``PRESET+low=KIND``, flat
 baselines). Evaluation is the paper's protocol (deterministic episodes, success = distance
 < 5 on the last step) on ``ablate``'s evaluation goals, for the point maze HIRO's three AntMaze goals
-(16, 0), (16, 16) and (0, 16); the success rate is over all of their episodes. Prints one line per run, then
+(16, 0), (16, 16) and (0, 16), or on ``--eval-goals``; the success rate is over all of their episodes. Prints one line per run, then
 one per setting, then a Markdown table: steps to 50% and to 80% success (mean and min-max over the seeds that
 reach it, and how many do), final success per seed. ``--csv DIR`` also writes them as ``DIR/runs.csv`` (one row
 per run) and ``DIR/curves.csv`` (every evaluation: run, seed, env steps, success rate).
@@ -282,6 +282,14 @@ def main() -> None:
         help="passed to ablate: checkpoint the hierarchies every N steps, so that a rerun of the same command "
         "resumes interrupted runs where they were (finished runs are always skipped)",
     )
+    parser.add_argument(
+        "--eval-goals",
+        type=float,
+        nargs="+",
+        default=None,
+        metavar="X",
+        help="passed to ablate: the goals to evaluate on, one after another (e.g. 0 16); default ablate's, HIRO's three",
+    )
     parser.add_argument("--low-ent-coef", default=None, help="passed to ablate (the low level's SAC temperature)")
     parser.add_argument("--low-kl-coef", type=float, default=None, help="passed to ablate (soft KL constraint)")
     parser.add_argument("--low-kl-target", type=float, default=None, help="passed to ablate (hard KL constraint)")
@@ -358,6 +366,7 @@ def main() -> None:
             out,
             "--checkpoint-every",
             str(args.checkpoint_every),
+            *(["--eval-goals", *map(str, args.eval_goals)] if args.eval_goals else []),
             *flags,
         ]
         grid = build_parser().parse_args(argv)
