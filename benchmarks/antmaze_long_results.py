@@ -2,7 +2,7 @@
 
     python -m benchmarks.antmaze_long_results [RUNS] [--out docs/results]
 
-RUNS (default ``$BENCH/runs/antmaze_long``, ``BENCH`` defaulting to ``/work/bench`` as in
+RUNS (default ``$BENCH/runs/antmaze_long``, ``BENCH`` defaulting to ``bench/`` beside the checkout, as in
 ``STUDY=antmaze_long benchmarks/antmaze_seeds.sh``) holds run folders as ``sb3-shiro train`` writes them. Writes
 ``OUT/antmaze_long.csv`` (``variant, seed, step, goal_x, goal_y, success, final_distance``: the success
 rate and mean final distance over that goal's episodes), the figures of ``sb3-shiro plot`` under
@@ -77,7 +77,8 @@ def print_window_means(runs: list[Run], start: int) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    default = os.path.join(os.environ.get("BENCH", "/work/bench"), "runs", "antmaze_long")
+    checkout = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    default = os.path.join(os.environ.get("BENCH", os.path.join(os.path.dirname(checkout), "bench")), "runs", "antmaze_long")
     parser.add_argument("runs", nargs="?", default=default)
     parser.add_argument("--out", default="docs/results")
     parser.add_argument("--mean-from", type=int, default=1_000_000, help="first step of the mean-success window")

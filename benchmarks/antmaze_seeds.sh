@@ -10,20 +10,20 @@
 # One lane per arm, one process and one torch thread per core: a lane runs its seeds in order (1, 2, 3, 4),
 # so both arms advance together. A lane skips finished runs (done.json), resumes an interrupted one from its
 # latest complete checkpoint, and restarts from step 0 a run that died before its first checkpoint.
-# BENCH (default /work/bench) holds the worktree (CODE, default BENCH/seeds_code, venv in CODE/.venv), a copy of
+# BENCH (default: bench/ beside this checkout, outside its work tree) holds the worktree (CODE, default BENCH/seeds_code, venv in CODE/.venv), a copy of
 # this script that the lanes run (so edits to the checkout never reach a running lane), the lanes' log
 # (BENCH/lanes.log) and the runs (BENCH/runs/STUDY/ShiroAntMaze-v0/VARIANT/seed_N, the layout of
 # `sb3-shiro ablate`). STUDY (default antmaze_seeds), SEEDS (default "1 2 3 4") and STEPS (default 1500000)
 # choose the runs: the seed-0 runs of 2M steps were STUDY=antmaze_long SEEDS=0 STEPS=2000000 at 458342e.
 set -euo pipefail
-BENCH=${BENCH:-/work/bench}
+REPO=$(cd "$(dirname "$0")/.." && pwd)
+BENCH=${BENCH:-$(dirname "$REPO")/bench}
 CODE=${CODE:-$BENCH/seeds_code}
 STUDY=${STUDY:-antmaze_seeds}
 RUNS=$BENCH/runs/$STUDY/ShiroAntMaze-v0
 VARIANTS=(shiro-hl-learned hiro)
 SEEDS=(${SEEDS:-1 2 3 4})
 STEPS=${STEPS:-1500000}
-REPO=$(cd "$(dirname "$0")/.." && pwd)
 
 run_dir() { echo "$RUNS/$1/seed_$2"; }
 
