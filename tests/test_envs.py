@@ -574,3 +574,16 @@ def test_no_temp_files_left_behind(tmp_path, monkeypatch):
         env.close()
     after = set(os.listdir(tmp))
     assert after - before == set()
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(width=0.5), "width must be an integer >= 1, got 0.5"),
+        (dict(height=0), "height must be an integer >= 1, got 0"),
+        (dict(reset_noise_scale=float("nan")), "reset_noise_scale must be >= 0, got nan"),
+    ],
+)
+def test_ant_bad_constructor_values_are_refused_by_name(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        gym.make("ShiroAntMaze-v0", **kwargs)

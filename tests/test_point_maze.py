@@ -159,3 +159,20 @@ def test_reset_noise_and_seed():
     for k in range(1, 4):
         obs, *_ = env.step(np.zeros(2, dtype=np.float32))
         assert obs["observation"][2] == pytest.approx(0.001 * k)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(max_step=0.0), "max_step must be > 0, got 0.0"),
+        (dict(action_noise_std=-0.1), "action_noise_std must be >= 0, got -0.1"),
+        (dict(reset_noise_scale=-1.0), "reset_noise_scale must be >= 0, got -1.0"),
+        (dict(reset_noise_scale=float("nan")), "reset_noise_scale must be >= 0, got nan"),
+        (dict(pixels_per_unit=2.5), "pixels_per_unit must be an integer >= 1, got 2.5"),
+        (dict(pixels_per_unit=0), "pixels_per_unit must be an integer >= 1, got 0"),
+    ],
+)
+def test_bad_constructor_values_are_refused_by_name(kwargs, match):
+    """A NaN or negative noise scale would silently mean none, a fractional pixel count would be truncated."""
+    with pytest.raises(ValueError, match=match):
+        ShiroPointMazeEnv(**kwargs)

@@ -29,6 +29,7 @@ from sb3_shiro.envs.goal_utils import (
     U_MAZE_EVAL_GOALS,
     DistanceGoalEnv,
     check_action,
+    check_env_options,
     goal_distance,
     goal_observation_space,
 )
@@ -218,6 +219,7 @@ class ShiroAntMazeBaseEnv(DistanceGoalEnv):
         height: int = 480,
         reset_noise_scale: float = RESET_NOISE_SCALE,
     ) -> None:
+        check_env_options(non_negative={"reset_noise_scale": reset_noise_scale}, pixels={"width": width, "height": height})
         self._init_goal_task(eval_mode, goal, render_mode)
         self.width = int(width)
         self.height = int(height)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import contextlib
 import io
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -82,6 +82,17 @@ def as_goal(goal, dim: int, name: str = "goal") -> np.ndarray:
     if not np.isfinite(g).all():
         raise ValueError(f"{name} contains NaN or inf: {g}")
     return g
+
+
+def check_env_options(*, non_negative: Mapping[str, float], pixels: Mapping[str, int]) -> None:
+    """``ValueError`` naming the keyword for a negative or NaN scale (a NaN one would silently mean none) or an image
+    size that is no whole number of at least 1 (``int()`` would truncate it)."""
+    for name, value in non_negative.items():
+        if not value >= 0:
+            raise ValueError(f"{name} must be >= 0, got {value}")
+    for name, value in pixels.items():
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
 
 
 def goal_observation_space(obs_dim: int, goal_dim: int) -> spaces.Dict:

@@ -27,7 +27,13 @@ import numpy as np
 from gymnasium import spaces
 
 import sb3_shiro.envs.maze_layouts as ml
-from sb3_shiro.envs.goal_utils import U_MAZE_EVAL_GOALS, DistanceGoalEnv, check_action, goal_observation_space
+from sb3_shiro.envs.goal_utils import (
+    U_MAZE_EVAL_GOALS,
+    DistanceGoalEnv,
+    check_action,
+    check_env_options,
+    goal_observation_space,
+)
 
 POINT_SUBGOAL_HIGH = np.array([10.0, 10.0], dtype=np.float32)
 
@@ -71,8 +77,10 @@ class ShiroPointMazeEnv(DistanceGoalEnv):
     ) -> None:
         if not max_step > 0:
             raise ValueError(f"max_step must be > 0, got {max_step}")
-        if not action_noise_std >= 0:
-            raise ValueError(f"action_noise_std must be >= 0, got {action_noise_std}")
+        check_env_options(
+            non_negative={"action_noise_std": action_noise_std, "reset_noise_scale": reset_noise_scale},
+            pixels={"pixels_per_unit": pixels_per_unit},
+        )
         self._init_goal_task(eval_mode, goal, render_mode)
         self.max_step = float(max_step)
         self.action_noise_std = float(action_noise_std)
