@@ -16,6 +16,7 @@ from typing import Any, NamedTuple, TextIO
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from numpy.typing import ArrayLike
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
@@ -61,6 +62,26 @@ def episode_outcome(last_info: dict[str, Any]) -> tuple[bool, float]:
 def goal_label(goal: Sequence[float]) -> str:
     """A goal as a log-key suffix: (16, 0) -> ``"16_0"``, (0, 27, 4.5) -> ``"0_27_4.5"``."""
     return "_".join(f"{float(v):g}" for v in goal)
+
+
+def check_goal_taken(desired_goal: ArrayLike, goal: ArrayLike, env_name: str, option: str = "eval_goals") -> None:
+    """``ValueError`` where a reset with ``options={"goal": goal}`` left another ``desired_goal``: the env picks its own
+    goals (gymnasium-robotics' mazes and Fetch envs do), so its episodes would be recorded under a goal they never had."""
+    if not np.allclose(np.asarray(desired_goal, dtype=np.float64), goal, rtol=1e-5, atol=1e-5):
+        raise ValueError(
+            f"{option}: {env_name} does not take a goal from reset(options={{'goal': ...}}) (asked for "
+            f"{np.asarray(goal).tolist()}, its desired_goal is {np.asarray(desired_goal).tolist()}); leave {option} "
+            "unset to evaluate on the env's own goals"
+        )
+
+
+def final_xy(observation: dict[str, np.ndarray]) -> np.ndarray:
+    """x, y of an observation's ``achieved_goal`` (NaN where it has none, or fewer than two dims)."""
+    xy = np.full(2, np.nan)
+    if "achieved_goal" in observation:
+        values = np.asarray(observation["achieved_goal"], dtype=np.float64).reshape(-1)[:2]
+        xy[: len(values)] = values
+    return xy
 
 
 class EpisodeOutcome(NamedTuple):
@@ -163,6 +184,7 @@ class HierarchyEvalCallback(BaseCallback):
             raise ValueError(f"HierarchyEvalCallback needs a single eval env, got {env.num_envs}")
         self.eval_env = env
         spec = env.get_attr("spec", [0])[0]
+        self._env_id = getattr(spec, "id", None) or "the eval env"
         limit = getattr(spec, "max_episode_steps", None)
         self._cap = int(self.max_episode_steps or limit or DEFAULT_EVAL_EPISODE_CAP)
         if self.eval_goals is not None:
@@ -203,30 +225,32 @@ class HierarchyEvalCallback(BaseCallback):
         observation (the VecEnv resets by itself at an episode's end, a capped episode is reset here)."""
         env, model = self.eval_env, self.model
         hierarchical = isinstance(model, HierarchicalSAC)  # flat SB3 models are evaluated too
-        n_xy = min(2, model.policy.subgoal_box.dim) if hierarchical else 0
+        n_xy = min(2, model.policy.subgoal_box.dim) if hierarchical else 0  # y NaN for a one-dim subgoal
         state, start, ret, length, subgoals = None, np.ones(1, dtype=bool), 0.0, 0, []
         for _ in range(self._cap):
             action, new_state = model.predict(
                 self._model_obs(obs), state=state, episode_start=start, deterministic=self.deterministic
             )
             if hierarchical and new_state.decided(model.subgoal_freq)[0]:
-                subgoals.append(model.subgoal_values(obs)[0, :n_xy] + new_state.subgoal[0, :n_xy])
+                subgoal = np.full(2, np.nan)
+                subgoal[:n_xy] = model.subgoal_values(obs)[0, :n_xy] + new_state.subgoal[0, :n_xy]
+                subgoals.append(subgoal)
             state = new_state
             obs, reward, done, info = env.step(action)
             ret, length = ret + float(reward[0]), length + 1
             start = done
             if done[0]:
                 success, dist = episode_outcome(info[0])
-                final_xy = np.asarray(info[0]["terminal_observation"]["achieved_goal"][:2])
-                return EpisodeOutcome(success, dist, final_xy, np.asarray(subgoals).reshape(-1, 2), ret, length), obs
+                xy = final_xy(info[0]["terminal_observation"])
+                return EpisodeOutcome(success, dist, xy, np.asarray(subgoals).reshape(-1, 2), ret, length), obs
         warnings.warn(
             f"an evaluation episode reached the cap of {self._cap} steps without ending: scored on its "
             "last step (does the eval env end its episodes?)",
             stacklevel=2,
         )
         success, dist = episode_outcome(info[0])
-        final_xy = np.asarray(obs["achieved_goal"][0, :2])
-        return EpisodeOutcome(success, dist, final_xy, np.asarray(subgoals).reshape(-1, 2), ret, length), env.reset()
+        xy = final_xy({k: v[0] for k, v in obs.items()})
+        return EpisodeOutcome(success, dist, xy, np.asarray(subgoals).reshape(-1, 2), ret, length), env.reset()
 
     def _model_obs(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray] | np.ndarray:
         """The observation as the model takes it: flattened (as gymnasium's ``FlattenObservation`` does) for a
@@ -250,7 +274,9 @@ class HierarchyEvalCallback(BaseCallback):
             for goal in self.eval_goals:
                 for _ in range(self.n_eval_episodes):  # reset options hold for one reset only
                     self.eval_env.set_options({"goal": goal.tolist()})
-                    outcome, _ = self._run_episode(self.eval_env.reset())
+                    obs = self.eval_env.reset()
+                    check_goal_taken(obs["desired_goal"][0], goal, self._env_id)
+                    outcome, _ = self._run_episode(obs)
                     runs.append(outcome)
         successes = np.array([r.success for r in runs], dtype=bool)
         distances = np.array([r.final_distance for r in runs])

@@ -15,9 +15,10 @@ from __future__ import annotations
 
 import argparse
 import inspect
+import math
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from sb3_shiro import failures, runs
@@ -36,26 +37,74 @@ def _ent_coef_arg(text: str) -> float | str:
     return text if learned else float(text)
 
 
+def _at_least(minimum: int) -> Callable[[str], int]:
+    """An integer option of at least ``minimum``: argparse refuses others naming the flag (exit status 2), before any
+    run folder is written."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
+        return value
+
+    return parse
+
+
+def _finite(text: str) -> float:
+    """A finite float option (argparse's ``float`` takes 'nan' and 'inf')."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return value
+
+
+def _device_arg(text: str) -> str:
+    """A torch device that exists here, or ``auto``: SB3 would run an unavailable ``cuda`` on the CPU instead."""
+    if text == "auto":
+        return text
+    import torch as th
+
+    try:
+        device = th.device(text)
+    except RuntimeError as err:
+        raise argparse.ArgumentTypeError(f"{text!r} is no torch device ({err})") from None
+    available = {"cpu": True, "cuda": th.cuda.is_available(), "mps": th.backends.mps.is_available()}
+    if not available.get(device.type, False):
+        raise argparse.ArgumentTypeError(f"{text!r}: no such device on this machine (auto picks what there is)")
+    if device.type == "cuda" and device.index is not None and device.index >= th.cuda.device_count():
+        raise argparse.ArgumentTypeError(f"{text!r}: this machine has {th.cuda.device_count()} CUDA device(s)")
+    return text
+
+
 #: The options every training command shares, one entry each: the parser adds them, and a run's config holds
 #: their values under their names (``--n-envs`` -> ``n_envs``); ``runs.HIERARCHY_OPTIONS`` are the model's.
 RUN_OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
-    ("--timesteps", dict(type=int, default=30_000, help="env steps of the run (a total)")),
-    ("--n-envs", dict(type=int, default=1, help="training envs, stepped together")),
+    ("--timesteps", dict(type=_at_least(1), default=30_000, help="env steps of the run (a total)")),
+    ("--n-envs", dict(type=_at_least(1), default=1, help="training envs, stepped together")),
     (
         "--learning-starts",
         dict(
-            type=int,
+            type=_at_least(0),
             default=inspect.signature(HierarchicalSAC).parameters["learning_starts"].default,
             help="warm-up steps of random actions before the first update",
         ),
     ),
-    ("--net-arch", dict(type=int, nargs="+", default=list(DEFAULT_NET_ARCH), help="hidden layers of every network")),
-    ("--eval-freq", dict(type=int, default=5000, help="env steps between evaluations")),
-    ("--eval-episodes", dict(type=int, default=10, help="episodes per evaluation goal")),
+    (
+        "--net-arch",
+        dict(type=_at_least(1), nargs="+", default=list(DEFAULT_NET_ARCH), help="hidden layers of every network"),
+    ),
+    ("--eval-freq", dict(type=_at_least(1), default=5000, help="env steps between evaluations")),
+    ("--eval-episodes", dict(type=_at_least(1), default=10, help="episodes per evaluation goal")),
     (
         "--eval-goals",
         dict(
-            type=float,
+            type=_finite,
             nargs="+",
             default=None,
             metavar="X",
@@ -82,7 +131,7 @@ RUN_OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
     (
         "--low-kl-coef",
         dict(
-            type=float,
+            type=_finite,
             default=0.0,
             metavar="C",
             help="soft KL constraint: each low-level actor step minimises its loss plus C * KL(pi_new || pi_old) (0: off)",
@@ -91,7 +140,7 @@ RUN_OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
     (
         "--low-kl-target",
         dict(
-            type=float,
+            type=_finite,
             default=None,
             metavar="EPS",
             help="hard KL constraint: a learned multiplier holds the mean KL per low-level actor update at or below EPS",
@@ -120,7 +169,7 @@ RUN_OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
     (
         "--subgoal-limits",
         dict(
-            type=float,
+            type=_finite,
             nargs="+",
             default=None,
             metavar="L",
@@ -128,14 +177,22 @@ RUN_OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
             "gymnasium-robotics' mazes and Fetch envs)",
         ),
     ),
-    ("--log-interval", dict(type=int, default=4, help="episodes between log dumps")),
-    ("--device", dict(default="auto", help="torch device (auto: a GPU where there is one)")),
-    ("--threads", dict(type=int, default=1, help="torch threads per run (runs in parallel want 1 each)")),
+    ("--log-interval", dict(type=_at_least(1), default=4, help="episodes between log dumps")),
+    ("--device", dict(type=_device_arg, default="auto", help="torch device (auto: a GPU where there is one)")),
+    ("--threads", dict(type=_at_least(1), default=1, help="torch threads per run (runs in parallel want 1 each)")),
     (
         "--checkpoint-every",
-        dict(type=int, default=0, help="env steps between checkpoints (model, buffers, random states; 0: none)"),
+        dict(
+            type=_at_least(0),
+            default=0,
+            help="env steps between checkpoints of a hierarchy (model, buffers, random states; 0: none; the flat "
+            "baselines write none)",
+        ),
     ),
-    ("--keep-checkpoints", dict(type=int, default=KEEP_LAST, help="complete checkpoints kept per run")),
+    (
+        "--keep-checkpoints",
+        dict(type=_at_least(1), default=KEEP_LAST, help="complete checkpoints kept per run (with --checkpoint-every)"),
+    ),
 )
 #: The options of ``train --resume``: the others come from the run's config.json.
 RESUME_OPTIONS = ("resume", *runs.RESUMABLE)
@@ -163,14 +220,14 @@ def _add_train_options(t: argparse.ArgumentParser, command: str) -> None:
             f"level: {', '.join(LEARNER_KINDS)}; +code: its SAC levels as SHIRO's code runs them), or a flat "
             f"baseline: {', '.join(FLAT_BASELINES)}",
         )
-    t.add_argument("--seed", type=int, default=0, help="seed of the model and the envs")
+    t.add_argument("--seed", type=_at_least(0), default=0, help="seed of the model and the envs")
     t.add_argument("--log-dir", default="runs/demo", help="the run folder (logs, checkpoints, model)")
     for flag, options in RUN_OPTIONS:
         t.add_argument(flag, **options)
     t.add_argument("--progress-bar", action="store_true", help="SB3's progress bar (default on a terminal)")
     t.add_argument(
         "--status-every",
-        type=int,
+        type=_at_least(0),
         default=10_000,
         metavar="N",
         help="without a progress bar, print a one-line status every N env steps and at least once a minute "
@@ -225,6 +282,26 @@ def check_hierarchy_options(args: argparse.Namespace, variants: Sequence[str]) -
         )
 
 
+def check_checkpoint_options(args: argparse.Namespace, variants: Sequence[str]) -> None:
+    """``--keep-checkpoints`` needs ``--checkpoint-every``, and checkpoints need a hierarchy to checkpoint (the flat
+    baselines write none): refused rather than ignored."""
+    if args.keep_checkpoints != KEEP_LAST and not args.checkpoint_every:
+        raise runs.BadOptions("--keep-checkpoints applies to checkpoints: give --checkpoint-every N too")
+    if args.checkpoint_every and all(v in FLAT_BASELINES for v in variants):
+        flat = ", ".join(variants)
+        raise runs.BadOptions(f"--checkpoint-every is for HierarchicalSAC variants, not the flat {flat} baseline")
+
+
+def _check_grid_options(args: argparse.Namespace) -> None:
+    """A grid's names are each given once (a repeated one would be one run counted twice), and ``--address`` is Ray's."""
+    for flag, values in (("--envs", args.envs), ("--variants", args.variants), ("--seeds", args.seeds)):
+        repeated = sorted({str(v) for v in values if values.count(v) > 1})
+        if repeated:
+            raise runs.BadOptions(f"{flag} repeats {', '.join(repeated)}: give each once")
+    if args.address is not None and args.backend != "ray":
+        raise runs.BadOptions("--address is a Ray cluster's: give --backend ray too")
+
+
 def _resume_config(args: argparse.Namespace) -> dict[str, Any]:
     """The run's config.json, after refusing the options a resume cannot honour (it uses the run's own)."""
     config = runs.read_config(args.resume)
@@ -249,8 +326,7 @@ def cmd_train(args: argparse.Namespace) -> None:
         runs.train_run(config, resume=True, timesteps=timesteps)
         return
     runs.check_names([args.env], [args.variant])
-    if args.variant in FLAT_BASELINES and args.checkpoint_every:
-        raise runs.BadOptions(f"--checkpoint-every is for HierarchicalSAC variants, not the flat {args.variant} baseline")
+    check_checkpoint_options(args, [args.variant])
     check_hierarchy_options(args, [args.variant])
     config = {**run_config(args), "env": args.env, "variant": args.variant, "seed": args.seed, "log_dir": args.log_dir}
     runs.train_run(config)
@@ -266,6 +342,8 @@ def cmd_ablate(args: argparse.Namespace) -> list[str]:
     """Run the grid, skipping finished runs (their folder has ``done.json``) and resuming interrupted
     ones from their latest checkpoint; returns the folders run."""
     runs.check_names(args.envs, args.variants)
+    _check_grid_options(args)
+    check_checkpoint_options(args, args.variants)
     check_hierarchy_options(args, args.variants)
     grid = runs.grid_configs(run_config(args), args.envs, args.variants, args.seeds, args.log_dir)
     todo = [c for c in grid if not runs.finished(c)]
@@ -329,11 +407,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="presets (PRESET+low=KIND for another low-level learner, PRESET+code for SHIRO's code's SAC levels) "
         f"and flat baselines ({', '.join(FLAT_BASELINES)})",
     )
-    a.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="one run per seed")
+    a.add_argument("--seeds", type=_at_least(0), nargs="+", default=[0, 1, 2], help="one run per seed")
     a.add_argument("--log-dir", default="runs/ablate", help="the grid's folder: a run per LOG_DIR/ENV/VARIANT/seed_S")
-    a.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="parallel runs (default: cores)")
+    a.add_argument("--workers", type=_at_least(1), default=os.cpu_count() or 1, help="parallel runs (default: cores)")
     a.add_argument("--backend", choices=("process", "ray"), default="process", help="worker processes, or Ray tasks")
-    a.add_argument("--address", default=None, help="Ray cluster address (default: a local Ray)")
+    a.add_argument("--address", default=None, help="Ray cluster address, with --backend ray (default: a local Ray)")
     for flag, options in RUN_OPTIONS:
         a.add_argument(flag, **options)
     a.set_defaults(func=cmd_ablate)

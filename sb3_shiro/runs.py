@@ -39,6 +39,7 @@ from sb3_shiro.callbacks import (
     KLDivergenceCallback,
     StatusLineCallback,
     TemperatureCallback,
+    check_goal_taken,
 )
 from sb3_shiro.checkpoints import (
     KEEP_LAST,
@@ -195,6 +196,20 @@ def resolve_eval_goals(flat: Sequence[float] | None, eval_env) -> list[list[floa
             f"--eval-goals needs a multiple of the goal dimension ({goal_dim}) of numbers, got {len(flat)}: {list(flat)}"
         )
     return [[float(v) for v in flat[i : i + goal_dim]] for i in range(0, len(flat), goal_dim)]
+
+
+def check_goals_taken(env: str, goals: Sequence[Sequence[float]]) -> None:
+    """``BadOptions`` where the eval env picks its own goals whatever reset's options say (gymnasium-robotics' envs):
+    tried on a copy of the eval env, so that the run's own keeps its state."""
+    probe = make_eval_env(env)
+    try:
+        for goal in goals:
+            observation, _ = probe.reset(seed=0, options={"goal": list(goal)})
+            check_goal_taken(observation["desired_goal"], goal, f"the eval env of --env {env}", option="--eval-goals")
+    except ValueError as err:
+        raise BadOptions(str(err)) from None
+    finally:
+        probe.close()
 
 
 def code_revision() -> str | None:
@@ -361,7 +376,10 @@ def train_run(config: dict[str, Any], resume: bool = False, timesteps: int | Non
     _set_threads(config)
     eval_env = make_eval_env(config["env"])
     # the goals are recorded resolved, so that a resume evaluates on the same ones
-    config = {**config, "eval_goals": resolve_eval_goals(config.get("eval_goals"), eval_env)}
+    given_goals = config.get("eval_goals")
+    config = {**config, "eval_goals": resolve_eval_goals(given_goals, eval_env)}
+    if given_goals is not None:  # the env's own goals are its by construction
+        check_goals_taken(config["env"], config["eval_goals"])
     env = build_env(config)
     try:
         model = build_model(config, env)

@@ -340,3 +340,40 @@ def test_eval_goals_of_the_wrong_dimension(tmp_path):
     cb = HierarchyEvalCallback(POINT_EVAL, eval_freq=10, eval_goals=[[0.0, 27.0, 4.5]])
     with pytest.raises(ValueError, match="eval_goals have 3 dims, but the eval env's desired_goal has 2"):
         model.learn(20, callback=cb)
+
+
+class GoalIgnorer(gym.Wrapper):
+    """Drops reset's options, as envs that pick their own goals do (gymnasium-robotics' mazes and Fetch envs)."""
+
+    def reset(self, *, seed=None, options=None):
+        return self.env.reset(seed=seed)
+
+
+def test_eval_goals_an_env_does_not_take_are_refused(tmp_path):
+    """Episodes are not recorded under a goal the env never set: the first evaluation says which env ignores it."""
+    model = make_model(tmp_path, variant="hiro")
+    cb = HierarchyEvalCallback(GoalIgnorer(gym.make(POINT_EVAL)), eval_freq=10, n_eval_episodes=1, eval_goals=[[16.0, 0.0]])
+    with pytest.raises(
+        ValueError, match=r"eval_goals: .* does not take a goal .*asked for \[16.0, 0.0\], its desired_goal is \[0.0, 16.0\]"
+    ):
+        model.learn(20, callback=cb)
+
+
+def test_one_dim_subgoals_are_recorded_as_x_with_no_y(tmp_path):
+    """A subgoal of one dim (x) is stored as (x, NaN) per decision, not paired with the next decision's x."""
+    model = make_model(tmp_path, variant="hiro", subgoal_indices=[0], subgoal_limits=[10.0])
+    cb = HierarchyEvalCallback(POINT_EVAL, eval_freq=10, n_eval_episodes=2, log_path=str(tmp_path / "ev"), verbose=0)
+    model.learn(20, callback=cb)
+    data = np.load(tmp_path / "ev" / "evaluations.npz")
+    subgoals, lengths = data["subgoals_xy"][0], data["ep_lengths"][0]  # (episodes, decisions, 2)
+    assert np.isnan(subgoals[..., 1]).all()
+    decisions = np.isfinite(subgoals[..., 0]).sum(axis=1)
+    assert decisions.tolist() == [math.ceil(n / model.subgoal_freq) for n in lengths]
+
+
+def test_final_xy_of_observations_with_and_without_an_achieved_goal():
+    from sb3_shiro.callbacks import final_xy
+
+    assert np.isnan(final_xy({"observation": np.zeros(3), "desired_goal": np.zeros(2)})).all()
+    np.testing.assert_array_equal(final_xy({"achieved_goal": np.array([1.0, 2.0, 3.0])}), [1.0, 2.0])
+    np.testing.assert_array_equal(final_xy({"achieved_goal": np.array([4.0])}), [4.0, np.nan])
