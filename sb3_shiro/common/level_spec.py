@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from torch import nn
 
 #: Adam learning rate of the KL multiplier's log: its gradient is bounded (|1 - KL / target| <= 1 under the
@@ -42,30 +43,76 @@ def check_kl_options(coef: float, target: float | None, multiplier_lr: float) ->
         raise ValueError(f"kl_multiplier_lr must be a positive finite number, got {multiplier_lr!r}")
 
 
-def parse_ent_coef(ent_coef: float | str) -> tuple[float, bool]:
-    """``0.1`` -> (0.1, constant); ``"auto"`` -> (1.0, learned); ``"auto_0.1"`` -> (0.1, learned)."""
+def check_int(name: str, value: Any, minimum: int = 1, why: str = "") -> int:
+    """``value`` as an int, refused naming ``name``: a bool, a non-number, a float that is not whole (a whole one,
+    e.g. YAML's ``!!float 1e6``, is taken: nothing is lost) or a value below ``minimum`` (``why`` says why)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be an integer, got {value!r} ({type(value).__name__})")
+    if not float(value).is_integer():
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    if value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}{why}, got {int(value)}")
+    return int(value)
+
+
+def check_float(
+    name: str, value: Any, low: float | None = None, high: float | None = None, *, low_open: bool = False
+) -> float:
+    """``value`` as a float, refused naming ``name``: a bool, a non-number, NaN or inf, or a value outside
+    ``[low, high]`` (``(low, high]`` with ``low_open``; None: unbounded on that side)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+    number = float(value)
+    too_low = low is not None and (number <= low if low_open else number < low)
+    if math.isfinite(number) and not too_low and (high is None or number <= high):
+        return number
+    if low is not None and high is not None:
+        bounds = f" in {'(' if low_open else '['}{low:g}, {high:g}]"
+    elif low is not None:
+        bounds = f" {'>' if low_open else '>='} {low:g}"
+    else:
+        bounds = "" if high is None else f" <= {high:g}"
+    raise ValueError(f"{name} must be a finite number{bounds}, got {value!r}")
+
+
+def check_bool(name: str, value: Any) -> bool:
+    """``value`` as a bool, refused naming ``name`` unless it is one (numpy's included): ``bool("no")`` is True."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be True or False, got {value!r} ({type(value).__name__})")
+    return bool(value)
+
+
+def parse_ent_coef(ent_coef: float | str, name: str = "ent_coef") -> tuple[float, bool]:
+    """``0.1`` -> (0.1, constant); ``"auto"`` -> (1.0, learned); ``"auto_0.1"`` -> (0.1, learned); errors
+    name the option ``name``."""
     if isinstance(ent_coef, str):
         learned = ent_coef == "auto" or ent_coef.startswith("auto_")
         text = "1.0" if ent_coef == "auto" else ent_coef[len("auto_") :] if learned else ent_coef
         try:
             init = float(text)
         except ValueError:
-            raise ValueError(f"ent_coef {ent_coef!r}: expected 'auto', 'auto_<float>' or a float") from None
+            raise ValueError(f"{name} {ent_coef!r}: expected 'auto', 'auto_<float>' or a float") from None
     else:
-        init, learned = float(ent_coef), False
+        init, learned = check_float(name, ent_coef), False
     if not math.isfinite(init) or init <= 0:
-        raise ValueError(f"ent_coef must be a positive finite number, got {ent_coef!r}")
+        raise ValueError(f"{name} must be a positive finite number, got {ent_coef!r}")
     return init, learned
 
 
-def _positive_int(name: str, value: Any, minimum: int = 1) -> int:
-    if isinstance(value, bool) or int(value) != value or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
+def check_target_entropy(target_entropy: float | str, name: str = "target_entropy") -> None:
+    """Refuse a target entropy that is neither ``"auto"`` nor a finite number, naming the option ``name``."""
+    if isinstance(target_entropy, str) and target_entropy == "auto":
+        return
+    try:
+        number = float(target_entropy)
+    except (TypeError, ValueError):
+        number = math.nan
+    if isinstance(target_entropy, (bool, np.bool_)) or not math.isfinite(number):
+        raise ValueError(f"{name} must be 'auto' or a finite number, got {target_entropy!r}")
 
 
 def _layers(name: str, value: Sequence[int] | None) -> tuple[int, ...] | None:
-    return None if value is None else tuple(_positive_int(name, w) for w in value)
+    return None if value is None else tuple(check_int(name, w) for w in value)
 
 
 @dataclass(frozen=True)
@@ -156,17 +203,17 @@ class LevelSpec:
     top_quantiles_to_drop_per_net: int = 2
 
     def __post_init__(self) -> None:
-        """Check every setting once, naming it; sequences become tuples (a spec does not change)."""
+        """Check every setting once, naming it; sequences become tuples (a spec does not change), counts ints."""
         check_kl_options(self.kl_coef, self.kl_target, self.kl_multiplier_lr)
+        check_float("gamma", self.gamma, 0.0, 1.0)
+        check_float("tau", self.tau, 0.0, 1.0, low_open=True)
+        n_critics = check_int("n_critics", self.n_critics)
         parse_ent_coef(self.ent_coef)
-        if self.target_entropy != "auto" and not math.isfinite(float(self.target_entropy)):
-            raise ValueError(f"target_entropy must be finite or 'auto', got {self.target_entropy!r}")
+        check_target_entropy(self.target_entropy)
+        check_float("ent_coef_lr", self.ent_coef_lr, 0.0, low_open=True)
         for name in ("noise_std", "target_noise", "target_noise_clip"):
-            value = getattr(self, name)
-            if not math.isfinite(value) or value < 0:
-                raise ValueError(f"{name} must be a non-negative finite number, got {value!r}")
-        if self.policy_delay is not None:
-            _positive_int("policy_delay", self.policy_delay)
+            check_float(name, getattr(self, name), 0.0)
+        policy_delay = None if self.policy_delay is None else check_int("policy_delay", self.policy_delay)
         for name, choices in CHOICES.items():
             if getattr(self, name) not in choices:
                 raise ValueError(f"{name} must be one of {choices}, got {getattr(self, name)!r}")
@@ -174,12 +221,12 @@ class LevelSpec:
             raise ValueError(f"batch_norm_momentum must lie in (0, 1], got {self.batch_norm_momentum!r}")
         if not (math.isfinite(self.batch_norm_eps) and self.batch_norm_eps > 0):
             raise ValueError(f"batch_norm_eps must be a positive finite number, got {self.batch_norm_eps!r}")
-        _positive_int("renorm_warmup_steps", self.renorm_warmup_steps, minimum=0)
+        warmup = check_int("renorm_warmup_steps", self.renorm_warmup_steps, minimum=0)
         betas = tuple(float(b) for b in self.adam_betas)
         if len(betas) != 2 or not all(0.0 <= b < 1.0 for b in betas):
             raise ValueError(f"adam_betas must be two numbers in [0, 1), got {self.adam_betas!r}")
-        n_quantiles = _positive_int("n_quantiles", self.n_quantiles)
-        drop = _positive_int("top_quantiles_to_drop_per_net", self.top_quantiles_to_drop_per_net, minimum=0)
+        n_quantiles = check_int("n_quantiles", self.n_quantiles)
+        drop = check_int("top_quantiles_to_drop_per_net", self.top_quantiles_to_drop_per_net, minimum=0)
         if drop >= n_quantiles:
             raise ValueError(
                 f"top_quantiles_to_drop_per_net ({drop}) must be below n_quantiles ({n_quantiles}): "
@@ -191,6 +238,11 @@ class LevelSpec:
             critic_net_arch=_layers("critic_net_arch", self.critic_net_arch),
             half_range=None if self.half_range is None else tuple(float(h) for h in self.half_range),
             adam_betas=betas,
+            n_critics=n_critics,
+            policy_delay=policy_delay,
+            renorm_warmup_steps=warmup,
+            n_quantiles=n_quantiles,
+            top_quantiles_to_drop_per_net=drop,
         )
         for name, value in normal.items():
             object.__setattr__(self, name, value)

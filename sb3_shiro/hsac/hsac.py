@@ -38,8 +38,8 @@ from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
 
 from sb3_shiro.common.denormals import flush_denormal_enabled
 from sb3_shiro.common.env_checks import ObservationShapeCheck, check_vec_observation
-from sb3_shiro.common.learners import LevelBatch
-from sb3_shiro.common.level_spec import DEFAULT_KL_MULTIPLIER_LR
+from sb3_shiro.common.learners import CRITIC_LOSSES, LevelBatch
+from sb3_shiro.common.level_spec import DEFAULT_KL_MULTIPLIER_LR, check_bool, check_float, check_int
 from sb3_shiro.hsac.buffer_file import MAGIC as BUFFER_FILE_MAGIC
 from sb3_shiro.hsac.buffer_file import BufferFileError, is_buffer_file, read_buffers, write_buffers
 from sb3_shiro.hsac.buffers import HighLevelBuffer, LowLevelBuffer, check_env_step, check_intrinsic_reward
@@ -64,7 +64,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         ``"paper"`` (the text: SB3's SAC) or ``"shiro-code"`` (``+code`` on the command line; what SHIRO's code
         runs: actor, temperature and targets every ``policy_delay`` critic updates, the first critic in the
         actor's loss, pfrl's temperature loss, 256x256 xavier-initialised actors in place of the paper's
-        300x300, and ``correction_fitness="auto"`` scoring a SAC low level by its mode action's squared error)
+        300x300 (an explicit ``pi`` of a ``net_arch`` dict is kept), and ``correction_fitness="auto"`` scoring a
+        SAC low level by its mode action's squared error)
     :param learning_rate: critic learning rate of both levels (float or schedule)
     :param actor_learning_rate: actor learning rate of both levels (float or schedule)
     :param ent_coef_learning_rate: learning rate of learned temperatures (on log alpha)
@@ -236,20 +237,21 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self.subgoal_key = subgoal_key
         self.actor_learning_rate = actor_learning_rate
         self.ent_coef_learning_rate = ent_coef_learning_rate
-        self.high_buffer_size = int(high_buffer_size or buffer_size)
-        self.high_batch_size = int(high_batch_size or batch_size)
-        self.subgoal_freq = int(subgoal_freq)
-        self.high_train_freq = int(high_train_freq or subgoal_freq)
-        self.high_gradient_steps = int(high_gradient_steps)
-        self.target_policy_noise, self.target_noise_clip = float(target_policy_noise), float(target_noise_clip)
-        self.policy_delay, self.critic_loss = int(policy_delay), critic_loss
-        self.high_reward_scale, self.low_reward_scale = float(high_reward_scale), float(low_reward_scale)
-        self.off_policy_correction, self.n_candidates = bool(off_policy_correction), int(n_candidates)
+        # stored as given (None: the default named), then checked and converted by ``_check_options``
+        self.high_buffer_size = buffer_size if high_buffer_size is None else high_buffer_size
+        self.high_batch_size = batch_size if high_batch_size is None else high_batch_size
+        self.subgoal_freq = subgoal_freq
+        self.high_train_freq = subgoal_freq if high_train_freq is None else high_train_freq
+        self.high_gradient_steps = high_gradient_steps
+        self.target_policy_noise, self.target_noise_clip = target_policy_noise, target_noise_clip
+        self.policy_delay, self.critic_loss = policy_delay, critic_loss
+        self.high_reward_scale, self.low_reward_scale = high_reward_scale, low_reward_scale
+        self.off_policy_correction, self.n_candidates = off_policy_correction, n_candidates
         self.correction_fitness = correction_fitness
         self.correction_precision = correction_precision
-        self.low_zero_xy = bool(low_zero_xy)
+        self.low_zero_xy = low_zero_xy
         self.low_kl_coef, self.low_kl_target, self.low_kl_multiplier_lr = low_kl_coef, low_kl_target, low_kl_multiplier_lr
-        self.flush_denormal = bool(flush_denormal)
+        self.flush_denormal = flush_denormal
         self._check_options()
         #: the fixed batch of low-level inputs the KL is measured on, drawn at the first measurement (a
         #: checkpoint keeps it, a model file does not)
@@ -308,20 +310,44 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         return super()._get_policy_from_name(policy_name)
 
     def _check_options(self) -> None:
-        """Refuse option values that cannot work, naming the option."""
+        """Refuse option values that cannot work, naming the option, and store the checked ones as ints, floats
+        and bools. The settings that only some learner kinds read (TD3's target smoothing and policy delay, the
+        SAC family's temperature rate, SAC and TD3's critic loss) are checked whatever the levels' kinds, so that
+        a bad value in a config shared across variants is refused, not dropped where no level reads it."""
         check_subgoal_key(self.subgoal_key)
-        counts = dict(
-            subgoal_freq=self.subgoal_freq,
-            high_train_freq=self.high_train_freq,
-            high_gradient_steps=self.high_gradient_steps,
-            n_candidates=self.n_candidates,
-            batch_size=self.batch_size,
+        # the SB3 counts before the hierarchy's that default to them, so that an error names the one given
+        minimums = dict(
+            buffer_size=1,
+            batch_size=1,
+            learning_starts=0,
+            subgoal_freq=1,
+            high_buffer_size=1,
+            high_batch_size=1,
+            high_train_freq=1,
+            high_gradient_steps=1,
+            policy_delay=1,
+            n_candidates=2,
         )
-        for name, value in counts.items():
-            if value < 1:
-                raise ValueError(f"{name} must be >= 1, got {value}")
-        if self.n_candidates < 2:
-            raise ValueError(f"n_candidates must be >= 2 (the stored subgoal and s_(t+c) - s_t), got {self.n_candidates}")
+        why = {"n_candidates": " (the stored subgoal and s_(t+c) - s_t)"}
+        for name, minimum in minimums.items():
+            setattr(self, name, check_int(name, getattr(self, name), minimum, why.get(name, "")))
+        numbers = dict(
+            gamma=(0.0, 1.0, False),
+            tau=(0.0, 1.0, True),
+            ent_coef_learning_rate=(0.0, None, True),
+            target_policy_noise=(0.0, None, False),
+            target_noise_clip=(0.0, None, False),
+            high_reward_scale=(None, None, False),
+            low_reward_scale=(None, None, False),
+        )
+        for name, (low, high, low_open) in numbers.items():
+            setattr(self, name, check_float(name, getattr(self, name), low, high, low_open=low_open))
+        for name in ("off_policy_correction", "low_zero_xy", "flush_denormal"):
+            setattr(self, name, check_bool(name, getattr(self, name)))
+        if self.critic_loss not in CRITIC_LOSSES:
+            raise ValueError(f"critic_loss {self.critic_loss!r} unknown; choose one of {CRITIC_LOSSES}")
+        if "n_critics" in self.policy_kwargs:
+            check_int("policy_kwargs' n_critics", self.policy_kwargs["n_critics"])
 
     def _resolve_subgoal_space(self, indices: list[int] | None, limits: list[float] | None) -> None:
         """Set ``subgoal_key``, ``subgoal_indices``, ``subgoal_low`` and ``subgoal_high`` from the keywords, else the
@@ -650,13 +676,9 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         A probe batch of another size is dropped and drawn afresh at the next measurement; one of the
         asked size (e.g. restored by a resume) is kept."""
         if interval is not None:
-            if interval < 0:
-                raise ValueError(f"kl_interval must be >= 0, got {interval}")
-            self.kl_interval = int(interval)
+            self.kl_interval = check_int("kl_interval", interval, minimum=0)
         if probe_size is not None:
-            if probe_size < 1:
-                raise ValueError(f"kl_probe_size must be >= 1, got {probe_size}")
-            self.kl_probe_size = int(probe_size)
+            self.kl_probe_size = check_int("kl_probe_size", probe_size)
             if self.kl_probe is not None and len(self.kl_probe) != self.kl_probe_size:
                 self.kl_probe = None
 

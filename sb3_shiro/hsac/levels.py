@@ -23,7 +23,7 @@ import numpy as np
 
 from sb3_shiro.common.contrib_learners import CrossQLearner, TQCLearner
 from sb3_shiro.common.learners import LevelLearner, SACLearner, TD3Learner
-from sb3_shiro.common.level_spec import LevelSpec
+from sb3_shiro.common.level_spec import LevelSpec, check_float, check_int, check_target_entropy, parse_ent_coef
 
 #: The learner class of each kind.
 LEARNERS: dict[str, type[LevelLearner]] = {cls.kind: cls for cls in (SACLearner, TD3Learner, CrossQLearner, TQCLearner)}
@@ -50,6 +50,12 @@ DEFAULT_NET_ARCH = (300, 300)
 HIERARCHY_CRITIC_KINDS = ("sac", "td3")
 #: Per-level options of the SAC family (SAC, CrossQ, TQC: a temperature) and of TD3 (exploration noise).
 _FAMILY_OPTIONS = {"sac": ("ent_coef", "target_entropy"), "td3": ("noise_std",)}
+#: The check of each per-level option's value, called with the keyword's name (``high_ent_coef``, ...).
+_OPTION_CHECKS = {
+    "ent_coef": lambda name, value: parse_ent_coef(value, name),
+    "target_entropy": lambda name, value: check_target_entropy(value, name),
+    "noise_std": lambda name, value: check_float(name, value, 0.0),
+}
 #: ``LevelSpec`` fields that HierarchicalSAC sets for a level of every kind, and for the kinds of each family.
 _SET_FOR_EVERY_KIND = (
     "obs_dim",
@@ -78,7 +84,8 @@ CODE_MODIFIER = "code"
 #: ``goal_conditioned_td3.py`` updates them): LevelSpec fields it fixes. Their policy delay is the hierarchy's
 #: ``policy_delay`` (its ``policy_freq``, 2, shared with TD3 levels).
 SHIRO_CODE_SAC = dict(actor_q="first", ent_coef_loss="alpha", actor_init="xavier")
-#: Its SAC actors' hidden layers, which replace the paper's (300, 300) (``DEFAULT_NET_ARCH``) in that mode.
+#: Its SAC actors' hidden layers, which replace the paper's (300, 300) (``DEFAULT_NET_ARCH``) in that mode where
+#: a list sizes actor and critics (the default's); an explicit ``dict(pi=..., qf=...)`` actor size is kept.
 SHIRO_CODE_ACTOR = (256, 256)
 
 #: The per-level keywords of ``HierarchicalSAC`` that override its variant preset (``resolve_levels``).
@@ -182,6 +189,7 @@ def resolve_levels(variant: str, explicit: dict[str, Any], reference: str = "pap
         for option in _FAMILY_OPTIONS[family]:
             value = merged.get(f"{level}_{option}")
             opts[option] = defaults[option] if value is None else value
+            _OPTION_CHECKS[option](f"{level}_{option}", opts[option])
         shiro_code = reference == "shiro-code" and kind == "sac"
         if shiro_code:
             opts["shiro_code"] = True
@@ -210,6 +218,8 @@ def _checked_learner_kwargs(level: str, kind: str, kwargs: Any, shiro_code: bool
                 f"{level}_learner_kwargs sets {key!r}, which reference='shiro-code' sets for a SAC level "
                 "(its policy delay is the hierarchy's policy_delay); use reference='paper' to choose it yourself"
             )
+        if key == "n_critics":  # the one option every kind has, also a policy_kwargs entry: named here
+            check_int(f"{level}_learner_kwargs' n_critics", kwargs[key])
         if key in cls.options:
             continue
         if key in hierarchy_fields(kind):
@@ -244,10 +254,11 @@ def split_net_arch(net_arch: NetArch, name: str = "net_arch") -> tuple[list[int]
 
 def level_spec(level: str, options: dict[str, Any], hierarchy: dict[str, Any], arch_name: str, arch: NetArch) -> LevelSpec:
     """The ``LevelSpec`` of ``level``: its ``resolve_levels`` entry ``options`` (kind, temperature or noise,
-    ``learner_kwargs``, ``shiro_code``: ``SHIRO_CODE_SAC`` and, for actors of the paper's (300, 300),
-    ``SHIRO_CODE_ACTOR``) over the fields the hierarchy sets for that kind (``hierarchy_fields``), taken from
-    ``hierarchy`` (shared settings, sizes, half-range, activation, critics; absent ones keep the spec's
-    defaults), with the nets ``arch`` (a list or a ``pi``/``qf`` dict, called ``arch_name`` in errors).
+    ``learner_kwargs``, ``shiro_code``: ``SHIRO_CODE_SAC`` and, for a list ``arch`` of the paper's (300, 300),
+    ``SHIRO_CODE_ACTOR`` actors; a ``pi``/``qf`` dict's ``pi`` is an explicit actor size and stays) over the
+    fields the hierarchy sets for that kind (``hierarchy_fields``), taken from ``hierarchy`` (shared settings,
+    sizes, half-range, activation, critics; absent ones keep the spec's defaults), with the nets ``arch`` (a list
+    or a ``pi``/``qf`` dict, called ``arch_name`` in errors).
     A ``pi``/``qf`` dict and a CrossQ ``critic_net_arch`` that would both size the critics are refused."""
     kind, shiro_code = options["kind"], bool(options.get("shiro_code"))
     learner_kwargs = options.get("learner_kwargs", {})
@@ -257,8 +268,8 @@ def level_spec(level: str, options: dict[str, Any], hierarchy: dict[str, Any], a
             "critic_net_arch; give one of them"
         )
     actor_layers, critic_layers = split_net_arch(arch, arch_name)
-    if shiro_code and tuple(actor_layers) == DEFAULT_NET_ARCH:
-        actor_layers = list(SHIRO_CODE_ACTOR)  # the paper's size becomes that code's; other sizes stay
+    if shiro_code and not isinstance(arch, dict) and tuple(actor_layers) == DEFAULT_NET_ARCH:
+        actor_layers = list(SHIRO_CODE_ACTOR)  # the paper's size becomes that code's; other sizes, and a `pi`, stay
     given = {
         **hierarchy,
         **{k: v for k, v in options.items() if k not in ("kind", "learner_kwargs", "shiro_code")},

@@ -1,0 +1,256 @@
+"""Every public option of ``HierarchicalSAC`` and ``LevelSpec`` is checked where the model is built: a bad value is
+refused naming the keyword and the value (nothing truncated, turned into a default or dropped unread), and the
+valid boundary values are taken."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch as th
+from toy_env import OpenPlaneGoalEnv
+
+from sb3_shiro.common.level_spec import LevelSpec
+from sb3_shiro.hsac import HierarchicalSAC
+from sb3_shiro.hsac.levels import SHIRO_CODE_ACTOR
+
+th.set_num_threads(1)
+
+TOY_KW = dict(subgoal_indices=[0, 1], subgoal_limits=[5, 5], buffer_size=100, policy_kwargs=dict(net_arch=[8]))
+
+
+def model(**kw) -> HierarchicalSAC:
+    return HierarchicalSAC("GoalMlp", OpenPlaneGoalEnv(), **{**TOY_KW, **kw})
+
+
+def spec(**kw) -> LevelSpec:
+    return LevelSpec(
+        **{**dict(kind="sac", obs_dim=4, action_dim=2, net_arch=[8], gamma=0.99, actor_lr=1e-3, critic_lr=1e-3), **kw}
+    )
+
+
+# ------------------------------------------------------------------------------------------------
+# 1. +code: an explicit actor size wins
+def test_code_mode_keeps_an_explicit_pi():
+    arch = dict(net_arch=dict(pi=[300, 300], qf=[300, 300]))
+    code = model(variant="shiro-bl", reference="shiro-code", policy_kwargs=arch)
+    for level in ("high", "low"):
+        assert getattr(code.policy, level).spec.actor_layers == (300, 300)
+        assert getattr(code.policy, level).spec.net_arch == (300, 300)
+    # a level's own pi/qf dict wins for that level; the other keeps the code's size for the paper's list
+    one = model(
+        variant="shiro-bl",
+        reference="shiro-code",
+        policy_kwargs=dict(net_arch=[300, 300], low_net_arch=dict(pi=[300, 300], qf=[64])),
+    )
+    assert one.policy.high.spec.actor_layers == SHIRO_CODE_ACTOR and one.policy.high.spec.net_arch == (300, 300)
+    assert one.policy.low.spec.actor_layers == (300, 300) and one.policy.low.spec.net_arch == (64,)
+
+
+def test_code_mode_default_actor_is_the_codes():
+    default = model(variant="shiro-bl", reference="shiro-code", policy_kwargs=None)
+    for level in ("high", "low"):
+        s = getattr(default.policy, level).spec
+        assert s.actor_layers == SHIRO_CODE_ACTOR and s.net_arch == (300, 300)
+    listed = model(variant="shiro-bl", reference="shiro-code", policy_kwargs=dict(net_arch=[300, 300]))
+    assert listed.policy.high.spec.actor_layers == SHIRO_CODE_ACTOR, "a list of the paper's size is the default's"
+    paper = model(variant="shiro-bl", policy_kwargs=dict(net_arch=[300, 300]))
+    assert paper.policy.high.spec.actor_layers == (300, 300)
+
+
+# ------------------------------------------------------------------------------------------------
+# 2. counts: integers, at least their minimum; None is the default
+COUNTS = {
+    "buffer_size": 1,
+    "batch_size": 1,
+    "learning_starts": 0,
+    "subgoal_freq": 1,
+    "high_buffer_size": 1,
+    "high_batch_size": 1,
+    "high_train_freq": 1,
+    "high_gradient_steps": 1,
+    "policy_delay": 1,
+    "n_candidates": 2,
+    "kl_interval": 0,
+    "kl_probe_size": 1,
+}
+
+
+@pytest.mark.parametrize("name", COUNTS)
+@pytest.mark.parametrize("value", [2.5, 1.9, 3.9, math.nan, math.inf])
+def test_non_integer_counts_are_refused(name, value):
+    with pytest.raises(ValueError, match=f"{name} must be an integer, got {value!r}"):
+        model(**{name: value})
+
+
+@pytest.mark.parametrize("name", COUNTS)
+@pytest.mark.parametrize("value", [True, "10", [3]])
+def test_counts_of_another_type_are_refused(name, value):
+    with pytest.raises(TypeError, match=f"{name} must be an integer, got"):
+        model(**{name: value})
+
+
+@pytest.mark.parametrize("name", COUNTS)
+def test_counts_below_their_minimum_are_refused(name):
+    minimum = COUNTS[name]
+    with pytest.raises(ValueError, match=f"{name} must be >= {minimum}.*got {minimum - 1}"):
+        model(**{name: minimum - 1})
+
+
+def test_explicit_zero_is_not_the_default():
+    for name in ("high_buffer_size", "high_batch_size", "high_train_freq"):
+        with pytest.raises(ValueError, match=f"{name} must be >= 1, got 0"):
+            model(**{name: 0})
+
+
+def test_counts_at_their_minimum_and_numpy_integers_are_taken():
+    m = model(learning_starts=0, subgoal_freq=1, high_gradient_steps=1, policy_delay=1, n_candidates=2, kl_interval=0)
+    assert (m.learning_starts, m.subgoal_freq, m.high_train_freq, m.n_candidates, m.kl_interval) == (0, 1, 1, 2, 0)
+    m = model(subgoal_freq=np.int64(5), n_candidates=np.int32(3), high_batch_size=np.int64(7), kl_probe_size=np.int64(9))
+    assert (m.subgoal_freq, m.high_train_freq, m.n_candidates, m.high_batch_size, m.kl_probe_size) == (5, 5, 3, 7, 9)
+    assert all(type(v) is int for v in (m.subgoal_freq, m.high_train_freq, m.n_candidates, m.high_batch_size))
+    # None: the default named; a whole float (YAML's !!float 1e3) loses nothing
+    m = model(high_buffer_size=None, high_batch_size=None, high_train_freq=None, buffer_size=1e3, batch_size=32)
+    assert (m.high_buffer_size, m.high_batch_size, m.high_train_freq) == (1000, 32, 10)
+    assert type(m.buffer_size) is int and type(m.high_buffer_size) is int
+
+
+def test_set_kl_measurement_refuses_non_integers():
+    m = model()
+    with pytest.raises(ValueError, match="kl_probe_size must be an integer, got 3.5"):
+        m.set_kl_measurement(probe_size=3.5)
+    with pytest.raises(ValueError, match="kl_interval must be an integer, got 2.5"):
+        m.set_kl_measurement(interval=2.5)
+    with pytest.raises(TypeError, match="kl_interval must be an integer, got True"):
+        m.set_kl_measurement(interval=True)
+    m.set_kl_measurement(interval=np.int64(0), probe_size=1)
+    assert (m.kl_interval, m.kl_probe_size) == (0, 1)
+
+
+# ------------------------------------------------------------------------------------------------
+# 3. switches: real bools
+@pytest.mark.parametrize("name", ["off_policy_correction", "low_zero_xy", "flush_denormal"])
+@pytest.mark.parametrize("value", ["no", "False", 0, 1, None])
+def test_switches_must_be_bools(name, value):
+    with pytest.raises(TypeError, match=f"{name} must be True or False, got {value!r}"):
+        model(**{name: value})
+
+
+def test_numpy_bools_are_taken():
+    m = model(off_policy_correction=np.bool_(False), flush_denormal=np.bool_(True), low_zero_xy=np.bool_(False))
+    assert m.off_policy_correction is False and m.flush_denormal is True and m.low_zero_xy is False
+
+
+# ------------------------------------------------------------------------------------------------
+# 4. gamma, tau, n_critics
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        (dict(gamma=1.01), r"gamma must be a finite number in \[0, 1\], got 1.01"),
+        (dict(gamma=-0.1), r"gamma must be a finite number in \[0, 1\], got -0.1"),
+        (dict(gamma=math.nan), r"gamma must be a finite number in \[0, 1\], got nan"),
+        (dict(tau=0.0), r"tau must be a finite number in \(0, 1\], got 0.0"),
+        (dict(tau=1.5), r"tau must be a finite number in \(0, 1\], got 1.5"),
+        (dict(tau=math.inf), r"tau must be a finite number in \(0, 1\], got inf"),
+        (dict(policy_kwargs=dict(net_arch=[8], n_critics=0)), "policy_kwargs' n_critics must be >= 1, got 0"),
+        (dict(policy_kwargs=dict(net_arch=[8], n_critics=1.5)), "policy_kwargs' n_critics must be an integer, got 1.5"),
+        (dict(low_learner_kwargs=dict(n_critics=0)), "low_learner_kwargs' n_critics must be >= 1, got 0"),
+        (dict(high_learner_kwargs=dict(n_critics=2.5)), "high_learner_kwargs' n_critics must be an integer, got 2.5"),
+    ],
+)
+def test_discount_polyak_and_critics_are_checked(kw, match):
+    with pytest.raises(ValueError, match=match):
+        model(**kw)
+
+
+def test_gamma_tau_n_critics_bounds_are_taken():
+    m = model(gamma=0.0, tau=1.0, policy_kwargs=dict(net_arch=[8], n_critics=1))
+    assert m.policy.high.spec.gamma == 0.0 and m.policy.low.spec.tau == 1.0 and m.policy.low.spec.n_critics == 1
+    m = model(gamma=1, low_learner_kwargs=dict(n_critics=np.int64(3)))
+    assert m.policy.low.spec.gamma == 1.0 and m.policy.low.spec.n_critics == 3 and m.policy.high.spec.n_critics == 2
+
+
+@pytest.mark.parametrize(
+    "kw, error, match",
+    [
+        (dict(gamma=2.0), ValueError, r"gamma must be a finite number in \[0, 1\]"),
+        (dict(tau=0), ValueError, r"tau must be a finite number in \(0, 1\]"),
+        (dict(n_critics=0), ValueError, "n_critics must be >= 1, got 0"),
+        (dict(n_critics=True), TypeError, "n_critics must be an integer"),
+        (dict(ent_coef_lr=0.0), ValueError, "ent_coef_lr must be a finite number > 0"),
+        (dict(target_entropy="bogus"), ValueError, "target_entropy must be 'auto' or a finite number, got 'bogus'"),
+        (dict(policy_delay=1.5), ValueError, "policy_delay must be an integer, got 1.5"),
+        (dict(n_quantiles="5"), TypeError, "n_quantiles must be an integer, got '5'"),
+    ],
+)
+def test_level_spec_checks(kw, error, match):
+    with pytest.raises(error, match=match):
+        spec(**kw)
+
+
+def test_level_spec_bounds_are_taken():
+    s = spec(gamma=0.0, tau=1.0, n_critics=np.int64(1))
+    assert s.gamma == 0.0 and s.tau == 1.0 and s.n_critics == 1 and type(s.n_critics) is int
+    assert spec(gamma=1.0).gamma == 1.0
+
+
+# ------------------------------------------------------------------------------------------------
+# 5. shared settings that only some kinds read: checked whatever the variant
+@pytest.mark.parametrize(
+    "variant, kw, match",
+    [
+        ("shiro-bl", dict(target_policy_noise=-0.1), "target_policy_noise must be a finite number >= 0, got -0.1"),
+        ("shiro-bl", dict(target_policy_noise=math.nan), "target_policy_noise must be a finite number >= 0, got nan"),
+        ("shiro-bl", dict(target_noise_clip=math.inf), "target_noise_clip must be a finite number >= 0, got inf"),
+        ("shiro-bl", dict(policy_delay=0), "policy_delay must be >= 1, got 0"),
+        ("shiro-bl", dict(policy_delay=1.5), "policy_delay must be an integer, got 1.5"),
+        ("hiro", dict(ent_coef_learning_rate=0.0), "ent_coef_learning_rate must be a finite number > 0, got 0.0"),
+        ("hiro", dict(ent_coef_learning_rate=-1e-4), "ent_coef_learning_rate must be a finite number > 0, got -0.0001"),
+        ("hiro", dict(ent_coef_learning_rate=math.nan), "ent_coef_learning_rate must be a finite number > 0, got nan"),
+        ("shiro-bl", dict(high_learner="crossq", low_learner="tqc", critic_loss="l1"), "critic_loss 'l1' unknown"),
+    ],
+)
+def test_unread_shared_settings_are_still_checked(variant, kw, match):
+    with pytest.raises(ValueError, match=match):
+        model(variant=variant, **kw)
+
+
+def test_valid_shared_settings_are_taken_by_variants_that_do_not_read_them():
+    shared = dict(target_policy_noise=0.0, target_noise_clip=0.0, policy_delay=1, ent_coef_learning_rate=1e-3)
+    for variant in ("hiro", "shiro-bl"):
+        m = model(variant=variant, **shared)
+        assert (m.target_policy_noise, m.target_noise_clip, m.policy_delay, m.ent_coef_learning_rate) == (0.0, 0.0, 1, 1e-3)
+
+
+# ------------------------------------------------------------------------------------------------
+# 6. target entropy, warm-up, reward scales
+def test_bad_target_entropy_is_named():
+    with pytest.raises(ValueError, match="high_target_entropy must be 'auto' or a finite number, got 'bogus'"):
+        model(high_target_entropy="bogus")
+    with pytest.raises(ValueError, match="low_target_entropy must be 'auto' or a finite number, got inf"):
+        model(variant="shiro-bl", low_target_entropy=math.inf)
+    with pytest.raises(ValueError, match="high_ent_coef 'auto_x'"):
+        model(high_ent_coef="auto_x")
+    with pytest.raises(ValueError, match="low_noise_std must be a finite number >= 0, got -1.0"):
+        model(variant="hiro", low_noise_std=-1.0)
+    m = model(high_target_entropy=-1.5)
+    assert m.policy.high.target_entropy == -1.5
+
+
+def test_negative_learning_starts_is_refused():
+    with pytest.raises(ValueError, match="learning_starts must be >= 0, got -1"):
+        model(learning_starts=-1)
+    assert model(learning_starts=0).learning_starts == 0
+
+
+@pytest.mark.parametrize("name", ["high_reward_scale", "low_reward_scale"])
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
+def test_non_finite_reward_scales_are_refused(name, value):
+    with pytest.raises(ValueError, match=f"{name} must be a finite number, got {value!r}"):
+        model(**{name: value})
+
+
+def test_finite_reward_scales_are_taken():
+    m = model(high_reward_scale=np.float32(0.5), low_reward_scale=0)
+    assert (m.high_reward_scale, m.low_reward_scale) == (0.5, 0.0) and type(m.high_reward_scale) is float
