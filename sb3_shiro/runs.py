@@ -373,6 +373,7 @@ def train_run(config: dict[str, Any], resume: bool = False, timesteps: int | Non
     if os.path.exists(config_path):
         raise RunRefused(already)
     check_budget(config)
+    check_eval_freq(config)
     _set_threads(config)
     eval_env = make_eval_env(config["env"])
     # the goals are recorded resolved, so that a resume evaluates on the same ones
@@ -425,6 +426,18 @@ def check_budget(config: dict[str, Any]) -> None:
             f"--timesteps {config['timesteps']} is at or below --learning-starts {config['learning_starts']}: the "
             "run would end in its warm-up of random actions, without a single update; give more steps or a "
             "shorter warm-up"
+        )
+
+
+def check_eval_freq(config: dict[str, Any]) -> None:
+    """``BadOptions`` for an ``eval_freq`` that is no multiple of ``n_envs``: the envs step together, so the
+    evaluations would come at another period than the one asked for."""
+    freq, n_envs = config["eval_freq"], config["n_envs"]
+    if freq % n_envs:
+        period = max(1, freq // n_envs) * n_envs
+        raise BadOptions(
+            f"--eval-freq {freq} is no multiple of --n-envs {n_envs}: the {n_envs} envs step together, so the "
+            f"evaluations would come every {period} steps; give a multiple"
         )
 
 

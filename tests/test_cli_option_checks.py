@@ -86,3 +86,14 @@ def test_eval_goals_an_env_ignores_are_refused_before_writing(tmp_path, capsys):
     err = refused(capsys, [*argv, "--eval-goals", "1", "1"])
     assert "--eval-goals: the eval env of --env PointMaze_UMaze-v3 does not take a goal from reset" in err
     assert not os.path.exists(folder)
+
+
+def test_eval_freq_must_be_a_multiple_of_n_envs(tmp_path, capsys):
+    """Two envs step together: an --eval-freq of 75 would evaluate every 74 steps."""
+    folder = tmp_path / "run"
+    err = refused(capsys, ["train", "--env", ENV, "--log-dir", str(folder), *TINY, "--n-envs", "2"])
+    assert (
+        "--eval-freq 75 is no multiple of --n-envs 2: the 2 envs step together, so the evaluations would come every 74 steps"
+        in err
+    )
+    assert not folder.exists()
