@@ -15,14 +15,14 @@ from __future__ import annotations
 
 import argparse
 import inspect
-import math
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 from sb3_shiro import failures, runs
 from sb3_shiro.checkpoints import KEEP_LAST
+from sb3_shiro.common.arguments import at_least, finite
 from sb3_shiro.common.level_spec import parse_ent_coef
 from sb3_shiro.hsac import HierarchicalSAC
 from sb3_shiro.hsac.levels import DEFAULT_NET_ARCH, DEFAULT_VARIANT, FLAT_BASELINES, LEARNER_KINDS
@@ -35,33 +35,6 @@ def _ent_coef_arg(text: str) -> float | str:
     except ValueError as err:
         raise argparse.ArgumentTypeError(str(err)) from None
     return text if learned else float(text)
-
-
-def _at_least(minimum: int) -> Callable[[str], int]:
-    """An integer option of at least ``minimum``: argparse refuses others naming the flag (exit status 2), before any
-    run folder is written."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {value}")
-        return value
-
-    return parse
-
-
-def _finite(text: str) -> float:
-    """A finite float option (argparse's ``float`` takes 'nan' and 'inf')."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
-    return value
 
 
 def _device_arg(text: str) -> str:
@@ -85,26 +58,26 @@ def _device_arg(text: str) -> str:
 #: The options every training command shares, one entry each: the parser adds them, and a run's config holds
 #: their values under their names (``--n-envs`` -> ``n_envs``); ``runs.HIERARCHY_OPTIONS`` are the model's.
 RUN_OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
-    ("--timesteps", dict(type=_at_least(1), default=30_000, help="env steps of the run (a total)")),
-    ("--n-envs", dict(type=_at_least(1), default=1, help="training envs, stepped together")),
+    ("--timesteps", dict(type=at_least(1), default=30_000, help="env steps of the run (a total)")),
+    ("--n-envs", dict(type=at_least(1), default=1, help="training envs, stepped together")),
     (
         "--learning-starts",
         dict(
-            type=_at_least(0),
+            type=at_least(0),
             default=inspect.signature(HierarchicalSAC).parameters["learning_starts"].default,
             help="warm-up steps of random actions before the first update",
         ),
     ),
     (
         "--net-arch",
-        dict(type=_at_least(1), nargs="+", default=list(DEFAULT_NET_ARCH), help="hidden layers of every network"),
+        dict(type=at_least(1), nargs="+", default=list(DEFAULT_NET_ARCH), help="hidden layers of every network"),
     ),
-    ("--eval-freq", dict(type=_at_least(1), default=5000, help="env steps between evaluations")),
-    ("--eval-episodes", dict(type=_at_least(1), default=10, help="episodes per evaluation goal")),
+    ("--eval-freq", dict(type=at_least(1), default=5000, help="env steps between evaluations")),
+    ("--eval-episodes", dict(type=at_least(1), default=10, help="episodes per evaluation goal")),
     (
         "--eval-goals",
         dict(
-            type=_finite,
+            type=finite,
             nargs="+",
             default=None,
             metavar="X",
@@ -131,7 +104,7 @@ RUN_OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
     (
         "--low-kl-coef",
         dict(
-            type=_finite,
+            type=finite,
             default=0.0,
             metavar="C",
             help="soft KL constraint: each low-level actor step minimises its loss plus C * KL(pi_new || pi_old) (0: off)",
@@ -140,7 +113,7 @@ RUN_OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
     (
         "--low-kl-target",
         dict(
-            type=_finite,
+            type=finite,
             default=None,
             metavar="EPS",
             help="hard KL constraint: a learned multiplier holds the mean KL per low-level actor update at or below EPS",
@@ -169,7 +142,7 @@ RUN_OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
     (
         "--subgoal-limits",
         dict(
-            type=_finite,
+            type=finite,
             nargs="+",
             default=None,
             metavar="L",
@@ -177,13 +150,13 @@ RUN_OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
             "gymnasium-robotics' mazes and Fetch envs)",
         ),
     ),
-    ("--log-interval", dict(type=_at_least(1), default=4, help="episodes between log dumps")),
+    ("--log-interval", dict(type=at_least(1), default=4, help="episodes between log dumps")),
     ("--device", dict(type=_device_arg, default="auto", help="torch device (auto: a GPU where there is one)")),
-    ("--threads", dict(type=_at_least(1), default=1, help="torch threads per run (runs in parallel want 1 each)")),
+    ("--threads", dict(type=at_least(1), default=1, help="torch threads per run (runs in parallel want 1 each)")),
     (
         "--checkpoint-every",
         dict(
-            type=_at_least(0),
+            type=at_least(0),
             default=0,
             help="env steps between checkpoints of a hierarchy (model, buffers, random states; 0: none; the flat "
             "baselines write none)",
@@ -191,7 +164,7 @@ RUN_OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
     ),
     (
         "--keep-checkpoints",
-        dict(type=_at_least(1), default=KEEP_LAST, help="complete checkpoints kept per run (with --checkpoint-every)"),
+        dict(type=at_least(1), default=KEEP_LAST, help="complete checkpoints kept per run (with --checkpoint-every)"),
     ),
 )
 #: The options of ``train --resume``: the others come from the run's config.json.
@@ -220,14 +193,14 @@ def _add_train_options(t: argparse.ArgumentParser, command: str) -> None:
             f"level: {', '.join(LEARNER_KINDS)}; +code: its SAC levels as SHIRO's code runs them), or a flat "
             f"baseline: {', '.join(FLAT_BASELINES)}",
         )
-    t.add_argument("--seed", type=_at_least(0), default=0, help="seed of the model and the envs")
+    t.add_argument("--seed", type=at_least(0), default=0, help="seed of the model and the envs")
     t.add_argument("--log-dir", default="runs/demo", help="the run folder (logs, checkpoints, model)")
     for flag, options in RUN_OPTIONS:
         t.add_argument(flag, **options)
     t.add_argument("--progress-bar", action="store_true", help="SB3's progress bar (default on a terminal)")
     t.add_argument(
         "--status-every",
-        type=_at_least(0),
+        type=at_least(0),
         default=10_000,
         metavar="N",
         help="without a progress bar, print a one-line status every N env steps and at least once a minute "
@@ -407,9 +380,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="presets (PRESET+low=KIND for another low-level learner, PRESET+code for SHIRO's code's SAC levels) "
         f"and flat baselines ({', '.join(FLAT_BASELINES)})",
     )
-    a.add_argument("--seeds", type=_at_least(0), nargs="+", default=[0, 1, 2], help="one run per seed")
+    a.add_argument("--seeds", type=at_least(0), nargs="+", default=[0, 1, 2], help="one run per seed")
     a.add_argument("--log-dir", default="runs/ablate", help="the grid's folder: a run per LOG_DIR/ENV/VARIANT/seed_S")
-    a.add_argument("--workers", type=_at_least(1), default=os.cpu_count() or 1, help="parallel runs (default: cores)")
+    a.add_argument("--workers", type=at_least(1), default=os.cpu_count() or 1, help="parallel runs (default: cores)")
     a.add_argument("--backend", choices=("process", "ray"), default="process", help="worker processes, or Ray tasks")
     a.add_argument("--address", default=None, help="Ray cluster address, with --backend ray (default: a local Ray)")
     for flag, options in RUN_OPTIONS:
