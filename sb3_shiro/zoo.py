@@ -28,6 +28,7 @@ What the bridge adds to the zoo's command line:
 
 from __future__ import annotations
 
+import inspect
 import sys
 import threading
 import warnings
@@ -59,6 +60,12 @@ NOISE_STD_RANGE = (0.1, 2.0)
 KL_SEARCH_FACTOR = 10.0
 
 _USAGE = __doc__.split("\n\n")[1]
+#: What ``train --help`` shows before rl_zoo3's own help, which does not know the bridge's option.
+_TRAIN_HELP = (
+    "the bridge's option (before rl_zoo3's, below):\n"
+    "  --variant NAME   --algo hsac: a HierarchicalSAC preset, with the command line's modifiers (PRESET+low=KIND,\n"
+    "                   PRESET+code); sets the variant hyperparameter (and low_learner / reference)\n"
+)
 _SAMPLER_CONTEXT = threading.local()  # the hyperparameters of the study being optimized (per Optuna thread)
 
 
@@ -156,6 +163,7 @@ def _experiment_manager_class() -> type:
         return _MANAGER_CLASS
     import optuna
     from rl_zoo3.exp_manager import ExperimentManager
+    from rl_zoo3.utils import ALGOS
 
     class ShiroExperimentManager(ExperimentManager):
         _trial_policy_kwargs: dict[str, Any] | None = None
@@ -182,6 +190,11 @@ def _experiment_manager_class() -> type:
             result = super().setup_experiment()
             if result is not None:
                 warn_if_no_update(result[0], self.n_timesteps)
+            elif self.optimize_hyperparameters:  # the trials' models are built later, from these hyperparameters
+                warm_up = inspect.signature(ALGOS[self.algo]).parameters.get("learning_starts")
+                if warm_up is not None:  # an off-policy algorithm
+                    starts = int(self._hyperparams.get("learning_starts", warm_up.default))
+                    _warn_no_update(self.n_timesteps, starts, "every trial")
             return result
 
         def objective(self, trial: optuna.Trial) -> float:
@@ -201,14 +214,19 @@ def warn_if_no_update(model: Any, n_timesteps: int) -> bool:
     train no update and still save a "best" model; returns whether it warned."""
     from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
-    if not isinstance(model, OffPolicyAlgorithm) or n_timesteps > model.learning_starts:
+    return isinstance(model, OffPolicyAlgorithm) and _warn_no_update(n_timesteps, model.learning_starts, "the run")
+
+
+def _warn_no_update(n_timesteps: int, learning_starts: int, what: str) -> bool:
+    """``warn_if_no_update``'s warning, for ``what`` (the run, or every trial of a study)."""
+    if n_timesteps > learning_starts:
         return False
     warnings.warn(
-        f"-n {n_timesteps} is at or below learning_starts {model.learning_starts}: the run ends in its warm-up of "
+        f"-n {n_timesteps} is at or below learning_starts {learning_starts}: {what} ends in its warm-up of "
         "random actions, with no gradient update (its saved and 'best' models are untrained); give -n more than "
-        f"{model.learning_starts}, or a shorter warm-up (--hyperparams learning_starts:N)",
+        f"{learning_starts}, or a shorter warm-up (--hyperparams learning_starts:N)",
         UserWarning,
-        stacklevel=2,
+        stacklevel=3,
     )
     return True
 
@@ -291,6 +309,12 @@ def prepare_train_args(args: Sequence[str]) -> list[str]:
             break
     if any(t == "--variant" or t.startswith("--variant=") for t in args):
         raise SystemExit("--variant given twice")
+    repeated = [t.partition("=")[0] for t in args if _is_hyperparams_flag(t)]
+    if len(repeated) > 1:
+        raise SystemExit(
+            f"{' and '.join(repeated)}: hyperparameters given {len(repeated)} times; rl_zoo3 keeps only the last, "
+            "so give them all after one -params"
+        )
     algo = _option_value(args, ["--algo"]) or "ppo"
     env_id = _option_value(args, ["--env"])
     if variant is not None:
@@ -304,8 +328,8 @@ def prepare_train_args(args: Sequence[str]) -> list[str]:
             raise SystemExit(f"--variant {variant!r} is a flat baseline: use --algo {preset}")
         given = [f"{key}:{value!r}" for key, value in {"variant": preset, **keywords}.items()]
         flags = [i for i, t in enumerate(args) if _is_hyperparams_flag(t)]
-        if flags:  # rl_zoo3 keeps only the last --hyperparams: add the variant to it
-            i = flags[-1]
+        if flags:  # the one --hyperparams: add the variant to it
+            i = flags[0]
             name, eq, first = args[i].partition("=")
             values = args[i + 1 :]
             end = next((j for j, t in enumerate(values) if t.startswith("-")), len(values))
@@ -390,6 +414,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if command not in ("train", "enjoy"):
         raise SystemExit(f"unknown command {command!r}: use train or enjoy")
     register()
+    if command == "train" and any(t in ("-h", "--help") for t in rest):
+        print(_TRAIN_HELP)
     if command == "train":
         rest = prepare_train_args(rest)
     saved_argv = sys.argv

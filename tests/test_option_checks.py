@@ -254,3 +254,18 @@ def test_non_finite_reward_scales_are_refused(name, value):
 def test_finite_reward_scales_are_taken():
     m = model(high_reward_scale=np.float32(0.5), low_reward_scale=0)
     assert (m.high_reward_scale, m.low_reward_scale) == (0.5, 0.0) and type(m.high_reward_scale) is float
+
+
+# ------------------------------------------------------------------------------------------------
+# load(**kwargs): SB3 sets them as attributes; the checks still apply, and the subgoals stay as saved
+def test_load_checks_its_keywords_and_keeps_the_saved_subgoals(tmp_path):
+    path = str(tmp_path / "m.zip")
+    model(subgoal_freq=4).save(path)
+    same = HierarchicalSAC.load(path, subgoal_freq=4, subgoal_indices=(0, 1), subgoal_limits=[5.0, 5.0], batch_size=32)
+    assert (same.subgoal_freq, same.batch_size) == (4, 32)
+    assert not hasattr(same, "subgoal_limits")
+    for key, value in (("subgoal_freq", 5), ("subgoal_indices", [1]), ("subgoal_limits", [2.0, 2.0])):
+        with pytest.raises(ValueError, match=f"load cannot change {key} \\(saved: "):
+            HierarchicalSAC.load(path, **{key: value})
+    with pytest.raises(ValueError, match="batch_size must be >= 1, got 0"):
+        HierarchicalSAC.load(path, batch_size=0)

@@ -189,6 +189,29 @@ def test_a_budget_within_the_warm_up_is_warned_about(tmp_path):
     assert "-n 50 is at or below learning_starts 50: the run ends in its warm-up" in out.stderr, out.stderr[-3000:]
 
 
+def test_a_study_whose_trials_stay_in_the_warm_up_is_warned_about(tmp_path):
+    """In -optimize mode the zoo builds no model up front: the warning comes from the config's learning_starts."""
+    conf = tmp_path / "tiny.yml"
+    conf.write_text(TINY_YAML)
+    out = zoo(
+        "train", "--algo", "hsac", "--env", POINT, "-conf", str(conf), "-n", "50", "-optimize", "--n-trials", "1",
+        "--n-evaluations", "1", "--eval-episodes", "1", "--no-optim-plots", "-f", str(tmp_path / "logs"),
+    )  # fmt: skip
+    assert "-n 50 is at or below learning_starts 50: every trial ends in its warm-up" in out.stderr, out.stderr[-3000:]
+
+
+def test_continuing_a_model_keeps_its_subgoals(trained, tmp_path):
+    """-i loads with the config's hyperparameters as keywords: a changed subgoal period is refused by name."""
+    model = next((trained / "logs" / "hsac").glob("*/" + POINT + ".zip"))
+    proc = subprocess.run(
+        [sys.executable, "-m", "sb3_shiro.zoo", "train", "--algo", "hsac", "--env", POINT, "-conf", str(trained / "tiny.yml"),
+         "--variant", "shiro-bl", "-i", str(model), "-n", "100", "-params", "subgoal_freq:5", "-f", str(tmp_path / "logs")],
+        cwd=ROOT, env=dict(os.environ, OMP_NUM_THREADS="1"), capture_output=True, text=True, timeout=180,
+    )  # fmt: skip
+    assert proc.returncode != 0
+    assert "load cannot change subgoal_freq (saved: 10, given: 5)" in proc.stderr, proc.stderr[-3000:]
+
+
 def test_warn_if_no_update_only_within_the_warm_up():
     from sb3_shiro.hsac import HierarchicalSAC
     from sb3_shiro.zoo import warn_if_no_update
@@ -452,6 +475,8 @@ def test_prepare_train_args_variant_and_default_config():
         (["--algo", "hsac", "--variant", "hiro+code"], "neither level is SAC"),
         (["--algo", "hsac", "--variant", "sac"], "flat baseline: use --algo sac"),
         (["--algo", "hsac", "--variant", "shiro-hl+code", "--hyperparams", "reference:'paper'"], "reference is given both"),
+        (["--algo", "hsac", "-params", "learning_starts:10", "-params", "batch_size:64"], "-params and -params: "),
+        (["--algo", "sac", "--hyperparams", "a:1", "-params", "b:2"], "hyperparameters given 2 times; rl_zoo3 keeps only"),
     ):
         with pytest.raises(SystemExit, match=match):
             prepare_train_args(bad)

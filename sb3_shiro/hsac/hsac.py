@@ -54,6 +54,21 @@ from sb3_shiro.hsac.subgoal_space import SubgoalDimensionWatch, check_subgoal_ke
 SelfHierarchicalSAC = TypeVar("SelfHierarchicalSAC", bound="HierarchicalSAC")
 
 
+#: What ``HierarchicalSAC.load`` keeps as saved: the subgoals' period, key, dims and limits shape the networks'
+#: inputs and the segments the saved buffers hold.
+FIXED_AT_LOAD = ("subgoal_freq", "subgoal_key", "subgoal_indices", "subgoal_limits")
+
+
+def _same_setting(given: Any, saved: Any) -> bool:
+    """Whether a ``load`` keyword equals the saved value (numbers and sequences by value, e.g. a tuple and a list)."""
+    if isinstance(given, str) or isinstance(saved, str) or saved is None:
+        return given == saved
+    try:
+        return bool(np.array_equal(np.asarray(given, dtype=np.float64), np.asarray(saved, dtype=np.float64)))
+    except (TypeError, ValueError):
+        return False
+
+
 class HierarchicalSAC(OffPolicyAlgorithm):
     """Goal-conditioned two-level off-policy RL (HIRO / SHIRO).
 
@@ -425,6 +440,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
     # ------------------------------------------------------------------------------------------
     # model set-up (from attributes only, so that ``load`` can rebuild everything)
     def _setup_model(self) -> None:
+        self._check_options()  # again: ``load``'s keywords are set as attributes without the constructor's checks
         self._setup_lr_schedule()
         self.actor_lr_schedule = FloatSchedule(self.actor_learning_rate)
         self.set_random_seed(self.seed)
@@ -845,9 +861,18 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         force_reset: bool = True,
         **kwargs,
     ) -> HierarchicalSAC:
-        """SB3's ``load``, refusing with a clear message: a missing, truncated or foreign file, or one of
-        another ``variant`` than a ``variant=`` keyword asks for."""
-        check_model_file(path, kwargs.get("variant"))
+        """SB3's ``load``, refusing with a clear message: a missing, truncated or foreign file, one of another
+        ``variant`` than a ``variant=`` keyword asks for, a keyword that would change the saved subgoals
+        (``FIXED_AT_LOAD``), or an option value that cannot work (checked as the constructor checks it)."""
+        data = check_model_file(path, kwargs.get("variant"))
+        for key in FIXED_AT_LOAD:
+            given = kwargs.pop(key, None)  # equal to the saved ones, they change nothing; subgoal_limits is no attribute
+            saved = data.get("subgoal_high" if key == "subgoal_limits" else key)
+            if given is not None and not _same_setting(given, saved):
+                raise ValueError(
+                    f"load cannot change {key} (saved: {saved!r}, given: {given!r}): it shapes the model's subgoals "
+                    "(its networks' inputs and the segments its buffers hold); train a new model to change it"
+                )
         return super().load(
             path,
             env=env,

@@ -7,10 +7,12 @@ import io
 import json
 import pathlib
 import zipfile
+from typing import Any
 
 
-def check_model_file(path: str | pathlib.Path | io.BufferedIOBase, variant: str | None) -> None:
-    """A readable HierarchicalSAC zip (of ``variant``, if given), else ValueError / FileNotFoundError."""
+def check_model_file(path: str | pathlib.Path | io.BufferedIOBase, variant: str | None) -> dict[str, Any]:
+    """The saved attributes (SB3's ``data``) of a readable HierarchicalSAC zip (of ``variant``, if given), else
+    ValueError / FileNotFoundError."""
     if isinstance(path, (str, pathlib.Path)):
         path = pathlib.Path(path)
         if not path.exists() and path.suffix != ".zip":
@@ -45,3 +47,4 @@ def check_model_file(path: str | pathlib.Path | io.BufferedIOBase, variant: str 
         raise ValueError(f"{name} is not a HierarchicalSAC model (its policy comes from {kind})")
     if variant is not None and data.get("variant") != variant:
         raise ValueError(f"{name} holds variant {data.get('variant')!r}, not the requested {variant!r}")
+    return data

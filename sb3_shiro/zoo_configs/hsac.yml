@@ -64,9 +64,9 @@ ShiroAntMaze-v0: &ant
   policy_kwargs: "dict(net_arch=[300, 300])"   # every actor and critic; high_net_arch / low_net_arch per level
   monitor_kwargs: "dict(info_keywords=('is_success',))"
   callback:
-    - sb3_shiro.callbacks.KLDivergenceCallback:   # kl/low_mean, kl/low_max (the KL itself: train/low_kl)
-        interval: 10                              # low-level actor updates between two KL measurements
-        probe_size: 256
+    # kl/low_mean, kl/low_max (the KL itself: train/low_kl), measured as the model's kl_interval (10 low-level actor
+    # updates) and kl_probe_size (256) say: set those as hyperparameters (-params kl_interval:5), not here
+    - sb3_shiro.callbacks.KLDivergenceCallback
     - sb3_shiro.callbacks.TemperatureCallback     # temperature/{high,low}_target_entropy (the temperature: train/{level}_ent_coef)
 
 ShiroAntPush-v0:
