@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import os
 import shutil
 import time
@@ -40,11 +41,16 @@ import torch as th
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
 from sb3_shiro.checkpoints import checkpoint_now, complete_checkpoints, load_checkpoint
+from sb3_shiro.common.arguments import at_least, existing_dir
 from sb3_shiro.hsac.levels import LEARNER_KINDS
 from sb3_shiro.hsac.policies import GoalMlpPolicy
 
 ENV_ID = "ShiroAntMaze-v0"
 FIELDS = ("kind", "step", "share_all", "share_xy", "zero_all", "zero_xy", "seconds")
+#: the file in ``--out`` that records the settings its CSVs were made with (a rerun with others is refused)
+SETTINGS_FILE = "probe_settings.json"
+#: the options that shape a kind's rows: a CSV is complete, or resumable, under these only
+SETTINGS = ("seed", "timesteps", "eval_every", "eval_episodes")
 
 
 class RandomSubgoalPolicy(GoalMlpPolicy):
@@ -116,6 +122,47 @@ def resume_point(kind: str, path: str, ckpt_root: str) -> tuple[HierarchicalSAC 
     model = load_checkpoint(folder, gym.make(ENV_ID))
     print(f"{kind}: resumed at step {step:,} from {folder}", flush=True)
     return model, [r for r in read_rows(path) if int(r["step"]) <= step]
+
+
+def settings_of(args: argparse.Namespace) -> dict[str, int]:
+    """The command's ``SETTINGS``, as ``SETTINGS_FILE`` records them."""
+    return {name: getattr(args, name) for name in SETTINGS}
+
+
+def settings_problem(out: str, settings: dict[str, int]) -> str | None:
+    """Why a run with ``settings`` cannot go into ``out`` (its CSVs were made with other settings), or None.
+    A folder from before ``SETTINGS_FILE`` is checked by its CSVs' evaluation steps alone."""
+    path = os.path.join(out, SETTINGS_FILE)
+    if os.path.exists(path):
+        with open(path) as f:
+            recorded = json.load(f)
+        differ = [name for name in SETTINGS if recorded.get(name) != settings[name]]
+        if differ:
+            theirs = " ".join(f"--{n.replace('_', '-')} {recorded.get(n)}" for n in differ)
+            mine = " ".join(f"--{n.replace('_', '-')} {settings[n]}" for n in differ)
+            return (
+                f"--out {out!r} holds a probe made with {theirs} ({path}), this command gives {mine}: "
+                "rerun with its settings to continue it, or choose another --out"
+            )
+        return None
+    points = list(range(0, settings["timesteps"] + 1, settings["eval_every"]))
+    for kind in LEARNER_KINDS:
+        steps = [int(r["step"]) for r in read_rows(os.path.join(out, f"{kind}.csv"))]
+        if steps and steps != points[: len(steps)]:
+            return (
+                f"--out {out!r}: {kind}.csv has evaluations at steps {steps[:3]}... up to {steps[-1]:,}, not every "
+                f"--eval-every {settings['eval_every']} up to --timesteps {settings['timesteps']}: it was made with "
+                "other settings; choose another --out"
+            )
+    return None
+
+
+def record_settings(out: str, settings: dict[str, int]) -> None:
+    """Write ``SETTINGS_FILE`` in ``out`` where it is missing (a run starts, or a folder from before it continues)."""
+    path = os.path.join(out, SETTINGS_FILE)
+    if not os.path.exists(path):
+        with open(path, "w") as f:
+            json.dump(settings, f, indent=1)
 
 
 def run_kind(kind: str, args: argparse.Namespace) -> None:
@@ -243,37 +290,50 @@ def summary(found: dict[str, dict[str, list[dict[str, str]]]]) -> None:
             print(f"| {kind} | mean of {len(full)} | {last:,} | | {means[0]:+.3f} / {means[1]:+.3f} |")
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--kinds", nargs="+", default=list(LEARNER_KINDS), choices=LEARNER_KINDS)
-    parser.add_argument("--timesteps", type=int, default=300_000)
-    parser.add_argument("--eval-every", type=int, default=25_000)
-    parser.add_argument("--eval-episodes", type=int, default=4, help="500-step episodes (50 periods each) per evaluation")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default="runs/ant_probe")
+    parser.add_argument("--timesteps", type=at_least(1), default=300_000)
+    parser.add_argument("--eval-every", type=at_least(1), default=25_000)
+    parser.add_argument(
+        "--eval-episodes", type=at_least(1), default=4, help="500-step episodes (50 periods each) per evaluation"
+    )
+    parser.add_argument("--seed", type=at_least(0), default=0)
+    parser.add_argument(
+        "--out", default="runs/ant_probe", help=f"the kinds' CSVs and checkpoints, and {SETTINGS_FILE} (their settings)"
+    )
     parser.add_argument(
         "--report",
+        type=existing_dir,
         nargs="+",
         metavar="OUT",
         help="train nothing: print each folder's table and probe.png, then the summary over the folders (one per seed)",
     )
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     if args.report:
-        missing = [out for out in args.report if not os.path.isdir(out)]
-        if missing:
-            raise SystemExit(f"--report: no such folder: {', '.join(missing)}")
+        ignored = [
+            f"--{d.replace('_', '-')}" for d in ("kinds", *SETTINGS, "out") if getattr(args, d) != parser.get_default(d)
+        ]
+        if ignored:
+            parser.error(f"--report trains nothing: {', '.join(ignored)} would be ignored")
         found = {out: probe_runs(out) for out in args.report}
         empty = [out for out, runs in found.items() if not runs]
         if empty:
-            raise SystemExit(f"--report: no probe CSV (KIND.csv with rows) in: {', '.join(empty)}")
+            parser.error(f"--report: no probe CSV (KIND.csv with rows) in: {', '.join(empty)}")
         for out, runs in found.items():
             report(out, runs)
         summary(found)
         return
-    if args.eval_every < 1 or args.timesteps < args.eval_every:
-        raise SystemExit(f"--eval-every must be >= 1 and at most --timesteps, got {args.eval_every} and {args.timesteps}")
+    if args.timesteps < args.eval_every:
+        parser.error(f"--eval-every must be at most --timesteps, got {args.eval_every} and {args.timesteps}")
+    if os.path.exists(args.out) and not os.path.isdir(args.out):
+        parser.error(f"argument --out: {args.out!r} is a file, not a folder")
+    settings = settings_of(args)
+    if problem := settings_problem(args.out, settings):
+        parser.error(problem)
     th.set_num_threads(1)
     os.makedirs(args.out, exist_ok=True)
+    record_settings(args.out, settings)
     for kind in args.kinds:
         run_kind(kind, args)
     runs = probe_runs(args.out)

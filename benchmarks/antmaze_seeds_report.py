@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sb3_shiro.common.arguments import at_least, existing_dir, existing_file
 from sb3_shiro.plotting import draw_seed_curves, steps_axis
 from sb3_shiro.stats import (
     Interval,
@@ -44,6 +45,8 @@ PRIMARY = (2, ">= 0.5")  # goal (0, 16), first success >= 0.5
 THRESHOLDS = {"> 0": (0.0, True), ">= 0.5": (0.5, False), ">= 0.9": (0.9, False)}  # name: (threshold, strict)
 IQM_STEPS = (500_000, 1_000_000, 1_500_000)
 REPS = 10_000
+#: the fewest resamples that leave one beyond each end of a 95% percentile interval (2.5% of 40 is 1)
+MIN_REPS = 40
 Aggregates = dict[int, tuple[dict[str, Interval], Interval | None]]  # step: (IQM per arm, P(improvement))
 FIELDS = ("variant", "seed", "step", "goal_x", "goal_y", "success", "final_distance")
 
@@ -126,15 +129,24 @@ def load_csv_runs(path: str, seeds: tuple[int, ...] = (0,)) -> list[StudyRun]:
     return runs
 
 
+def run_folders(runs_dir: str) -> list[str]:
+    """The ``ARM/seed_N`` folders under ``runs_dir`` that hold evaluations (a run not yet evaluated has none)."""
+    folders = []
+    for arm in ARMS:
+        arm_dir = os.path.join(runs_dir, arm)
+        for name in sorted(os.listdir(arm_dir)) if os.path.isdir(arm_dir) else []:
+            if name.startswith("seed_") and os.path.exists(os.path.join(arm_dir, name, "evaluations.npz")):
+                folders.append(os.path.join(arm_dir, name))
+    return folders
+
+
 def load_study(runs_dir: str, seed0_csv: str) -> list[StudyRun]:
-    """Seed 0 from the CSV, every run folder under ``runs_dir``; one run per arm and seed."""
+    """Seed 0 from the CSV, every run folder under ``runs_dir`` (a folder that must exist: a mistyped one would
+    leave a report of seed 0 alone); one run per arm and seed."""
+    if not os.path.isdir(runs_dir):
+        raise FileNotFoundError(f"{runs_dir!r} is not a folder (the VARIANT/seed_N run folders)")
     runs = load_csv_runs(seed0_csv)
-    if os.path.isdir(runs_dir):
-        for arm in ARMS:
-            arm_dir = os.path.join(runs_dir, arm)
-            for name in sorted(os.listdir(arm_dir)) if os.path.isdir(arm_dir) else []:
-                if name.startswith("seed_") and os.path.exists(os.path.join(arm_dir, name, "evaluations.npz")):
-                    runs.append(load_run_folder(os.path.join(arm_dir, name)))
+    runs += [load_run_folder(folder) for folder in run_folders(runs_dir)]
     seen: dict[tuple[str, int], str] = {}
     for run in runs:
         if run.arm not in ARMS or run.seed not in SEEDS:
@@ -413,13 +425,28 @@ def plot_aggregates(results: Aggregates, path: str) -> None:
     plt.close(fig)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--runs", default="docs/results/antmaze_seeds", help="VARIANT/seed_N run folders (seeds 1-4)")
-    parser.add_argument("--seed0", default="docs/results/antmaze_long.csv", help="the CSV with seed 0's evaluations")
+    parser.add_argument(
+        "--runs", type=existing_dir, default="docs/results/antmaze_seeds", help="VARIANT/seed_N run folders (seeds 1-4)"
+    )
+    parser.add_argument(
+        "--seed0", type=existing_file, default="docs/results/antmaze_long.csv", help="the CSV with seed 0's evaluations"
+    )
     parser.add_argument("--out", default="docs/results/antmaze_seeds")
-    parser.add_argument("--reps", type=int, default=REPS, help="bootstrap resamples (the protocol: 10,000)")
-    args = parser.parse_args()
+    parser.add_argument(
+        "--reps",
+        type=at_least(MIN_REPS),
+        default=REPS,
+        help=f"bootstrap resamples (the protocol: 10,000; at least {MIN_REPS}, the fewest that leave one resample "
+        "beyond each end of a 95%% interval)",
+    )
+    args = parser.parse_args(argv)
+    if not run_folders(args.runs):
+        parser.error(
+            f"--runs {args.runs!r} holds no {' or '.join(ARMS)} seed_N folder with evaluations.npz "
+            "(the report would be seed 0's alone)"
+        )
 
     runs = load_study(args.runs, args.seed0)
     os.makedirs(args.out, exist_ok=True)

@@ -24,6 +24,12 @@ from stable_baselines3.common.save_util import save_to_pkl
 from sb3_shiro import runs
 from sb3_shiro.checkpoints import save_checkpoint
 from sb3_shiro.cli import build_parser, run_config
+from sb3_shiro.common.arguments import at_least, existing_dir
+
+try:  # run as ``python benchmarks/checkpoint_size.py`` or as ``python -m benchmarks.checkpoint_size``
+    from subnormals import hierarchy_variant
+except ImportError:
+    from benchmarks.subnormals import hierarchy_variant
 
 
 def build_ant_model(variant: str):
@@ -87,13 +93,21 @@ def measure(model, steps: int, out: str, v1: bool) -> None:
     shutil.rmtree(path)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--steps", type=int, nargs="+", default=[25_000, 1_000_000], help="env steps of the run")
-    parser.add_argument("--variant", default="shiro-hl-learned", help="the HierarchicalSAC preset")
+    parser.add_argument(
+        "--steps",
+        type=at_least(1),
+        nargs="+",
+        default=[25_000, 1_000_000],
+        help="env steps of the run (at least 1: the KL probe is drawn from the rows held)",
+    )
+    parser.add_argument("--variant", type=hierarchy_variant, default="shiro-hl-learned", help="the HierarchicalSAC preset")
     parser.add_argument("--v1", action="store_true", help="also the size of the version 1 checkpoint (pickled buffers)")
-    parser.add_argument("--dir", default=None, help="where to write the checkpoints (default: a temporary folder)")
-    args = parser.parse_args()
+    parser.add_argument(
+        "--dir", type=existing_dir, default=None, help="where to write the checkpoints (default: a temporary folder)"
+    )
+    args = parser.parse_args(argv)
     th.set_num_threads(1)
     model = build_ant_model(args.variant)
     out = tempfile.mkdtemp(prefix="checkpoint_size_", dir=args.dir)

@@ -26,8 +26,9 @@ import argparse
 import torch as th
 
 import sb3_shiro  # noqa: F401  (registers the envs)
-from benchmarks.subnormals import subnormal_count
+from benchmarks.subnormals import checkpoint_problem, subnormal_count
 from sb3_shiro import HierarchicalSAC
+from sb3_shiro.common.arguments import at_least, existing_dir
 from sb3_shiro.common.learners import LevelLearner
 from sb3_shiro.hsac.buffers import LowLevelBuffer
 
@@ -113,14 +114,21 @@ def from_checkpoint(path: str) -> None:
     )
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=SETTINGS)
-    parser.add_argument("--warmup", type=int, default=5000)
-    parser.add_argument("--updates", type=int, default=5000)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--checkpoint", nargs="*", default=[], help="also count in these checkpoint folders")
-    args = parser.parse_args()
+    parser.add_argument(
+        "--warmup", type=at_least(1), default=5000, help="warm-up transitions: the buffer (and its capacity) of every setting"
+    )
+    parser.add_argument("--updates", type=at_least(0), default=5000, help="low-level updates per setting")
+    parser.add_argument("--seed", type=at_least(0), default=0)
+    parser.add_argument(
+        "--checkpoint", type=existing_dir, nargs="*", default=[], help="also count in these checkpoint folders"
+    )
+    args = parser.parse_args(argv)
+    for path in args.checkpoint:
+        if problem := checkpoint_problem(path):
+            parser.error(f"argument --checkpoint: {problem}")
     th.set_num_threads(1)
     for path in args.checkpoint:
         from_checkpoint(path)

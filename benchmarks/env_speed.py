@@ -16,6 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 import sb3_shiro.envs as shiro_envs
+from sb3_shiro.common.arguments import at_least
 
 
 def steps_per_second(env, n_steps: int, seed: int = 0) -> float:
@@ -32,15 +33,20 @@ def steps_per_second(env, n_steps: int, seed: int = 0) -> float:
     return n_steps / (time.perf_counter() - t0)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--steps", type=int, default=None, help="steps per id (default: 5000 Ant, 100000 point)")
-    parser.add_argument("--ids", nargs="*", default=list(shiro_envs.ENV_IDS))
-    args = parser.parse_args()
+    parser.add_argument("--steps", type=at_least(1), default=None, help="steps per id (default: 5000 Ant, 100000 point)")
+    parser.add_argument(
+        "--ids", nargs="+", default=list(shiro_envs.ENV_IDS), help="Gymnasium env ids (default: every sb3_shiro one)"
+    )
+    args = parser.parse_args(argv)
+    unknown = [env_id for env_id in args.ids if env_id not in gym.registry]
+    if unknown:
+        parser.error(f"argument --ids: no registered Gymnasium env {', '.join(map(repr, unknown))}")
 
     print(f"{'env id':<24} {'gym.make steps/s':>17} {'unwrapped steps/s':>18}")
     for env_id in args.ids:
-        n = args.steps or (100_000 if "Point" in env_id else 5_000)
+        n = args.steps if args.steps is not None else (100_000 if "Point" in env_id else 5_000)
         env = gym.make(env_id)
         wrapped = steps_per_second(env, n)
         raw_env = env.unwrapped

@@ -42,6 +42,8 @@ from collections import defaultdict
 
 import numpy as np
 
+from sb3_shiro.common.arguments import at_least, existing_dir, finite
+
 #: the soft coefficient and the hard target of the study: the sweep's picks (benchmarks/README.md)
 STUDY_KL_COEF = 1.0
 STUDY_KL_TARGET = 1e-4
@@ -266,43 +268,80 @@ def spread(values: list[float]) -> str:
     return text if len(reached) == len(values) else f"{text}, {len(reached)} of {len(values)} seeds"
 
 
-def main() -> None:
+def changed(parser: argparse.ArgumentParser, args: argparse.Namespace, dests: tuple[str, ...]) -> list[str]:
+    """The flags of ``dests`` whose values differ from their defaults: options given where they would be ignored."""
+    return [f"--{d.replace('_', '-')}" for d in dests if getattr(args, d) != parser.get_default(d)]
+
+
+#: the options of a training run (ignored by --report) and the study's own
+TRAINING = (
+    "variants",
+    "seeds",
+    "timesteps",
+    "eval_freq",
+    "net_arch",
+    "workers",
+    "out",
+    "checkpoint_every",
+    "eval_goals",
+    "low_ent_coef",
+    "low_kl_coef",
+    "low_kl_target",
+    "study",
+    "study_kl_coef",
+    "study_kl_target",
+)
+
+
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--variants", nargs="+", default=["hiro", "shiro-hl-learned"])
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0])
-    parser.add_argument("--timesteps", type=int, default=40_000)
-    parser.add_argument("--eval-freq", type=int, default=4000)
-    parser.add_argument("--net-arch", type=int, nargs="+", default=[64, 64])
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--variants", nargs="+", default=None, help="the CLI's variant names (default: hiro shiro-hl-learned)")
+    parser.add_argument("--seeds", type=at_least(0), nargs="+", default=[0])
+    parser.add_argument("--timesteps", type=at_least(1), default=40_000)
+    parser.add_argument("--eval-freq", type=at_least(1), default=4000)
+    parser.add_argument("--net-arch", type=at_least(1), nargs="+", default=[64, 64])
+    parser.add_argument("--workers", type=at_least(1), default=os.cpu_count() or 1)
     parser.add_argument("--out", default="runs/bench_point_maze")
     parser.add_argument(
         "--checkpoint-every",
-        type=int,
+        type=at_least(0),
         default=0,
         help="passed to ablate: checkpoint the hierarchies every N steps, so that a rerun of the same command "
         "resumes interrupted runs where they were (finished runs are always skipped)",
     )
     parser.add_argument(
         "--eval-goals",
-        type=float,
+        type=finite,
         nargs="+",
         default=None,
         metavar="X",
         help="passed to ablate: the goals to evaluate on, one after another (e.g. 0 16); default ablate's, HIRO's three",
     )
     parser.add_argument("--low-ent-coef", default=None, help="passed to ablate (the low level's SAC temperature)")
-    parser.add_argument("--low-kl-coef", type=float, default=None, help="passed to ablate (soft KL constraint)")
-    parser.add_argument("--low-kl-target", type=float, default=None, help="passed to ablate (hard KL constraint)")
+    parser.add_argument("--low-kl-coef", type=finite, default=None, help="passed to ablate (soft KL constraint)")
+    parser.add_argument("--low-kl-target", type=finite, default=None, help="passed to ablate (hard KL constraint)")
     parser.add_argument(
         "--study",
         choices=["kl-constraint"],
         default=None,
-        help="run a predefined study instead of --variants (one sub-folder of --out per setting)",
+        help="run a predefined study instead of --variants (one sub-folder of --out per setting; it sets the "
+        "variants and the low level's --low-* options itself)",
     )
-    parser.add_argument("--study-kl-coef", type=float, default=STUDY_KL_COEF, help="the study's soft coefficient")
-    parser.add_argument("--study-kl-target", type=float, default=STUDY_KL_TARGET, help="the study's hard target")
+    parser.add_argument(
+        "--study-kl-coef",
+        type=finite,
+        default=None,
+        help=f"the study's soft coefficient (with --study; default {STUDY_KL_COEF:g})",
+    )
+    parser.add_argument(
+        "--study-kl-target",
+        type=finite,
+        default=None,
+        help=f"the study's hard target (with --study; default {STUDY_KL_TARGET:g})",
+    )
     parser.add_argument(
         "--report",
+        type=existing_dir,
         nargs="+",
         default=None,
         metavar="DIR",
@@ -315,7 +354,25 @@ def main() -> None:
         metavar="PNG",
         help="also draw success and low-level KL per preset and constraint setting (the KL study's figure)",
     )
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
+    if args.report:
+        ignored = changed(parser, args, TRAINING)
+        if ignored:
+            parser.error(f"--report trains nothing: {', '.join(ignored)} would be ignored")
+    elif args.study:
+        ignored = changed(parser, args, ("variants", "low_ent_coef", "low_kl_coef", "low_kl_target"))
+        if ignored:
+            parser.error(
+                f"--study {args.study} sets the variants and the low level's options itself: drop {', '.join(ignored)}"
+            )
+    else:
+        ignored = changed(parser, args, ("study_kl_coef", "study_kl_target"))
+        if ignored:
+            parser.error(f"{', '.join(ignored)} {'applies' if len(ignored) == 1 else 'apply'} only with --study")
+    if args.csv and os.path.exists(args.csv) and not os.path.isdir(args.csv):
+        parser.error(f"--csv {args.csv!r} is a file, not a folder (it receives runs.csv and curves.csv)")
+    if args.figure and os.path.isdir(args.figure):
+        parser.error(f"--figure {args.figure!r} is a folder, not a PNG file")
     if args.report:
         runs = finished_runs(args.report)
         print_table(runs)
@@ -328,10 +385,9 @@ def main() -> None:
     from sb3_shiro.cli import build_parser, cmd_ablate
 
     if args.study:
-        settings = [
-            (os.path.join(args.out, name), variants, flags)
-            for name, variants, flags in kl_study(args.study_kl_coef, args.study_kl_target)
-        ]
+        coef = STUDY_KL_COEF if args.study_kl_coef is None else args.study_kl_coef
+        target = STUDY_KL_TARGET if args.study_kl_target is None else args.study_kl_target
+        settings = [(os.path.join(args.out, name), variants, flags) for name, variants, flags in kl_study(coef, target)]
     else:
         flags = [
             token
@@ -343,7 +399,7 @@ def main() -> None:
             if value is not None
             for token in (flag, str(value))
         ]
-        settings = [(args.out, args.variants, flags)]
+        settings = [(args.out, args.variants or ["hiro", "shiro-hl-learned"], flags)]
     start, n_runs = time.time(), 0
     for out, variants, flags in settings:
         argv = [

@@ -11,12 +11,14 @@ and subgoals (the do-nothing baseline). A learning low level leaves less distanc
 from __future__ import annotations
 
 import argparse
+import os
 
 import gymnasium as gym
 import numpy as np
 
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
+from sb3_shiro.common.arguments import at_least
 
 
 def run(model: HierarchicalSAC, env_id: str, episodes: int, zero_low: bool, seed: int) -> dict[str, np.ndarray]:
@@ -47,14 +49,39 @@ def run(model: HierarchicalSAC, env_id: str, episodes: int, zero_low: bool, seed
     return {k: np.asarray(v) for k, v in out.items()}
 
 
-def main() -> None:
+def shapes(space: gym.Space) -> object:
+    """A space's shapes (per key of a ``Dict``): what a model's networks are built for."""
+    if isinstance(space, gym.spaces.Dict):
+        return {key: shapes(sub) for key, sub in space.spaces.items()}
+    return space.shape
+
+
+def misfit(model: HierarchicalSAC, env: gym.Env) -> str | None:
+    """How the env's observation or action space differs from the one the model was trained on, or None."""
+    for name in ("observation_space", "action_space"):
+        trained, given = shapes(getattr(model, name)), shapes(getattr(env, name))
+        if trained != given:
+            return f"its {name.replace('_', ' ')} is {trained}, the env's {given}"
+    return None
+
+
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("model")
-    parser.add_argument("--env", default="ShiroAntMaze-v0")
-    parser.add_argument("--episodes", type=int, default=3)
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args()
+    parser.add_argument("model", help="a saved HierarchicalSAC (model.zip)")
+    parser.add_argument("--env", default="ShiroAntMaze-v0", help="the env to replay it on: the one it was trained on")
+    parser.add_argument("--episodes", type=at_least(1), default=3)
+    parser.add_argument("--seed", type=at_least(0), default=0)
+    args = parser.parse_args(argv)
+    if not any(os.path.isfile(p) for p in (args.model, f"{args.model}.zip")):
+        parser.error(f"argument model: {args.model!r} is not a file")
+    if args.env not in gym.registry:
+        parser.error(f"argument --env: {args.env!r} is no registered Gymnasium env id")
     model = HierarchicalSAC.load(args.model)
+    env = gym.make(args.env)
+    problem = misfit(model, env)
+    env.close()
+    if problem:
+        parser.error(f"the model {args.model} does not fit --env {args.env}: {problem} (give the env it was trained on)")
     print(f"{args.episodes} deterministic episodes of {args.env}, subgoal every {model.subgoal_freq} steps")
     print(f"{'low level':<12} {'|g| at decision':>16} {'left after c':>13} {'xy at decision':>15} {'xy left':>8}")
     for name, zero in (("trained", False), ("zero torque", True)):

@@ -32,7 +32,9 @@ from stable_baselines3.common.env_util import make_vec_env
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
 from sb3_shiro.checkpoints import buffer_file
+from sb3_shiro.common.arguments import at_least, existing_dir, hierarchy_variant
 from sb3_shiro.common.denormals import flush_denormal_enabled
+from sb3_shiro.hsac.levels import parse_variant
 
 TINY = th.finfo(th.float32).tiny  # the smallest normal float32
 
@@ -184,42 +186,68 @@ def model_to_study(variant: str, warmup: int, seed: int, checkpoint: str | None)
     """The saved model of ``checkpoint`` with its buffers, or a fresh paper-size AntMaze model after
     ``warmup`` random steps; flushing off either way."""
     if checkpoint is not None:
-        files = (os.path.join(checkpoint, "model.zip"), buffer_file(checkpoint))
-        missing = [os.path.basename(f) for f in files if not os.path.exists(f)]
-        if missing:
-            raise SystemExit(f"--checkpoint {checkpoint!r}: no {' or '.join(missing)} there (a checkpoint folder has both)")
+        problem = checkpoint_problem(checkpoint)
+        if problem:
+            raise SystemExit(f"--checkpoint {problem}")
         model = load_trained(checkpoint, seed)
         print(f"{checkpoint}: a model trained for {model.num_timesteps} env steps")
         return model
+    preset, learners = parse_variant(variant)
     model = HierarchicalSAC(
-        "GoalMlp", "ShiroAntMaze-v0", variant=variant, learning_starts=warmup, seed=seed, flush_denormal=False
+        "GoalMlp", "ShiroAntMaze-v0", variant=preset, learning_starts=warmup, seed=seed, flush_denormal=False, **learners
     )
     model.learn(warmup + 1)  # buffers filled with warm-up data, logger set up, one update done
     print(f"{variant}: a fresh model after {warmup} warm-up steps")
     return model
 
 
+def checkpoint_problem(path: str) -> str | None:
+    """What a checkpoint folder lacks (``'PATH': no model.zip ...``), or None: checked before any work."""
+    files = (os.path.join(path, "model.zip"), buffer_file(path))
+    missing = [os.path.basename(f) for f in files if not os.path.exists(f)]
+    if missing:
+        return f"{path!r}: no {' or '.join(missing)} there (a checkpoint folder has both)"
+    return None
+
+
+#: the comparison's options (``add_arguments``' destinations, before a prefix)
+OPTIONS = ("checkpoint", "updates", "report_every", "blocks", "block_updates")
+
+
 def add_arguments(parser: argparse.ArgumentParser, prefix: str = "") -> None:
     """The comparison's options (``prefix``: e.g. ``trained-`` where another script hosts them)."""
     parser.add_argument(
         f"--{prefix}checkpoint",
+        type=existing_dir,
         default=None,
         metavar="DIR",
         help="a checkpoint folder (model.zip, buffers.bin) to study instead of a fresh model",
     )
-    parser.add_argument(f"--{prefix}updates", type=int, default=20_000, help="gradient steps without flushing before timing")
-    parser.add_argument(f"--{prefix}report-every", type=int, default=2500)
-    parser.add_argument(f"--{prefix}blocks", type=int, default=60, help="timed blocks per copy")
-    parser.add_argument(f"--{prefix}block-updates", type=int, default=10, help="gradient steps per timed block")
+    parser.add_argument(
+        f"--{prefix}updates", type=at_least(0), default=20_000, help="gradient steps without flushing before timing"
+    )
+    parser.add_argument(
+        f"--{prefix}report-every", type=at_least(1), default=2500, help="print the subnormal count every N of those steps"
+    )
+    parser.add_argument(f"--{prefix}blocks", type=at_least(1), default=60, help="timed blocks per copy")
+    parser.add_argument(f"--{prefix}block-updates", type=at_least(1), default=10, help="gradient steps per timed block")
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--variant", default="shiro-hl-learned")
-    parser.add_argument("--warmup", type=int, default=5000, help="random-action steps that fill the buffers")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--variant", type=hierarchy_variant, default="shiro-hl-learned", help="a preset, or PRESET+low=KIND (the CLI's names)"
+    )
+    parser.add_argument("--warmup", type=at_least(0), default=5000, help="random-action steps that fill the buffers")
+    parser.add_argument("--seed", type=at_least(0), default=0)
     add_arguments(parser)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
+    if args.checkpoint is not None:
+        if problem := checkpoint_problem(args.checkpoint):
+            parser.error(f"argument --checkpoint: {problem}")
+        unused = [f"--{d}" for d in ("variant", "warmup") if getattr(args, d) != parser.get_default(d)]
+        if unused:
+            parser.error(f"{', '.join(unused)} build a fresh model: with --checkpoint the saved one is studied")
     th.set_num_threads(1)
     model = model_to_study(args.variant, args.warmup, args.seed, args.checkpoint)
     flush_comparison(model, args.updates, args.report_every, args.blocks, args.block_updates, args.seed)

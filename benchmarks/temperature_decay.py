@@ -22,6 +22,8 @@ import os
 
 import numpy as np
 
+from sb3_shiro.common.arguments import existing_dir, finite
+
 #: env steps at which the temperature is printed
 REPORT_STEPS = (50_000, 100_000, 200_000, 300_000)
 
@@ -124,15 +126,33 @@ def plot(runs: list[dict], level: str, path: str) -> str:
     return path
 
 
-def main() -> None:
+def step_bound(text: str) -> float:
+    """An argparse type: env steps as a number, ``inf`` allowed (the run's end), ``nan`` not."""
+    if text.strip().lower() in ("inf", "+inf", "infinity", "+infinity"):
+        return float("inf")
+    return finite(text)
+
+
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("runs", nargs="+", help="sb3-shiro train run folders; the first is the rates' reference")
+    parser.add_argument(
+        "runs", type=existing_dir, nargs="+", help="sb3-shiro train run folders; the first is the rates' reference"
+    )
     parser.add_argument("--level", choices=("high", "low"), default="high")
-    parser.add_argument("--fit-from", type=float, default=50_000, help="env steps: the fit's start")
-    parser.add_argument("--fit-to", type=float, default=float("inf"), help="env steps: the fit's end")
+    parser.add_argument("--fit-from", type=finite, default=50_000, help="env steps: the fit's start")
+    parser.add_argument("--fit-to", type=step_bound, default=float("inf"), help="env steps: the fit's end (inf: the run's)")
     parser.add_argument("--out", default=None, metavar="PNG", help="draw the temperatures and entropies here")
     parser.add_argument("--csv", default=None, metavar="CSV", help="write the summary rows here")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
+    if args.fit_from >= args.fit_to:
+        parser.error(f"--fit-from ({args.fit_from:g}) must be below --fit-to ({args.fit_to:g})")
+    for flag, path in (("--out", args.out), ("--csv", args.csv)):
+        if path is not None and os.path.isdir(path):
+            parser.error(f"argument {flag}: {path!r} is a folder, not a file")
+    for folder in args.runs:
+        missing = [name for name in ("config.json", "progress.csv") if not os.path.isfile(os.path.join(folder, name))]
+        if missing:
+            parser.error(f"argument runs: {folder!r} has no {' or '.join(missing)} (not an sb3-shiro train run folder)")
     runs = [read_run(folder, args.level) for folder in args.runs]
     rows = summary(runs, args.fit_from, args.fit_to)
     keys = list(rows[0])

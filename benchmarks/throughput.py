@@ -32,15 +32,18 @@ from stable_baselines3 import SAC
 
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
+from sb3_shiro.common.arguments import at_least
 from sb3_shiro.hsac import correction
 from sb3_shiro.hsac.levels import parse_variant
 
 try:  # run as ``python benchmarks/throughput.py`` or as ``python -m benchmarks.throughput``
+    from subnormals import OPTIONS as SUBNORMAL_OPTIONS
     from subnormals import add_arguments as add_subnormal_arguments
-    from subnormals import flush_comparison, model_to_study
+    from subnormals import checkpoint_problem, flush_comparison, hierarchy_variant, model_to_study
 except ImportError:
+    from benchmarks.subnormals import OPTIONS as SUBNORMAL_OPTIONS
     from benchmarks.subnormals import add_arguments as add_subnormal_arguments
-    from benchmarks.subnormals import flush_comparison, model_to_study
+    from benchmarks.subnormals import checkpoint_problem, flush_comparison, hierarchy_variant, model_to_study
 
 
 class Timers:
@@ -93,20 +96,27 @@ def timed_learn(model, steps: int) -> float:
     return time.perf_counter() - start
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--warmup", type=int, default=2500, help="random-action steps before training starts")
-    parser.add_argument("--steps", type=int, default=300, help="timed env steps per round and algorithm")
-    parser.add_argument("--rounds", type=int, default=15)
+    parser.add_argument("--warmup", type=at_least(0), default=2500, help="random-action steps before training starts")
+    parser.add_argument("--steps", type=at_least(1), default=300, help="timed env steps per round and algorithm")
+    parser.add_argument("--rounds", type=at_least(1), default=15)
     parser.add_argument(
         "--variants",
+        type=hierarchy_variant,
         nargs="+",
         default=["shiro-hl-learned", "hiro"],
         help="presets, or PRESET+low=KIND (KIND: sac, td3, crossq, tqc)",
     )
-    parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--agreement-batches", type=int, default=20)
+    parser.add_argument("--threads", type=at_least(1), default=1)
+    parser.add_argument(
+        "--seed",
+        type=at_least(0),
+        default=0,
+        help="seed of the timed models (the memory measurement's process uses seed 0: the buffers' size, not their "
+        "values, sets its peak)",
+    )
+    parser.add_argument("--agreement-batches", type=at_least(1), default=20, help="high-level batches of the correction check")
     parser.add_argument("--skip-memory", action="store_true")
     parser.add_argument(
         "--trained",
@@ -114,7 +124,17 @@ def main() -> None:
         help="also time a trained model with and without flushing subnormals (see --trained-*)",
     )
     add_subnormal_arguments(parser, prefix="trained-")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
+    if not args.trained:
+        unused = [
+            f"--trained-{o.replace('_', '-')}"
+            for o in SUBNORMAL_OPTIONS
+            if getattr(args, f"trained_{o}") != parser.get_default(f"trained_{o}")
+        ]
+        if unused:
+            parser.error(f"{', '.join(unused)} {'applies' if len(unused) == 1 else 'apply'} only with --trained")
+    elif args.trained_checkpoint is not None and (problem := checkpoint_problem(args.trained_checkpoint)):
+        parser.error(f"argument --trained-checkpoint: {problem}")
     th.set_num_threads(args.threads)
 
     models = {"sac": make_sac(args.warmup, args.seed)}

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import sys
 
 import numpy as np
@@ -24,6 +25,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
+from sb3_shiro.common.arguments import at_least, existing_file, hierarchy_variant
 from sb3_shiro.hsac.levels import VARIANTS, parse_variant
 
 VARIANT_NAMES = (
@@ -82,26 +84,55 @@ def run(variant: str, steps: int) -> str:
     return f"{fingerprint(model)}:{predict_fingerprint(model)}"
 
 
-def main() -> None:
+def read_fingerprints(path: str) -> dict:
+    """The ``{"steps": N, "fingerprints": {variant: hash}}`` of an ``--out`` file; ``ValueError`` says what is wrong."""
+    try:
+        with open(path) as f:
+            before = json.load(f)
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path!r} is not JSON ({err})") from None
+    if not (
+        isinstance(before, dict) and isinstance(before.get("steps"), int) and isinstance(before.get("fingerprints"), dict)
+    ):
+        raise ValueError(f"{path!r} is no fingerprint file (a --out file: steps and fingerprints)")
+    return before
+
+
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--steps", type=int, default=1500)
-    parser.add_argument("--variants", nargs="+", default=list(VARIANT_NAMES))
+    parser.add_argument("--steps", type=at_least(1), default=1500, help="env steps each variant trains")
+    parser.add_argument("--variants", type=hierarchy_variant, nargs="+", default=list(VARIANT_NAMES))
     group = parser.add_mutually_exclusive_group(required=True)
     group.add_argument("--out", help="write the fingerprints to this JSON file")
-    group.add_argument("--compare", help="compare with the fingerprints in this JSON file")
-    args = parser.parse_args()
+    group.add_argument("--compare", type=existing_file, help="compare with the fingerprints in this JSON file")
+    args = parser.parse_args(argv)
+    before = None
+    if args.out and os.path.isdir(args.out):
+        parser.error(f"argument --out: {args.out!r} is a folder, not a file")
+    if args.out and not os.path.isdir(os.path.dirname(os.path.abspath(args.out))):
+        parser.error(f"argument --out: {os.path.dirname(args.out)!r} is not a folder")
+    if args.compare:  # everything that would stop the comparison is checked before the training
+        try:
+            before = read_fingerprints(args.compare)
+        except ValueError as err:
+            parser.error(f"argument --compare: {err}")
+        if before["steps"] != args.steps:
+            parser.error(f"argument --compare: {args.compare} was made with --steps {before['steps']}, not {args.steps}")
+        if not any(v in before["fingerprints"] for v in args.variants):
+            print(
+                f"nothing to compare: {args.compare} has none of the variants {', '.join(args.variants)} "
+                f"(it has {', '.join(before['fingerprints']) or 'none'})",
+                file=sys.stderr,
+            )
+            sys.exit(1)
     prints = {}
     for v in args.variants:
         prints[v] = run(v, args.steps)
         print(f"{v:<32} {prints[v][:16]}", flush=True)
-    if args.out:
+    if before is None:
         with open(args.out, "w") as f:
             json.dump({"steps": args.steps, "fingerprints": prints}, f, indent=1)
         return
-    with open(args.compare) as f:
-        before = json.load(f)
-    if before["steps"] != args.steps:
-        raise SystemExit(f"{args.compare} was made with --steps {before['steps']}, not {args.steps}")
     new = [v for v in prints if v not in before["fingerprints"]]
     differ = [v for v in prints if v not in new and before["fingerprints"][v] != prints[v]]
     if new:  # variants the file predates: nothing to compare them with

@@ -47,3 +47,17 @@ def existing_file(text: str) -> str:
     if not os.path.isfile(text):
         raise argparse.ArgumentTypeError(f"{text!r} is not a file")
     return text
+
+
+def hierarchy_variant(text: str) -> str:
+    """A hierarchy's variant as the command line names it (``PRESET[+high=KIND][+low=KIND][+code]``), not a flat
+    baseline."""
+    from sb3_shiro.hsac.levels import VARIANTS, parse_variant
+
+    try:
+        preset, _ = parse_variant(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    if preset not in VARIANTS:
+        raise argparse.ArgumentTypeError(f"{text!r} is a flat baseline, not a hierarchy; choose one of {sorted(VARIANTS)}")
+    return text
