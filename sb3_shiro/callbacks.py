@@ -23,6 +23,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from sb3_shiro.checkpoints import HierarchyCheckpointCallback, checkpoint_seed
 from sb3_shiro.common.env_checks import ObservationShapeCheck
 from sb3_shiro.common.files import replacing
+from sb3_shiro.common.level_spec import check_float, check_int
 from sb3_shiro.common.run_files import EVALUATIONS_FILE, EVALUATIONS_TMP
 from sb3_shiro.hsac import HierarchicalSAC
 
@@ -149,16 +150,15 @@ class HierarchyEvalCallback(BaseCallback):
         verbose: int = 1,
     ) -> None:
         super().__init__(verbose)
-        if max_episode_steps is not None and max_episode_steps < 1:
-            raise ValueError(f"max_episode_steps must be >= 1, got {max_episode_steps}")
-        self.max_episode_steps = max_episode_steps
+        self.max_episode_steps = None if max_episode_steps is None else check_int("max_episode_steps", max_episode_steps)
         self._cap = DEFAULT_EVAL_EPISODE_CAP
+        if resume and log_path is None:
+            raise ValueError("resume=True continues the evaluations.npz in log_path: give log_path")
         self.seed, self.resume = seed, resume
         self._next_eval = 0
-        if eval_freq < 1 or n_eval_episodes < 1:
-            raise ValueError(f"eval_freq and n_eval_episodes must be >= 1, got {eval_freq}, {n_eval_episodes}")
         self._eval_env_arg = eval_env
-        self.eval_freq, self.n_eval_episodes = int(eval_freq), int(n_eval_episodes)
+        self.eval_freq = check_int("eval_freq", eval_freq)
+        self.n_eval_episodes = check_int("n_eval_episodes", n_eval_episodes)
         self.log_path, self.deterministic = log_path, deterministic
         self.results: dict[str, list[Any]] = {k: [] for k in RESULT_KEYS}
         self.eval_env: VecEnv | None = None
@@ -193,7 +193,13 @@ class HierarchyEvalCallback(BaseCallback):
                 raise ValueError(
                     f"eval_goals have {self.eval_goals.shape[1]} dims, but the eval env's desired_goal has {goal_dim}"
                 )
+        self._check_spaces(env)
         if self.log_path is not None:
+            path = os.path.join(self.log_path, EVALUATIONS_FILE)
+            if not self.resume and os.path.exists(path):
+                raise ValueError(
+                    f"{path} exists: resume=True continues it, or give another log_path (its evaluations would be lost)"
+                )
             os.makedirs(self.log_path, exist_ok=True)
             leftover = os.path.join(self.log_path, EVALUATIONS_TMP)  # of a writer killed mid-write
             if os.path.exists(leftover):
@@ -204,12 +210,52 @@ class HierarchyEvalCallback(BaseCallback):
         self._period = self.eval_freq * self.training_env.num_envs
         self._next_eval = (self.model.num_timesteps // self._period + 1) * self._period
 
+    def _check_spaces(self, env: VecEnv) -> None:
+        """``ValueError`` naming the eval env where its observations or actions do not fit the model's (found here,
+        not at the first evaluation; a flat model on flattened observations takes a Dict of as many numbers)."""
+        model_obs, eval_obs = self.model.observation_space, env.observation_space
+        if isinstance(model_obs, spaces.Dict):
+            fits = isinstance(eval_obs, spaces.Dict) and all(
+                key in eval_obs.spaces and eval_obs[key].shape == space.shape for key, space in model_obs.spaces.items()
+            )
+        else:
+            fits = spaces.flatdim(eval_obs) == spaces.flatdim(model_obs)
+        if not fits:
+            raise ValueError(
+                f"the eval env {self._env_id} does not fit the model: observations {eval_obs}, the model's {model_obs}"
+            )
+        model_act, eval_act = self.model.action_space, env.action_space
+        same = isinstance(eval_act, spaces.Box) and eval_act.shape == model_act.shape
+        if not (same and np.allclose(eval_act.low, model_act.low) and np.allclose(eval_act.high, model_act.high)):
+            raise ValueError(
+                f"the eval env {self._env_id} does not fit the model: actions {eval_act}, the model's {model_act}"
+            )
+
     def _load_results(self) -> None:
-        """Continue ``evaluations.npz`` of a resumed run: keep the evaluations up to the current step."""
+        """Continue ``evaluations.npz`` of a resumed run: keep the evaluations up to the current step. Refused: a
+        file of another writer, or of other goals or episode counts (its evaluations would be filed under these)."""
         path = os.path.join(self.log_path, EVALUATIONS_FILE)
         if not os.path.exists(path):
             return
         data = dict(np.load(path))
+        missing = [key for key in RESULT_KEYS if key not in data]
+        if missing:
+            raise ValueError(f"{path} lacks {missing}: not the evaluations of a HierarchyEvalCallback, cannot resume it")
+        stored = data.get("goals")
+        if (stored is None) != (self.eval_goals is None) or (
+            stored is not None and (stored.shape != self.eval_goals.shape or not np.allclose(stored, self.eval_goals))
+        ):
+            theirs = "the env's own" if stored is None else stored.tolist()
+            mine = "the env's own" if self.eval_goals is None else self.eval_goals.tolist()
+            raise ValueError(
+                f"{path} holds evaluations on goals {theirs}, this callback evaluates on {mine}: cannot resume it"
+            )
+        episodes = self.n_eval_episodes * (1 if self.eval_goals is None else len(self.eval_goals))
+        if len(data["successes"]) and data["successes"].shape[1] != episodes:
+            raise ValueError(
+                f"{path} holds {data['successes'].shape[1]} episodes per evaluation, this callback runs {episodes}: "
+                "cannot resume it"
+            )
         keep = data["timesteps"] <= self.model.num_timesteps
         for key in self.results:
             self.results[key] = list(data[key][keep])
@@ -366,11 +412,8 @@ class KLDivergenceCallback(BaseCallback):
 
     def __init__(self, interval: int | None = None, probe_size: int | None = None, verbose: int = 0) -> None:
         super().__init__(verbose)
-        if interval is not None and interval < 1:
-            raise ValueError(f"interval must be >= 1, got {interval}")
-        if probe_size is not None and probe_size < 1:
-            raise ValueError(f"probe_size must be >= 1, got {probe_size}")
-        self.interval, self.probe_size = interval, probe_size
+        self.interval = None if interval is None else check_int("interval", interval)
+        self.probe_size = None if probe_size is None else check_int("probe_size", probe_size)
         self._seen = 0
 
     def _init_callback(self) -> None:
@@ -428,10 +471,8 @@ class StatusLineCallback(BaseCallback):
         verbose: int = 0,
     ) -> None:
         super().__init__(verbose)
-        if every < 1 or every_seconds <= 0:
-            raise ValueError(f"every must be >= 1 and every_seconds > 0, got {every}, {every_seconds}")
-        self.every, self.eval_callback, self.file = int(every), eval_callback, file
-        self.every_seconds = float(every_seconds)
+        self.every, self.eval_callback, self.file = check_int("every", every), eval_callback, file
+        self.every_seconds = check_float("every_seconds", every_seconds, 0.0, low_open=True)
         self._next, self._last_step, self._last_time, self._total = 0, 0, 0.0, None
 
     def _on_training_start(self) -> None:

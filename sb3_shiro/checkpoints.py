@@ -43,6 +43,7 @@ import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_shiro.common.files import naming
+from sb3_shiro.common.level_spec import check_int
 from sb3_shiro.hsac import HierarchicalSAC
 
 PREFIX = "step_"
@@ -206,6 +207,7 @@ def _set_rng_state(state: dict[str, Any]) -> None:
 def save_checkpoint(model: HierarchicalSAC, root: str, keep_last: int = KEEP_LAST) -> str:
     """Write ``root/step_<num_timesteps>`` atomically, with its manifest; returns its path. Call the model's
     ``restart_episodes`` first (``checkpoint_now`` does both). A failed write (a full disk) leaves nothing."""
+    keep_last = check_int("keep_last", keep_last)
     step = model.num_timesteps
     final = os.path.join(root, f"{PREFIX}{step}")
     tmp = os.path.join(root, f"{TMP_PREFIX}{PREFIX}{step}_{os.getpid()}")
@@ -430,9 +432,8 @@ class HierarchyCheckpointCallback(BaseCallback):
 
     def __init__(self, save_freq: int, save_path: str, keep_last: int = KEEP_LAST, verbose: int = 0) -> None:
         super().__init__(verbose)
-        if save_freq < 1 or keep_last < 1:
-            raise ValueError(f"save_freq and keep_last must be >= 1, got {save_freq}, {keep_last}")
-        self.save_freq, self.save_path, self.keep_last = int(save_freq), save_path, int(keep_last)
+        self.save_freq, self.save_path = check_int("save_freq", save_freq), save_path
+        self.keep_last = check_int("keep_last", keep_last)
         self._next = 0
         self._warned = False
         self.saved: list[str] = []
@@ -440,6 +441,13 @@ class HierarchyCheckpointCallback(BaseCallback):
     def _init_callback(self) -> None:
         if not isinstance(self.model, HierarchicalSAC):
             raise TypeError(f"HierarchyCheckpointCallback needs a HierarchicalSAC model, got {type(self.model).__name__}")
+        step = self.model.num_timesteps
+        later = [path for at, path in complete_checkpoints(self.save_path) if at > step]
+        if later:  # another run's, or a later point of this one: pruning would delete them, or this run's own
+            raise ValueError(
+                f"save_path {self.save_path!r} holds checkpoints beyond this model's step {step} "
+                f"({', '.join(os.path.basename(p) for p in later)}): give another folder, or resume from the latest"
+            )
         os.makedirs(self.save_path, exist_ok=True)
         remove_stale_temporaries(self.save_path)
         self._next = (self.model.num_timesteps // self.save_freq + 1) * self.save_freq

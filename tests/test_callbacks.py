@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import math
 import os
+import re
 
 import gymnasium as gym
 import numpy as np
@@ -17,7 +18,13 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import sb3_shiro  # noqa: F401  (registers the env ids)
-from sb3_shiro.callbacks import HierarchyEvalCallback, KLDivergenceCallback, TemperatureCallback, episode_outcome
+from sb3_shiro.callbacks import (
+    HierarchyEvalCallback,
+    KLDivergenceCallback,
+    StatusLineCallback,
+    TemperatureCallback,
+    episode_outcome,
+)
 from sb3_shiro.hsac import HierarchicalSAC
 
 th.set_num_threads(1)
@@ -99,14 +106,26 @@ def _steps(xys, success_at=(), distances=None):
 # construction without a model, argument checks
 def test_bad_callback_arguments_are_refused_by_name():
     """Built before the model, as SB3's callbacks are, and bad arguments refused there, naming the argument."""
-    with pytest.raises(ValueError, match="eval_freq and n_eval_episodes must be >= 1, got 0, 10"):
-        HierarchyEvalCallback(POINT_EVAL, eval_freq=0)
-    with pytest.raises(ValueError, match="eval_freq and n_eval_episodes must be >= 1, got 10000, 0"):
-        HierarchyEvalCallback(POINT_EVAL, n_eval_episodes=0)
+    for kwargs, match in (
+        (dict(eval_freq=0), "eval_freq must be >= 1, got 0"),
+        (dict(eval_freq=2.5), "eval_freq must be an integer, got 2.5"),
+        (dict(eval_freq=float("nan")), "eval_freq must be an integer, got nan"),
+        (dict(n_eval_episodes=0), "n_eval_episodes must be >= 1, got 0"),
+        (dict(max_episode_steps=2.7), "max_episode_steps must be an integer, got 2.7"),
+        (dict(resume=True), "resume=True continues the evaluations.npz in log_path: give log_path"),
+    ):
+        with pytest.raises(ValueError, match=re.escape(match)):
+            HierarchyEvalCallback(POINT_EVAL, **kwargs)
     with pytest.raises(ValueError, match="interval must be >= 1, got 0"):
         KLDivergenceCallback(interval=0)
+    with pytest.raises(ValueError, match="interval must be an integer, got 2.5"):
+        KLDivergenceCallback(interval=2.5)
     with pytest.raises(ValueError, match="probe_size must be >= 1, got 0"):
         KLDivergenceCallback(probe_size=0)
+    with pytest.raises(ValueError, match="every must be an integer, got 2.5"):
+        StatusLineCallback(every=2.5)
+    with pytest.raises(ValueError, match="every_seconds must be a finite number > 0, got nan"):
+        StatusLineCallback(every_seconds=float("nan"))
 
 
 def test_kl_callback_on_flat_sac_is_a_type_error():
@@ -377,3 +396,43 @@ def test_final_xy_of_observations_with_and_without_an_achieved_goal():
     assert np.isnan(final_xy({"observation": np.zeros(3), "desired_goal": np.zeros(2)})).all()
     np.testing.assert_array_equal(final_xy({"achieved_goal": np.array([1.0, 2.0, 3.0])}), [1.0, 2.0])
     np.testing.assert_array_equal(final_xy({"achieved_goal": np.array([4.0])}), [4.0, np.nan])
+
+
+def test_resume_refuses_evaluations_it_would_file_under_other_goals(tmp_path):
+    """A resumed evaluation log continues with the same goals and episodes, or is refused before any evaluation."""
+    log = str(tmp_path / "ev")
+    make_model(tmp_path, variant="hiro").learn(
+        20, callback=HierarchyEvalCallback(POINT_EVAL, 10, 2, log_path=log, eval_goals=[(16, 0), (0, 16)], verbose=0)
+    )
+    saved = (tmp_path / "ev" / "evaluations.npz").read_bytes()
+    for kwargs, match in (
+        (dict(eval_goals=[(16, 16)]), r"holds evaluations on goals \[\[16.0, 0.0\], \[0.0, 16.0\]\], this callback "),
+        (dict(eval_goals=None), "this callback evaluates on the env's own: cannot resume it"),
+        (dict(eval_goals=[(16, 0), (0, 16)], n_eval_episodes=3), "holds 4 episodes per evaluation, this callback runs 6"),
+    ):
+        cb = HierarchyEvalCallback(POINT_EVAL, 10, kwargs.pop("n_eval_episodes", 2), log_path=log, resume=True, **kwargs)
+        with pytest.raises(ValueError, match=match):
+            make_model(tmp_path, variant="hiro").learn(20, callback=cb)
+    with pytest.raises(ValueError, match="exists: resume=True continues it, or give another log_path"):
+        make_model(tmp_path, variant="hiro").learn(20, callback=HierarchyEvalCallback(POINT_EVAL, 10, log_path=log))
+    assert (tmp_path / "ev" / "evaluations.npz").read_bytes() == saved
+    np.savez(tmp_path / "ev" / "evaluations.npz", timesteps=np.array([10]), results=np.zeros((1, 2)))  # SB3's keys
+    with pytest.raises(ValueError, match=r"lacks \['ep_lengths', 'successes'"):
+        make_model(tmp_path, variant="hiro").learn(
+            20, callback=HierarchyEvalCallback(POINT_EVAL, 10, log_path=log, resume=True)
+        )
+
+
+def test_an_eval_env_that_does_not_fit_the_model_is_refused_before_training(tmp_path):
+    model = make_model(tmp_path, variant="hiro")
+    for env, match in (
+        ("ShiroAntMazeEval-v0", r"the eval env ShiroAntMazeEval-v0 does not fit the model: observations"),
+        (
+            gym.wrappers.RescaleAction(gym.make(POINT_EVAL), np.full(2, -5.0, np.float32), np.full(2, 5.0, np.float32)),
+            r"does not fit the model: actions Box\(-5.0, 5.0",
+        ),
+    ):
+        cb = HierarchyEvalCallback(env, eval_freq=10, n_eval_episodes=1, verbose=0)
+        with pytest.raises(ValueError, match=match):
+            model.learn(5, callback=cb)
+    assert model.num_timesteps == 0

@@ -24,6 +24,7 @@ from sb3_shiro.checkpoints import (
     HierarchyCheckpointCallback,
     complete_checkpoints,
     load_checkpoint,
+    save_checkpoint,
 )
 from sb3_shiro.hsac import HierarchicalSAC
 
@@ -353,3 +354,12 @@ def test_kl_callback_keeps_a_restored_probe(tmp_path):
     cb = KLDivergenceCallback(probe_size=8)  # another size: a new probe is drawn later
     cb.init_callback(resumed)
     assert resumed.kl_probe is None and resumed.kl_probe_size == 8
+
+
+def test_save_checkpoint_refuses_a_keep_last_below_one(tmp_path):
+    """keep_last=0 kept every checkpoint (``[:-0]`` selects none to prune), a negative one pruned the oldest."""
+    model = model_for(point_env(0))
+    for keep in (0, -1, 1.5):
+        with pytest.raises(ValueError, match="keep_last must be"):
+            save_checkpoint(model, str(tmp_path / "c"), keep_last=keep)
+    assert not (tmp_path / "c").exists()

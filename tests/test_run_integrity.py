@@ -320,7 +320,18 @@ def test_set_aside_checkpoints_are_pruned_but_the_newest(tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["corrupt_notes", "corrupt_step_300.2", "step_60"]
 
 
-def test_stale_temporaries_are_removed(folder):
+def test_a_folder_with_later_checkpoints_is_refused(folder):
+    """Pruning keeps the highest steps: a run checkpointing into a folder that holds later ones (another run's) would
+    delete its own checkpoints as it writes them, or those of the other run."""
+    before = sorted(p.name for p in folder.iterdir())
+    with pytest.raises(ValueError, match=r"holds checkpoints beyond this model's step 0 \(step_200, step_400\)"):
+        small_model().learn(10, callback=HierarchyCheckpointCallback(200, str(folder)))
+    assert sorted(p.name for p in folder.iterdir()) == before
+
+
+def test_stale_temporaries_are_removed(tmp_path):
+    folder = tmp_path / "ckpts"
+    folder.mkdir()
     dead, live = folder / ".tmp_step_900_999999999", folder / f".tmp_step_800_{os.getppid()}"
     for d in (dead, live):
         d.mkdir()
