@@ -10,6 +10,7 @@ from __future__ import annotations
 import functools
 import json
 import os
+import sys
 from collections import Counter, defaultdict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -44,7 +45,24 @@ class Run:
         """``(n_evals, n_goals)`` success rates, one column per evaluation goal."""
         if self.goals is None or self.successes is None:
             raise ValueError(f"{self.path}: its evaluations.npz has no per-goal evaluations")
-        return self.successes.reshape(len(self.successes), len(self.goals), -1).mean(-1)
+        per_goal = _episodes_per_goal(self.path, "successes", self.successes.shape[1], len(self.goals))
+        return self.successes.reshape(len(self.successes), len(self.goals), per_goal).mean(-1)
+
+    @property
+    def has_successes(self) -> bool:
+        """Whether the run recorded successes (a zoo run whose env reports no ``is_success`` has none)."""
+        return self.successes is not None and self.successes.size > 0
+
+
+def _episodes_per_goal(path: str, what: str, n_episodes: int, n_goals: int) -> int:
+    """Episodes per goal of a goal-major array of ``n_episodes`` episodes an evaluation; ValueError naming the
+    run folder where they do not split evenly over its ``n_goals`` goals (each goal has as many episodes)."""
+    if n_goals < 1 or n_episodes % n_goals:
+        raise ValueError(
+            f"{path}: evaluations.npz holds {n_episodes} episodes an evaluation in {what!r}, which do not split "
+            f"evenly over its {n_goals} goals"
+        )
+    return n_episodes // n_goals
 
 
 def run_label(config: dict) -> str:
@@ -107,6 +125,10 @@ def _read_run(root: str, env_id: str, variant: str, seed: int) -> Run:
     rate = successes.mean(axis=1) if successes is not None and successes.size else np.full(n, np.nan)
     final_xy = data["final_xy"] if "final_xy" in data else np.zeros((n, 0, 2))
     subgoals_xy = data["subgoals_xy"] if "subgoals_xy" in data else np.zeros((n, 0, 0, 2))
+    if "goals" in data:
+        for what, episodes in (("successes", successes), ("final_xy", final_xy), ("subgoals_xy", subgoals_xy)):
+            if episodes is not None and episodes.shape[1]:
+                _episodes_per_goal(root, what, episodes.shape[1], len(data["goals"]))
     return Run(
         root,
         env_id,
@@ -121,9 +143,33 @@ def _read_run(root: str, env_id: str, variant: str, seed: int) -> Run:
     )
 
 
-def find_runs(dirs: Sequence[str]) -> list[Run]:
-    """Every run folder under ``dirs``: ``config.json`` + ``evaluations.npz`` (ours), or ``evaluations.npz`` +
-    ``ENV/args.yml`` (rl-zoo3's, algo ``hsac`` labelled by its variant, others by the algo)."""
+#: What a run's ``config.json`` must hold for the figures.
+CONFIG_KEYS = ("env", "variant")
+
+Folders = str | os.PathLike | Sequence[str | os.PathLike]
+
+
+def _folders(dirs: Folders) -> list[str]:
+    """``dirs`` as a list of folders: a single str or path is one folder (not its characters)."""
+    return [os.fspath(dirs)] if isinstance(dirs, (str, os.PathLike)) else [os.fspath(d) for d in dirs]
+
+
+def _read_config(path: str) -> dict:
+    """A run's ``config.json``; ValueError naming the file where it is not an object with :data:`CONFIG_KEYS`."""
+    with open(path) as f:
+        cfg = json.load(f)
+    if not isinstance(cfg, dict):
+        raise ValueError(f"{path}: not a run's config (a JSON object), got a {type(cfg).__name__}")
+    missing = [key for key in CONFIG_KEYS if key not in cfg]
+    if missing:
+        raise ValueError(f"{path}: a run's config needs {', '.join(map(repr, missing))}, which it lacks")
+    return cfg
+
+
+def find_runs(dirs: Folders) -> list[Run]:
+    """Every run folder under ``dirs`` (one folder, or several): ``config.json`` + ``evaluations.npz`` (ours), or
+    ``evaluations.npz`` + ``ENV/args.yml`` (rl-zoo3's, algo ``hsac`` labelled by its variant, others by the algo)."""
+    dirs = _folders(dirs)
     runs = []
     for top in dirs:
         if not os.path.isdir(top):
@@ -132,8 +178,7 @@ def find_runs(dirs: Sequence[str]) -> list[Run]:
             if EVALUATIONS_FILE not in files:
                 continue
             if CONFIG_FILE in files:
-                with open(os.path.join(root, CONFIG_FILE)) as f:
-                    cfg = json.load(f)
+                cfg = _read_config(os.path.join(root, CONFIG_FILE))
                 runs.append(_read_run(root, cfg["env"], run_label(cfg), int(cfg.get("seed") or 0)))
             elif (info := _zoo_run_info(root, folders)) is not None:
                 runs.append(_read_run(root, *info))
@@ -442,6 +487,9 @@ def _success_title(env_id: str, members: list[Run]) -> str:
 def plot_success(runs: list[Run], out: str) -> str:
     """Success rate (over all evaluation episodes: the mean over goals where runs were evaluated on several)
     against env steps, per env a panel, per variant a multi-seed curve (:func:`draw_seed_curves`)."""
+    missing = [r.path for r in runs if not r.has_successes]
+    if missing:
+        raise ValueError(f"no success records in {', '.join(missing)}: leave them out (plot_all does, and says so)")
     colors = _variant_colors(runs)
     envs = sorted({r.env_id for r in runs})
     fig, axes = plt.subplots(1, len(envs), figsize=(5.2 * len(envs), 3.6), squeeze=False)
@@ -485,7 +533,7 @@ def _episode_groups(run: Run) -> list[tuple[tuple[float, ...] | None, slice]]:
     """(goal, episode slice) per evaluation goal of ``run`` (one group, goal None, when it has none)."""
     if run.goals is None:
         return [(None, slice(None))]
-    n = run.final_xy.shape[1] // len(run.goals)
+    n = _episodes_per_goal(run.path, "final_xy", run.final_xy.shape[1], len(run.goals))
     return [(tuple(float(v) for v in goal), slice(j * n, (j + 1) * n)) for j, goal in enumerate(run.goals)]
 
 
@@ -739,14 +787,24 @@ def plot_diagnostics(runs: list[Run], out: str) -> list[str]:
     return paths
 
 
-def plot_all(dirs: Sequence[str], out: str | None = None) -> list[str]:
-    """Every figure for the runs under ``dirs``; written to ``out`` (default: the first dir)."""
+def plot_all(dirs: Folders, out: str | None = None) -> list[str]:
+    """Every figure for the runs under ``dirs`` (one folder, or several); written to ``out`` (default: the first
+    dir). Runs without success records are left out of the success figures, with a note on stderr naming them."""
+    dirs = _folders(dirs)
     runs = find_runs(dirs)
     out = out or dirs[0]
     os.makedirs(out, exist_ok=True)
+    scored = [r for r in runs if r.has_successes]
+    if len(scored) < len(runs):
+        unscored = [r.path for r in runs if not r.has_successes]
+        print(
+            f"note: {len(unscored)} run(s) have no success records (their env reports no is_success) and are left "
+            f"out of the success figures: {', '.join(unscored)}",
+            file=sys.stderr,
+        )
     return [
-        plot_success(runs, out),
-        *plot_success_by_goal(runs, out),
+        *([plot_success(scored, out)] if scored else []),
+        *plot_success_by_goal(scored, out),
         *plot_positions(runs, out, "final"),
         *plot_positions(runs, out, "subgoals"),
         *plot_diagnostics(runs, out),

@@ -477,6 +477,12 @@ def test_fixed_task_goals_and_goal_options():
     env = make("ShiroAntMaze-v0", goal=[16.0, 0.0])
     assert np.array_equal(env.reset(seed=0)[0]["desired_goal"], [16.0, 0.0])
     assert np.array_equal(env.reset(options={"goal": [16.0, 16.0]})[0]["desired_goal"], [16.0, 16.0])
+    # Push and Fall take a goal too (as the README says): fixed, or one episode's
+    push = make("ShiroAntPush-v0", goal=[8.0, 8.0])
+    assert np.array_equal(push.reset(seed=0)[0]["desired_goal"], [8.0, 8.0])
+    fall = make("ShiroAntFall-v0")
+    assert np.array_equal(fall.reset(options={"goal": [8.0, 8.0, 4.0]})[0]["desired_goal"], [8.0, 8.0, 4.0])
+    assert np.array_equal(fall.reset()[0]["desired_goal"], [0.0, 27.0, 4.5])
 
 
 # ---------------------------------------------------------------------------------------------- bad input
@@ -581,7 +587,9 @@ def test_no_temp_files_left_behind(tmp_path, monkeypatch):
     [
         (dict(width=0.5), "width must be an integer >= 1, got 0.5"),
         (dict(height=0), "height must be an integer >= 1, got 0"),
-        (dict(reset_noise_scale=float("nan")), "reset_noise_scale must be >= 0, got nan"),
+        (dict(reset_noise_scale=float("nan")), "reset_noise_scale must be finite and >= 0, got nan"),
+        (dict(reset_noise_scale=float("inf")), "reset_noise_scale must be finite and >= 0, got inf"),
+        (dict(reset_noise_scale=-0.1), "reset_noise_scale must be finite and >= 0, got -0.1"),
     ],
 )
 def test_ant_bad_constructor_values_are_refused_by_name(kwargs, match):

@@ -442,3 +442,80 @@ def test_maze_geometry_of_each_kind_of_env():
     for env_id in ("AntMaze_UMaze-v4", "AntMaze_UMaze-v3"):  # the two maze base classes (v4, v5 share one)
         assert len(plotting.maze_geometry(env_id).walls) == len(theirs.walls), env_id
     assert plotting.maze_geometry("Pendulum-v1") == plotting.MazeGeometry((), None, None)
+
+
+def test_one_folder_may_be_given_as_a_str_or_a_path(grid, tmp_path):
+    # a str is one folder, not a sequence of one-character folders ("/" would be walked whole)
+    expected = [(r.variant, r.seed) for r in find_runs([str(grid)])]
+    assert [(r.variant, r.seed) for r in find_runs(str(grid))] == expected
+    assert [(r.variant, r.seed) for r in find_runs(grid)] == expected
+    paths = plot_all(str(grid), str(tmp_path / "a"))
+    assert sorted(os.path.basename(p) for p in paths) == sorted(
+        os.path.basename(p) for p in plot_all([grid], str(tmp_path / "b"))
+    )
+    assert all(p.startswith(str(grid)) for p in plot_all(grid)), "default output folder: that folder"
+
+
+@pytest.mark.parametrize("config, match", [({"variant": "hiro"}, "'env'"), ({"env": ENV}, "'variant'"), ([1], "JSON object")])
+def test_a_foreign_config_is_refused_naming_the_file_and_the_key(tmp_path, config, match):
+    folder = write_run(str(tmp_path / "r" / "x"), "hiro", 0, SUCCESSES[("hiro", 0)])
+    with open(os.path.join(folder, "config.json"), "w") as f:
+        json.dump(config, f)
+    with pytest.raises(ValueError, match=match) as err:
+        find_runs([str(tmp_path / "r")])
+    assert os.path.join(folder, "config.json") in str(err.value)
+
+
+def test_episodes_that_do_not_split_over_the_goals_are_refused_naming_the_run(tmp_path):
+    # 2 goals, 3 episodes an evaluation: which goal's are they? (a reshape error before, a silent floor after)
+    folder = write_goal_run(str(tmp_path / "g" / "hiro" / "s0"), "hiro", 0, [[[1, 0], [0, 1]]], goals=HIRO_GOALS[:2])
+    data = dict(np.load(os.path.join(folder, "evaluations.npz")))
+    for key in ("successes", "final_xy", "subgoals_xy", "final_distance", "results"):
+        data[key] = data[key][:, :3]
+    np.savez(os.path.join(folder, "evaluations.npz"), **data)
+    with pytest.raises(
+        ValueError, match="3 episodes an evaluation in 'successes', which do not split evenly over its 2 goals"
+    ) as err:
+        find_runs([str(tmp_path / "g")])
+    assert folder in str(err.value)
+    # a Run built by hand is checked where it is split, too
+    run = plotting.Run(
+        folder,
+        ENV,
+        "hiro",
+        0,
+        np.array([100]),
+        np.zeros(1),
+        np.zeros((1, 3, 2)),
+        np.zeros((1, 3, 0, 2)),
+        np.zeros((1, 3), dtype=bool),
+        np.array(HIRO_GOALS[:2]),
+    )
+    with pytest.raises(ValueError, match=f"{folder}: .*3 episodes"):
+        run.success_by_goal()
+    with pytest.raises(ValueError, match=f"{folder}: .*'final_xy'"):
+        plotting.plot_positions([run], str(tmp_path), "final")
+
+
+def test_runs_without_success_records_are_left_out_of_the_success_figures_with_a_note(grid, tmp_path, capsys, drawn):
+    # a zoo-like run whose env reports no is_success: no successes in its evaluations.npz
+    folder = write_run(str(grid / "other" / "sac" / "seed_0"), "sac", 0, SUCCESSES[("hiro", 0)])
+    data = dict(np.load(os.path.join(folder, "evaluations.npz")))
+    del data["successes"]
+    np.savez(os.path.join(folder, "evaluations.npz"), **data)
+    paths = plot_all([str(grid)], str(tmp_path))
+    names = ["success_rate.png", f"final_xy_{ENV}.png", f"subgoals_xy_{ENV}.png", f"diagnostics_{ENV}.png"]
+    assert sorted(paths) == sorted(str(tmp_path / n) for n in names), "the other figures are kept"
+    assert not any(label.startswith("sac") for label in curves(drawn["success_rate.png"].axes[0])[0])
+    err = capsys.readouterr().err
+    assert "1 run(s) have no success records" in err and folder in err
+    # drawn directly, such a run is refused by name rather than drawn as an empty curve
+    with pytest.raises(ValueError, match="no success records in .*seed_0"):
+        plot_success([r for r in find_runs([str(grid)]) if r.variant == "sac"], str(tmp_path))
+    # only such runs: no success figure, the note, the rest still drawn
+    only = tmp_path / "only"
+    os.makedirs(only)
+    os.rename(grid / "other", only / "other")
+    paths = plot_all([str(only)], str(tmp_path / "out"))
+    assert "success_rate.png" not in [os.path.basename(p) for p in paths] and paths
+    assert "no success records" in capsys.readouterr().err

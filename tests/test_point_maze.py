@@ -164,10 +164,16 @@ def test_reset_noise_and_seed():
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        (dict(max_step=0.0), "max_step must be > 0, got 0.0"),
-        (dict(action_noise_std=-0.1), "action_noise_std must be >= 0, got -0.1"),
-        (dict(reset_noise_scale=-1.0), "reset_noise_scale must be >= 0, got -1.0"),
-        (dict(reset_noise_scale=float("nan")), "reset_noise_scale must be >= 0, got nan"),
+        (dict(max_step=0.0), "max_step must be finite and > 0, got 0.0"),
+        (dict(max_step=float("inf")), "max_step must be finite and > 0, got inf"),
+        (dict(max_step=float("nan")), "max_step must be finite and > 0, got nan"),
+        (dict(action_noise_std=-0.1), "action_noise_std must be finite and >= 0, got -0.1"),
+        (dict(action_noise_std=float("inf")), "action_noise_std must be finite and >= 0, got inf"),
+        (dict(reset_noise_scale=-1.0), "reset_noise_scale must be finite and >= 0, got -1.0"),
+        (dict(reset_noise_scale=float("nan")), "reset_noise_scale must be finite and >= 0, got nan"),
+        (dict(reset_noise_scale=float("inf")), "reset_noise_scale must be finite and >= 0, got inf"),
+        (dict(reset_noise_scale=8.0), r"reset_noise_scale must be <= 4 \(half the cell size 8\).*got 8.0"),
+        (dict(reset_noise_scale=4.01), "reset_noise_scale must be <= 4 .*got 4.01"),
         (dict(pixels_per_unit=2.5), "pixels_per_unit must be an integer >= 1, got 2.5"),
         (dict(pixels_per_unit=0), "pixels_per_unit must be an integer >= 1, got 0"),
     ],
@@ -176,3 +182,21 @@ def test_bad_constructor_values_are_refused_by_name(kwargs, match):
     """A NaN or negative noise scale would silently mean none, a fractional pixel count would be truncated."""
     with pytest.raises(ValueError, match=match):
         ShiroPointMazeEnv(**kwargs)
+
+
+def test_the_largest_reset_noise_never_starts_inside_a_wall():
+    """At half a cell (the most allowed) starts spread over the whole start cell, and none lies inside a wall."""
+    c = ml.CELL_SIZE / 2
+    env = ShiroPointMazeEnv(reset_noise_scale=c)
+    starts = np.array([env.reset(seed=k)[0]["achieved_goal"] for k in range(300)])
+    assert np.abs(starts).max() <= c and np.abs(starts).max() > 0.9 * c
+    assert not any(env.in_wall(x, y) for x, y in starts)
+
+
+def test_a_goal_option_that_is_no_sequence_of_numbers_is_refused_by_name():
+    env = ShiroPointMazeEnv()
+    with pytest.raises(ValueError, match=r"goal \{'x': 1\} is not a sequence of 2 numbers"):
+        env.reset(options={"goal": {"x": 1}})
+    with pytest.raises(ValueError, match="goal 'ab' is not a sequence of 2 numbers"):
+        ShiroPointMazeEnv(goal="ab")
+    assert env.reset(options={"goal": (16, 16)})[0]["desired_goal"].tolist() == [16.0, 16.0]  # still usable

@@ -109,3 +109,87 @@ def test_probability_of_improvement_known_values():
     assert probability_of_improvement(x, x, reps=200).estimate == 0.5  # ties count half
     with pytest.raises(ValueError, match="same tasks"):
         probability_of_improvement(x, np.zeros((4, 2)))
+
+
+def test_median_ratio_refuses_a_time_reached_beyond_the_cap():
+    # capped, 50 and 60 against 3 and 4 would read 10 / 3, though the medians are 50 and 3
+    with pytest.raises(ValueError, match="slow: run 0 reached at 50, beyond cap 10"):
+        median_ratio(events([50, 60]), events([3, 4]), cap=10, reps=50)
+    with pytest.raises(ValueError, match="fast: run 1 reached at 12, beyond cap 10"):
+        median_ratio(events([5]), events([3, 12]), cap=10, reps=50)
+    # reached within the cap: the true ratio; censored beyond it: still only an unreached median counts as cap
+    assert median_ratio(events([50, 60]), events([3, 4]), cap=60, reps=50).estimate == pytest.approx(50 / 3)
+    r = median_ratio(events([], [2000] * 3), events([500] * 3), cap=1500, reps=50)
+    assert r.estimate == 3 and not r.slow_reached
+
+
+@pytest.mark.parametrize("cap", [float("nan"), float("inf"), -1.0, 0.0])
+def test_median_ratio_refuses_a_cap_that_is_not_finite_and_positive(cap):
+    with pytest.raises(ValueError, match="cap must be finite and > 0"):
+        median_ratio(events([1]), events([1]), cap=cap, reps=10)
+
+
+def test_median_ratio_refuses_a_fast_run_reached_at_step_zero():
+    # a resample of [0, 100, 200] can have median 0: the ratio to it would be a division by zero
+    with pytest.raises(ValueError, match="fast: run 0 reached at step 0"):
+        median_ratio(events([100]), events([0, 100, 200]), cap=1000, reps=50)
+    assert median_ratio(events([0, 0]), events([100, 100]), cap=1000, reps=50).estimate == 0  # a slow 0 is fine
+
+
+@pytest.mark.parametrize("reps", [0, -1, 2.5, True, "10"])
+def test_bootstraps_refuse_a_bad_number_of_resamples(reps):
+    with pytest.raises(ValueError, match="reps must be an integer >= 1"):
+        median_ratio(events([1]), events([1]), cap=10, reps=reps)
+    with pytest.raises(ValueError, match="reps must be an integer >= 1"):
+        iqm({"a": np.ones((2, 1))}, reps=reps)
+    with pytest.raises(ValueError, match="reps must be an integer >= 1"):
+        probability_of_improvement(np.ones((2, 1)), np.ones((2, 1)), reps=reps)
+
+
+def test_median_ratio_refuses_a_confidence_outside_zero_and_one():
+    with pytest.raises(ValueError, match="confidence must be between 0 and 1, got 1.5"):
+        median_ratio(events([1]), events([1]), cap=10, reps=10, confidence=1.5)
+
+
+@pytest.mark.parametrize(
+    "steps, match",
+    [
+        ([0, np.nan, 2], "steps must be finite"),
+        ([5, np.nan, 1], "steps must be finite"),
+        ([0, 1, np.inf], "steps must be finite"),
+        ([-1, 1, 2], ">= 0"),
+    ],
+)
+def test_first_reach_refuses_nan_or_negative_steps(steps, match):
+    with pytest.raises(ValueError, match=match):
+        first_reach(steps, [0, 1, 1], 0.5)
+
+
+@pytest.mark.parametrize("threshold", [np.nan, np.inf, -np.inf])
+def test_first_reach_refuses_a_threshold_that_is_not_finite(threshold):
+    with pytest.raises(ValueError, match="threshold must be finite"):
+        first_reach([0, 1, 2], [0, 1, 1], threshold)
+
+
+@pytest.mark.parametrize("time", [np.nan, np.inf, -5.0])
+def test_time_to_event_estimates_refuse_nan_inf_or_negative_times(time):
+    bad = [TimeToEvent(time, True), TimeToEvent(5, True)]
+    match = "run 0's time is .*; times must be finite and >= 0"
+    with pytest.raises(ValueError, match=match):
+        km_median(bad)
+    with pytest.raises(ValueError, match=match):
+        kaplan_meier(bad)
+    with pytest.raises(ValueError, match="a: " + match):
+        logrank_pvalue(bad, events([1]))
+    with pytest.raises(ValueError, match="slow: " + match):
+        median_ratio(bad, events([1]), cap=10, reps=10)
+    assert km_median(events([0, 5])) == 0  # step 0 is a time
+
+
+def test_aggregates_refuse_nan_scores_and_empty_arms_by_name():
+    with pytest.raises(ValueError, match="y: scores must be a finite"):
+        probability_of_improvement(np.ones((2, 1)), np.array([[np.nan], [1.0]]))
+    with pytest.raises(ValueError, match="x: scores must hold at least one run"):
+        probability_of_improvement(np.ones((0, 1)), np.ones((2, 1)))
+    with pytest.raises(ValueError, match="b: scores must hold at least one run"):
+        iqm({"a": np.ones((2, 1)), "b": np.ones((0, 1))})

@@ -75,8 +75,11 @@ def check_action(action, shape: tuple[int, ...]) -> np.ndarray:
 
 
 def as_goal(goal, dim: int, name: str = "goal") -> np.ndarray:
-    """A user-given goal as a finite float64 array of shape (dim,)."""
-    g = np.array(goal, dtype=np.float64).reshape(-1) if np.ndim(goal) <= 1 else None
+    """A user-given goal as a finite float64 array of shape (dim,); ValueError naming ``name`` otherwise."""
+    try:
+        g = np.array(goal, dtype=np.float64).reshape(-1) if np.ndim(goal) <= 1 else None
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} {goal!r} is not a sequence of {dim} numbers") from exc
     if g is None or g.shape != (dim,):
         raise ValueError(f"{name} has shape {np.shape(goal)}, expected ({dim},)")
     if not np.isfinite(g).all():
@@ -85,11 +88,11 @@ def as_goal(goal, dim: int, name: str = "goal") -> np.ndarray:
 
 
 def check_env_options(*, non_negative: Mapping[str, float], pixels: Mapping[str, int]) -> None:
-    """``ValueError`` naming the keyword for a negative or NaN scale (a NaN one would silently mean none) or an image
-    size that is no whole number of at least 1 (``int()`` would truncate it)."""
+    """``ValueError`` naming the keyword for a negative, NaN or infinite scale (a NaN one would silently mean none, an
+    infinite one NaN observations) or an image size that is no whole number of at least 1 (``int()`` would truncate it)."""
     for name, value in non_negative.items():
-        if not value >= 0:
-            raise ValueError(f"{name} must be >= 0, got {value}")
+        if not (np.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be finite and >= 0, got {value}")
     for name, value in pixels.items():
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
             raise ValueError(f"{name} must be an integer >= 1, got {value!r}")

@@ -10,6 +10,8 @@ goal (0, 16), training goals U([-4, 20]^2), success = distance < 5.
 - Motion: x first, then y; each axis move stops at the first wall face it would cross, so the
   point slides along walls and never enters or crosses one (walls are closed rectangles, the point
   may touch their faces). Optional Gaussian action noise (``action_noise_std``, default 0).
+- Start: uniform in [-c, c]^2 for ``reset_noise_scale`` c (default 0.1), at most half a cell (4): the start
+  cell is centred at the origin with its walls on its border, so no start is inside one.
 - Geometry of the greedy trap: going straight up from (0, 0) stops at the face y = 4 of the wall
   [-4, 12] x [4, 12], 12 units from (0, 16), so a straight-line greedy policy fails; every point of
   the lower corridor (y <= 4) is at least 12 from the goal, the disc of radius 5 is only reachable
@@ -75,12 +77,19 @@ class ShiroPointMazeEnv(DistanceGoalEnv):
         reset_noise_scale: float = 0.1,
         pixels_per_unit: int = 4,
     ) -> None:
-        if not max_step > 0:
-            raise ValueError(f"max_step must be > 0, got {max_step}")
+        if not (math.isfinite(max_step) and max_step > 0):
+            raise ValueError(f"max_step must be finite and > 0, got {max_step}")
         check_env_options(
             non_negative={"action_noise_std": action_noise_std, "reset_noise_scale": reset_noise_scale},
             pixels={"pixels_per_unit": pixels_per_unit},
         )
+        # the start is drawn from [-c, c]^2 around the start cell's centre (the origin), whose walls lie on the
+        # cell's border, half a cell away: a larger c could start the point inside one
+        if reset_noise_scale > ml.CELL_SIZE / 2:
+            raise ValueError(
+                f"reset_noise_scale must be <= {ml.CELL_SIZE / 2:g} (half the cell size {ml.CELL_SIZE:g}), so that the "
+                f"start stays in the start cell and out of its walls, got {reset_noise_scale}"
+            )
         self._init_goal_task(eval_mode, goal, render_mode)
         self.max_step = float(max_step)
         self.action_noise_std = float(action_noise_std)
