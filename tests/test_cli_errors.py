@@ -46,7 +46,7 @@ def assert_clean_failure(out: subprocess.CompletedProcess, status: int, *expecte
         (["--env", "AntMaze_UMaze-v5", "--subgoal-key", "observation"], "--subgoal-limits 1 1 1"),
         (["--timesteps", "100"], "--timesteps 100 is at or below --learning-starts 2500"),
         (["--resume", "nowhere"], "--resume 'nowhere': no config.json there"),
-        (["--timesteps", "many"], "argument --timesteps: invalid int value: 'many'"),
+        (["--timesteps", "many"], "argument --timesteps: expected an integer, got 'many'"),
     ],
     ids=["unknown-env", "not-a-goal-env", "missing-limits", "no-update", "not-a-run", "argparse"],
 )
