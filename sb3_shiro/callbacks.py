@@ -21,9 +21,9 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from sb3_shiro.checkpoints import HierarchyCheckpointCallback, checkpoint_seed
+from sb3_shiro.common.checks import check_float, check_int
 from sb3_shiro.common.env_checks import ObservationShapeCheck
 from sb3_shiro.common.files import replacing
-from sb3_shiro.common.level_spec import check_float, check_int
 from sb3_shiro.common.run_files import EVALUATIONS_FILE, EVALUATIONS_TMP
 from sb3_shiro.hsac import HierarchicalSAC
 
@@ -240,7 +240,10 @@ class HierarchyEvalCallback(BaseCallback):
         data = dict(np.load(path))
         missing = [key for key in RESULT_KEYS if key not in data]
         if missing:
-            raise ValueError(f"{path} lacks {missing}: not the evaluations of a HierarchyEvalCallback, cannot resume it")
+            raise ValueError(
+                f"{path} lacks {missing}: written by another writer (SB3's EvalCallback) or an older sb3-shiro, "
+                "so it cannot be resumed"
+            )
         stored = data.get("goals")
         if (stored is None) != (self.eval_goals is None) or (
             stored is not None and (stored.shape != self.eval_goals.shape or not np.allclose(stored, self.eval_goals))

@@ -42,8 +42,8 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
+from sb3_shiro.common.checks import check_int
 from sb3_shiro.common.files import naming
-from sb3_shiro.common.level_spec import check_int
 from sb3_shiro.hsac import HierarchicalSAC
 
 PREFIX = "step_"

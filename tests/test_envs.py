@@ -585,13 +585,20 @@ def test_no_temp_files_left_behind(tmp_path, monkeypatch):
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        (dict(width=0.5), "width must be an integer >= 1, got 0.5"),
-        (dict(height=0), "height must be an integer >= 1, got 0"),
-        (dict(reset_noise_scale=float("nan")), "reset_noise_scale must be finite and >= 0, got nan"),
-        (dict(reset_noise_scale=float("inf")), "reset_noise_scale must be finite and >= 0, got inf"),
-        (dict(reset_noise_scale=-0.1), "reset_noise_scale must be finite and >= 0, got -0.1"),
+        (dict(width=0.5), "width must be an integer, got 0.5"),
+        (dict(height=0), "height must be >= 1, got 0"),
+        (dict(reset_noise_scale=float("nan")), "reset_noise_scale must be a finite number >= 0, got nan"),
+        (dict(reset_noise_scale=float("inf")), "reset_noise_scale must be a finite number >= 0, got inf"),
+        (dict(reset_noise_scale=-0.1), "reset_noise_scale must be a finite number >= 0, got -0.1"),
     ],
 )
 def test_ant_bad_constructor_values_are_refused_by_name(kwargs, match):
     with pytest.raises(ValueError, match=match):
         gym.make("ShiroAntMaze-v0", **kwargs)
+
+
+def test_ant_takes_a_whole_float_image_size():
+    """YAML and JSON configs write 480.0: a whole number is taken, as int() took it before the checks."""
+    env = gym.make("ShiroAntMaze-v0", width=96.0, height=64.0)
+    assert (env.unwrapped.width, env.unwrapped.height) == (96, 64)
+    env.close()

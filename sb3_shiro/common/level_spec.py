@@ -10,10 +10,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from torch import nn
+
+from sb3_shiro.common.checks import check_float, check_int
 
 #: Adam learning rate of the KL multiplier's log: its gradient is bounded (|1 - KL / target| <= 1 under the
 #: cap), so it moves by at most about this per update; 1e-2 follows a tenfold change in ~230 updates
@@ -41,45 +42,6 @@ def check_kl_options(coef: float, target: float | None, multiplier_lr: float) ->
         )
     if not (isinstance(multiplier_lr, (int, float)) and math.isfinite(multiplier_lr) and multiplier_lr > 0):
         raise ValueError(f"kl_multiplier_lr must be a positive finite number, got {multiplier_lr!r}")
-
-
-def check_int(name: str, value: Any, minimum: int = 1, why: str = "") -> int:
-    """``value`` as an int, refused naming ``name``: a bool, a non-number, a float that is not whole (a whole one,
-    e.g. YAML's ``!!float 1e6``, is taken: nothing is lost) or a value below ``minimum`` (``why`` says why)."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be an integer, got {value!r} ({type(value).__name__})")
-    if not float(value).is_integer():
-        raise ValueError(f"{name} must be an integer, got {value!r}")
-    if value < minimum:
-        raise ValueError(f"{name} must be >= {minimum}{why}, got {int(value)}")
-    return int(value)
-
-
-def check_float(
-    name: str, value: Any, low: float | None = None, high: float | None = None, *, low_open: bool = False
-) -> float:
-    """``value`` as a float, refused naming ``name``: a bool, a non-number, NaN or inf, or a value outside
-    ``[low, high]`` (``(low, high]`` with ``low_open``; None: unbounded on that side)."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
-    number = float(value)
-    too_low = low is not None and (number <= low if low_open else number < low)
-    if math.isfinite(number) and not too_low and (high is None or number <= high):
-        return number
-    if low is not None and high is not None:
-        bounds = f" in {'(' if low_open else '['}{low:g}, {high:g}]"
-    elif low is not None:
-        bounds = f" {'>' if low_open else '>='} {low:g}"
-    else:
-        bounds = "" if high is None else f" <= {high:g}"
-    raise ValueError(f"{name} must be a finite number{bounds}, got {value!r}")
-
-
-def check_bool(name: str, value: Any) -> bool:
-    """``value`` as a bool, refused naming ``name`` unless it is one (numpy's included): ``bool("no")`` is True."""
-    if not isinstance(value, (bool, np.bool_)):
-        raise TypeError(f"{name} must be True or False, got {value!r} ({type(value).__name__})")
-    return bool(value)
 
 
 def parse_ent_coef(ent_coef: float | str, name: str = "ent_coef") -> tuple[float, bool]:

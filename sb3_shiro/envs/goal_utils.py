@@ -11,6 +11,8 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from sb3_shiro.common.checks import check_float, check_int
+
 
 def drop_adroit_notice(text: str) -> str:
     """``text`` without the lines of gymnasium-robotics' import-time notice that its Adroit envs' v1 rewards changed."""
@@ -91,11 +93,9 @@ def check_env_options(*, non_negative: Mapping[str, float], pixels: Mapping[str,
     """``ValueError`` naming the keyword for a negative, NaN or infinite scale (a NaN one would silently mean none, an
     infinite one NaN observations) or an image size that is no whole number of at least 1 (``int()`` would truncate it)."""
     for name, value in non_negative.items():
-        if not (np.isfinite(value) and value >= 0):
-            raise ValueError(f"{name} must be finite and >= 0, got {value}")
+        check_float(name, value, 0.0)
     for name, value in pixels.items():
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-            raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        check_int(name, value)
 
 
 def goal_observation_space(obs_dim: int, goal_dim: int) -> spaces.Dict:

@@ -36,10 +36,11 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import FloatSchedule
 from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
 
+from sb3_shiro.common.checks import check_bool, check_float, check_int
 from sb3_shiro.common.denormals import flush_denormal_enabled
 from sb3_shiro.common.env_checks import ObservationShapeCheck, check_vec_observation
 from sb3_shiro.common.learners import CRITIC_LOSSES, LevelBatch
-from sb3_shiro.common.level_spec import DEFAULT_KL_MULTIPLIER_LR, check_bool, check_float, check_int
+from sb3_shiro.common.level_spec import DEFAULT_KL_MULTIPLIER_LR
 from sb3_shiro.hsac.buffer_file import MAGIC as BUFFER_FILE_MAGIC
 from sb3_shiro.hsac.buffer_file import BufferFileError, is_buffer_file, read_buffers, write_buffers
 from sb3_shiro.hsac.buffers import HighLevelBuffer, LowLevelBuffer, check_env_step, check_intrinsic_reward

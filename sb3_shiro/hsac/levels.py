@@ -21,9 +21,10 @@ from typing import Any
 
 import numpy as np
 
+from sb3_shiro.common.checks import check_float, check_int
 from sb3_shiro.common.contrib_learners import CrossQLearner, TQCLearner
 from sb3_shiro.common.learners import LevelLearner, SACLearner, TD3Learner
-from sb3_shiro.common.level_spec import LevelSpec, check_float, check_int, check_target_entropy, parse_ent_coef
+from sb3_shiro.common.level_spec import LevelSpec, check_target_entropy, parse_ent_coef
 
 #: The learner class of each kind.
 LEARNERS: dict[str, type[LevelLearner]] = {cls.kind: cls for cls in (SACLearner, TD3Learner, CrossQLearner, TQCLearner)}
