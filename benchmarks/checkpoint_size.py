@@ -24,12 +24,7 @@ from stable_baselines3.common.save_util import save_to_pkl
 from sb3_shiro import runs
 from sb3_shiro.checkpoints import save_checkpoint
 from sb3_shiro.cli import build_parser, run_config
-from sb3_shiro.common.arguments import at_least, existing_dir
-
-try:  # run as ``python benchmarks/checkpoint_size.py`` or as ``python -m benchmarks.checkpoint_size``
-    from subnormals import hierarchy_variant
-except ImportError:
-    from benchmarks.subnormals import hierarchy_variant
+from sb3_shiro.common.arguments import at_least, existing_dir, hierarchy_variant
 
 
 def build_ant_model(variant: str):

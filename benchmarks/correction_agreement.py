@@ -17,7 +17,6 @@ candidate in float32 (exact) and in bfloat16, and prints:
 from __future__ import annotations
 
 import argparse
-import os
 import time
 
 import gymnasium as gym
@@ -26,7 +25,7 @@ import torch as th
 
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
-from sb3_shiro.common.arguments import at_least
+from sb3_shiro.common.arguments import at_least, env_id, model_file
 from sb3_shiro.hsac import correction
 
 
@@ -82,16 +81,14 @@ def step_scores(
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("model", nargs="?", default=None, help="a saved HierarchicalSAC .zip (default: a fresh model)")
-    parser.add_argument("--env", default="ShiroAntMaze-v0")
+    parser.add_argument(
+        "model", type=model_file, nargs="?", default=None, help="a saved HierarchicalSAC .zip (default: a fresh model)"
+    )
+    parser.add_argument("--env", type=env_id, default="ShiroAntMaze-v0")
     parser.add_argument("--collect", type=at_least(0), default=1000, help="training steps before measuring")
     parser.add_argument("--batches", type=at_least(1), default=30, help="high-level batches scored")
     parser.add_argument("--seed", type=at_least(0), default=0)
     args = parser.parse_args(argv)
-    if args.model is not None and not any(os.path.isfile(p) for p in (args.model, f"{args.model}.zip")):
-        parser.error(f"argument model: {args.model!r} is not a file")
-    if args.env not in gym.registry:
-        parser.error(f"argument --env: {args.env!r} is no registered Gymnasium env id")
     th.set_num_threads(1)
 
     model = collect(args.model, args.env, args.collect, args.seed)

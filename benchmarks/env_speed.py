@@ -16,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 import sb3_shiro.envs as shiro_envs
-from sb3_shiro.common.arguments import at_least
+from sb3_shiro.common.arguments import at_least, env_id
 
 
 def steps_per_second(env, n_steps: int, seed: int = 0) -> float:
@@ -37,21 +37,22 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=at_least(1), default=None, help="steps per id (default: 5000 Ant, 100000 point)")
     parser.add_argument(
-        "--ids", nargs="+", default=list(shiro_envs.ENV_IDS), help="Gymnasium env ids (default: every sb3_shiro one)"
+        "--ids",
+        type=env_id,
+        nargs="+",
+        default=list(shiro_envs.ENV_IDS),
+        help="Gymnasium env ids (default: every sb3_shiro one)",
     )
     args = parser.parse_args(argv)
-    unknown = [env_id for env_id in args.ids if env_id not in gym.registry]
-    if unknown:
-        parser.error(f"argument --ids: no registered Gymnasium env {', '.join(map(repr, unknown))}")
 
     print(f"{'env id':<24} {'gym.make steps/s':>17} {'unwrapped steps/s':>18}")
-    for env_id in args.ids:
-        n = args.steps if args.steps is not None else (100_000 if "Point" in env_id else 5_000)
-        env = gym.make(env_id)
+    for name in args.ids:
+        n = args.steps if args.steps is not None else (100_000 if "Point" in name else 5_000)
+        env = gym.make(name)
         wrapped = steps_per_second(env, n)
         raw_env = env.unwrapped
         raw = steps_per_second(raw_env, n)  # never truncates by itself; fine for a speed figure
-        print(f"{env_id:<24} {wrapped:>17,.0f} {raw:>18,.0f}")
+        print(f"{name:<24} {wrapped:>17,.0f} {raw:>18,.0f}")
         env.close()
 
 

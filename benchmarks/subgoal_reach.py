@@ -11,14 +11,13 @@ and subgoals (the do-nothing baseline). A learning low level leaves less distanc
 from __future__ import annotations
 
 import argparse
-import os
 
 import gymnasium as gym
 import numpy as np
 
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
-from sb3_shiro.common.arguments import at_least
+from sb3_shiro.common.arguments import at_least, env_id, model_file
 
 
 def run(model: HierarchicalSAC, env_id: str, episodes: int, zero_low: bool, seed: int) -> dict[str, np.ndarray]:
@@ -67,15 +66,13 @@ def misfit(model: HierarchicalSAC, env: gym.Env) -> str | None:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("model", help="a saved HierarchicalSAC (model.zip)")
-    parser.add_argument("--env", default="ShiroAntMaze-v0", help="the env to replay it on: the one it was trained on")
+    parser.add_argument("model", type=model_file, help="a saved HierarchicalSAC (model.zip)")
+    parser.add_argument(
+        "--env", type=env_id, default="ShiroAntMaze-v0", help="the env to replay it on: the one it was trained on"
+    )
     parser.add_argument("--episodes", type=at_least(1), default=3)
     parser.add_argument("--seed", type=at_least(0), default=0)
     args = parser.parse_args(argv)
-    if not any(os.path.isfile(p) for p in (args.model, f"{args.model}.zip")):
-        parser.error(f"argument model: {args.model!r} is not a file")
-    if args.env not in gym.registry:
-        parser.error(f"argument --env: {args.env!r} is no registered Gymnasium env id")
     model = HierarchicalSAC.load(args.model)
     env = gym.make(args.env)
     problem = misfit(model, env)

@@ -32,18 +32,18 @@ from stable_baselines3 import SAC
 
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
-from sb3_shiro.common.arguments import at_least
+from sb3_shiro.common.arguments import at_least, hierarchy_variant
 from sb3_shiro.hsac import correction
 from sb3_shiro.hsac.levels import parse_variant
 
 try:  # run as ``python benchmarks/throughput.py`` or as ``python -m benchmarks.throughput``
     from subnormals import OPTIONS as SUBNORMAL_OPTIONS
     from subnormals import add_arguments as add_subnormal_arguments
-    from subnormals import checkpoint_problem, flush_comparison, hierarchy_variant, model_to_study
+    from subnormals import checkpoint_problem, flush_comparison, model_to_study
 except ImportError:
     from benchmarks.subnormals import OPTIONS as SUBNORMAL_OPTIONS
     from benchmarks.subnormals import add_arguments as add_subnormal_arguments
-    from benchmarks.subnormals import checkpoint_problem, flush_comparison, hierarchy_variant, model_to_study
+    from benchmarks.subnormals import checkpoint_problem, flush_comparison, model_to_study
 
 
 class Timers:

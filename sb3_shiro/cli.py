@@ -261,8 +261,8 @@ def check_checkpoint_options(args: argparse.Namespace, variants: Sequence[str]) 
     if args.keep_checkpoints != KEEP_LAST and not args.checkpoint_every:
         raise runs.BadOptions("--keep-checkpoints applies to checkpoints: give --checkpoint-every N too")
     if args.checkpoint_every and all(v in FLAT_BASELINES for v in variants):
-        flat = ", ".join(variants)
-        raise runs.BadOptions(f"--checkpoint-every is for HierarchicalSAC variants, not the flat {flat} baseline")
+        flat = f"the flat {variants[0]} baseline" if len(variants) == 1 else f"the flat baselines {', '.join(variants)}"
+        raise runs.BadOptions(f"--checkpoint-every is for HierarchicalSAC variants, not {flat}")
 
 
 def _check_grid_options(args: argparse.Namespace) -> None:

@@ -309,11 +309,12 @@ def prepare_train_args(args: Sequence[str]) -> list[str]:
             break
     if any(t == "--variant" or t.startswith("--variant=") for t in args):
         raise SystemExit("--variant given twice")
-    repeated = [t.partition("=")[0] for t in args if _is_hyperparams_flag(t)]
-    if len(repeated) > 1:
+    flags = [i for i, t in enumerate(args) if _is_hyperparams_flag(t)]
+    if len(flags) > 1:
+        names = " and ".join(args[i].partition("=")[0] for i in flags)
         raise SystemExit(
-            f"{' and '.join(repeated)}: hyperparameters given {len(repeated)} times; rl_zoo3 keeps only the last, "
-            "so give them all after one -params"
+            f"{names}: hyperparameters given {len(flags)} times; rl_zoo3 keeps only the last, so give them all after "
+            "one -params"
         )
     algo = _option_value(args, ["--algo"]) or "ppo"
     env_id = _option_value(args, ["--env"])
@@ -327,7 +328,6 @@ def prepare_train_args(args: Sequence[str]) -> list[str]:
         if preset not in VARIANTS:
             raise SystemExit(f"--variant {variant!r} is a flat baseline: use --algo {preset}")
         given = [f"{key}:{value!r}" for key, value in {"variant": preset, **keywords}.items()]
-        flags = [i for i, t in enumerate(args) if _is_hyperparams_flag(t)]
         if flags:  # the one --hyperparams: add the variant to it
             i = flags[0]
             name, eq, first = args[i].partition("=")

@@ -26,6 +26,7 @@ from benchmarks import (
     temperature_decay,
     throughput,
 )
+from sb3_shiro import HierarchicalSAC
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -280,19 +281,19 @@ def test_checkpoint_size_refuses(capsys, monkeypatch, option, message):
     [
         (["--episodes", "0"], "argument --episodes: must be >= 1, got 0"),
         (["--seed", "-2"], "argument --seed: must be >= 0, got -2"),
-        (["--env", "NoSuchEnv-v0"], "argument --env: 'NoSuchEnv-v0' is no registered Gymnasium env id"),
+        (["--env", "NoSuchEnv-v0"], "argument --env: 'NoSuchEnv-v0': Environment `NoSuchEnv` doesn't exist"),
     ],
 )
 def test_subgoal_reach_refuses(tmp_path, capsys, monkeypatch, option, message):
+    model = str(tmp_path / "model.zip")
+    HierarchicalSAC("GoalMlp", "ShiroPointMaze-v0", buffer_size=10, policy_kwargs=dict(net_arch=[8])).save(model)
     forbid(monkeypatch, subgoal_reach.HierarchicalSAC, "load")
-    model = tmp_path / "model.zip"
-    model.touch()
-    assert message in refused(capsys, subgoal_reach.main, [str(model), *option])
+    assert message in refused(capsys, subgoal_reach.main, [model, *option])
 
 
 def test_subgoal_reach_refuses_a_missing_model(tmp_path, capsys):
     err = refused(capsys, subgoal_reach.main, [str(tmp_path / "model.zip")])
-    assert "argument model:" in err and "is not a file" in err
+    assert "argument model: no model file at" in err
 
 
 def test_subgoal_reach_refuses_a_model_of_another_env(tmp_path, capsys, monkeypatch):
@@ -314,7 +315,10 @@ def test_subgoal_reach_refuses_a_model_of_another_env(tmp_path, capsys, monkeypa
         (["--steps", "0"], "argument --steps: must be >= 1, got 0"),
         (["--steps=-1"], "argument --steps: must be >= 1, got -1"),
         (["--ids"], "argument --ids: expected at least one argument"),
-        (["--ids", "ShiroPointMaze-v0", "NoSuchEnv-v0"], "argument --ids: no registered Gymnasium env 'NoSuchEnv-v0'"),
+        (
+            ["--ids", "ShiroPointMaze-v0", "NoSuchEnv-v0"],
+            "argument --ids: 'NoSuchEnv-v0': Environment `NoSuchEnv` doesn't exist",
+        ),
     ],
 )
 def test_env_speed_refuses(capsys, monkeypatch, option, message):
@@ -372,8 +376,9 @@ def test_temperature_decay_refuses_missing_run_folders(tmp_path, capsys, monkeyp
     [
         (["--batches", "0"], "argument --batches: must be >= 1, got 0"),
         (["--collect", "-1"], "argument --collect: must be >= 0, got -1"),
-        (["no/such/model.zip"], "argument model: 'no/such/model.zip' is not a file"),
-        (["--env", "NoSuchEnv-v0"], "argument --env: 'NoSuchEnv-v0' is no registered Gymnasium env id"),
+        (["no/such/model.zip"], "argument model: no model file at 'no/such/model.zip'"),
+        (["--env", "NoSuchEnv-v0"], "argument --env: 'NoSuchEnv-v0': Environment `NoSuchEnv` doesn't exist"),
+        (["--env", "nosuchmodule:ShiroPointMaze-v0"], "argument --env: 'nosuchmodule:ShiroPointMaze-v0': No module named"),
     ],
 )
 def test_correction_agreement_refuses(capsys, monkeypatch, option, message):
@@ -476,3 +481,10 @@ def test_ant_probe_report_reads_the_committed_folders_without_a_settings_file(tm
     err = refused(capsys, ant_low_level_probe.main, ["--report", str(copy), "--seed", "1"])
     assert "--report trains nothing: --seed would be ignored" in err
     assert np.all([not name.endswith(".json") for name in os.listdir(copy)])
+
+
+def test_env_ids_in_module_form_are_taken():
+    """``module:Id`` is what gym.make takes too: the module registers the id when imported."""
+    from sb3_shiro.common.arguments import env_id
+
+    assert env_id("sb3_shiro:ShiroPointMaze-v0") == "sb3_shiro:ShiroPointMaze-v0"

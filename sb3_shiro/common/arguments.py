@@ -61,3 +61,30 @@ def hierarchy_variant(text: str) -> str:
     if preset not in VARIANTS:
         raise argparse.ArgumentTypeError(f"{text!r} is a flat baseline, not a hierarchy; choose one of {sorted(VARIANTS)}")
     return text
+
+
+def env_id(text: str) -> str:
+    """A Gymnasium id ``gym.make`` finds: registered, or ``module:Id`` whose module registers it."""
+    import importlib
+
+    import gymnasium as gym
+
+    module, _, name = text.rpartition(":")
+    try:
+        if module:
+            importlib.import_module(module)
+        gym.spec(name)
+    except (gym.error.Error, ModuleNotFoundError) as err:
+        raise argparse.ArgumentTypeError(f"{text!r}: {err}") from None
+    return text
+
+
+def model_file(text: str) -> str:
+    """A readable HierarchicalSAC model zip, found as ``HierarchicalSAC.load`` finds it (``.zip`` added where missing)."""
+    from sb3_shiro.hsac.model_file import check_model_file
+
+    try:
+        check_model_file(text, None)
+    except (FileNotFoundError, ValueError) as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    return text
