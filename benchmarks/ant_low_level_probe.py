@@ -41,7 +41,7 @@ import torch as th
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
 from sb3_shiro.checkpoints import checkpoint_now, complete_checkpoints, load_checkpoint
-from sb3_shiro.common.arguments import at_least, existing_dir
+from sb3_shiro.common.arguments import at_least, existing_dir, given
 from sb3_shiro.hsac.levels import LEARNER_KINDS
 from sb3_shiro.hsac.policies import GoalMlpPolicy
 
@@ -311,9 +311,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     args = parser.parse_args(argv)
     if args.report:
-        ignored = [
-            f"--{d.replace('_', '-')}" for d in ("kinds", *SETTINGS, "out") if getattr(args, d) != parser.get_default(d)
-        ]
+        ignored = given(parser, args, ("kinds", *SETTINGS, "out"))
         if ignored:
             parser.error(f"--report trains nothing: {', '.join(ignored)} would be ignored")
         found = {out: probe_runs(out) for out in args.report}

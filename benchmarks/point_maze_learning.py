@@ -42,7 +42,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from sb3_shiro.common.arguments import at_least, existing_dir, finite
+from sb3_shiro.common.arguments import at_least, existing_dir, finite, given
 
 #: the soft coefficient and the hard target of the study: the sweep's picks (benchmarks/README.md)
 STUDY_KL_COEF = 1.0
@@ -268,11 +268,6 @@ def spread(values: list[float]) -> str:
     return text if len(reached) == len(values) else f"{text}, {len(reached)} of {len(values)} seeds"
 
 
-def changed(parser: argparse.ArgumentParser, args: argparse.Namespace, dests: tuple[str, ...]) -> list[str]:
-    """The flags of ``dests`` whose values differ from their defaults: options given where they would be ignored."""
-    return [f"--{d.replace('_', '-')}" for d in dests if getattr(args, d) != parser.get_default(d)]
-
-
 #: the options of a training run (ignored by --report) and the study's own
 TRAINING = (
     "variants",
@@ -356,17 +351,17 @@ def main(argv: list[str] | None = None) -> None:
     )
     args = parser.parse_args(argv)
     if args.report:
-        ignored = changed(parser, args, TRAINING)
+        ignored = given(parser, args, TRAINING)
         if ignored:
             parser.error(f"--report trains nothing: {', '.join(ignored)} would be ignored")
     elif args.study:
-        ignored = changed(parser, args, ("variants", "low_ent_coef", "low_kl_coef", "low_kl_target"))
+        ignored = given(parser, args, ("variants", "low_ent_coef", "low_kl_coef", "low_kl_target"))
         if ignored:
             parser.error(
                 f"--study {args.study} sets the variants and the low level's options itself: drop {', '.join(ignored)}"
             )
     else:
-        ignored = changed(parser, args, ("study_kl_coef", "study_kl_target"))
+        ignored = given(parser, args, ("study_kl_coef", "study_kl_target"))
         if ignored:
             parser.error(f"{', '.join(ignored)} {'applies' if len(ignored) == 1 else 'apply'} only with --study")
     if args.csv and os.path.exists(args.csv) and not os.path.isdir(args.csv):

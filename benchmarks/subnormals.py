@@ -32,7 +32,7 @@ from stable_baselines3.common.env_util import make_vec_env
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
 from sb3_shiro.checkpoints import buffer_file
-from sb3_shiro.common.arguments import at_least, existing_dir, hierarchy_variant
+from sb3_shiro.common.arguments import at_least, existing_dir, given, hierarchy_variant
 from sb3_shiro.common.denormals import flush_denormal_enabled
 from sb3_shiro.hsac.levels import parse_variant
 
@@ -245,7 +245,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.checkpoint is not None:
         if problem := checkpoint_problem(args.checkpoint):
             parser.error(f"argument --checkpoint: {problem}")
-        unused = [f"--{d}" for d in ("variant", "warmup") if getattr(args, d) != parser.get_default(d)]
+        unused = given(parser, args, ("variant", "warmup"))
         if unused:
             parser.error(f"{', '.join(unused)} build a fresh model: with --checkpoint the saved one is studied")
     th.set_num_threads(1)

@@ -32,7 +32,7 @@ from stable_baselines3 import SAC
 
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
-from sb3_shiro.common.arguments import at_least, hierarchy_variant
+from sb3_shiro.common.arguments import at_least, given, hierarchy_variant
 from sb3_shiro.hsac import correction
 from sb3_shiro.hsac.levels import parse_variant
 
@@ -126,11 +126,7 @@ def main(argv: list[str] | None = None) -> None:
     add_subnormal_arguments(parser, prefix="trained-")
     args = parser.parse_args(argv)
     if not args.trained:
-        unused = [
-            f"--trained-{o.replace('_', '-')}"
-            for o in SUBNORMAL_OPTIONS
-            if getattr(args, f"trained_{o}") != parser.get_default(f"trained_{o}")
-        ]
+        unused = given(parser, args, (f"trained_{option}" for option in SUBNORMAL_OPTIONS))
         if unused:
             parser.error(f"{', '.join(unused)} {'applies' if len(unused) == 1 else 'apply'} only with --trained")
     elif args.trained_checkpoint is not None and (problem := checkpoint_problem(args.trained_checkpoint)):

@@ -6,7 +6,12 @@ from __future__ import annotations
 import argparse
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
+
+
+def given(parser: argparse.ArgumentParser, args: argparse.Namespace, dests: Iterable[str]) -> list[str]:
+    """The flags of ``dests`` whose parsed values differ from their defaults: for refusing options a mode ignores."""
+    return [f"--{dest.replace('_', '-')}" for dest in dests if getattr(args, dest) != parser.get_default(dest)]
 
 
 def at_least(minimum: int) -> Callable[[str], int]:
