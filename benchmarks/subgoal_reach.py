@@ -18,6 +18,7 @@ import numpy as np
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
 from sb3_shiro.common.arguments import at_least, env_id, model_file
+from sb3_shiro.common.env_checks import space_misfit
 
 
 def run(model: HierarchicalSAC, env_id: str, episodes: int, zero_low: bool, seed: int) -> dict[str, np.ndarray]:
@@ -48,18 +49,11 @@ def run(model: HierarchicalSAC, env_id: str, episodes: int, zero_low: bool, seed
     return {k: np.asarray(v) for k, v in out.items()}
 
 
-def shapes(space: gym.Space) -> object:
-    """A space's shapes (per key of a ``Dict``): what a model's networks are built for."""
-    if isinstance(space, gym.spaces.Dict):
-        return {key: shapes(sub) for key, sub in space.spaces.items()}
-    return space.shape
-
-
 def misfit(model: HierarchicalSAC, env: gym.Env) -> str | None:
     """How the env's observation or action space differs from the one the model was trained on, or None."""
     for name in ("observation_space", "action_space"):
-        trained, given = shapes(getattr(model, name)), shapes(getattr(env, name))
-        if trained != given:
+        trained, given = getattr(model, name), getattr(env, name)
+        if space_misfit(trained, given):
             return f"its {name.replace('_', ' ')} is {trained}, the env's {given}"
     return None
 

@@ -22,7 +22,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from sb3_shiro.checkpoints import HierarchyCheckpointCallback, checkpoint_seed
 from sb3_shiro.common.checks import check_float, check_int
-from sb3_shiro.common.env_checks import ObservationShapeCheck
+from sb3_shiro.common.env_checks import ObservationShapeCheck, space_misfit
 from sb3_shiro.common.files import replacing
 from sb3_shiro.common.run_files import EVALUATIONS_FILE, EVALUATIONS_TMP
 from sb3_shiro.hsac import HierarchicalSAC
@@ -212,24 +212,14 @@ class HierarchyEvalCallback(BaseCallback):
 
     def _check_spaces(self, env: VecEnv) -> None:
         """``ValueError`` naming the eval env where its observations or actions do not fit the model's (found here,
-        not at the first evaluation; a flat model on flattened observations takes a Dict of as many numbers)."""
-        model_obs, eval_obs = self.model.observation_space, env.observation_space
-        if isinstance(model_obs, spaces.Dict):
-            fits = isinstance(eval_obs, spaces.Dict) and all(
-                key in eval_obs.spaces and eval_obs[key].shape == space.shape for key, space in model_obs.spaces.items()
-            )
-        else:
-            fits = spaces.flatdim(eval_obs) == spaces.flatdim(model_obs)
-        if not fits:
-            raise ValueError(
-                f"the eval env {self._env_id} does not fit the model: observations {eval_obs}, the model's {model_obs}"
-            )
-        model_act, eval_act = self.model.action_space, env.action_space
-        same = isinstance(eval_act, spaces.Box) and eval_act.shape == model_act.shape
-        if not (same and np.allclose(eval_act.low, model_act.low) and np.allclose(eval_act.high, model_act.high)):
-            raise ValueError(
-                f"the eval env {self._env_id} does not fit the model: actions {eval_act}, the model's {model_act}"
-            )
+        not at the first evaluation)."""
+        model = self.model
+        for what, mine, theirs, bounds in (
+            ("observations", model.observation_space, env.observation_space, False),
+            ("actions", model.action_space, env.action_space, True),
+        ):
+            if problem := space_misfit(mine, theirs, bounds):
+                raise ValueError(f"the eval env {self._env_id} does not fit the model: {what} {problem}")
 
     def _load_results(self) -> None:
         """Continue ``evaluations.npz`` of a resumed run: keep the evaluations up to the current step. Refused: a

@@ -22,6 +22,26 @@ def env_name(env: gym.Env | VecEnv) -> str:
     return type(env.unwrapped).__name__ if isinstance(env, gym.Env) else type(env).__name__
 
 
+def space_misfit(model_space: spaces.Space, env_space: spaces.Space, bounds: bool = False) -> str | None:
+    """None where an env's space fits the one a model was built for: the model's keys with their shapes (a flat model
+    on flattened Dict observations: as many numbers), and with ``bounds`` the same Box limits; else what each is."""
+    if isinstance(model_space, spaces.Dict):
+        fits = isinstance(env_space, spaces.Dict) and all(
+            key in env_space.spaces and env_space[key].shape == sub.shape for key, sub in model_space.spaces.items()
+        )
+    elif isinstance(env_space, spaces.Dict):
+        fits = spaces.flatdim(env_space) == spaces.flatdim(model_space)
+    else:
+        fits = env_space.shape == model_space.shape
+    if fits and bounds:
+        fits = (
+            isinstance(env_space, spaces.Box)
+            and np.allclose(env_space.low, model_space.low)
+            and np.allclose(env_space.high, model_space.high)
+        )
+    return None if fits else f"{env_space}, the model's {model_space}"
+
+
 def _expected_shapes(space: spaces.Space) -> dict[str | None, tuple[int, ...]]:
     if isinstance(space, spaces.Dict):
         return {key: sub.shape for key, sub in space.spaces.items() if sub.shape is not None}
