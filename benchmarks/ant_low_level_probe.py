@@ -41,7 +41,7 @@ import torch as th
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
 from sb3_shiro.checkpoints import checkpoint_now, complete_checkpoints, load_checkpoint
-from sb3_shiro.common.arguments import at_least, existing_dir, given
+from sb3_shiro.common.arguments import at_least, existing_dir, folder_to_write, given
 from sb3_shiro.hsac.levels import LEARNER_KINDS
 from sb3_shiro.hsac.policies import GoalMlpPolicy
 
@@ -300,7 +300,10 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--seed", type=at_least(0), default=0)
     parser.add_argument(
-        "--out", default="runs/ant_probe", help=f"the kinds' CSVs and checkpoints, and {SETTINGS_FILE} (their settings)"
+        "--out",
+        type=folder_to_write,
+        default="runs/ant_probe",
+        help=f"the kinds' CSVs and checkpoints, and {SETTINGS_FILE} (their settings)",
     )
     parser.add_argument(
         "--report",
@@ -324,8 +327,6 @@ def main(argv: list[str] | None = None) -> None:
         return
     if args.timesteps < args.eval_every:
         parser.error(f"--eval-every must be at most --timesteps, got {args.eval_every} and {args.timesteps}")
-    if os.path.exists(args.out) and not os.path.isdir(args.out):
-        parser.error(f"argument --out: {args.out!r} is a file, not a folder")
     settings = settings_of(args)
     if problem := settings_problem(args.out, settings):
         parser.error(problem)

@@ -20,7 +20,7 @@ import os
 
 import numpy as np
 
-from sb3_shiro.common.arguments import at_least, existing_dir
+from sb3_shiro.common.arguments import at_least, existing_dir, folder_to_write
 from sb3_shiro.plotting import Run, find_runs, plot_all, read_progress
 
 FIELDS = ("variant", "seed", "step", "goal_x", "goal_y", "success", "final_distance")
@@ -81,11 +81,9 @@ def main(argv: list[str] | None = None) -> None:
     checkout = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     default = os.path.join(os.environ.get("BENCH", os.path.join(os.path.dirname(checkout), "bench")), "runs", "antmaze_long")
     parser.add_argument("runs", type=existing_dir, nargs="?", default=default, help="the run folders' folder")
-    parser.add_argument("--out", default="docs/results")
+    parser.add_argument("--out", type=folder_to_write, default="docs/results")
     parser.add_argument("--mean-from", type=at_least(0), default=1_000_000, help="first step of the mean-success window")
     args = parser.parse_args(argv)
-    if os.path.exists(args.out) and not os.path.isdir(args.out):
-        parser.error(f"argument --out: {args.out!r} is a file, not a folder")
 
     try:
         runs = find_runs([args.runs])

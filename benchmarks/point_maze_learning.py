@@ -42,7 +42,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from sb3_shiro.common.arguments import at_least, existing_dir, finite, given
+from sb3_shiro.common.arguments import at_least, existing_dir, file_to_write, finite, folder_to_write, given
 
 #: the soft coefficient and the hard target of the study: the sweep's picks (benchmarks/README.md)
 STUDY_KL_COEF = 1.0
@@ -296,7 +296,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--eval-freq", type=at_least(1), default=4000)
     parser.add_argument("--net-arch", type=at_least(1), nargs="+", default=[64, 64])
     parser.add_argument("--workers", type=at_least(1), default=os.cpu_count() or 1)
-    parser.add_argument("--out", default="runs/bench_point_maze")
+    parser.add_argument("--out", type=folder_to_write, default="runs/bench_point_maze")
     parser.add_argument(
         "--checkpoint-every",
         type=at_least(0),
@@ -342,9 +342,12 @@ def main(argv: list[str] | None = None) -> None:
         metavar="DIR",
         help="train nothing: print the table of the finished runs under these folders",
     )
-    parser.add_argument("--csv", default=None, metavar="DIR", help="also write runs.csv and curves.csv here")
+    parser.add_argument(
+        "--csv", type=folder_to_write, default=None, metavar="DIR", help="also write runs.csv and curves.csv here"
+    )
     parser.add_argument(
         "--figure",
+        type=file_to_write,
         default=None,
         metavar="PNG",
         help="also draw success and low-level KL per preset and constraint setting (the KL study's figure)",
@@ -364,10 +367,6 @@ def main(argv: list[str] | None = None) -> None:
         ignored = given(parser, args, ("study_kl_coef", "study_kl_target"))
         if ignored:
             parser.error(f"{', '.join(ignored)} {'applies' if len(ignored) == 1 else 'apply'} only with --study")
-    if args.csv and os.path.exists(args.csv) and not os.path.isdir(args.csv):
-        parser.error(f"--csv {args.csv!r} is a file, not a folder (it receives runs.csv and curves.csv)")
-    if args.figure and os.path.isdir(args.figure):
-        parser.error(f"--figure {args.figure!r} is a folder, not a PNG file")
     if args.report:
         runs = finished_runs(args.report)
         print_table(runs)

@@ -22,7 +22,7 @@ import os
 
 import numpy as np
 
-from sb3_shiro.common.arguments import existing_dir, finite
+from sb3_shiro.common.arguments import existing_dir, file_to_write, finite
 
 #: env steps at which the temperature is printed
 REPORT_STEPS = (50_000, 100_000, 200_000, 300_000)
@@ -141,14 +141,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--level", choices=("high", "low"), default="high")
     parser.add_argument("--fit-from", type=finite, default=50_000, help="env steps: the fit's start")
     parser.add_argument("--fit-to", type=step_bound, default=float("inf"), help="env steps: the fit's end (inf: the run's)")
-    parser.add_argument("--out", default=None, metavar="PNG", help="draw the temperatures and entropies here")
-    parser.add_argument("--csv", default=None, metavar="CSV", help="write the summary rows here")
+    parser.add_argument(
+        "--out", type=file_to_write, default=None, metavar="PNG", help="draw the temperatures and entropies here"
+    )
+    parser.add_argument("--csv", type=file_to_write, default=None, metavar="CSV", help="write the summary rows here")
     args = parser.parse_args(argv)
     if args.fit_from >= args.fit_to:
         parser.error(f"--fit-from ({args.fit_from:g}) must be below --fit-to ({args.fit_to:g})")
-    for flag, path in (("--out", args.out), ("--csv", args.csv)):
-        if path is not None and os.path.isdir(path):
-            parser.error(f"argument {flag}: {path!r} is a folder, not a file")
     for folder in args.runs:
         missing = [name for name in ("config.json", "progress.csv") if not os.path.isfile(os.path.join(folder, name))]
         if missing:

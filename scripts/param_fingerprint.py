@@ -25,7 +25,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
-from sb3_shiro.common.arguments import at_least, existing_file, hierarchy_variant
+from sb3_shiro.common.arguments import at_least, existing_file, file_to_write, hierarchy_variant
 from sb3_shiro.hsac.levels import VARIANTS, parse_variant
 
 VARIANT_NAMES = (
@@ -103,12 +103,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--steps", type=at_least(1), default=1500, help="env steps each variant trains")
     parser.add_argument("--variants", type=hierarchy_variant, nargs="+", default=list(VARIANT_NAMES))
     group = parser.add_mutually_exclusive_group(required=True)
-    group.add_argument("--out", help="write the fingerprints to this JSON file")
+    group.add_argument("--out", type=file_to_write, help="write the fingerprints to this JSON file")
     group.add_argument("--compare", type=existing_file, help="compare with the fingerprints in this JSON file")
     args = parser.parse_args(argv)
     before = None
-    if args.out and os.path.isdir(args.out):
-        parser.error(f"argument --out: {args.out!r} is a folder, not a file")
     if args.out and not os.path.isdir(os.path.dirname(os.path.abspath(args.out))):
         parser.error(f"argument --out: {os.path.dirname(args.out)!r} is not a folder")
     if args.compare:  # everything that would stop the comparison is checked before the training

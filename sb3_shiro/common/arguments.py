@@ -47,6 +47,20 @@ def existing_dir(text: str) -> str:
     return text
 
 
+def folder_to_write(text: str) -> str:
+    """A folder to write into: absent (it is made) or a folder, not a file."""
+    if os.path.exists(text) and not os.path.isdir(text):
+        raise argparse.ArgumentTypeError(f"{text!r} is a file, not a folder")
+    return text
+
+
+def file_to_write(text: str) -> str:
+    """A file to write: not a folder."""
+    if os.path.isdir(text):
+        raise argparse.ArgumentTypeError(f"{text!r} is a folder, not a file")
+    return text
+
+
 def existing_file(text: str) -> str:
     """A file that exists, checked before any work that would come before reading it."""
     if not os.path.isfile(text):
