@@ -402,7 +402,11 @@ class ResumePoint(NamedTuple):
 def load_latest_checkpoint(root: str, env, variant: str | None = None, device: str = "auto") -> ResumePoint:
     """Load the newest checkpoint under ``root`` that passes its checks, falling back past corrupt ones
     (``CorruptCheckpointError``); other errors (another variant, an env that does not fit) propagate. Every
-    ``step_<N>`` folder without a ``COMPLETE`` marker, older ones included, is reported among the corrupt."""
+    ``step_<N>`` folder without a ``COMPLETE`` marker, older ones included, is reported among the corrupt. An
+    existing folder without checkpoints gives no model; a ``root`` that does not exist raises FileNotFoundError."""
+    if not os.path.isdir(root):
+        missing = "does not exist" if not os.path.exists(root) else "is not a folder"
+        raise FileNotFoundError(f"checkpoint folder {root!r} {missing}")
     model, found, corrupt = None, None, []
     for _, path in reversed(checkpoint_folders(root)):
         complete = os.path.exists(os.path.join(path, COMPLETE))

@@ -22,7 +22,7 @@ from typing import Any
 
 from sb3_shiro import failures, runs
 from sb3_shiro.checkpoints import KEEP_LAST
-from sb3_shiro.common.arguments import at_least, finite
+from sb3_shiro.common.arguments import at_least, finite, torch_device
 from sb3_shiro.common.level_spec import parse_ent_coef
 from sb3_shiro.hsac import HierarchicalSAC
 from sb3_shiro.hsac.levels import DEFAULT_NET_ARCH, DEFAULT_VARIANT, FLAT_BASELINES, LEARNER_KINDS
@@ -35,24 +35,6 @@ def _ent_coef_arg(text: str) -> float | str:
     except ValueError as err:
         raise argparse.ArgumentTypeError(str(err)) from None
     return text if learned else float(text)
-
-
-def _device_arg(text: str) -> str:
-    """A torch device that exists here, or ``auto``: SB3 would run an unavailable ``cuda`` on the CPU instead."""
-    if text == "auto":
-        return text
-    import torch as th
-
-    try:
-        device = th.device(text)
-    except RuntimeError as err:
-        raise argparse.ArgumentTypeError(f"{text!r} is no torch device ({err})") from None
-    available = {"cpu": True, "cuda": th.cuda.is_available(), "mps": th.backends.mps.is_available()}
-    if not available.get(device.type, False):
-        raise argparse.ArgumentTypeError(f"{text!r}: no such device on this machine (auto picks what there is)")
-    if device.type == "cuda" and device.index is not None and device.index >= th.cuda.device_count():
-        raise argparse.ArgumentTypeError(f"{text!r}: this machine has {th.cuda.device_count()} CUDA device(s)")
-    return text
 
 
 #: The options every training command shares, one entry each: the parser adds them, and a run's config holds
@@ -151,7 +133,7 @@ RUN_OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
         ),
     ),
     ("--log-interval", dict(type=at_least(1), default=4, help="episodes between log dumps")),
-    ("--device", dict(type=_device_arg, default="auto", help="torch device (auto: a GPU where there is one)")),
+    ("--device", dict(type=torch_device, default="auto", help="torch device (auto: a GPU where there is one)")),
     ("--threads", dict(type=at_least(1), default=1, help="torch threads per run (runs in parallel want 1 each)")),
     (
         "--checkpoint-every",

@@ -459,10 +459,12 @@ def _resume_locked(config: dict[str, Any], timesteps: int | None, lock: RunLock)
     _set_threads(config)
     eval_env = make_eval_env(config["env"])
     env = build_env(config)
+    model, checkpoint, corrupt = None, None, []
     try:
-        model, checkpoint, corrupt = load_latest_checkpoint(
-            _checkpoint_dir(config), env, variant=parse_variant(config["variant"])[0], device=config["device"]
-        )
+        if os.path.isdir(_checkpoint_dir(config)):  # absent: the run stopped before its first checkpoint
+            model, checkpoint, corrupt = load_latest_checkpoint(
+                _checkpoint_dir(config), env, variant=parse_variant(config["variant"])[0], device=config["device"]
+            )
     except (ValueError, FileNotFoundError) as err:
         raise RunRefused(f"cannot resume {log_dir}: {err}") from None
     for path, reason in corrupt:

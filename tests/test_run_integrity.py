@@ -516,6 +516,26 @@ def test_no_intact_checkpoint_starts_afresh_keeping_the_old_logs(tmp_path, capsy
     assert progress_rows(run / "progress.csv")[1] == [75, 150]
 
 
+def test_a_run_stopped_before_its_first_checkpoint_resumes_from_scratch(tmp_path, capsys):
+    run = tmp_path / "run"
+    main(["train", *TINY, "--checkpoint-every", "50", "--log-dir", str(run)])
+    (run / "done.json").unlink()
+    shutil.rmtree(run / "checkpoints")  # as if killed before the first checkpoint was written
+    assert main(["train", "--resume", str(run)]) == 0
+    assert "no intact checkpoint under" in capsys.readouterr().out
+    assert json.loads((run / "done.json").read_text())["low_transitions"] == 150
+
+
+def test_load_latest_checkpoint_names_a_folder_that_is_not_there(tmp_path):
+    """A mistyped folder is an error, not "no checkpoint yet"; an existing empty folder is the latter."""
+    with pytest.raises(FileNotFoundError, match=r"checkpoint folder '.*nowhere' does not exist"):
+        load_latest_checkpoint(str(tmp_path / "nowhere"), point_env())
+    (tmp_path / "a_file").write_text("")
+    with pytest.raises(FileNotFoundError, match=r"'.*a_file' is not a folder"):
+        load_latest_checkpoint(str(tmp_path / "a_file"), point_env())
+    assert load_latest_checkpoint(str(tmp_path), point_env()) == (None, None, [])
+
+
 def test_a_second_writer_is_refused(tmp_path):
     run = tmp_path / "run"
     os.makedirs(run)

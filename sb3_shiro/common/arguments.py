@@ -107,3 +107,21 @@ def model_file(text: str) -> str:
     except (FileNotFoundError, ValueError) as err:
         raise argparse.ArgumentTypeError(str(err)) from None
     return text
+
+
+def torch_device(text: str) -> str:
+    """A torch device that exists here, or ``auto``: SB3 would run an unavailable ``cuda`` on the CPU instead."""
+    if text == "auto":
+        return text
+    import torch as th
+
+    try:
+        device = th.device(text)
+    except RuntimeError as err:
+        raise argparse.ArgumentTypeError(f"{text!r} is no torch device ({err})") from None
+    available = {"cpu": True, "cuda": th.cuda.is_available(), "mps": th.backends.mps.is_available()}
+    if not available.get(device.type, False):
+        raise argparse.ArgumentTypeError(f"{text!r}: no such device on this machine (auto picks what there is)")
+    if device.type == "cuda" and device.index is not None and device.index >= th.cuda.device_count():
+        raise argparse.ArgumentTypeError(f"{text!r}: this machine has {th.cuda.device_count()} CUDA device(s)")
+    return text
