@@ -21,6 +21,7 @@ import os
 import numpy as np
 
 from sb3_shiro.common.arguments import at_least, existing_dir, folder_to_write
+from sb3_shiro.common.run_files import EVALUATIONS_FILE, PROGRESS_FILE
 from sb3_shiro.plotting import Run, find_runs, plot_all, read_progress
 
 FIELDS = ("variant", "seed", "step", "goal_x", "goal_y", "success", "final_distance")
@@ -50,7 +51,7 @@ def evaluation_rows(run: Run, final_distance: np.ndarray) -> list[dict[str, obje
 
 def steps_reached(run: Run) -> int:
     """The last ``time/total_timesteps`` in the run's ``progress.csv`` (0 when there is none)."""
-    path = os.path.join(run.path, "progress.csv")
+    path = os.path.join(run.path, PROGRESS_FILE)
     if not os.path.exists(path):
         return 0
     steps = read_progress(path).get("time/total_timesteps", np.array([]))
@@ -91,7 +92,7 @@ def main(argv: list[str] | None = None) -> None:
         parser.error(f"argument runs: {err}")
     rows = []
     for run in runs:
-        data = np.load(os.path.join(run.path, "evaluations.npz"))
+        data = np.load(os.path.join(run.path, EVALUATIONS_FILE))
         run_rows = evaluation_rows(run, data["final_distance"])
         rows += run_rows
         print(f"{run.variant} seed {run.seed}: {steps_reached(run):,} steps, {len(run.timesteps)} evaluations")

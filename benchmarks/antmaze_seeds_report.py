@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sb3_shiro.common.arguments import at_least, existing_dir, existing_file
+from sb3_shiro.common.run_files import CONFIG_FILE, EVALUATIONS_FILE
 from sb3_shiro.plotting import draw_seed_curves, steps_axis
 from sb3_shiro.stats import (
     Interval,
@@ -88,12 +89,12 @@ def _checked(run: StudyRun) -> StudyRun:
 def load_run_folder(path: str) -> StudyRun:
     """A run folder as ``sb3-shiro train`` writes it (``config.json``, ``evaluations.npz`` with goal-major
     episodes on fixed goals)."""
-    for name in ("config.json", "evaluations.npz"):
+    for name in (CONFIG_FILE, EVALUATIONS_FILE):
         if not os.path.exists(os.path.join(path, name)):
             raise FileNotFoundError(f"{path}: no {name}")
-    with open(os.path.join(path, "config.json")) as f:
+    with open(os.path.join(path, CONFIG_FILE)) as f:
         config = json.load(f)
-    data = np.load(os.path.join(path, "evaluations.npz"))
+    data = np.load(os.path.join(path, EVALUATIONS_FILE))
     if "goals" not in data:
         raise ValueError(f"{path}: evaluated on the env's own goals, not on HIRO's fixed ones")
     goals = tuple(tuple(float(v) for v in g[:2]) for g in data["goals"])
@@ -135,7 +136,7 @@ def run_folders(runs_dir: str) -> list[str]:
     for arm in ARMS:
         arm_dir = os.path.join(runs_dir, arm)
         for name in sorted(os.listdir(arm_dir)) if os.path.isdir(arm_dir) else []:
-            if name.startswith("seed_") and os.path.exists(os.path.join(arm_dir, name, "evaluations.npz")):
+            if name.startswith("seed_") and os.path.exists(os.path.join(arm_dir, name, EVALUATIONS_FILE)):
                 folders.append(os.path.join(arm_dir, name))
     return folders
 

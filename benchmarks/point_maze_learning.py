@@ -43,6 +43,7 @@ from collections import defaultdict
 import numpy as np
 
 from sb3_shiro.common.arguments import at_least, existing_dir, file_to_write, finite, folder_to_write, given
+from sb3_shiro.common.run_files import CONFIG_FILE, DONE_FILE, EVALUATIONS_FILE, PROGRESS_FILE
 
 #: the soft coefficient and the hard target of the study: the sweep's picks (benchmarks/README.md)
 STUDY_KL_COEF = 1.0
@@ -96,13 +97,13 @@ def finished_runs(dirs: list[str]) -> list[dict]:
     runs = []
     for top in dirs:
         for root, _, files in os.walk(top):
-            if {"done.json", "config.json", "evaluations.npz"} <= set(files):
-                with open(os.path.join(root, "config.json")) as f:
+            if {DONE_FILE, CONFIG_FILE, EVALUATIONS_FILE} <= set(files):
+                with open(os.path.join(root, CONFIG_FILE)) as f:
                     cfg = json.load(f)
-                with open(os.path.join(root, "done.json")) as f:
+                with open(os.path.join(root, DONE_FILE)) as f:
                     secs = json.load(f)["seconds"]
-                data = np.load(os.path.join(root, "evaluations.npz"))
-                progress = os.path.join(root, "progress.csv")
+                data = np.load(os.path.join(root, EVALUATIONS_FILE))
+                progress = os.path.join(root, PROGRESS_FILE)
                 columns = read_progress(progress) if os.path.exists(progress) else {}
                 probe, update = late_kls(columns, cfg)
                 runs.append(

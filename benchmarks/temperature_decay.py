@@ -23,6 +23,7 @@ import os
 import numpy as np
 
 from sb3_shiro.common.arguments import existing_dir, file_to_write, finite
+from sb3_shiro.common.run_files import CONFIG_FILE, PROGRESS_FILE
 
 #: env steps at which the temperature is printed
 REPORT_STEPS = (50_000, 100_000, 200_000, 300_000)
@@ -34,9 +35,9 @@ def read_run(folder: str, level: str) -> dict:
     from sb3_shiro.hsac.levels import parse_variant, resolve_levels
     from sb3_shiro.plotting import read_progress, run_label
 
-    with open(os.path.join(folder, "config.json")) as f:
+    with open(os.path.join(folder, CONFIG_FILE)) as f:
         config = json.load(f)
-    columns = read_progress(os.path.join(folder, "progress.csv"))
+    columns = read_progress(os.path.join(folder, PROGRESS_FILE))
     key = f"train/{level}_ent_coef"
     if key not in columns:
         raise SystemExit(f"{folder}: its progress.csv has no {key} (the {level} level is no SAC-family level)")
@@ -149,7 +150,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.fit_from >= args.fit_to:
         parser.error(f"--fit-from ({args.fit_from:g}) must be below --fit-to ({args.fit_to:g})")
     for folder in args.runs:
-        missing = [name for name in ("config.json", "progress.csv") if not os.path.isfile(os.path.join(folder, name))]
+        missing = [name for name in (CONFIG_FILE, PROGRESS_FILE) if not os.path.isfile(os.path.join(folder, name))]
         if missing:
             parser.error(f"argument runs: {folder!r} has no {' or '.join(missing)} (not an sb3-shiro train run folder)")
     runs = [read_run(folder, args.level) for folder in args.runs]

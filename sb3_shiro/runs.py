@@ -51,7 +51,7 @@ from sb3_shiro.checkpoints import (
     set_aside,
 )
 from sb3_shiro.common.files import naming, read_json, temporary, write_json
-from sb3_shiro.common.run_files import CONFIG_FILE, DONE_FILE, EVALUATIONS_FILE, LOCK_FILE, PROGRESS_FILE
+from sb3_shiro.common.run_files import CHECKPOINTS_DIR, CONFIG_FILE, DONE_FILE, EVALUATIONS_FILE, LOCK_FILE, PROGRESS_FILE
 from sb3_shiro.hsac import HierarchicalSAC
 from sb3_shiro.hsac.levels import FLAT_BASELINES, parse_variant
 
@@ -305,7 +305,7 @@ def read_config(log_dir: str) -> dict[str, Any] | None:
 
 def _checkpoint_dir(config: dict[str, Any]) -> str:
     """Where the run's checkpoints live."""
-    return os.path.join(config["log_dir"], "checkpoints")
+    return os.path.join(config["log_dir"], CHECKPOINTS_DIR)
 
 
 def _checkpoints_on(config: dict[str, Any]) -> bool:
@@ -342,7 +342,7 @@ def _set_aside_logs(log_dir: str) -> str | None:
 
 
 def _final_checkpoint_missing(log_dir: str, done: dict[str, Any]) -> str:
-    found = complete_checkpoints(os.path.join(log_dir, "checkpoints"))
+    found = complete_checkpoints(os.path.join(log_dir, CHECKPOINTS_DIR))
     if not found:
         return f"{log_dir} finished at {done['timesteps']} steps without checkpoints (no --checkpoint-every)"
     return (

@@ -6,6 +6,8 @@ from __future__ import annotations
 CONFIG_FILE = "config.json"
 DONE_FILE = "done.json"
 LOCK_FILE = "run.lock"
+#: The folder of the run's ``step_<N>`` checkpoints.
+CHECKPOINTS_DIR = "checkpoints"
 #: SB3's CSV log.
 PROGRESS_FILE = "progress.csv"
 #: The evaluations: the name SB3's ``EvalCallback`` writes too, so that rl-zoo3's runs read the same.
