@@ -17,6 +17,8 @@ import torch as th
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 import sb3_shiro  # noqa: F401  (registers the env ids)
 from sb3_shiro.checkpoints import (
@@ -106,12 +108,55 @@ def test_resumed_run_equals_uninterrupted(tmp_path, variant, kw):
         assert la.temperature == lr.temperature
 
 
+def two_envs_out_of_step(seed=0):
+    """Two point mazes whose episodes end at different steps (100 and 73), so that a checkpoint taken at one
+    env's episode end finds the other mid-segment."""
+    env = DummyVecEnv(
+        [lambda: Monitor(gym.make(POINT, max_episode_steps=100)), lambda: Monitor(gym.make(POINT, max_episode_steps=73))]
+    )
+    env.seed(seed)
+    return env
+
+
+@pytest.mark.slow  # about 10 s on a loaded 2-core machine
+def test_resume_with_two_envs_equals_uninterrupted(tmp_path, monkeypatch):
+    """With several envs a checkpoint stores the other envs' open segments as truncated ones, in the run and in
+    its resumption alike, so a resumed two-env run ends with the uninterrupted one's parameters."""
+    flushed = []
+    flush = HierarchicalSAC.flush_open_segments
+
+    def recording_flush(self):
+        flushed.append((self.num_timesteps, flush(self)))
+        return flushed[-1][1]
+
+    monkeypatch.setattr(HierarchicalSAC, "flush_open_segments", recording_flush)
+    total = 900
+    a = model_for(two_envs_out_of_step())
+    a.learn(total, callback=HierarchyCheckpointCallback(300, str(tmp_path / "a")))
+    # at each checkpoint (400, 600: the 100-step env's episode ends) the 73-step env is mid-segment
+    assert flushed == [(400, 1), (600, 1)]
+    b = model_for(two_envs_out_of_step())
+    b.learn(total, callback=[HierarchyCheckpointCallback(300, str(tmp_path / "b")), StopAt(500)])
+    step, ckpt = complete_checkpoints(str(tmp_path / "b"))[-1]
+    assert step == 400
+    resumed = load_checkpoint(ckpt, two_envs_out_of_step(seed=123))
+    assert resumed.replay_buffer.size() == 400
+    resumed.learn(total - 400, reset_num_timesteps=False, callback=HierarchyCheckpointCallback(300, str(tmp_path / "b")))
+    assert resumed.num_timesteps == a.num_timesteps == total
+    assert resumed.replay_buffer.size() == a.replay_buffer.size() == total
+    assert resumed.high_replay_buffer.size() == a.high_replay_buffer.size()
+    pa, pr = params(a), params(resumed)
+    for key in pa:
+        assert th.equal(pa[key], pr[key]), f"{key} differs between the resumed and the uninterrupted run"
+
+
 def test_checkpoints_are_atomic_and_pruned(tmp_path):
     model = model_for(point_env())
     cb = HierarchyCheckpointCallback(200, str(tmp_path), keep_last=2)
     model.learn(1000, callback=cb)
     steps = [s for s, _ in complete_checkpoints(str(tmp_path))]
-    assert steps == [800, 1000] or steps == [600, 800], steps  # the last two complete ones
+    # the last two: taken between rollouts, so none at step 1000, where learn() returns without another rollout
+    assert steps == [600, 800], steps
     assert all(s % 100 == 0 for s in steps), "checkpoints are taken at episode boundaries (100-step episodes)"
     for _, path in complete_checkpoints(str(tmp_path)):
         assert sorted(os.listdir(path)) == sorted([COMPLETE, "model.zip", "buffers.bin", "state.pkl"])
