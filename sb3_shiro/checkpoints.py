@@ -302,7 +302,7 @@ def verify_checkpoint(path: str) -> dict[str, Any]:
     name = os.path.basename(os.path.normpath(path))
     if name.startswith(PREFIX) and name[len(PREFIX) :].isdigit() and int(name[len(PREFIX) :]) != step:
         raise CorruptCheckpointError(f"{marker!r} is the manifest of step {step}, not of this folder's step")
-    if version not in FILES:
+    if type(version) is not int or version not in FILES:  # a list or dict would not even hash
         raise CorruptCheckpointError(f"{marker!r}: a manifest of version {version!r}, not one of {sorted(FILES)}")
     for file in FILES[version]:
         entry, where = files.get(file) if isinstance(files, dict) else None, os.path.join(path, file)
@@ -333,6 +333,9 @@ def _read_state(path: str) -> dict[str, Any]:
     missing = required.union(["log"] if state["version"] >= 2 else []) - set(state)
     if missing:
         raise ValueError(f"{file!r}: checkpoint state without {sorted(missing)}")
+    positions = state["buffer_positions"]
+    if not isinstance(positions, dict) or not {"low", "high"} <= set(positions):
+        raise ValueError(f"{file!r}: checkpoint state whose buffer_positions are not the low and high buffers'")
     return state
 
 

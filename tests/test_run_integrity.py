@@ -20,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from stable_baselines3 import SAC
 from stable_baselines3.common.env_util import make_vec_env
 from test_cli import TINY as CLI_TINY
 
@@ -30,11 +31,14 @@ from sb3_shiro.checkpoints import (
     CorruptCheckpointError,
     HierarchyCheckpointCallback,
     LegacyCheckpointError,
+    checkpoint_seed,
     complete_checkpoints,
+    corrupt_folders,
     load_checkpoint,
     load_latest_checkpoint,
     remove_stale_temporaries,
     save_checkpoint,
+    set_aside,
 )
 from sb3_shiro.cli import main
 from sb3_shiro.common.env_checks import ObservationShapeCheck, check_vec_observation
@@ -102,9 +106,8 @@ def params(path) -> dict[str, th.Tensor]:
 def ckpts(tmp_path_factory):
     root = tmp_path_factory.mktemp("ckpts")
     small_model().learn(500, callback=HierarchyCheckpointCallback(200, str(root), keep_last=3))
-    assert [s for s, _ in complete_checkpoints(str(root))] == [200, 400, 500] or [
-        s for s, _ in complete_checkpoints(str(root))
-    ] == [200, 400], os.listdir(root)
+    # taken between rollouts: none at step 500, where learn() returns without another rollout
+    assert [s for s, _ in complete_checkpoints(str(root))] == [200, 400], os.listdir(root)
     return root
 
 
@@ -143,6 +146,22 @@ def reseal(ckpt):
     (ckpt / COMPLETE).write_text(json.dumps(manifest))
 
 
+def rewrite_manifest(ckpt, change) -> None:
+    """COMPLETE with ``change`` applied to its manifest (a dict changed in place)."""
+    manifest = json.loads((ckpt / COMPLETE).read_text())
+    change(manifest)
+    (ckpt / COMPLETE).write_text(json.dumps(manifest))
+
+
+def rewrite_state(ckpt, change) -> None:
+    """state.pkl replaced by ``change(state)`` (reseal the checkpoint for its manifest to match)."""
+    (ckpt / "state.pkl").write_bytes(pickle.dumps(change(pickle.loads((ckpt / "state.pkl").read_bytes()))))
+
+
+def without(state: dict, *keys: str) -> dict:
+    return {k: v for k, v in state.items() if k not in keys}
+
+
 def damage(ckpt, kind: str, older: str) -> None:
     """Damage a checkpoint folder as a full disk, a bad sector, a careless copy or a killed pruning would."""
     buffers, state = ckpt / "buffers.bin", ckpt / "state.pkl"
@@ -168,14 +187,54 @@ def damage(ckpt, kind: str, older: str) -> None:
         model.load_replay_buffer(buffers)
         model.replay_buffer.obs[3, 0] = float("nan")
         model.save_replay_buffer(buffers)
+    elif kind == "other_step":  # the older checkpoint copied over this one: its manifest is of the older step
+        for name in ("model.zip", "buffers.bin", "state.pkl", COMPLETE):
+            shutil.copy(os.path.join(older, name), ckpt / name)
+    elif kind == "manifest_garbage":
+        (ckpt / COMPLETE).write_text("{not json")
+    elif kind == "manifest_bytes":
+        (ckpt / COMPLETE).write_bytes(b"\xff\xfe")
+    elif kind == "manifest_no_files":
+        rewrite_manifest(ckpt, lambda m: m.pop("files"))
+    elif kind == "manifest_step":
+        rewrite_manifest(ckpt, lambda m: m.update(step="x"))
+    elif kind == "manifest_version":
+        rewrite_manifest(ckpt, lambda m: m.update(version=3))
+    elif kind == "manifest_version_list":  # valid JSON, but no version number (a list does not even hash)
+        rewrite_manifest(ckpt, lambda m: m.update(version=[2]))
+    elif kind == "manifest_version_1":  # version 1's files: buffers.pkl, not buffers.bin
+        rewrite_manifest(ckpt, lambda m: m.update(version=1))
+    elif kind == "manifest_no_entry":
+        rewrite_manifest(ckpt, lambda m: m["files"].pop("state.pkl"))
+    elif kind == "manifest_no_sha256":
+        rewrite_manifest(ckpt, lambda m: m["files"]["model.zip"].pop("sha256"))
+    elif kind == "manifest_files_list":
+        rewrite_manifest(ckpt, lambda m: m.update(files=list(m["files"])))
+    elif kind == "state_older":  # the older checkpoint's state.pkl: of another step than model.zip
+        shutil.copy(os.path.join(older, "state.pkl"), state)
+    elif kind == "state_not_dict":
+        rewrite_state(ckpt, lambda s: list(s.items()))
+    elif kind == "state_version":
+        rewrite_state(ckpt, lambda s: {**s, "version": 3})
+    elif kind == "state_no_log":  # version 2 states hold the logs' pending state
+        rewrite_state(ckpt, lambda s: without(s, "log"))
+    elif kind == "state_no_rng":
+        rewrite_state(ckpt, lambda s: without(s, "rng", "kl_probe"))
+    elif kind == "state_positions":  # the buffer positions' keys lost
+        rewrite_state(ckpt, lambda s: {**s, "buffer_positions": {}})
+    else:
+        raise AssertionError(f"no damage {kind!r}")
 
 
 def test_manifest_describes_every_file(folder):
-    _, path = newest(folder)
+    step, path = newest(folder)
     manifest = json.loads(open(os.path.join(path, COMPLETE)).read())
-    assert manifest["version"] == 2 and set(manifest["files"]) == {"model.zip", "buffers.bin", "state.pkl"}
+    assert set(manifest) == {"version", "step", "files"} and manifest["version"] == 2 and manifest["step"] == step
+    assert set(manifest["files"]) == {"model.zip", "buffers.bin", "state.pkl"}
     for name, entry in manifest["files"].items():
-        assert entry["size"] == os.path.getsize(os.path.join(path, name)) and len(entry["sha256"]) == 64
+        file = os.path.join(path, name)
+        with open(file, "rb") as f:
+            assert entry == {"size": os.path.getsize(file), "sha256": hashlib.sha256(f.read()).hexdigest()}, name
     assert load_checkpoint(path, point_env()).num_timesteps == manifest["step"]
 
 
@@ -189,6 +248,24 @@ def test_manifest_describes_every_file(folder):
         ("swap_older", r"buffers.bin' has \d+ bytes|buffers.bin' changed"),
         ("missing", r"buffers.bin' is missing"),
         ("only_complete", r"model.zip' is missing"),
+        ("other_step", r"step_400/COMPLETE' is the manifest of step 200, not of this folder's step$"),
+        (
+            "manifest_garbage",
+            r"COMPLETE': unreadable manifest \(JSONDecodeError: .*line 1 column 2 \(char 1\)\)$",  # json's wording varies
+        ),
+        (
+            "manifest_bytes",
+            r"COMPLETE': unreadable manifest \(UnicodeDecodeError: 'utf-8' codec can't decode byte 0xff in position 0: "
+            r"invalid start byte\)$",
+        ),
+        ("manifest_no_files", r"COMPLETE': unreadable manifest \(KeyError: 'files'\)$"),
+        ("manifest_step", r"COMPLETE': unreadable manifest \(ValueError: invalid literal for int\(\) with base 10: 'x'\)$"),
+        ("manifest_version", r"COMPLETE': a manifest of version 3, not one of \[1, 2\]$"),
+        ("manifest_version_list", r"COMPLETE': a manifest of version \[2\], not one of \[1, 2\]$"),
+        ("manifest_version_1", r"COMPLETE': the manifest does not describe buffers.pkl$"),
+        ("manifest_no_entry", r"COMPLETE': the manifest does not describe state.pkl$"),
+        ("manifest_no_sha256", r"COMPLETE': the manifest does not describe model.zip$"),
+        ("manifest_files_list", r"COMPLETE': the manifest does not describe model.zip$"),
     ],
 )
 def test_corrupt_checkpoint_is_named_and_skipped(folder, kind, match):
@@ -225,16 +302,62 @@ def test_a_checkpoint_without_a_manifest_is_refused_naming_the_way_out(folder):
             r"buffers.bin' does not belong to this checkpoint of step \d+: its buffers hold",
         ),
         ("nan_data", CorruptCheckpointError, r"non-finite values .* in 'obs'"),
+        ("state_older", CorruptCheckpointError, r"step_400': model.zip is at step 400 but state.pkl at step 200$"),
+        ("state_not_dict", ValueError, r"state.pkl': not a checkpoint state of this sb3_shiro version$"),
+        ("state_version", ValueError, r"state.pkl': not a checkpoint state of this sb3_shiro version$"),
+        ("state_no_log", ValueError, r"state.pkl': checkpoint state without \['log'\]$"),
+        ("state_no_rng", ValueError, r"state.pkl': checkpoint state without \['kl_probe', 'rng'\]$"),
+        ("state_positions", ValueError, r"state.pkl': checkpoint state whose buffer_positions are not the low and high"),
     ],
 )
 def test_damage_the_manifest_cannot_see_is_caught_on_load(folder, kind, error, match):
-    """Behind a manifest that matches (files changed and resealed), loading still checks what it reads."""
-    (_, path), (_, older) = newest(folder), complete_checkpoints(str(folder))[-2]
+    """Behind a manifest that matches (files changed and resealed), loading still checks what it reads: damage
+    is skipped for the older checkpoint, an intact file that cannot be read (a plain ValueError) stops the run."""
+    (_, path), (older_step, older) = newest(folder), complete_checkpoints(str(folder))[-2]
     ckpt = folder / os.path.basename(path)
     damage(ckpt, kind, older)
     reseal(ckpt)
-    with pytest.raises(error, match=match):
+    with pytest.raises(ValueError, match=match) as err:
         load_checkpoint(path, point_env())
+    assert type(err.value) is error
+    if error is CorruptCheckpointError:
+        point = load_latest_checkpoint(str(folder), point_env())
+        assert point.path == older and point.model.num_timesteps == older_step
+        assert [p for p, _ in point.corrupt] == [path]
+    else:
+        with pytest.raises(ValueError, match=match) as err:
+            load_latest_checkpoint(str(folder), point_env())
+        assert type(err.value) is error
+
+
+class WiderObservation(gym.ObservationWrapper):
+    """The point maze with a 5-dimensional observation (the model's is 3-dimensional)."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        spaces = dict(env.observation_space.spaces)
+        spaces["observation"] = gym.spaces.Box(-np.inf, np.inf, (5,), np.float32)
+        self.observation_space = gym.spaces.Dict(spaces)
+
+    def observation(self, obs):
+        return {**obs, "observation": np.zeros(5, np.float32)}
+
+
+def test_a_checkpoint_of_other_spaces_cannot_be_loaded_and_is_no_corruption(folder):
+    """An intact checkpoint loaded with an env that does not fit is refused naming model.zip and SB3's reason,
+    with no fallback to an older checkpoint (which would not fit either)."""
+    _, path = newest(folder)
+    env = make_vec_env(POINT, n_envs=1, seed=0, wrapper_class=WiderObservation)
+    match = (
+        r"step_400/model.zip' cannot be loaded \(ValueError: Observation spaces do not match: "
+        r"Dict\(.*'observation': Box\(-inf, inf, \(3,\), float64\)\) != Dict\(.*'observation': Box\(-inf, inf, \(5,\), float32\)\)\)$"
+    )
+    with pytest.raises(ValueError, match=match) as err:
+        load_checkpoint(path, env)
+    assert type(err.value) is ValueError and type(err.value.__cause__) is ValueError
+    with pytest.raises(ValueError, match=match) as err:
+        load_latest_checkpoint(str(folder), env)
+    assert type(err.value) is ValueError
 
 
 def as_version_1(ckpt):
@@ -318,6 +441,63 @@ def test_set_aside_checkpoints_are_pruned_but_the_newest(tmp_path):
         (tmp_path / name).mkdir()
     save_checkpoint(small_model().learn(60), str(tmp_path))
     assert sorted(os.listdir(tmp_path)) == ["corrupt_notes", "corrupt_step_300.2", "step_60"]
+
+
+def test_set_aside_twice_for_one_step_numbers_the_later_ones(tmp_path):
+    """A step set aside again (a rerun reaching it, damaged again) keeps the earlier one: ``corrupt_step_N``,
+    then ``corrupt_step_N.2``, ``.3``, ...; ``corrupt_folders`` orders them by number (``.10`` after ``.9``)."""
+    paths = []
+    for n in range(10):
+        (tmp_path / "step_400").mkdir()
+        (tmp_path / "step_400" / COMPLETE).write_text(str(n))
+        paths.append(set_aside(str(tmp_path / "step_400") + os.sep))  # a trailing separator names the same folder
+    assert paths == [str(tmp_path / "corrupt_step_400")] + [str(tmp_path / f"corrupt_step_400.{n}") for n in range(2, 11)]
+    assert [open(os.path.join(p, COMPLETE)).read() for p in paths] == [str(n) for n in range(10)], "each kept whole"
+    assert corrupt_folders(str(tmp_path)) == paths and not (tmp_path / "step_400").exists()
+
+
+def test_checkpoint_callback_refuses_a_flat_model(tmp_path):
+    callback = HierarchyCheckpointCallback(100, str(tmp_path / "ckpts"))
+    with pytest.raises(TypeError, match=r"^HierarchyCheckpointCallback needs a HierarchicalSAC model, got SAC$"):
+        SAC("MultiInputPolicy", point_env(), learning_starts=1000, seed=0).learn(10, callback=callback)
+    assert not (tmp_path / "ckpts").exists(), "refused before it made its folder"
+
+
+@pytest.mark.parametrize(
+    "option, value, error, match",
+    [
+        ("save_freq", 0, ValueError, r"^save_freq must be >= 1, got 0$"),
+        ("keep_last", 0, ValueError, r"^keep_last must be >= 1, got 0$"),
+        ("save_freq", 1.5, ValueError, r"^save_freq must be an integer, got 1\.5$"),
+        ("keep_last", True, TypeError, r"^keep_last must be an integer, got True \(bool\)$"),
+    ],
+)
+def test_checkpoint_callback_refuses_bad_counts(tmp_path, option, value, error, match):
+    with pytest.raises(error, match=match):
+        HierarchyCheckpointCallback(save_path=str(tmp_path), **{"save_freq": 100, option: value})
+    whole = HierarchyCheckpointCallback(save_path=str(tmp_path), **{"save_freq": 100, option: 200.0})
+    assert getattr(whole, option) == 200 and type(getattr(whole, option)) is int, "a whole float is taken as an int"
+
+
+def test_verbose_checkpoint_callback_prints_each_checkpoint(tmp_path, capsys):
+    callback = HierarchyCheckpointCallback(100, str(tmp_path), verbose=1)
+    small_model(learning_starts=1000).learn(250, callback=callback)  # episodes of 100 steps; no training: fast
+    expected = [str(tmp_path / f"step_{step}") for step in (100, 200)]
+    assert callback.saved == expected
+    assert capsys.readouterr().out.splitlines() == [f"checkpoint at {s} steps: {p}" for s, p in zip((100, 200), expected)]
+
+
+def test_checkpoint_seed_is_derived_from_seed_and_step(ckpts):
+    """``((seed or 0) * 1_000_003 + step) % (2**31 - 1)``: no seed counts as seed 0, the step adds to it, and the
+    result, taken modulo 2**31 - 1 (Python's % is never negative), is always a valid env seed."""
+    assert checkpoint_seed(None, 400) == checkpoint_seed(0, 400) == 400
+    assert checkpoint_seed(1, 200) == 1_000_203 and checkpoint_seed(5, 0) == 5_000_015
+    assert checkpoint_seed(3000, 7) == 3_000_009_007 - (2**31 - 1) == 852_525_360
+    assert checkpoint_seed(-1, 0) == 2**31 - 1 - 1_000_003 == 2_146_483_644
+    assert checkpoint_seed(0, 2**31 - 1) == 0 and type(checkpoint_seed(1, 2)) is int
+    # what a checkpoint records and its resumption reseeds with: the module fixture's model has seed 0
+    for step in (200, 400):
+        assert pickle.loads((ckpts / f"step_{step}" / "state.pkl").read_bytes())["env_seed"] == step
 
 
 def test_a_folder_with_later_checkpoints_is_refused(folder):
