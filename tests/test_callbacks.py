@@ -143,8 +143,13 @@ def test_eval_callback_needs_a_single_env(tmp_path):
     # an env id (as rl-zoo passes it) is made when the callback is initialised
     cb = HierarchyEvalCallback(POINT_EVAL, eval_freq=1, n_eval_episodes=1, verbose=0)
     cb.init_callback(model)
-    assert cb.eval_env.num_envs == 1 and 0.0 <= cb.evaluate() <= 1.0
+    assert cb.eval_env.num_envs == 1
+    rate = cb.evaluate()
     assert cb.results["successes"][0].shape == (1,) and cb.results["subgoals_xy"][0].shape == (1, 10, 2)
+    # the rate returned is the mean of the successes recorded for that evaluation ...
+    assert rate == float(np.mean(cb.results["successes"][-1])) == cb.last_success_rate
+    # ... which are the point maze's criterion on the recorded final distance: < 5 at the last step
+    assert cb.results["successes"][-1].tolist() == (cb.results["final_distance"][-1] < 5).tolist()
 
 
 # ------------------------------------------------------------------------------------------------

@@ -107,8 +107,12 @@ def test_unknown_env_or_variant_lists_the_valid_ones(tmp_path):
     with pytest.raises(SystemExit) as err:
         main(["train", "--env", "NoSuchMaze-v0", "--log-dir", str(tmp_path / "a"), *TINY])
     msg = str(err.value)
-    assert "NoSuchMaze-v0" in msg and all(e in msg for e in train_ids()) and ENV in msg
-    assert "ShiroPointMazeEval-v0" not in train_ids()
+    # the package's training ids (sb3_shiro/envs/__init__.py registers these and their Eval twins), by name
+    known = ["ShiroAntMaze-v0", "ShiroAntPush-v0", "ShiroAntFall-v0", "ShiroPointMaze-v0"]
+    assert train_ids() == known
+    assert "NoSuchMaze-v0" in msg and all(e in msg for e in known) and ENV in msg
+    assert str(known) in msg, "the valid ids are listed"
+    assert "ShiroPointMazeEval-v0" not in msg and "ShiroAntMazeEval-v0" not in msg, "evaluation twins are not offered"
     with pytest.raises(SystemExit) as err:
         main(["train", "--variant", "shiro-xl", "--log-dir", str(tmp_path / "b"), *TINY])
     msg = str(err.value)
@@ -168,20 +172,34 @@ def test_ablate_ray_backend_without_ray(tmp_path, monkeypatch):
     assert not os.path.exists(log / ENV / "hiro" / "seed_0" / "done.json")
 
 
-def test_parser_defaults_and_choices():
+def test_parser_defaults_and_choices(capsys):
     args = parse(["ablate"])
     assert args.backend == "process" and args.envs == [ENV] and args.seeds == [0, 1, 2]
-    with pytest.raises(SystemExit):
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as err:
         parse(["ablate", "--backend", "dask"])
+    assert err.value.code == 2, "argparse's usage error"
+    message = capsys.readouterr().err
+    assert "argument --backend: invalid choice: 'dask'" in message
+    assert "'process'" in message and "'ray'" in message, "the valid choices are listed"
     assert parse(["flat-sac"]).func.__name__ == "cmd_flat_sac"
     assert parse(["plot", "a", "b"]).dirs == ["a", "b"]
 
 
 @pytest.mark.filterwarnings("ignore:rich is experimental")  # SB3's ProgressBarCallback uses tqdm.rich, which says so
-def test_train_with_progress_bar(tmp_path, capsys):
-    """SB3's progress_bar=True works on a HierarchicalSAC run (tqdm + rich are dependencies)."""
+def test_train_with_progress_bar(tmp_path, capsys, monkeypatch):
+    """SB3's progress_bar=True works on a HierarchicalSAC run (tqdm + rich are dependencies), and --progress-bar
+    is what turns it on: under capsys stdout is no terminal, which would turn it on by itself."""
     from sb3_shiro.cli import main
 
+    learn, bars = HierarchicalSAC.learn, []
+
+    def recording_learn(self, *args, **kwargs):
+        bars.append(kwargs.get("progress_bar"))
+        return learn(self, *args, **kwargs)
+
+    monkeypatch.setattr(HierarchicalSAC, "learn", recording_learn)
+    assert not sys.stdout.isatty()
     run = tmp_path / "pb"
     main(
         [
@@ -202,6 +220,8 @@ def test_train_with_progress_bar(tmp_path, capsys):
         ]
     )
     assert json.loads((run / "done.json").read_text())["timesteps"] == 200
+    assert bars == [True], "learn was called once, with SB3's progress bar on"
+    assert json.loads((run / "config.json").read_text())["progress_bar"] is True
 
 
 def _grid_with_a_failing_run(tmp_path, *options):

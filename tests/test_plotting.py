@@ -12,6 +12,7 @@ import os
 import matplotlib.pyplot as plt
 import numpy as np
 import pytest
+from matplotlib.colors import to_rgb
 from matplotlib.patches import Circle
 
 from sb3_shiro import plotting
@@ -148,8 +149,16 @@ def test_success_curve_is_mean_and_min_max_over_seeds(grid, tmp_path, drawn):
         steps, mean = labelled[label]
         assert np.array_equal(steps, 100 * np.arange(1, n + 1))
         assert np.allclose(mean, stacked.mean(0))
-        band = align_seeds([100 * np.arange(1, len(r) + 1) for r in rates], rates, [0, 1])
-        assert np.allclose(band.low, stacked.min(0)) and np.allclose(band.high, stacked.max(0))
+        # the shading drawn (fill_between's polygon, in the curve's colour): at each shared step its vertices
+        # span from the seeds' min to their max, and it covers those steps only
+        color = to_rgb(next(ln.get_color() for ln in ax.lines if ln.get_label() == label))
+        (band,) = [c for c in ax.collections if np.allclose(c.get_facecolor()[0][:3], color)]
+        (path,) = band.get_paths()
+        xs, ys = path.vertices[:, 0], path.vertices[:, 1]
+        assert sorted(set(xs.tolist())) == steps.tolist()
+        for x, low, high in zip(steps, stacked.min(0), stacked.max(0)):
+            assert ys[xs == x].min() == pytest.approx(low) and ys[xs == x].max() == pytest.approx(high)
+    assert len(ax.collections) == 2, "one band per variant"
     # every seed's own curve is drawn whole, the longer shiro seed past the mean's end
     assert sorted(len(x) for x, _ in thin) == [2, 3, 3, 3]
     # hand-checked numbers for hiro: seed rates [0, .25, .5] and [.25, .75, 1]
@@ -268,8 +277,12 @@ def test_plot_empty_or_missing_folder_fails_clearly(tmp_path):
     with pytest.raises(SystemExit) as err:
         main(["plot", str(tmp_path / "nowhere")])
     assert "nowhere" in str(err.value) and "not a folder" in str(err.value)
-    with pytest.raises(FileNotFoundError):
+    with pytest.raises(FileNotFoundError, match=r"no runs \(config.json or an rl-zoo3 ENV/args.yml") as err:
         plotting.find_runs([str(empty)])
+    assert f"found under {[str(empty)]}" in str(err.value)
+    with pytest.raises(FileNotFoundError) as err:
+        plotting.find_runs([str(tmp_path / "nowhere")])
+    assert str(err.value) == f"{str(tmp_path / 'nowhere')!r} is not a folder"
 
 
 HIRO_GOALS = ((16.0, 0.0), (16.0, 16.0), (0.0, 16.0))
@@ -368,6 +381,29 @@ def test_positions_without_recorded_goals_circle_the_envs_goal(grid, tmp_path, d
     assert [(c.center, c.get_radius()) for c in circles] == [((0.0, 16.0), SUCCESS_RADIUS)]
 
 
+def test_positions_of_an_unknown_kind_are_refused_naming_it(grid, tmp_path):
+    runs = find_runs([str(grid)])
+    for which in ("final_xy", "subgoal", ""):
+        with pytest.raises(ValueError) as err:
+            plotting.plot_positions(runs, str(tmp_path), which)
+        assert str(err.value) == f"which must be 'final' or 'subgoals', got {which!r}"
+    assert not [n for n in os.listdir(tmp_path) if n.endswith(".png")], "nothing drawn"
+
+
+def test_steps_axis_labels_steps_in_thousands_and_millions():
+    fig, ax = plt.subplots()
+    ax.plot([0, 1_200_000], [0, 1])
+    ax.set_xlim(0, 1_200_000)
+    ax.set_xticks([0, 200_000, 1_000_000, 1_200_000])
+    plotting.steps_axis(ax)
+    fig.canvas.draw()
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["0", "200k", "1M", "1.2M"]
+    formatter = ax.xaxis.get_major_formatter()
+    assert [formatter(v) for v in (500, 2_500, 150_000, 1_500_000, 30_000_000)] == ["500", "2.5k", "150k", "1.5M", "30M"]
+    assert ax.get_xlabel() == "environment steps"
+    plt.close(fig)
+
+
 def write_progress(folder, columns):
     """A ``progress.csv`` of ``columns`` (name: values, one per row) besides ``time/total_timesteps``."""
     n = len(next(iter(columns.values())))
@@ -397,7 +433,15 @@ def test_diagnostics_grid_without_empty_panels(tmp_path, drawn):
     assert plotting.plot_diagnostics(find_runs([str(top)]), str(tmp_path)) == [str(tmp_path / f"diagnostics_{ENV}.png")]
     fig = drawn[f"diagnostics_{ENV}.png"]
     titles = [ax.get_title() for ax in fig.axes]
-    assert titles == [p.title for p in plotting.DIAGNOSTICS if p.title != "low-level KL multiplier (constrained runs)"]
+    # one panel per logged quantity, in the appendix's order; none for the KL multiplier no run logged
+    assert titles == [
+        "low-level KL between updates",  # train/low_kl
+        "temperatures",  # train/high_ent_coef
+        "low-level policy loss",  # train/low_actor_loss
+        "high-level Q loss",  # train/high_critic_loss
+        "distance to subgoal",  # rollout/subgoal_dist
+        "subgoal progress",  # rollout/subgoal_progress
+    ]
     # a grid of three columns, two rows, every panel labelled on both axes
     assert [ax.get_subplotspec().get_geometry()[:2] for ax in fig.axes] == [(2, 3)] * 6
     assert all(ax.get_xlabel() == "environment steps" and ax.get_ylabel() for ax in fig.axes)
@@ -423,11 +467,24 @@ def test_maze_geometry_of_each_kind_of_env():
     no radius), each cell a square of the maze's scale around its centre; other envs nothing."""
     import gymnasium as gym
 
-    ours = plotting.maze_geometry("ShiroAntMaze-v0")
-    env = gym.make("ShiroAntMaze-v0")
-    assert ours.walls == tuple(tuple(float(v) for v in r) for r in env.unwrapped.wall_rects()) and len(ours.walls) > 0
-    assert ours.goal == (0.0, 16.0) and ours.success_radius == SUCCESS_RADIUS
-    env.close()
+    # HIRO's U-maze (maze_layouts.MAZE), cells of 8, the robot's cell (row 1, col 1) at the origin:
+    #   1 1 1 1 1    row 0: 5 wall cells
+    #   1 r 0 0 1    row 1: 2
+    #   1 1 1 0 1    row 2: 4 (cols 0, 1, 2, 4)
+    #   1 0 0 0 1    row 3: 2
+    #   1 1 1 1 1    row 4: 5            -> 18 wall rectangles, one per cell
+    # cell (i, j) is centred at ((j - 1) * 8, (i - 1) * 8), a square of half-width 4 around it: the inner wall
+    # cells (2, 1) and (2, 2) are [-4, 4] x [4, 12] and [4, 12] x [4, 12], the corner (0, 0) [-12, -4]^2 and
+    # the corner (4, 4) [20, 28]^2; the free corridor lies in [-4, 20]^2
+    for env_id in ("ShiroAntMaze-v0", "ShiroPointMaze-v0"):
+        ours = plotting.maze_geometry(env_id)
+        assert len(ours.walls) == 18, env_id
+        for rect in ((-4.0, 4.0, 4.0, 12.0), (4.0, 4.0, 12.0, 12.0), (-12.0, -12.0, -4.0, -4.0), (20.0, 20.0, 28.0, 28.0)):
+            assert rect in ours.walls, (env_id, rect)
+        assert all(x1 - x0 == 8.0 and y1 - y0 == 8.0 for x0, y0, x1, y1 in ours.walls), env_id
+        assert (min(r[0] for r in ours.walls), max(r[2] for r in ours.walls)) == (-12.0, 28.0), env_id
+        assert not any(x0 < 0 < x1 and y0 < 0 < y1 for x0, y0, x1, y1 in ours.walls), "the start is free"
+        assert ours.goal == (0.0, 16.0) and ours.success_radius == SUCCESS_RADIUS
 
     theirs = plotting.maze_geometry("PointMaze_UMaze-v3")
     env = gym.make("PointMaze_UMaze-v3")

@@ -75,6 +75,39 @@ def test_logrank_separates_clearly_different_groups_and_not_identical_ones():
     assert np.isnan(logrank_pvalue(events([], [1]), events([], [2])))
 
 
+def test_logrank_pvalue_matches_the_chi_square_computed_by_hand():
+    from scipy.stats import chi2
+
+    # a reached at 1, 2, censored at 3; b reached at 2, 2 (a tie), 4, censored at 5. At each event time t:
+    # at risk (n_a, n_b), events (d_a, d); a run censored at t is at risk at t
+    #   t=1: (3, 4), d_a=1, d=1    E_a = 1 * 3/7 = 3/7      V = 1 * (3/7)(4/7)(7-1)/(7-1) = 12/49
+    #   t=2: (2, 4), d_a=1, d=3    E_a = 3 * 2/6 = 1        V = 3 * (2/6)(4/6)(6-3)/(6-1) = 2/5
+    #   t=4: (0, 2), d_a=0, d=1    E_a = 0                  V = 0
+    table = [(3, 4, 1, 1), (2, 4, 1, 3), (0, 2, 0, 1)]
+    observed = sum(d_a for _, _, d_a, _ in table)
+    expected = sum(d * n_a / (n_a + n_b) for n_a, n_b, _, d in table)
+    variance = sum(d * n_a * n_b * (n_a + n_b - d) / ((n_a + n_b) ** 2 * (n_a + n_b - 1)) for n_a, n_b, _, d in table)
+    assert (observed, expected, variance) == pytest.approx((2, 10 / 7, 12 / 49 + 2 / 5))
+    statistic = (observed - expected) ** 2 / variance
+    assert statistic == pytest.approx(40 / 79)  # (4/7)^2 / (158/245)
+    a, b = events([1, 2], [3]), events([2, 2, 4], [5])
+    assert logrank_pvalue(a, b) == pytest.approx(chi2.sf(40 / 79, 1), rel=1e-9)
+    assert logrank_pvalue(b, a) == pytest.approx(chi2.sf(40 / 79, 1), rel=1e-9)
+    assert chi2.sf(40 / 79, 1) == pytest.approx(0.4767, abs=1e-4)
+
+
+def test_median_ratio_interval_narrows_with_the_confidence_and_depends_on_the_seed():
+    slow, fast = events([100, 150, 200, 300, 350, 500, 700]), events([50, 60, 100, 120, 200, 210])
+    wide = median_ratio(slow, fast, cap=1000, reps=500, seed=0)
+    narrow = median_ratio(slow, fast, cap=1000, reps=500, seed=0, confidence=0.5)
+    assert wide.estimate == narrow.estimate == 3  # medians 300 and 100 (KM: S falls to 3/7 at 300, 1/2 at 100)
+    assert wide.low <= narrow.low <= narrow.high <= wide.high
+    assert (wide.low, wide.high) != (narrow.low, narrow.high), "a 50% interval is narrower than a 95% one here"
+    # the resamples are the seed's: the same seed gives the same interval, other seeds (generally) other ones
+    intervals = {(r.low, r.high) for r in (median_ratio(slow, fast, 1000, 500, seed, 0.5) for seed in range(4))}
+    assert median_ratio(slow, fast, 1000, 500, 0, 0.5) == narrow and len(intervals) > 1
+
+
 def test_median_ratio_of_identical_groups_is_one_with_an_interval_around_it():
     group = events([100, 200, 300, 400, 500])
     r = median_ratio(group, group, cap=1000, reps=300)
