@@ -222,16 +222,23 @@ def test_candidates_clipped_to_box_and_layout():
 
 
 def test_relabelled_subgoals_inside_box():
+    """Stored subgoals and s_(t+c) - s_t far outside the box: the winner is the loop reference's best of the
+    clipped candidates, so it lies in the box."""
     th.manual_seed(0)
     low = _td3()
     subgoals, seg_obs, seg_actions, seg_len, next_obs = _random_batch(b=16)
     subgoals = subgoals * 10  # far outside the box
     next_obs = next_obs * 20
+    ref_cands = _ref_candidates(subgoals, seg_obs[:, 0, IDX], next_obs[:, IDX], LOW, HIGH, 10, seed=7)
+    assert ((ref_cands[:, :2] == LOW) | (ref_cands[:, :2] == HIGH)).any(-1).all(), "both fixed candidates are clipped"
+    ref_best = _ref_scores(low, ref_cands, seg_obs, seg_actions, seg_len, "mean").argmax(1)
+    th.manual_seed(7)
     res = relabel_subgoals(
         low, LAYOUT, segment_sample(subgoals, seg_obs, seg_actions, seg_len, next_obs), (LOW, HIGH), 10, "mean"
     )
     assert (res.subgoals >= LOW).all() and (res.subgoals <= HIGH).all()
-    assert res.best_index.shape == (16,) and (res.best_index >= 0).all() and (res.best_index < 10).all()
+    assert res.best_index.tolist() == ref_best.tolist()
+    assert th.allclose(res.subgoals, ref_cands[th.arange(16), ref_best], atol=1e-6)
 
 
 @pytest.mark.parametrize("kind, fitness", [("td3", "mean"), ("sac", "mean"), ("sac", "log_prob")])

@@ -14,6 +14,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
+from gymnasium.envs.registration import load_env_creator
 
 import sb3_shiro.envs as shiro_envs
 from sb3_shiro.envs import maze_layouts as ml
@@ -59,8 +60,21 @@ def test_all_ids_registered_with_time_limits():
         assert gym.spec(env_id).max_episode_steps == 500
     for env_id in POINT_IDS:
         assert gym.spec(env_id).max_episode_steps == shiro_envs.POINT_EPISODE_STEPS
-    for env_id in shiro_envs.ENV_IDS:
-        assert isinstance(gym.spec(env_id).entry_point, str)
+    ant, point = "sb3_shiro.envs.ant_maze:", "sb3_shiro.envs.point_maze:"
+    registered = {
+        "ShiroAntMaze-v0": (ant + "ShiroAntMazeEnv", shiro_envs.ShiroAntMazeEnv, {}),
+        "ShiroAntMazeEval-v0": (ant + "ShiroAntMazeEnv", shiro_envs.ShiroAntMazeEnv, {"eval_mode": True}),
+        "ShiroAntPush-v0": (ant + "ShiroAntPushEnv", shiro_envs.ShiroAntPushEnv, {}),
+        "ShiroAntFall-v0": (ant + "ShiroAntFallEnv", shiro_envs.ShiroAntFallEnv, {}),
+        "ShiroPointMaze-v0": (point + "ShiroPointMazeEnv", shiro_envs.ShiroPointMazeEnv, {}),
+        "ShiroPointMazeEval-v0": (point + "ShiroPointMazeEnv", shiro_envs.ShiroPointMazeEnv, {"eval_mode": True}),
+    }
+    assert set(registered) == set(shiro_envs.ENV_IDS)
+    for env_id, (entry_point, cls, kwargs) in registered.items():
+        spec = gym.spec(env_id)
+        # a string (not the class), so that SubprocVecEnv workers import the module themselves
+        assert (spec.entry_point, spec.kwargs) == (entry_point, kwargs), env_id
+        assert load_env_creator(spec.entry_point) is cls, env_id
 
 
 def test_register_envs_is_idempotent(caplog):
@@ -462,6 +476,7 @@ def test_training_goals_uniform_and_seeded(env_id):
 )
 def test_eval_goal_exactly_0_16(env_id, kwargs):
     env = make(env_id, **kwargs)
+    env.action_space.seed(0)
     for seed in range(3):
         obs, _ = env.reset(seed=seed)
         np.testing.assert_array_equal(obs["desired_goal"], [0.0, 16.0])
@@ -509,7 +524,7 @@ def test_bad_actions_raise_value_error(env_id):
 
 @pytest.mark.parametrize("env_id", shiro_envs.ENV_IDS)
 def test_unknown_constructor_option_raises_type_error(env_id):
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match=r"unexpected keyword argument 'no_such_option'"):
         make(env_id, no_such_option=1)
 
 
@@ -576,6 +591,7 @@ def test_no_temp_files_left_behind(tmp_path, monkeypatch):
     envs = [make(env_id) for env_id in shiro_envs.ENV_IDS for _ in range(2)]
     for env in envs:
         env.reset(seed=0)
+        env.action_space.seed(0)
         env.step(env.action_space.sample())
         env.close()
     after = set(os.listdir(tmp))

@@ -225,6 +225,7 @@ def test_gymnasium_robotics_maze_trains_saves_and_evaluates(env_id, limits, epis
     assert loaded.subgoal_key == "achieved_goal" and loaded.subgoal_high == limits
     probe = gym.make(env_id, **make)
     obs, _ = probe.reset(seed=1)
+    probe.action_space.seed(1)
     states = [None, None]
     for t in range(12):
         outs = []
@@ -300,7 +301,7 @@ def test_no_derivable_limits_name_the_keyword_and_the_flag():
 
 @pytest.mark.slow  # 2,600 Fetch steps and 100 updates of the paper's 300x300 nets
 def test_fetch_push_learns_as_written():
-    model = HierarchicalSAC("GoalMlp", "FetchPush-v4").learn(2600)
+    model = HierarchicalSAC("GoalMlp", "FetchPush-v4", seed=0).learn(2600)
     assert model.num_timesteps == 2600 and model.policy.low.n_updates == 100
     assert (model.subgoal_key, model.subgoal_indices) == ("observation", [3, 4, 5])
 
@@ -311,6 +312,7 @@ def test_fetch_reach_builds_and_steps():
     """gymnasium-robotics' Fetch envs assert on joint types under mujoco >= 3.12: pyproject pins mujoco below it."""
     env = gym.make("FetchReach-v4")
     obs, _ = env.reset(seed=0)
+    env.action_space.seed(0)
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     assert set(obs) == {"observation", "achieved_goal", "desired_goal"} and "is_success" in info
     env.close()

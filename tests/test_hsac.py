@@ -4,6 +4,7 @@ stateful predict, presets and overrides, input validation."""
 from __future__ import annotations
 
 import math
+import re
 
 import gymnasium as gym
 import numpy as np
@@ -537,9 +538,19 @@ def test_evaluate_policy_with_state():
             total, done, start = total + float(reward[0]), bool(dones[0]), dones
         by_hand.append(total)
     assert episode_rewards == pytest.approx(by_hand, rel=1e-6)
-    # two envs at once
-    mean2, _ = evaluate_policy(model, make_vec_env("ShiroPointMazeEval-v0", n_envs=2, seed=0), n_eval_episodes=2)
-    assert math.isfinite(mean2)
+    # two envs at once: one episode in each (evaluate_policy's split of 2 episodes over 2 envs), by hand again,
+    # the subgoal state carried per env and restarted where that env's episode starts
+    mean2, std2 = evaluate_policy(model, make_vec_env("ShiroPointMazeEval-v0", n_envs=2, seed=0), n_eval_episodes=2)
+    env = make_vec_env("ShiroPointMazeEval-v0", n_envs=2, seed=0)
+    obs, state, start = env.reset(), None, np.ones(2, bool)
+    totals, finished = np.zeros(2), np.zeros(2, bool)
+    while not finished.all():
+        action, state = model.predict(obs, state=state, episode_start=start, deterministic=True)
+        obs, reward, dones, _ = env.step(action)
+        totals += np.where(finished, 0.0, reward)
+        finished |= dones
+        start = dones
+    assert (mean2, std2) == pytest.approx((totals.mean(), totals.std()), rel=1e-6)
 
 
 def test_predict_subgoal_schedule_and_episode_start():
@@ -687,36 +698,116 @@ def test_subgoal_space_from_env_declaration():
 # ------------------------------------------------------------------------------------------------
 # bad input
 @pytest.mark.parametrize(
-    "make_env, kw, match",
+    "make_env, kw, message",
     [
-        (FlatEnv, dict(TOY_KW), "Dict observation"),
-        (NoGoalEnv, dict(TOY_KW), "desired_goal"),
-        (OpenPlaneGoalEnv, dict(subgoal_indices=[0, 3], subgoal_limits=[5, 5]), r"out of range"),
-        (OpenPlaneGoalEnv, dict(subgoal_indices=[-1], subgoal_limits=[5]), r"out of range"),
-        (OpenPlaneGoalEnv, dict(subgoal_indices=[0, 1], subgoal_limits=[5]), "1 entries but subgoal_indices has 2"),
-        (OpenPlaneGoalEnv, dict(subgoal_indices=[0], subgoal_limits=[5, 5]), "2 entries but subgoal_indices has 1"),
-        (OpenPlaneGoalEnv, dict(), "declares no subgoal space"),
-        (OpenPlaneGoalEnv, dict(subgoal_indices=[0, 1]), "subgoal_limits is missing"),
-        (OpenPlaneGoalEnv, dict(subgoal_indices=[], subgoal_limits=[]), "empty"),
-        (OpenPlaneGoalEnv, dict(subgoal_indices=[1, 1], subgoal_limits=[5, 5]), "duplicates"),
-        (OpenPlaneGoalEnv, dict(subgoal_indices=[0], subgoal_limits=[-1]), "high > low"),
-        (OpenPlaneGoalEnv, dict(subgoal_indices=[0], subgoal_limits=[np.inf]), "finite"),
-        (OpenPlaneGoalEnv, dict(TOY_KW, variant="shiro"), "variant 'shiro' unknown"),
-        (OpenPlaneGoalEnv, dict(TOY_KW, high_learner="ppo"), "high_learner 'ppo' unknown"),
-        (OpenPlaneGoalEnv, dict(TOY_KW, low_learner="ddpg"), "low_learner 'ddpg' unknown"),
-        (OpenPlaneGoalEnv, dict(TOY_KW, variant="hiro", high_ent_coef=0.5), "high_ent_coef applies to a SAC level"),
-        (OpenPlaneGoalEnv, dict(TOY_KW, variant="hiro", low_target_entropy=-1.0), "low_target_entropy applies to a SAC"),
-        (OpenPlaneGoalEnv, dict(TOY_KW, variant="shiro-ll", low_noise_std=0.5), "low_noise_std applies to a TD3 level"),
-        (OpenPlaneGoalEnv, dict(TOY_KW, variant="hiro", high_learner="sac", high_noise_std=1.0), "high_noise_std"),
-        (OpenPlaneGoalEnv, dict(TOY_KW, high_ent_coef="auto_x"), "ent_coef"),
-        (OpenPlaneGoalEnv, dict(TOY_KW, subgoal_freq=0), "subgoal_freq"),
-        (OpenPlaneGoalEnv, dict(TOY_KW, n_candidates=1), "n_candidates"),
-        (OpenPlaneGoalEnv, dict(TOY_KW, kl_interval=-1), "kl_interval"),
-        (OpenPlaneGoalEnv, dict(TOY_KW, critic_loss="l1"), "critic_loss"),
+        (
+            FlatEnv,
+            dict(TOY_KW),
+            "HierarchicalSAC needs a Dict observation space with 'observation' and 'desired_goal' keys, "
+            "got Box(-1.0, 1.0, (3,), float32)",
+        ),
+        (NoGoalEnv, dict(TOY_KW), "the observation space has no 'desired_goal' key (keys: ['observation'])"),
+        (
+            OpenPlaneGoalEnv,
+            dict(subgoal_indices=[0, 3], subgoal_limits=[5, 5]),
+            "subgoal_indices [3] out of range for observation['observation'] of 3 dims",
+        ),
+        (
+            OpenPlaneGoalEnv,
+            dict(subgoal_indices=[-1], subgoal_limits=[5]),
+            "subgoal_indices [-1] out of range for observation['observation'] of 3 dims",
+        ),
+        (
+            OpenPlaneGoalEnv,
+            dict(subgoal_indices=[0, 1], subgoal_limits=[5]),
+            "subgoal limits from subgoal_limits have 1 entries but subgoal_indices has 2 (subgoal_indices: [0, 1])",
+        ),
+        (
+            OpenPlaneGoalEnv,
+            dict(subgoal_indices=[0], subgoal_limits=[5, 5]),
+            "subgoal limits from subgoal_limits have 2 entries but subgoal_indices has 1 (subgoal_indices: [0])",
+        ),
+        (
+            OpenPlaneGoalEnv,
+            dict(),
+            "subgoal_limits is missing for subgoal_indices [0, 1, 2] (all dims of 'observation'): the env declares no "
+            "subgoal space (no subgoal_indices / subgoal_space) and none is derived for it; pass subgoal_limits (the "
+            "half-range of each subgoal dim; on the command line --subgoal-limits), e.g. subgoal_limits=[1.0, 1.0, 1.0] "
+            "(about the distance the agent covers in one high-level period of c steps), --subgoal-limits 1 1 1",
+        ),
+        (
+            OpenPlaneGoalEnv,
+            dict(subgoal_indices=[0, 1]),
+            "subgoal_limits is missing for subgoal_indices [0, 1] (subgoal_indices): the env declares no subgoal space "
+            "(no subgoal_indices / subgoal_space) and none is derived for it; pass subgoal_limits (the half-range of "
+            "each subgoal dim; on the command line --subgoal-limits), e.g. subgoal_limits=[1.0, 1.0] (about the "
+            "distance the agent covers in one high-level period of c steps), --subgoal-limits 1 1",
+        ),
+        (OpenPlaneGoalEnv, dict(subgoal_indices=[], subgoal_limits=[]), "subgoal_indices is empty"),
+        (OpenPlaneGoalEnv, dict(subgoal_indices=[1, 1], subgoal_limits=[5, 5]), "subgoal_indices has duplicates: [1, 1]"),
+        (
+            OpenPlaneGoalEnv,
+            dict(subgoal_indices=[0], subgoal_limits=[-1]),
+            "subgoal limits from subgoal_limits must be finite with high > low, got low=[1.0] high=[-1.0]",
+        ),
+        (
+            OpenPlaneGoalEnv,
+            dict(subgoal_indices=[0], subgoal_limits=[np.inf]),
+            "subgoal limits from subgoal_limits must be finite with high > low, got low=[-inf] high=[inf]",
+        ),
+        (
+            OpenPlaneGoalEnv,
+            dict(TOY_KW, variant="shiro"),
+            "variant 'shiro' unknown; choose one of ['hiro', 'shiro-bl', 'shiro-bl-learned', 'shiro-hl', "
+            "'shiro-hl-learned', 'shiro-ll', 'shiro-ll-learned']",
+        ),
+        (
+            OpenPlaneGoalEnv,
+            dict(TOY_KW, high_learner="ppo"),
+            "high_learner 'ppo' unknown; choose one of ('sac', 'td3', 'crossq', 'tqc')",
+        ),
+        (
+            OpenPlaneGoalEnv,
+            dict(TOY_KW, low_learner="ddpg"),
+            "low_learner 'ddpg' unknown; choose one of ('sac', 'td3', 'crossq', 'tqc')",
+        ),
+        (
+            OpenPlaneGoalEnv,
+            dict(TOY_KW, variant="hiro", high_ent_coef=0.5),
+            "high_ent_coef applies to a SAC level (SAC, CrossQ or TQC), but the high level is TD3",
+        ),
+        (
+            OpenPlaneGoalEnv,
+            dict(TOY_KW, variant="hiro", low_target_entropy=-1.0),
+            "low_target_entropy applies to a SAC level (SAC, CrossQ or TQC), but the low level is TD3",
+        ),
+        (
+            OpenPlaneGoalEnv,
+            dict(TOY_KW, variant="shiro-ll", low_noise_std=0.5),
+            "low_noise_std applies to a TD3 level, but the low level is SAC",
+        ),
+        (
+            OpenPlaneGoalEnv,
+            dict(TOY_KW, variant="hiro", high_learner="sac", high_noise_std=1.0),
+            "high_noise_std applies to a TD3 level, but the high level is SAC",
+        ),
+        (
+            OpenPlaneGoalEnv,
+            dict(TOY_KW, high_ent_coef="auto_x"),
+            "high_ent_coef 'auto_x': expected 'auto', 'auto_<float>' or a float",
+        ),
+        (OpenPlaneGoalEnv, dict(TOY_KW, subgoal_freq=0), "subgoal_freq must be >= 1, got 0"),
+        (
+            OpenPlaneGoalEnv,
+            dict(TOY_KW, n_candidates=1),
+            "n_candidates must be >= 2 (the stored subgoal and s_(t+c) - s_t), got 1",
+        ),
+        (OpenPlaneGoalEnv, dict(TOY_KW, kl_interval=-1), "kl_interval must be >= 0, got -1"),
+        (OpenPlaneGoalEnv, dict(TOY_KW, critic_loss="l1"), "critic_loss 'l1' unknown; choose one of ('huber', 'mse')"),
     ],
 )
-def test_bad_input_raises(make_env, kw, match):
-    with pytest.raises(ValueError, match=match):
+def test_bad_input_raises(make_env, kw, message):
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
         HierarchicalSAC("GoalMlp", make_env(), buffer_size=100, policy_kwargs=dict(net_arch=[8]), **kw)
 
 

@@ -158,8 +158,13 @@ def test_save_load_keeps_the_multiplier_and_its_optimiser(tmp_path):
     assert c1.multiplier == c0.multiplier
     s0, s1 = c0.optimizer.state_dict(), c1.optimizer.state_dict()
     assert s1["param_groups"][0]["lr"] == 3e-2 and all(th.equal(s0["state"][0][k], s1["state"][0][k]) for k in s0["state"][0])
+    # one multiplier step per low-level actor update: 300 steps after 100 learning starts made 200
+    assert s1["state"][0]["step"].item() == 200 == loaded.policy.low.actor_updates
     loaded.set_env(point_env())
-    loaded.learn(50, reset_num_timesteps=False)  # and it trains on
+    loaded.learn(50, reset_num_timesteps=False)  # and it trains on, the restored optimiser stepping on
+    assert loaded.num_timesteps == 350
+    constraint = loaded.policy.low.kl_constraint
+    assert constraint.optimizer.state_dict()["state"][0]["step"].item() == 250 == loaded.policy.low.actor_updates
 
 
 @pytest.mark.parametrize(
@@ -240,11 +245,15 @@ def test_cli_constraint_errors(tmp_path, argv, match):
     assert not (tmp_path / "x").exists(), "refused before the run folder is written"
 
 
-def test_cli_refuses_a_bad_temperature():
+def test_cli_refuses_a_bad_temperature(capsys):
     from sb3_shiro.cli import build_parser
 
-    with pytest.raises(SystemExit):
+    with pytest.raises(SystemExit) as exit_info:
         build_parser().parse_args(["train", "--low-ent-coef", "hot"])
+    assert exit_info.value.code == 2  # argparse's usage error
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        "sb3-shiro train: error: argument --low-ent-coef: ent_coef 'hot': expected 'auto', 'auto_<float>' or a float"
+    )
     args = build_parser().parse_args(["ablate", "--low-ent-coef", "auto_0.5", "--low-kl-coef", "2"])
     assert (args.low_ent_coef, args.low_kl_coef, args.low_kl_target) == ("auto_0.5", 2.0, None)
 
@@ -270,10 +279,14 @@ def test_sampler_tunes_the_configured_constraint(base, tuned):
     if tuned is None:
         assert not {"low_kl_coef", "low_kl_target"} & set(sampled)
         return
-    low, high = base[tuned] / bridge.KL_SEARCH_FACTOR, base[tuned] * bridge.KL_SEARCH_FACTOR
+    low, high = base[tuned] / 10, base[tuned] * 10  # the README: "within 10x of its value"
     assert all(low <= v <= high for v in values) and len(set(values)) == 5
     model = HierarchicalSAC("GoalMlp", POINT, buffer_size=500, device="cpu", **{tuned: values[0]})
-    assert model.policy.low.kl_constraint is not None
+    constraint = model.policy.low.kl_constraint
+    if tuned == "low_kl_target":  # a hard constraint on the sampled target, its multiplier learned
+        assert (constraint.target, constraint.coef) == (values[0], 0.0) and constraint.log_multiplier is not None
+    else:  # a soft one: the sampled coefficient is the penalty's weight
+        assert (constraint.coef, constraint.multiplier, constraint.target) == (values[0], values[0], None)
 
 
 def test_diagnostics_draw_kl_and_multiplier_on_log_axes(tmp_path, monkeypatch):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 
 import pytest
 import torch as th
@@ -69,13 +70,33 @@ def test_parse_ent_coef_valid(value, expected):
     assert learned is expected[1]
 
 
+_NOT_A_COEF = "expected 'auto', 'auto_<float>' or a float"
+
+
 @pytest.mark.parametrize(
-    "value",
-    ["autox", "auto_", "auto_abc", "abc", "", 0, 0.0, -0.1, "-1", "auto_0", "auto_-0.5", float("nan"), float("inf"), "inf"],
+    "value, message",
+    [
+        ("autox", f"ent_coef 'autox': {_NOT_A_COEF}"),
+        ("auto_", f"ent_coef 'auto_': {_NOT_A_COEF}"),
+        ("auto_abc", f"ent_coef 'auto_abc': {_NOT_A_COEF}"),
+        ("abc", f"ent_coef 'abc': {_NOT_A_COEF}"),
+        ("", f"ent_coef '': {_NOT_A_COEF}"),
+        (0, "ent_coef must be a positive finite number, got 0"),
+        (0.0, "ent_coef must be a positive finite number, got 0.0"),
+        (-0.1, "ent_coef must be a positive finite number, got -0.1"),
+        ("-1", "ent_coef must be a positive finite number, got '-1'"),
+        ("auto_0", "ent_coef must be a positive finite number, got 'auto_0'"),
+        ("auto_-0.5", "ent_coef must be a positive finite number, got 'auto_-0.5'"),
+        (float("nan"), "ent_coef must be a finite number, got nan"),
+        (float("inf"), "ent_coef must be a finite number, got inf"),
+        ("inf", "ent_coef must be a positive finite number, got 'inf'"),
+    ],
 )
-def test_parse_ent_coef_invalid(value):
-    with pytest.raises(ValueError, match="ent_coef"):
+def test_parse_ent_coef_invalid(value, message):
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
         parse_ent_coef(value)
+    with pytest.raises(ValueError, match=f"^{re.escape(message.replace('ent_coef', 'low_ent_coef', 1))}$"):
+        parse_ent_coef(value, name="low_ent_coef")  # the message names the option it is given
 
 
 def test_sac_learner_temperature_options():
@@ -520,6 +541,7 @@ def test_gaussian_kl_is_accurate_between_nearby_policies():
     for delta in (1e-2, 1e-3, 1e-4):
         m1 = m0 + delta * th.randn(50, 4, generator=g)
         s1 = s0 + delta * th.randn(50, 4, generator=g)
-        ref = gaussian_kl(m0.double(), s0.double(), m1.double(), s1.double())
+        # gaussian_kl computes KL(N0 || N1); the reference is torch's own closed form, in float64
+        ref = kl_divergence(Normal(m0.double(), s0.double().exp()), Normal(m1.double(), s1.double().exp())).sum(-1)
         assert th.allclose(gaussian_kl(m0, s0, m1, s1).double(), ref, rtol=1e-3, atol=1e-12), delta
         assert (gaussian_kl(m0, s0, m1, s1) >= 0).all()

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 
 import numpy as np
 import pytest
@@ -242,9 +243,18 @@ def test_policy_delay_2_matches_shiros_rule(ent_coef, steps):
     assert ours.actor_updates == steps // 2
 
 
-@pytest.mark.parametrize("rule", [dict(actor_q="min"), dict(ent_coef_loss="log_alpha"), dict(policy_delay=1)])
-def test_each_part_of_shiros_rule_is_checked(rule):
-    """The reference check can fail: SB3's choice in place of each of SHIRO's code's gives other numbers."""
+@pytest.mark.parametrize(
+    "rule, differs",
+    [
+        (dict(actor_q="min"), "(2, 'actor_loss')"),  # the first actor update's loss
+        (dict(ent_coef_loss="log_alpha"), "(2, 'ent_coef_loss')"),  # the first temperature update's loss
+        # an actor step at update 1 (unchecked there: SHIRO's rule takes none) moves update 2's next actions
+        (dict(policy_delay=1), "(2, 'critic_loss')"),
+    ],
+)
+def test_each_part_of_shiros_rule_is_checked(rule, differs):
+    """The reference check can fail: SB3's choice in place of each of SHIRO's code's gives other numbers, in the
+    loss that choice feeds (``run_both``'s assertion names the update and the loss)."""
     settings = dict(ent_coef="auto_0.5", critic_loss="huber", policy_delay=2, actor_q="first", ent_coef_loss="alpha")
     th.manual_seed(3)  # initial critics of which neither is the smaller everywhere, so min(Q1, Q2) is not Q1
     ours = SACLearner(spec(**{**settings, **rule}))
@@ -252,7 +262,7 @@ def test_each_part_of_shiros_rule_is_checked(rule):
         q = ours.critic(batch(2).obs, ours.actor(batch(2).obs))
     assert 0 < float((q[1] < q[0]).float().mean()) < 1
     ref = ShiroSoftLevel(ours, delay=2)
-    with pytest.raises(AssertionError):
+    with pytest.raises(AssertionError, match=f"^{re.escape(differs)}"):
         run_both(ours, ref, 2)
 
 
