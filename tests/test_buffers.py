@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import io
+import os
+
 import numpy as np
 import pytest
 import torch as th
@@ -202,6 +205,37 @@ def test_replay_buffer_round_trip(tmp_path):
     # the loaded buffers are usable: training continues on them
     other.learn(10, reset_num_timesteps=False)
     assert other.replay_buffer.size() == 70
+
+
+def test_replay_buffer_and_model_round_trip_through_a_stream_left_open():
+    """Streams (``io.BytesIO``) work as paths do, and stay the caller's: open after saving and loading."""
+    model = _model().learn(60)
+    buffers, weights = io.BytesIO(), io.BytesIO()
+    model.save_replay_buffer(buffers)
+    model.save(weights)
+    assert not buffers.closed and not weights.closed
+    buffers.seek(0)
+    weights.seek(0)
+    other = HierarchicalSAC.load(weights, env=model.get_env())
+    other.load_replay_buffer(buffers)
+    assert not buffers.closed and buffers.tell() == len(buffers.getvalue()), "read to its end, not closed"
+    loaded = other.policy.state_dict()
+    tensors = {k: v for k, v in model.policy.state_dict().items() if isinstance(v, th.Tensor)}
+    assert tensors and all(th.equal(v, loaded[k]) for k, v in tensors.items())
+    for name, fields in (("replay_buffer", _LOW_FIELDS), ("high_replay_buffer", _HIGH_FIELDS)):
+        src, dst = getattr(model, name), getattr(other, name)
+        assert dst.size() == src.size() > 0
+        for f in fields:
+            assert th.equal(getattr(dst, f)[: src.size()], getattr(src, f)[: src.size()]), f"{name}.{f} differs"
+
+
+def test_a_buffer_path_without_suffix_gets_pkl_as_in_sb3(tmp_path):
+    model = _model().learn(40)
+    model.save_replay_buffer(tmp_path / "buffers")
+    assert os.listdir(tmp_path) == ["buffers.pkl"]
+    other = _model(seed=1)
+    other.load_replay_buffer(tmp_path / "buffers")  # found as buffers.pkl, as SB3 finds it
+    assert other.replay_buffer.size() == 40
 
 
 @pytest.mark.parametrize(

@@ -886,12 +886,14 @@ class HierarchicalSAC(OffPolicyAlgorithm):
 
     def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
         """Write both levels' buffers to one file (``buffer_file``): their filled rows only, so the file is as
-        large as what they hold; a path without a suffix gets ``.pkl``, as in SB3."""
+        large as what they hold; a path without a suffix gets ``.pkl``, as in SB3. A stream given is written and
+        left open (SB3 closes it, which discards an ``io.BytesIO``'s contents)."""
         file = open_path(path, "w", self.verbose, suffix="pkl")
         try:
             write_buffers(file, {"low": self.replay_buffer, "high": self.high_replay_buffer})
         finally:
-            file.close()
+            if file is not path:
+                file.close()
 
     def load_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase, truncate_last_traj: bool = True) -> None:
         """Load both buffers saved by ``save_replay_buffer`` (or the pickled ones of older versions); they must
@@ -909,7 +911,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         try:
             low, high = self._read_buffers(file, name)
         finally:
-            file.close()
+            if file is not path:  # the caller's stream stays the caller's
+                file.close()
         low.to(self.device)
         high.to(self.device)
         self.replay_buffer, self.high_replay_buffer = low, high
