@@ -44,6 +44,14 @@ def toy_model(**kw) -> HierarchicalSAC:
 
 # ------------------------------------------------------------------------------------------------
 # set_env
+def test_version_is_the_installed_distributions():
+    """``sb3_shiro.__version__`` and the package metadata (pyproject.toml's) are written in two places: they agree."""
+    from importlib.metadata import version
+
+    assert sb3_shiro.__version__ == version("sb3-shiro")
+    assert re.fullmatch(r"\d+\.\d+\.\d+", sb3_shiro.__version__)
+
+
 def test_set_env_refusals_leave_the_model_as_it_was():
     model = toy_model()
     env = model.get_env()
