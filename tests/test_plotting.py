@@ -381,6 +381,36 @@ def test_positions_without_recorded_goals_circle_the_envs_goal(grid, tmp_path, d
     assert [(c.center, c.get_radius()) for c in circles] == [((0.0, 16.0), SUCCESS_RADIUS)]
 
 
+def test_subgoal_figure_draws_each_variants_last_subgoals_pooled_over_seeds(grid, tmp_path, drawn):
+    """The subgoals panel of a variant holds exactly the finite subgoals of its seeds' last evaluation (the NaN
+    padding of a shorter episode left out), read from evaluations.npz independently here."""
+    plotting.plot_positions(find_runs([str(grid)]), str(tmp_path), "subgoals")
+    fig = drawn[f"subgoals_xy_{ENV}.png"]
+    assert [ax.get_title().split(" (")[0] for ax in fig.axes] == ["hiro", "shiro-hl-learned"]
+    for ax, variant in zip(fig.axes, ["hiro", "shiro-hl-learned"]):
+        expected = []
+        for seed in (0, 1):
+            last = np.load(grid / ENV / variant / f"seed_{seed}" / "evaluations.npz")["subgoals_xy"][-1].reshape(-1, 2)
+            expected.append(last[np.isfinite(last).all(axis=1)])
+        expected = np.concatenate(expected)
+        assert len(expected) == 2 * (M * D - 2), "two seeds, each with one episode two decisions short"
+        drawn_points = np.concatenate([c.get_offsets() for c in ax.collections if c.get_offsets().shape[0]])
+        np.testing.assert_array_equal(np.asarray(drawn_points), expected)
+
+
+def test_find_runs_and_plot_all_take_several_folders(grid, tmp_path):
+    other = tmp_path / "other"
+    write_run(str(other / "run"), "hiro", 7, [[1, 1, 0, 0], [1, 1, 1, 1], [1, 1, 1, 1]])
+    runs = find_runs([str(grid), str(other)])
+    assert [(r.variant, r.seed) for r in runs] == sorted([*SUCCESSES, ("hiro", 7)])
+    with pytest.raises(FileNotFoundError, match=r"'.*missing' is not a folder"):
+        find_runs([str(grid), str(tmp_path / "missing")])
+    out = tmp_path / "figures"
+    paths = plot_all([str(grid), str(other)], str(out))
+    assert os.path.join(str(out), "success_rate.png") in paths and all(is_png(p) for p in paths)
+    assert sorted(os.listdir(grid)) == [ENV, "not_a_run"], "figures go to --out, not into the first folder"
+
+
 def test_positions_of_an_unknown_kind_are_refused_naming_it(grid, tmp_path):
     runs = find_runs([str(grid)])
     for which in ("final_xy", "subgoal", ""):
