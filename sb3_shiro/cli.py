@@ -25,6 +25,7 @@ from sb3_shiro.checkpoints import KEEP_LAST
 from sb3_shiro.common.arguments import at_least, finite, torch_device
 from sb3_shiro.common.level_spec import parse_ent_coef
 from sb3_shiro.hsac import HierarchicalSAC
+from sb3_shiro.hsac.hsac import LOW_NEXT_SUBGOALS
 from sb3_shiro.hsac.levels import DEFAULT_NET_ARCH, DEFAULT_VARIANT, FLAT_BASELINES, LEARNER_KINDS
 
 
@@ -72,6 +73,15 @@ RUN_OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
         dict(
             action="store_true",
             help="zero x, y in the low level's input, as HIRO's official code does (default: it sees them)",
+        ),
+    ),
+    (
+        "--low-next-subgoal",
+        dict(
+            choices=LOW_NEXT_SUBGOALS,
+            default=LOW_NEXT_SUBGOALS[0],
+            help="the subgoal in the low level's stored next input where a segment ends: h(s, g, s') carried on "
+            "(transition), or the next segment's, as HIRO's TF code and SHIRO's code store it (new)",
         ),
     ),
     (

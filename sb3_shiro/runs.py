@@ -67,6 +67,7 @@ RESUMABLE = ("timesteps", "verbose", "progress_bar", "status_every")
 #: baseline has no low level and no subgoals, so none of them applies to it.
 HIERARCHY_OPTIONS = (
     "low_zero_xy",
+    "low_next_subgoal",
     "low_ent_coef",
     "low_kl_coef",
     "low_kl_target",

@@ -77,6 +77,7 @@ def params(model) -> dict[str, th.Tensor]:
         ("shiro-bl-learned", dict(high_learner="tqc", low_learner="crossq")),
         ("hiro", dict(high_learner="crossq", low_learner="tqc")),
         ("shiro-bl-learned", dict(reference="shiro-code")),
+        ("hiro", dict(low_next_subgoal="new")),
     ],
 )
 @pytest.mark.slow  # over 8 s on a loaded 2-core machine
@@ -118,8 +119,9 @@ def two_envs_out_of_step(seed=0):
     return env
 
 
+@pytest.mark.parametrize("low_next_subgoal", ["transition", "new"])
 @pytest.mark.slow  # about 10 s on a loaded 2-core machine
-def test_resume_with_two_envs_equals_uninterrupted(tmp_path, monkeypatch):
+def test_resume_with_two_envs_equals_uninterrupted(tmp_path, monkeypatch, low_next_subgoal):
     """With several envs a checkpoint stores the other envs' open segments as truncated ones, in the run and in
     its resumption alike, so a resumed two-env run ends with the uninterrupted one's parameters."""
     flushed = []
@@ -131,11 +133,11 @@ def test_resume_with_two_envs_equals_uninterrupted(tmp_path, monkeypatch):
 
     monkeypatch.setattr(HierarchicalSAC, "flush_open_segments", recording_flush)
     total = 900
-    a = model_for(two_envs_out_of_step())
+    a = model_for(two_envs_out_of_step(), low_next_subgoal=low_next_subgoal)
     a.learn(total, callback=HierarchyCheckpointCallback(300, str(tmp_path / "a")))
     # at each checkpoint (400, 600: the 100-step env's episode ends) the 73-step env is mid-segment
     assert flushed == [(400, 1), (600, 1)]
-    b = model_for(two_envs_out_of_step())
+    b = model_for(two_envs_out_of_step(), low_next_subgoal=low_next_subgoal)
     b.learn(total, callback=[HierarchyCheckpointCallback(300, str(tmp_path / "b")), StopAt(500)])
     step, ckpt = complete_checkpoints(str(tmp_path / "b"))[-1]
     assert step == 400

@@ -188,3 +188,47 @@ def test_learn_flushes_subnormals_and_restores(flush):
         assert flush_denormal_enabled()
     finally:
         th.set_flush_denormal(False)
+
+
+# ------------------------------------------------------------------------------------------------
+# low_next_subgoal
+def _input_chain_breaks(model: HierarchicalSAC, episode: int) -> list[int]:
+    """Steps t (within episodes) where the stored next input of row t is not row t+1's input: with one env,
+    row t+1 is the step after t, and only an episode's end cuts the chain by itself."""
+    buffer, n = model.replay_buffer, model.replay_buffer.size()
+    rows = [t for t in range(n - 1) if (t + 1) % episode]
+    return [t for t in rows if not th.equal(buffer.next_obs[t], buffer.obs[t + 1])]
+
+
+@pytest.mark.parametrize("warm_up", [True, False], ids=["random subgoals", "the high level's"])
+def test_low_next_subgoal_new_stores_the_next_segments_subgoal(warm_up):
+    """``"new"``: where a segment ends inside an episode, the stored next input holds the subgoal the next
+    segment then starts with, so every row's next input is the next row's input; ``"transition"`` (default):
+    h(s, g, s'), which breaks that chain at exactly the segment ends (c = 10: t = 9, 19, ...)."""
+    starts = 1000 if warm_up else 50
+    carried = point_model(learning_starts=starts).learn(300)
+    new = point_model(learning_starts=starts, low_next_subgoal="new").learn(300)
+    assert _input_chain_breaks(carried, 100) == [t for t in range(299) if (t + 1) % 10 == 0 and (t + 1) % 100]
+    assert _input_chain_breaks(new, 100) == []
+    if warm_up:  # no update yet and the same random draws in the same order: the same steps, rewards and inputs
+        a, b = carried.replay_buffer, new.replay_buffer
+        assert th.equal(a.obs[:300], b.obs[:300]) and th.equal(a.actions[:300], b.actions[:300])
+        assert th.equal(a.rewards[:300], b.rewards[:300]), "the reward is -||s + g - s'|| of the subgoal pursued"
+        differ = [t for t in range(300) if not th.equal(a.next_obs[t], b.next_obs[t])]
+        assert differ == [t for t in range(300) if (t + 1) % 10 == 0 and (t + 1) % 100]
+
+
+def test_low_next_subgoal_is_checked_saved_and_reaches_the_cli(tmp_path):
+    with pytest.raises(ValueError, match=r"^low_next_subgoal 'next' unknown; choose one of \('transition', 'new'\)$"):
+        point_model(low_next_subgoal="next")
+    model = point_model(low_next_subgoal="new", learning_starts=20).learn(40)
+    model.save(tmp_path / "m")
+    assert HierarchicalSAC.load(tmp_path / "m", device="cpu").low_next_subgoal == "new"
+    from sb3_shiro.cli import main
+
+    run = tmp_path / "run"
+    flags = ["--timesteps", "60", "--learning-starts", "20", "--net-arch", "8", "--eval-freq", "60", "--eval-episodes", "1"]
+    assert (
+        main(["train", "--env", POINT, "--variant", "hiro", *flags, "--low-next-subgoal", "new", "--log-dir", str(run)]) == 0
+    )
+    assert HierarchicalSAC.load(run / "model.zip", device="cpu").low_next_subgoal == "new"

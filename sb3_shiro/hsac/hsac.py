@@ -58,6 +58,8 @@ SelfHierarchicalSAC = TypeVar("SelfHierarchicalSAC", bound="HierarchicalSAC")
 #: What ``HierarchicalSAC.load`` keeps as saved: the subgoals' period, key, dims and limits shape the networks'
 #: inputs and the segments the saved buffers hold.
 FIXED_AT_LOAD = ("subgoal_freq", "subgoal_key", "subgoal_indices", "subgoal_limits")
+#: ``low_next_subgoal``'s values: h(s, g, s') carried on, or the next segment's subgoal (see the class)
+LOW_NEXT_SUBGOALS = ("transition", "new")
 
 
 def _same_setting(given: Any, saved: Any) -> bool:
@@ -143,6 +145,10 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         as HIRO's official code does (``ZERO_OBS``); off by default, as in SHIRO's code. The subgoal input,
         the intrinsic reward and the correction's goal drift still use the real x, y. Refused with
         ``subgoal_key="achieved_goal"``: the subgoal dims are then not part of the low level's observation
+    :param low_next_subgoal: the subgoal in the low level's stored next input where a segment ends (not at an
+        episode's end): ``"transition"`` (default) h(s, g, s') = s + g - s', the subgoal being pursued carried
+        on; ``"new"`` the next segment's subgoal, chosen then from s' (and used for it), as HIRO's TF code and
+        SHIRO's code store it. The reward is -||s + g - s'|| either way
     :param low_kl_coef: soft KL constraint on the low level: each actor step minimises its objective plus
         ``low_kl_coef * E_s[KL(pi_new || pi_old)]`` on the batch states (0: off; see ``KLConstraint``)
     :param low_kl_target: hard KL constraint on the low level: the mean KL per actor update is held at or below
@@ -213,6 +219,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         subgoal_limits: list[float] | None = None,
         subgoal_key: str | None = None,
         low_zero_xy: bool = False,
+        low_next_subgoal: str = "transition",
         low_kl_coef: float = 0.0,
         low_kl_target: float | None = None,
         low_kl_multiplier_lr: float = DEFAULT_KL_MULTIPLIER_LR,
@@ -266,6 +273,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self.correction_fitness = correction_fitness
         self.correction_precision = correction_precision
         self.low_zero_xy = low_zero_xy
+        self.low_next_subgoal = low_next_subgoal
         self.low_kl_coef, self.low_kl_target, self.low_kl_multiplier_lr = low_kl_coef, low_kl_target, low_kl_multiplier_lr
         self.flush_denormal = flush_denormal
         self._check_options()
@@ -362,6 +370,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             setattr(self, name, check_bool(name, getattr(self, name)))
         if self.critic_loss not in CRITIC_LOSSES:
             raise ValueError(f"critic_loss {self.critic_loss!r} unknown; choose one of {CRITIC_LOSSES}")
+        if self.low_next_subgoal not in LOW_NEXT_SUBGOALS:
+            raise ValueError(f"low_next_subgoal {self.low_next_subgoal!r} unknown; choose one of {LOW_NEXT_SUBGOALS}")
         if "n_critics" in self.policy_kwargs:
             check_int("policy_kwargs' n_critics", self.policy_kwargs["n_critics"])
 
@@ -552,12 +562,14 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         segments = self._segments
         decide = segments.due
         if decide.any():
-            if warm_up:
-                new = self.np_random_subgoals(int(decide.sum()))
+            if segments.chosen.any():  # chosen where the last segment ended (``low_next_subgoal="new"``)
+                new = segments.next_subgoal[decide]
+                draw = ~segments.chosen[decide]
+                if draw.any():
+                    new[draw] = self._new_subgoals(decide & ~segments.chosen, state, goal, warm_up)
+                segments.chosen[decide] = False
             else:
-                with th.no_grad():
-                    o, g = (th.as_tensor(rows[decide], device=self.device) for rows in (state, goal))
-                    new = self.policy.choose_subgoal(o, g, deterministic=False).cpu().numpy()
+                new = self._new_subgoals(decide, state, goal, warm_up)
             segments.start(decide, new, goal[decide])
         low_input = self.policy.low_input_rows(obs, segments.subgoal)
         if warm_up:
@@ -568,6 +580,15 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 scaled = self.policy.low.act(x, deterministic=False).cpu().numpy()
         segments.last_low_input, segments.last_state, segments.last_values = low_input, state, sub
         return self.policy.unscale_actions(scaled), scaled
+
+    def _new_subgoals(self, envs: np.ndarray, state: np.ndarray, goal: np.ndarray, warm_up: bool) -> np.ndarray:
+        """Subgoals for the envs of the mask ``envs``: uniform in the subgoal box during warm-up, else the high
+        level's, with its exploration."""
+        if warm_up:
+            return self.np_random_subgoals(int(envs.sum()))
+        with th.no_grad():
+            o, g = (th.as_tensor(rows[envs], device=self.device) for rows in (state, goal))
+            return self.policy.choose_subgoal(o, g, deterministic=False).cpu().numpy()
 
     def subgoal_values(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """Current values of the subgoal dims (``observation[subgoal_key][..., subgoal_indices]``): a subgoal
@@ -630,11 +651,14 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         dist = np.linalg.norm(next_subgoal, axis=1)
         check_intrinsic_reward(dist, next_obs, self.num_timesteps)
         self._subgoal_stats.add_distances(dist)
+        stored_subgoal = next_subgoal
+        if self.low_next_subgoal == "new":
+            stored_subgoal = self._choose_next_subgoals(new_obs, next_subgoal, dones)
         replay_buffer.add(
             segments.last_low_input,
             buffer_action,
             -self.low_reward_scale * dist,
-            self.policy.low_input_rows(next_obs, next_subgoal),
+            self.policy.low_input_rows(next_obs, stored_subgoal),
             terminated,
         )
 
@@ -648,6 +672,21 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         segments.subgoal = next_subgoal.astype(np.float32)
         self._last_obs = new_obs
         self._last_original_obs = new_obs
+
+    def _choose_next_subgoals(self, new_obs: dict[str, np.ndarray], next_subgoal: np.ndarray, dones: np.ndarray) -> np.ndarray:
+        """``low_next_subgoal="new"``: where this step ends a segment but not the episode, choose the next
+        segment's subgoal now, from the new observation (``_sample_action`` starts the segment with it), and
+        return the subgoals of the stored next inputs: those, elsewhere h(s, g, s')."""
+        segments = self._segments
+        ends = (segments.length + 1 >= self.subgoal_freq) & ~np.asarray(dones, dtype=bool)
+        if not ends.any():
+            return next_subgoal
+        obs = np.asarray(new_obs["observation"], dtype=np.float32)
+        state = self.policy.state_rows(obs, new_obs.get("achieved_goal"))
+        goal = np.asarray(new_obs["desired_goal"], dtype=np.float32)
+        segments.next_subgoal[ends] = self._new_subgoals(ends, state, goal, self.num_timesteps < self.learning_starts)
+        segments.chosen[ends] = True
+        return np.where(ends[:, None], segments.next_subgoal, next_subgoal)
 
     def restart_episodes(self, env_seed: int) -> None:
         """Store the open segments as truncated ones, reseed and reset the training env, and start every env's

@@ -43,6 +43,9 @@ class SegmentTracker:
         self.last_state = np.zeros((n_envs, state_dim), dtype=np.float32)  # its high-level state
         self.last_values = np.zeros((n_envs, subgoal_dim), dtype=np.float32)  # its subgoal dims' values
         self.last_low_input = np.zeros((n_envs, 0), dtype=np.float32)  # the low level's input (set each step)
+        # the next segment's subgoal, where it was chosen as its predecessor ended (``low_next_subgoal="new"``)
+        self.next_subgoal = np.zeros((n_envs, subgoal_dim), dtype=np.float32)
+        self.chosen = np.zeros(n_envs, dtype=bool)
 
     @property
     def due(self) -> np.ndarray:
