@@ -334,7 +334,8 @@ def _read_state(path: str) -> dict[str, Any]:
     if missing:
         raise ValueError(f"{file!r}: checkpoint state without {sorted(missing)}")
     positions = state["buffer_positions"]
-    if not isinstance(positions, dict) or not {"low", "high"} <= set(positions):
+    pairs = isinstance(positions, dict) and {"low", "high"} <= set(positions)
+    if not pairs or not all(isinstance(positions[k], (list, tuple)) and len(positions[k]) == 2 for k in ("low", "high")):
         raise ValueError(f"{file!r}: checkpoint state whose buffer_positions are not the low and high buffers'")
     return state
 

@@ -81,7 +81,7 @@ RUN_OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
             choices=LOW_NEXT_SUBGOALS,
             default=LOW_NEXT_SUBGOALS[0],
             help="the subgoal in the low level's stored next input where a segment ends: h(s, g, s') carried on "
-            "(transition), or the next segment's, as HIRO's TF code and SHIRO's code store it (new)",
+            "(transition), or the next segment's, chosen from s' as HIRO's TF code does (new)",
         ),
     ),
     (

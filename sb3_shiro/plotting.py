@@ -67,7 +67,8 @@ def _episodes_per_goal(path: str, what: str, n_episodes: int, n_goals: int) -> i
 
 def run_label(config: dict) -> str:
     """The run's variant and the low-level settings that set it apart from the preset (temperature, KL
-    constraint), so that runs of one preset with different settings are drawn as different lines."""
+    constraint, x, y zeroed, the stored next subgoal), so that runs of one preset with different settings are
+    drawn as different lines."""
     parts = [config["variant"]]
     if config.get("low_ent_coef") is not None:
         parts.append(f"alpha_low {config['low_ent_coef']}")
@@ -75,6 +76,10 @@ def run_label(config: dict) -> str:
         parts.append(f"KL coef {config['low_kl_coef']:g}")
     if config.get("low_kl_target") is not None:
         parts.append(f"KL <= {config['low_kl_target']:g}")
+    if config.get("low_zero_xy"):
+        parts.append("x, y zeroed")
+    if config.get("low_next_subgoal", "transition") != "transition":
+        parts.append(f"next subgoal {config['low_next_subgoal']}")
     return ", ".join(parts)
 
 

@@ -63,6 +63,8 @@ LOG_FILES = (PROGRESS_FILE, EVALUATIONS_FILE)
 LEFTOVERS = tuple(temporary(name) for name in (CONFIG_FILE, DONE_FILE, PROGRESS_FILE))
 #: The config entries a resumed run may change (a new total, and how it reports); the others are the run's.
 RESUMABLE = ("timesteps", "verbose", "progress_bar", "status_every")
+#: Options added after runs were recorded without them: such a run ran with this value.
+ADDED_OPTIONS = {"low_next_subgoal": "transition"}
 #: Config entries that are ``HierarchicalSAC`` keywords of the same name (None or absent: its default); a flat
 #: baseline has no low level and no subgoals, so none of them applies to it.
 HIERARCHY_OPTIONS = (
@@ -592,6 +594,7 @@ def grid_configs(
 def config_differences(recorded: dict[str, Any], config: dict[str, Any]) -> list[str]:
     """The options of ``config`` that a resume of the run recorded in ``recorded`` could not honour."""
     differs = []
+    recorded = {**ADDED_OPTIONS, **recorded}
     for key, value in config.items():
         if key in RESUMABLE or key == "log_dir" or key not in recorded:
             continue

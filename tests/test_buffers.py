@@ -326,6 +326,12 @@ def test_pickled_buffers_of_older_versions_still_load(tmp_path):
     other = _model(seed=1)
     other.load_replay_buffer(tmp_path / "old.pkl")
     assert other.replay_buffer.size() == 60 and th.equal(other.replay_buffer.obs, model.replay_buffer.obs)
+    # from a stream that holds something before them, read from where the stream stands (not from its start)
+    stream = io.BytesIO(b"a header of the caller's own" + (tmp_path / "old.pkl").read_bytes())
+    stream.seek(len(b"a header of the caller's own"))
+    third = _model(seed=2)
+    third.load_replay_buffer(stream)
+    assert third.replay_buffer.size() == 60 and th.equal(third.replay_buffer.obs, model.replay_buffer.obs)
 
 
 @pytest.mark.parametrize(

@@ -344,3 +344,7 @@ def test_run_label_names_the_overrides():
         run_label({"variant": "shiro-bl", "low_ent_coef": "auto_1.0", "low_kl_target": 3e-5})
         == "shiro-bl, alpha_low auto_1.0, KL <= 3e-05"
     )
+    assert run_label({"variant": "hiro", "low_zero_xy": True, "low_next_subgoal": "new"}) == (
+        "hiro, x, y zeroed, next subgoal new"
+    )
+    assert run_label({"variant": "hiro", "low_zero_xy": False, "low_next_subgoal": "transition"}) == "hiro"

@@ -222,6 +222,8 @@ def damage(ckpt, kind: str, older: str) -> None:
         rewrite_state(ckpt, lambda s: without(s, "rng", "kl_probe"))
     elif kind == "state_positions":  # the buffer positions' keys lost
         rewrite_state(ckpt, lambda s: {**s, "buffer_positions": {}})
+    elif kind == "state_position_values":  # the keys kept, a value no (pos, full) pair
+        rewrite_state(ckpt, lambda s: {**s, "buffer_positions": {"low": 7, "high": [0, 0]}})
     else:
         raise AssertionError(f"no damage {kind!r}")
 
@@ -308,6 +310,7 @@ def test_a_checkpoint_without_a_manifest_is_refused_naming_the_way_out(folder):
         ("state_no_log", ValueError, r"state.pkl': checkpoint state without \['log'\]$"),
         ("state_no_rng", ValueError, r"state.pkl': checkpoint state without \['kl_probe', 'rng'\]$"),
         ("state_positions", ValueError, r"state.pkl': checkpoint state whose buffer_positions are not the low and high"),
+        ("state_position_values", ValueError, r"state.pkl': checkpoint state whose buffer_positions are not the low"),
     ],
 )
 def test_damage_the_manifest_cannot_see_is_caught_on_load(folder, kind, error, match):
@@ -750,6 +753,20 @@ def test_a_second_writer_is_refused(tmp_path):
         assert (grid / POINT / "hiro" / "seed_0" / "done.json").exists(), "the other runs ran"
     main(["train", *TINY, "--log-dir", str(run)])  # the lock is released
     assert (run / "done.json").exists()
+
+
+def test_a_grid_option_added_later_is_compared_with_what_older_runs_ran():
+    """A run recorded before ``low_next_subgoal`` existed ran with h(s, g, s'): a grid asking for ``new`` is
+    refused, one asking for the default is not (the key's absence is no licence to ignore the option)."""
+    from sb3_shiro.runs import config_differences
+
+    recorded = {"env": POINT, "variant": "hiro", "seed": 0, "net_arch": [16, 16]}
+    asked = {**recorded, "log_dir": "x", "timesteps": 10}
+    assert config_differences(recorded, {**asked, "low_next_subgoal": "transition"}) == []
+    assert config_differences(recorded, {**asked, "low_next_subgoal": "new"}) == [
+        "--low-next-subgoal 'new' (the run's: 'transition')"
+    ]
+    assert config_differences(recorded, {**asked, "some_future_key": 1}) == [], "other absent keys: not compared"
 
 
 def test_ablate_resumes_with_the_run_config_and_refuses_other_options(tmp_path, capsys):

@@ -147,8 +147,10 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         ``subgoal_key="achieved_goal"``: the subgoal dims are then not part of the low level's observation
     :param low_next_subgoal: the subgoal in the low level's stored next input where a segment ends (not at an
         episode's end): ``"transition"`` (default) h(s, g, s') = s + g - s', the subgoal being pursued carried
-        on; ``"new"`` the next segment's subgoal, chosen then from s' (and used for it), as HIRO's TF code and
-        SHIRO's code store it. The reward is -||s + g - s'|| either way
+        on; ``"new"`` the next segment's subgoal, chosen then from s' (and used for it), as HIRO's TF code does
+        (SHIRO's code stores the new subgoal too, chosen from s). The reward is -||s + g - s'|| either way; the
+        subgoal is chosen before the step's updates rather than after them, so with the high level updated at
+        segment ends (the paper's) it comes from the high policy one update older, as in both codes
     :param low_kl_coef: soft KL constraint on the low level: each actor step minimises its objective plus
         ``low_kl_coef * E_s[KL(pi_new || pi_old)]`` on the batch states (0: off; see ``KLConstraint``)
     :param low_kl_target: hard KL constraint on the low level: the mean KL per actor update is held at or below
@@ -933,6 +935,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         finally:
             if file is not path:
                 file.close()
+            else:
+                file.flush()
 
     def load_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase, truncate_last_traj: bool = True) -> None:
         """Load both buffers saved by ``save_replay_buffer`` (or the pickled ones of older versions); they must
@@ -960,6 +964,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         """The buffers of a file: this version's format, read into this model's buffers where they fit, or the
         pickled whole-capacity buffers of older versions; either checked against this model's spaces."""
         unreadable = f"{name} is not a readable replay buffer file: truncated or corrupt"
+        offset = file.tell() if file.seekable() else None  # a caller's stream may start further in
         start = file.read(len(BUFFER_FILE_MAGIC))
         if is_buffer_file(start):
             check = functools.partial(self._check_buffer_spaces, name=name)
@@ -969,8 +974,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                 raise ValueError(f"{unreadable} ({err})") from None
             return data["low"], data["high"]
         try:
-            if file.seekable():
-                file.seek(0)
+            if offset is not None:
+                file.seek(offset)
                 data = pickle.load(file)
             else:
                 data = pickle.loads(start + file.read())
