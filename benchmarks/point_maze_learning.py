@@ -44,6 +44,7 @@ import numpy as np
 
 from sb3_shiro.common.arguments import at_least, existing_dir, file_to_write, finite, folder_to_write, given
 from sb3_shiro.common.run_files import CONFIG_FILE, DONE_FILE, EVALUATIONS_FILE, PROGRESS_FILE
+from sb3_shiro.hsac.hsac import LOW_NEXT_SUBGOALS
 
 #: the soft coefficient and the hard target of the study: the sweep's picks (benchmarks/README.md)
 STUDY_KL_COEF = 1.0
@@ -283,6 +284,7 @@ TRAINING = (
     "low_ent_coef",
     "low_kl_coef",
     "low_kl_target",
+    "low_next_subgoal",
     "study",
     "study_kl_coef",
     "study_kl_target",
@@ -316,6 +318,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--low-ent-coef", default=None, help="passed to ablate (the low level's SAC temperature)")
     parser.add_argument("--low-kl-coef", type=finite, default=None, help="passed to ablate (soft KL constraint)")
     parser.add_argument("--low-kl-target", type=finite, default=None, help="passed to ablate (hard KL constraint)")
+    parser.add_argument(
+        "--low-next-subgoal",
+        choices=LOW_NEXT_SUBGOALS,
+        default=None,
+        help="passed to ablate (the low level's stored next subgoal where a segment ends)",
+    )
     parser.add_argument(
         "--study",
         choices=["kl-constraint"],
@@ -359,7 +367,7 @@ def main(argv: list[str] | None = None) -> None:
         if ignored:
             parser.error(f"--report trains nothing: {', '.join(ignored)} would be ignored")
     elif args.study:
-        ignored = given(parser, args, ("variants", "low_ent_coef", "low_kl_coef", "low_kl_target"))
+        ignored = given(parser, args, ("variants", "low_ent_coef", "low_kl_coef", "low_kl_target", "low_next_subgoal"))
         if ignored:
             parser.error(
                 f"--study {args.study} sets the variants and the low level's options itself: drop {', '.join(ignored)}"
@@ -390,6 +398,7 @@ def main(argv: list[str] | None = None) -> None:
                 ("--low-ent-coef", args.low_ent_coef),
                 ("--low-kl-coef", args.low_kl_coef),
                 ("--low-kl-target", args.low_kl_target),
+                ("--low-next-subgoal", args.low_next_subgoal),
             )
             if value is not None
             for token in (flag, str(value))

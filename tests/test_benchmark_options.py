@@ -114,6 +114,8 @@ def test_antmaze_seeds_report_refuses_a_runs_folder_without_runs(tmp_path, capsy
             "drop --low-ent-coef, --low-kl-target",
         ),
         (["--study", "kl-constraint", "--variants", "hiro"], "drop --variants"),
+        (["--study", "kl-constraint", "--low-next-subgoal", "new"], "drop --low-next-subgoal"),
+        (["--low-next-subgoal", "next"], "argument --low-next-subgoal: invalid choice: 'next'"),
         (["--study-kl-coef", "3"], "--study-kl-coef applies only with --study"),
         (["--study-kl-target", "1e-3"], "--study-kl-target applies only with --study"),
         (["--timesteps", "0"], "argument --timesteps: must be >= 1, got 0"),
@@ -150,7 +152,10 @@ def test_point_maze_learning_study_keeps_its_settings(tmp_path, monkeypatch):
     assert (soft.low_kl_coef, hard.low_kl_target) == (1.0, 1e-4)
     calls.clear()
     point_maze_learning.main(["--out", str(tmp_path), "--workers", "1"])
-    assert calls[0].variants == ["hiro", "shiro-hl-learned"]
+    assert calls[0].variants == ["hiro", "shiro-hl-learned"] and calls[0].low_next_subgoal == "transition"
+    calls.clear()
+    point_maze_learning.main(["--out", str(tmp_path), "--workers", "1", "--low-next-subgoal", "new"])
+    assert calls[0].low_next_subgoal == "new"
 
 
 # -- subnormals and throughput -----------------------------------------------------------------------------
