@@ -738,7 +738,7 @@ def test_subgoal_space_from_env_declaration():
         (
             OpenPlaneGoalEnv,
             dict(subgoal_indices=[0, 1]),
-            "subgoal_limits is missing for subgoal_indices [0, 1] (subgoal_indices): the env declares no subgoal space "
+            "subgoal_limits is missing for subgoal_indices [0, 1]: the env declares no subgoal space "
             "(no subgoal_indices / subgoal_space) and none is derived for it; pass subgoal_limits (the half-range of "
             "each subgoal dim; on the command line --subgoal-limits), e.g. subgoal_limits=[1.0, 1.0] (about the "
             "distance the agent covers in one high-level period of c steps), --subgoal-limits 1 1",

@@ -92,7 +92,8 @@ def resolve_subgoal_space(
         )
     else:
         raise ValueError(
-            f"subgoal_limits is missing for subgoal_indices {_shown(indices)} ({index_source}): {source}; "
+            f"subgoal_limits is missing for subgoal_indices {_shown(indices)}"
+            f"{'' if index_source == 'subgoal_indices' else f' ({index_source})'}: {source}; "
             f"{_limits_hint(key_space, indices)}"
         )
     if len(high) != len(indices):
