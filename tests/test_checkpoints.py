@@ -69,6 +69,21 @@ def params(model) -> dict[str, th.Tensor]:
     return {k: v.clone() for k, v in model.policy.state_dict().items() if isinstance(v, th.Tensor)}
 
 
+def assert_same_run(resumed, whole, total: int) -> None:
+    """The resumed run ends where the uninterrupted one does: steps, buffers, every parameter and optimiser state,
+    and each level's update count and temperature."""
+    assert resumed.num_timesteps == whole.num_timesteps == total
+    assert resumed.replay_buffer.size() == whole.replay_buffer.size() == total
+    assert resumed.high_replay_buffer.size() == whole.high_replay_buffer.size()
+    pa, pr = params(whole), params(resumed)
+    for key in pa:
+        assert th.equal(pa[key], pr[key]), f"{key} differs between the resumed and the uninterrupted run"
+    for level in ("high", "low"):
+        la, lr = getattr(whole.policy, level), getattr(resumed.policy, level)
+        assert la.n_updates == lr.n_updates
+        assert la.temperature == lr.temperature
+
+
 @pytest.mark.parametrize(
     "variant, kw",
     [
@@ -97,16 +112,7 @@ def test_resumed_run_equals_uninterrupted(tmp_path, variant, kw):
     assert resumed.reference == a.reference and resumed.policy.low.spec == a.policy.low.spec
     resumed.learn(total - 300, reset_num_timesteps=False, callback=HierarchyCheckpointCallback(300, str(tmp_path / "b")))
 
-    assert resumed.num_timesteps == a.num_timesteps == total
-    assert resumed.replay_buffer.size() == a.replay_buffer.size() == total
-    assert resumed.high_replay_buffer.size() == a.high_replay_buffer.size()
-    pa, pr = params(a), params(resumed)
-    for key in pa:
-        assert th.equal(pa[key], pr[key]), f"{key} differs between the resumed and the uninterrupted run"
-    for level in ("high", "low"):
-        la, lr = getattr(a.policy, level), getattr(resumed.policy, level)
-        assert la.n_updates == lr.n_updates
-        assert la.temperature == lr.temperature
+    assert_same_run(resumed, a, total)
 
 
 def two_envs_out_of_step(seed=0):
@@ -144,12 +150,7 @@ def test_resume_with_two_envs_equals_uninterrupted(tmp_path, monkeypatch, low_ne
     resumed = load_checkpoint(ckpt, two_envs_out_of_step(seed=123))
     assert resumed.replay_buffer.size() == 400
     resumed.learn(total - 400, reset_num_timesteps=False, callback=HierarchyCheckpointCallback(300, str(tmp_path / "b")))
-    assert resumed.num_timesteps == a.num_timesteps == total
-    assert resumed.replay_buffer.size() == a.replay_buffer.size() == total
-    assert resumed.high_replay_buffer.size() == a.high_replay_buffer.size()
-    pa, pr = params(a), params(resumed)
-    for key in pa:
-        assert th.equal(pa[key], pr[key]), f"{key} differs between the resumed and the uninterrupted run"
+    assert_same_run(resumed, a, total)
 
 
 def test_checkpoints_are_atomic_and_pruned(tmp_path):
