@@ -8,7 +8,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import gymnasium as gym
 import numpy as np
@@ -33,6 +32,8 @@ from sb3_shiro.hsac import HierarchicalSAC
 th.set_num_threads(1)
 POINT = "ShiroPointMaze-v0"
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+#: ``sb3-shiro`` that SIGKILLs itself at a given checkpoint (``kill_switch.py STEP after|during ARGS...``)
+KILL_SWITCH = [sys.executable, os.path.join(ROOT, "tests", "kill_switch.py")]
 
 
 def point_env(seed=0):
@@ -215,20 +216,13 @@ def test_sigkill_then_resume_loses_no_transition(tmp_path):
         "1",
     ]
     env = {**os.environ, "PYTHONHASHSEED": "0"}
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 120
-    try:
-        while time.time() < deadline:
-            done = complete_checkpoints(str(run / "checkpoints"))
-            if done and done[-1][0] >= 1000:
-                break
-            time.sleep(0.05)
-        else:
-            pytest.fail("no checkpoint at >= 1000 steps within 120 s")
-        proc.send_signal(signal.SIGKILL)  # possibly while the next checkpoint is being written
-    finally:
-        proc.wait(timeout=30)
+    # killed while the checkpoint at 1200 is half written (the one at 1000 complete)
+    killed = subprocess.run([*KILL_SWITCH, "1200", "during", *cmd[3:]], cwd=ROOT, env=env, capture_output=True, timeout=300)
+    assert killed.returncode == -signal.SIGKILL, killed.stderr[-2000:]
+    half = list((run / "checkpoints").glob(".tmp_*"))
+    assert len(half) == 1 and (half[0] / "model.zip").exists() and not (half[0] / COMPLETE).exists()
     assert not (run / "done.json").exists(), "the run must have been killed before finishing"
+    assert [step for step, _ in complete_checkpoints(str(run / "checkpoints"))] == [800, 1000]  # keep 2
     killed_at = complete_checkpoints(str(run / "checkpoints"))[-1][1]
     before = HierarchicalSAC.load(os.path.join(killed_at, "model.zip")).training_seconds
 
@@ -241,7 +235,8 @@ def test_sigkill_then_resume_loses_no_transition(tmp_path):
         timeout=300,
     )
     assert out.returncode == 0, out.stderr[-2000:]
-    assert "resuming" in out.stdout
+    assert "resuming" in out.stdout and "checkpoints/step_1000 (1000 steps)" in out.stdout, out.stdout
+    assert not list((run / "checkpoints").glob(".tmp_*")), "the killed run's half-written checkpoint is removed"
     done = json.loads((run / "done.json").read_text())
     assert done["timesteps"] == 3000
     assert done["seconds"] > before > 0, "the killed attempt's seconds up to its checkpoint count too"
@@ -280,17 +275,14 @@ def test_killed_and_resumed_logs_equal_the_uninterrupted_ones(tmp_path):
     env = {**os.environ, "PYTHONHASHSEED": "0"}
     whole, killed = tmp_path / "whole", tmp_path / "killed"
     cli = [sys.executable, "-m", "sb3_shiro", "train"]
-    proc = subprocess.Popen([*cli, *options, "--log-dir", str(killed)], cwd=ROOT, env=env, stdout=subprocess.DEVNULL)
-    deadline = time.time() + 300
-    try:
-        while time.time() < deadline and proc.poll() is None:
-            done = complete_checkpoints(str(killed / "checkpoints"))
-            if done and done[-1][0] >= 400:  # between two log dumps (every 300 steps) and two evaluations
-                break
-            time.sleep(0.02)
-        proc.send_signal(signal.SIGKILL)
-    finally:
-        proc.wait(timeout=30)
+    # killed once the checkpoint at 400 is complete: between two log dumps (every 300 steps) and two evaluations
+    out = subprocess.run(
+        [*KILL_SWITCH, "400", "after", "train", *options, "--log-dir", str(killed)],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.DEVNULL,
+    )
+    assert out.returncode == -signal.SIGKILL
     assert not (killed / "done.json").exists(), "killed before the end"
     out = subprocess.run([*cli, *options, "--log-dir", str(whole)], cwd=ROOT, env=env, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr[-2000:]
