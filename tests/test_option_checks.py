@@ -5,6 +5,7 @@ valid boundary values are taken."""
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -269,3 +270,40 @@ def test_load_checks_its_keywords_and_keeps_the_saved_subgoals(tmp_path):
             HierarchicalSAC.load(path, **{key: value})
     with pytest.raises(ValueError, match="batch_size must be >= 1, got 0"):
         HierarchicalSAC.load(path, batch_size=0)
+
+
+def test_load_takes_the_saved_levels_keywords_and_refuses_changed_ones(tmp_path):
+    """SB3 would set them as attributes that nothing reads (the levels are built in the constructor): equal to the
+    saved ones (by meaning) they are taken, as the zoo passes a run's hyperparameters again; changed, refused."""
+    path = str(tmp_path / "m.zip")
+    model(variant="shiro-hl-learned", low_noise_std=0.5).save(path)
+    same = HierarchicalSAC.load(
+        path,
+        high_learner="sac",
+        high_ent_coef="auto",  # "auto_1.0" by meaning
+        high_target_entropy=None,  # not given
+        low_noise_std=np.float32(0.5),
+        low_learner_kwargs={},
+        reference="paper",
+        low_zero_xy=False,
+    )
+    assert same.level_options["high"]["ent_coef"] == "auto_1.0" and same.level_options["low"]["noise_std"] == 0.5
+    assert not hasattr(same, "high_ent_coef") and not hasattr(same, "low_learner")
+    refused = [
+        (dict(high_ent_coef=0.5), "high_ent_coef (saved: 'auto_1.0', given: 0.5)"),
+        (dict(high_learner="td3"), "high_learner (saved: 'sac', given: 'td3')"),
+        (dict(low_learner="crossq"), "low_learner (saved: 'td3', given: 'crossq')"),
+        (dict(high_noise_std=1.0), "high_noise_std (saved: none, a SAC level, given: 1.0)"),
+        (dict(low_noise_std=1.0), "low_noise_std (saved: 0.5, given: 1.0)"),
+        (dict(high_target_entropy=-3), "high_target_entropy (saved: 'auto', given: -3)"),
+        (dict(low_learner_kwargs={"x": 1}), "low_learner_kwargs (saved: {}, given: {'x': 1})"),
+        (dict(reference="shiro-code"), "reference (saved: 'paper', given: 'shiro-code')"),
+        (dict(low_zero_xy=True), "low_zero_xy (saved: False, given: True)"),
+    ]
+    for kw, named in refused:
+        with pytest.raises(ValueError, match=re.escape(f"load cannot change {named}")):
+            HierarchicalSAC.load(path, **kw)
+    with pytest.raises(ValueError, match=re.escape("high_ent_coef 'bogus': expected 'auto', 'auto_<float>' or a float")):
+        HierarchicalSAC.load(path, high_ent_coef="bogus")
+    with pytest.raises(TypeError, match=re.escape("load got keywords that are no option of HierarchicalSAC: ['gama']")):
+        HierarchicalSAC.load(path, gama=0.5)

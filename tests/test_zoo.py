@@ -212,6 +212,22 @@ def test_continuing_a_model_keeps_its_subgoals(trained, tmp_path):
     assert "load cannot change subgoal_freq (saved: 10, given: 5)" in proc.stderr, proc.stderr[-3000:]
 
 
+def test_continuing_a_model_with_its_own_hyperparameters_trains_on(trained, tmp_path):
+    """-i passes the config's hyperparameters (the variant's levels included) to load again: taken, not refused."""
+    model = next((trained / "logs" / "hsac").glob("*/" + POINT + ".zip"))
+    proc = subprocess.run(
+        [sys.executable, "-m", "sb3_shiro.zoo", "train", "--algo", "hsac", "--env", POINT, "-conf", str(trained / "tiny.yml"),
+         "--variant", "shiro-bl", "-i", str(model), "-n", "100", "-f", str(tmp_path / "logs")],
+        cwd=ROOT, env=dict(os.environ, OMP_NUM_THREADS="1"), capture_output=True, text=True, timeout=180,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    saved = next((tmp_path / "logs" / "hsac").glob("*/" + POINT + ".zip"))
+    from sb3_shiro.hsac import HierarchicalSAC
+
+    continued = HierarchicalSAC.load(saved)  # the zoo counts -n from 0 again (reset_num_timesteps), as for SB3's own
+    assert continued.num_timesteps == 100 and continued.level_options["low"]["kind"] == "sac"
+
+
 def test_warn_if_no_update_only_within_the_warm_up():
     from sb3_shiro.hsac import HierarchicalSAC
     from sb3_shiro.zoo import warn_if_no_update

@@ -16,6 +16,7 @@ updates the low level every call and the high level (with the off-policy correct
 from __future__ import annotations
 
 import functools
+import inspect
 import io
 import math
 import pathlib
@@ -46,7 +47,7 @@ from sb3_shiro.hsac.buffer_file import BufferFileError, is_buffer_file, read_buf
 from sb3_shiro.hsac.buffers import HighLevelBuffer, LowLevelBuffer, check_env_step, check_intrinsic_reward
 from sb3_shiro.hsac.correction import relabel_subgoals, resolve_fitness, resolve_precision
 from sb3_shiro.hsac.env_subgoals import env_subgoal_declaration
-from sb3_shiro.hsac.levels import DEFAULT_VARIANT, VARIANTS, resolve_levels
+from sb3_shiro.hsac.levels import DEFAULT_VARIANT, LEVEL_KEYWORDS, VARIANTS, changed_level_keywords, resolve_levels
 from sb3_shiro.hsac.model_file import check_model_file
 from sb3_shiro.hsac.policies import GoalMlpPolicy, HierarchyState, HighLevelPolicy, LowLevelPolicy
 from sb3_shiro.hsac.segments import SegmentTracker, SubgoalStats
@@ -905,7 +906,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
     ) -> HierarchicalSAC:
         """SB3's ``load``, refusing with a clear message: a missing, truncated or foreign file, one of another
         ``variant`` than a ``variant=`` keyword asks for, a keyword that would change the saved subgoals
-        (``FIXED_AT_LOAD``), or an option value that cannot work (checked as the constructor checks it)."""
+        (``FIXED_AT_LOAD``) or levels (their learners and settings, ``reference``, ``low_zero_xy``), a keyword that
+        is no option of the model, or an option value that cannot work (checked as the constructor checks it)."""
         data = check_model_file(path, kwargs.get("variant"))
         for key in FIXED_AT_LOAD:
             given = kwargs.pop(key, None)  # equal to the saved ones, they change nothing; subgoal_limits is no attribute
@@ -915,6 +917,10 @@ class HierarchicalSAC(OffPolicyAlgorithm):
                     f"load cannot change {key} (saved: {saved!r}, given: {given!r}): it shapes the model's subgoals "
                     "(its networks' inputs and the segments its buffers hold); train a new model to change it"
                 )
+        cls._refuse_level_changes(kwargs, data)
+        unknown = sorted(set(kwargs) - set(inspect.signature(cls.__init__).parameters) - set(data))
+        if unknown:  # SB3 would set them as attributes that nothing reads
+            raise TypeError(f"load got keywords that are no option of {cls.__name__}: {unknown}")
         return super().load(
             path,
             env=env,
@@ -924,6 +930,25 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             force_reset=force_reset,
             **kwargs,
         )
+
+    @staticmethod
+    def _refuse_level_changes(kwargs: dict[str, Any], data: dict[str, Any]) -> None:
+        """Take ``load``'s level keywords (``LEVEL_KEYWORDS``, ``reference``, ``low_zero_xy``) out of ``kwargs``
+        where they equal the saved model's, and refuse those that differ: the constructor reads them (SB3 would
+        only set them as attributes, which nothing reads after it), and the saved networks, optimisers and input
+        masks are built from them."""
+        given = {key: kwargs.pop(key) for key in LEVEL_KEYWORDS if key in kwargs}
+        changed = changed_level_keywords(given, data["level_options"])
+        for key, default in (("reference", "paper"), ("low_zero_xy", False)):
+            if key in kwargs and not _same_setting(kwargs[key], data.get(key, default)):
+                changed.append((key, data.get(key, default), kwargs[key]))
+            kwargs.pop(key, None)
+        if changed:
+            what = "; ".join(f"{key} (saved: {saved!r}, given: {value!r})" for key, saved, value in changed)
+            raise ValueError(
+                f"load cannot change {what}: the levels' learners, temperatures, noise and inputs are built into the "
+                "saved networks and optimisers; train a new model to change them"
+            )
 
     def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
         """Write both levels' buffers to one file (``buffer_file``): their filled rows only, so the file is as

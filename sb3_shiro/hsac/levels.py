@@ -207,6 +207,62 @@ def resolve_levels(variant: str, explicit: dict[str, Any], reference: str = "pap
     return levels
 
 
+def changed_level_keywords(given: dict[str, Any], saved: dict[str, dict[str, Any]]) -> list[tuple[str, Any, Any]]:
+    """The per-level keywords of ``given`` (``LEVEL_KEYWORDS``, None: not given) whose values differ from the
+    ``resolve_levels`` result ``saved``, as ``(keyword, saved value, given value)``: what ``load`` must refuse,
+    since a level's kind and settings are built into its saved networks and optimisers. Values compare by what
+    they mean (``"auto"`` is ``"auto_1.0"``, ``1`` is ``1.0``, a tuple its list); a kind's option given for a
+    level of the other family counts as changed (saved value None)."""
+    changed = []
+    for key, value in given.items():
+        if value is None:
+            continue
+        level, option = key.split("_", 1)
+        opts = saved[level]
+        if option == "learner":
+            same = value == opts["kind"]
+            was = opts["kind"]
+        elif option == "learner_kwargs":
+            was = opts.get("learner_kwargs", {})
+            same = _plain(value) == _plain(was)
+        elif option not in opts:
+            was, same = _NoneFor(opts["kind"]), False
+        else:
+            was = opts[option]
+            same = _same_option(option, key, value, was)
+        if not same:
+            changed.append((key, was, value))
+    return changed
+
+
+class _NoneFor:
+    """The saved value of an option a level's kind does not have, shown as such in ``load``'s refusal."""
+
+    def __init__(self, kind: str) -> None:
+        self.kind = kind
+
+    def __repr__(self) -> str:
+        return f"none, a {LEARNERS[self.kind].title} level"
+
+
+def _plain(value: Any) -> Any:
+    """A value as the model file's JSON holds it (tuples as lists), so that a given value compares with a saved one."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _same_option(option: str, key: str, given: Any, saved: Any) -> bool:
+    if option == "ent_coef":
+        return parse_ent_coef(given, key) == parse_ent_coef(saved, key)
+    if option == "target_entropy":
+        check_target_entropy(given, key)
+        return given == saved if "auto" in (given, saved) else float(given) == float(saved)
+    return check_float(key, given, 0.0) == float(saved)
+
+
 def _checked_learner_kwargs(level: str, kind: str, kwargs: Any, shiro_code: bool = False) -> dict[str, Any]:
     """``{level}_learner_kwargs`` as a dict of the kind's own ``options`` (the hierarchy sets the others;
     ``shiro_code``: a SAC level run as SHIRO's code runs it, whose rule the hierarchy sets too)."""
