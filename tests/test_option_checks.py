@@ -258,6 +258,53 @@ def test_finite_reward_scales_are_taken():
 
 
 # ------------------------------------------------------------------------------------------------
+# SB3's own options, checked up front (SB3 fails late inside learn, or never trains)
+@pytest.mark.parametrize(
+    "kw, error, match",
+    [
+        (dict(learning_rate=math.inf), ValueError, "learning_rate must be a finite number > 0, got inf"),
+        (dict(actor_learning_rate=math.nan), ValueError, "actor_learning_rate must be a finite number > 0, got nan"),
+        (dict(learning_rate=-1e-3), ValueError, "learning_rate must be a finite number > 0, got -0.001"),
+        (dict(learning_rate=True), TypeError, "learning_rate must be a number, got True"),
+        (dict(learning_rate=lambda p: p - 0.5), ValueError, "learning_rate's value at progress_remaining=0 must be"),
+        (dict(actor_learning_rate=lambda p: 1e-4 / p), ZeroDivisionError, "division by zero"),
+        (dict(train_freq=0), ValueError, "train_freq must be >= 1, got 0"),
+        (dict(train_freq=(0, "step")), ValueError, "train_freq must be >= 1, got 0"),
+        (dict(train_freq=(1, "step", 2)), ValueError, "train_freq must be an int or a \\(count"),
+        (dict(gradient_steps=0), ValueError, "gradient_steps must be >= 1, or -1 .* 0 never trains"),
+        (dict(gradient_steps=-5), ValueError, "gradient_steps must be >= -1, got -5"),
+        (dict(gradient_steps=1.5), ValueError, "gradient_steps must be an integer, got 1.5"),
+        (dict(gradient_steps="2"), TypeError, "gradient_steps must be an integer, got '2'"),
+        (dict(seed="0"), TypeError, "seed must be an integer, got '0'"),
+        (dict(seed=2**32), ValueError, "seed must be below 2\\*\\*32"),
+        (dict(verbose="yes"), TypeError, "verbose must be an integer, got 'yes'"),
+        (dict(low_kl_coef=True), ValueError, "low_kl_coef must be a non-negative finite number"),
+        (dict(low_kl_target=-1.0), ValueError, "low_kl_target must be a positive finite number"),
+        (
+            dict(low_kl_coef=1.0, low_kl_target=0.1),
+            ValueError,
+            "low_kl_coef \\(1.0\\) and low_kl_target \\(0.1\\) are alternatives",
+        ),
+    ],
+)
+def test_sb3_and_kl_options_are_checked_by_name(kw, error, match):
+    with pytest.raises(error, match=match):
+        model(**kw)
+
+
+def test_valid_sb3_and_kl_options_are_taken_as_given():
+    schedule = lambda p: 1e-3 * p + 1e-5  # noqa: E731
+    m = model(learning_rate=schedule, gradient_steps=-1, train_freq=(1, "episode"), seed=2**32 - 1, low_kl_coef=np.float32(2))
+    assert m.learning_rate is schedule and m.gradient_steps == -1 and m.train_freq.frequency == 1
+    assert m.low_kl_coef == 2.0 and type(m.low_kl_coef) is float and m.policy.low.spec.kl_coef == 2.0
+
+
+def test_learn_refuses_a_log_interval_below_one():
+    with pytest.raises(ValueError, match="log_interval must be >= 1, got 0"):
+        model(learning_starts=10).learn(60, log_interval=0)
+
+
+# ------------------------------------------------------------------------------------------------
 # load(**kwargs): SB3 sets them as attributes; the checks still apply, and the subgoals stay as saved
 def test_load_checks_its_keywords_and_keeps_the_saved_subgoals(tmp_path):
     path = str(tmp_path / "m.zip")

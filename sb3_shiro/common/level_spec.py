@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from torch import nn
@@ -29,19 +30,29 @@ CHOICES = {
 }
 
 
-def check_kl_options(coef: float, target: float | None, multiplier_lr: float) -> None:
-    """Refuse KL-constraint settings that cannot work, naming the option."""
-    if not (isinstance(coef, (int, float)) and math.isfinite(coef) and coef >= 0):
-        raise ValueError(f"kl_coef must be a non-negative finite number (0: no penalty), got {coef!r}")
-    if target is not None and not (isinstance(target, (int, float)) and math.isfinite(target) and target > 0):
-        raise ValueError(f"kl_target must be a positive finite number or None, got {target!r}")
+def _real(value: Any) -> bool:
+    """A finite real number (numpy's included), not a bool."""
+    number = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+    return number and math.isfinite(value)
+
+
+def check_kl_options(
+    coef: float, target: float | None, multiplier_lr: float, prefix: str = ""
+) -> tuple[float, float | None, float]:
+    """Refuse KL-constraint settings that cannot work, naming the option (``prefix`` + ``kl_coef``, ...); returns
+    them as floats."""
+    if not (_real(coef) and coef >= 0):
+        raise ValueError(f"{prefix}kl_coef must be a non-negative finite number (0: no penalty), got {coef!r}")
+    if target is not None and not (_real(target) and target > 0):
+        raise ValueError(f"{prefix}kl_target must be a positive finite number or None, got {target!r}")
     if coef > 0 and target is not None:
         raise ValueError(
-            f"kl_coef ({coef}) and kl_target ({target}) are alternatives: a fixed penalty coefficient "
+            f"{prefix}kl_coef ({coef}) and {prefix}kl_target ({target}) are alternatives: a fixed penalty coefficient "
             "or a multiplier learned to meet the target; set one of them"
         )
-    if not (isinstance(multiplier_lr, (int, float)) and math.isfinite(multiplier_lr) and multiplier_lr > 0):
-        raise ValueError(f"kl_multiplier_lr must be a positive finite number, got {multiplier_lr!r}")
+    if not (_real(multiplier_lr) and multiplier_lr > 0):
+        raise ValueError(f"{prefix}kl_multiplier_lr must be a positive finite number, got {multiplier_lr!r}")
+    return float(coef), None if target is None else float(target), float(multiplier_lr)
 
 
 def parse_ent_coef(ent_coef: float | str, name: str = "ent_coef") -> tuple[float, bool]:

@@ -41,7 +41,7 @@ from sb3_shiro.common.checks import check_bool, check_float, check_int
 from sb3_shiro.common.denormals import flush_denormal_enabled
 from sb3_shiro.common.env_checks import ObservationShapeCheck, check_vec_observation
 from sb3_shiro.common.learners import CRITIC_LOSSES, LevelBatch
-from sb3_shiro.common.level_spec import DEFAULT_KL_MULTIPLIER_LR
+from sb3_shiro.common.level_spec import DEFAULT_KL_MULTIPLIER_LR, check_kl_options
 from sb3_shiro.hsac.buffer_file import MAGIC as BUFFER_FILE_MAGIC
 from sb3_shiro.hsac.buffer_file import BufferFileError, is_buffer_file, read_buffers, write_buffers
 from sb3_shiro.hsac.buffers import HighLevelBuffer, LowLevelBuffer, check_env_step, check_intrinsic_reward
@@ -237,6 +237,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ) -> None:
+        check_int("verbose", verbose, 0)  # SB3 compares it with ints before any check of ours
         super().__init__(
             policy,
             env,
@@ -377,6 +378,36 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             raise ValueError(f"low_next_subgoal {self.low_next_subgoal!r} unknown; choose one of {LOW_NEXT_SUBGOALS}")
         if "n_critics" in self.policy_kwargs:
             check_int("policy_kwargs' n_critics", self.policy_kwargs["n_critics"])
+        self.low_kl_coef, self.low_kl_target, self.low_kl_multiplier_lr = check_kl_options(
+            self.low_kl_coef, self.low_kl_target, self.low_kl_multiplier_lr, prefix="low_"
+        )
+        self._check_sb3_options()
+
+    def _check_sb3_options(self) -> None:
+        """SB3's own options that it checks late or not at all (a raw error inside ``learn``, or a run that never
+        trains): the learning rates (a schedule by its values at the start and the end), ``train_freq``,
+        ``gradient_steps``, ``seed`` and ``verbose``. The values are left as given."""
+        for name in ("learning_rate", "actor_learning_rate"):
+            value = getattr(self, name)
+            if callable(value):
+                for progress in (1.0, 0.0):  # SB3's progress_remaining: 1 at the start, 0 at the end
+                    check_float(f"{name}'s value at progress_remaining={progress:g}", value(progress), 0.0, low_open=True)
+            else:
+                check_float(name, value, 0.0, low_open=True)
+        freq = self.train_freq
+        if isinstance(freq, tuple):
+            if len(freq) != 2:
+                raise ValueError(f"train_freq must be an int or a (count, 'step' | 'episode') pair, got {freq!r}")
+            freq = freq[0]
+        check_int("train_freq", freq)
+        steps = check_int("gradient_steps", self.gradient_steps, -1)
+        if steps == 0:
+            raise ValueError("gradient_steps must be >= 1, or -1 (as many as the env steps collected), got 0: 0 never trains")
+        if self.seed is not None:
+            seed = check_int("seed", self.seed, 0)
+            if seed >= 2**32:
+                raise ValueError(f"seed must be below 2**32 (numpy's seeds), got {seed}")
+        check_int("verbose", self.verbose, 0)  # again: ``load`` may set it
 
     def _resolve_subgoal_space(self, indices: list[int] | None, limits: list[float] | None) -> None:
         """Set ``subgoal_key``, ``subgoal_indices``, ``subgoal_low`` and ``subgoal_high`` from the keywords, else the
@@ -829,6 +860,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfHierarchicalSAC:
+        if log_interval is not None:  # SB3 takes the episode count modulo it
+            check_int("log_interval", log_interval)
         previous = flush_denormal_enabled()
         if self.flush_denormal:
             th.set_flush_denormal(True)  # a no-op returning False where the CPU cannot
