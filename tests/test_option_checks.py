@@ -285,6 +285,12 @@ def test_finite_reward_scales_are_taken():
             ValueError,
             "low_kl_coef \\(1.0\\) and low_kl_target \\(0.1\\) are alternatives",
         ),
+        (
+            dict(low_kl_multiplier_lr=0.05),
+            ValueError,
+            "low_kl_multiplier_lr \\(0.05\\) is the learning rate of .* no low_kl_target",
+        ),
+        (dict(low_kl_coef=1.0, low_kl_multiplier_lr=0.05), ValueError, "no low_kl_target is set: it would be unused"),
     ],
 )
 def test_sb3_and_kl_options_are_checked_by_name(kw, error, match):

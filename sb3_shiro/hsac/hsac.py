@@ -157,7 +157,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
     :param low_kl_target: hard KL constraint on the low level: the mean KL per actor update is held at or below
         this epsilon by a learned Lagrange multiplier, and no single update exceeds 2 epsilon (None: off)
     :param low_kl_multiplier_lr: Adam learning rate of that multiplier's log (it starts where the first actor
-        update's KL meets the target)
+        update's KL meets the target); another value than the default without ``low_kl_target`` is refused (unused)
     :param kl_interval: measure the low-level KL across one actor update every this many actor updates (0: never);
         under a KL constraint it is logged as ``train/low_kl_probe``, and ``train/low_kl`` is the KL of every
         actor update on its batch

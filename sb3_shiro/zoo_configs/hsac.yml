@@ -34,7 +34,7 @@
 # The low level's KL constraint (SHIRO's appendix; off here, as in the paper's runs): add to an entry
 #   low_kl_coef: 1.0        # soft: each low-level actor step minimises its loss + coef * KL(pi_new || pi_old)
 #   low_kl_target: 1.0e-4   # or hard: mean KL per actor update <= epsilon (a learned multiplier)
-#   low_kl_multiplier_lr: 0.01
+#   low_kl_multiplier_lr: 0.01   # with low_kl_target only (the multiplier's learning rate)
 # -optimize then also tunes the one given, within 10x either side of its value.
 
 ShiroAntMaze-v0: &ant
