@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
+from typing import Any
 
 import torch as th
 from torch import nn
@@ -16,6 +17,25 @@ from torch.nn import functional as F
 
 LOG_STD_MIN = -20.0
 LOG_STD_MAX = 2.0
+
+
+def check_activation_fn(activation_fn: Any, name: str = "activation_fn") -> type[nn.Module]:
+    """``activation_fn`` if calling it with no arguments makes a module (an ``nn.Module`` class such as ``nn.ReLU``,
+    or e.g. a ``functools.partial`` of one), as every layer's activation is made; else refused naming ``name``
+    (a string, a function such as ``F.relu``, a module instance), not left to a raw error while the nets are built."""
+    made = None
+    if callable(activation_fn) and not isinstance(activation_fn, nn.Module):
+        try:
+            made = activation_fn()
+        except TypeError:  # a function of a tensor, a class that needs arguments
+            made = None
+    if not isinstance(made, nn.Module):
+        instance = " (a class, not an instance)" if isinstance(activation_fn, nn.Module) else ""
+        raise ValueError(
+            f"{name} must be a torch.nn.Module class such as torch.nn.ReLU{instance}, called with no arguments to "
+            f"make each layer's activation, got {activation_fn!r}"
+        )
+    return activation_fn
 
 
 def mlp(in_dim: int, net_arch: Sequence[int], activation_fn: type[nn.Module] = nn.ReLU) -> nn.Sequential:

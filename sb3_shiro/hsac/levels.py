@@ -290,7 +290,8 @@ def _checked_learner_kwargs(level: str, kind: str, kwargs: Any, shiro_code: bool
 
 
 def split_net_arch(net_arch: NetArch, name: str = "net_arch") -> tuple[list[int], list[int]]:
-    """``(actor layers, critic layers)`` from a list (both) or SB3's ``dict(pi=[...], qf=[...])``."""
+    """``(actor layers, critic layers)`` from a list (both) or SB3's ``dict(pi=[...], qf=[...])``; anything else (an
+    int, a string, a bool or non-positive width) is refused naming ``name`` and the expected form."""
     if isinstance(net_arch, dict):
         if set(net_arch) != {"pi", "qf"}:
             raise ValueError(
@@ -301,10 +302,14 @@ def split_net_arch(net_arch: NetArch, name: str = "net_arch") -> tuple[list[int]
         pi = qf = net_arch
     layers = []
     for part, value in (("pi", pi), ("qf", qf)):
-        if isinstance(value, (str, bytes)) or not all(isinstance(w, (int, np.integer)) and w > 0 for w in value):
-            raise ValueError(
-                f"{name}{'' if pi is qf else f'[{part!r}]'} must be a list of positive layer widths, got {value!r}"
-            )
+        listed = isinstance(value, Sequence) and not isinstance(value, (str, bytes))
+        listed = listed or (isinstance(value, np.ndarray) and value.ndim == 1)
+        widths = listed and all(
+            isinstance(w, (int, np.integer)) and not isinstance(w, (bool, np.bool_)) and w > 0 for w in value
+        )
+        if not widths:
+            where, form = (f"[{part!r}]", "") if isinstance(net_arch, dict) else ("", " or dict(pi=[...], qf=[...])")
+            raise ValueError(f"{name}{where} must be a list of positive layer widths{form}, e.g. [64, 64], got {value!r}")
         layers.append([int(w) for w in value])
     return layers[0], layers[1]
 

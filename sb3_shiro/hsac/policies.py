@@ -10,7 +10,7 @@ and outputs the env action (scaled to [-1, 1] in the action box, unscaled by SB3
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -21,18 +21,48 @@ from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
 from sb3_shiro.common.learners import LevelLearner
-from sb3_shiro.hsac.levels import DEFAULT_NET_ARCH, NetArch, level_spec, make_learner
+from sb3_shiro.common.networks import check_activation_fn
+from sb3_shiro.hsac.levels import DEFAULT_NET_ARCH, NetArch, level_spec, make_learner, split_net_arch
 from sb3_shiro.hsac.subgoal_space import SubgoalBox
 
 
-def _copy_arch(net_arch: NetArch) -> list[int] | dict[str, list[int]]:
-    return {k: list(v) for k, v in net_arch.items()} if isinstance(net_arch, dict) else list(net_arch)
+def _copy_arch(net_arch: Any, name: str = "net_arch") -> list[int] | dict[str, list[int]]:
+    """A copy of ``net_arch`` in its form (a list, or a ``pi``/``qf`` dict), checked by ``split_net_arch`` first so
+    that an int, a string or a bad width is refused naming ``name``, not met by a raw error."""
+    actor, critic = split_net_arch(net_arch, name)
+    return {"pi": actor, "qf": critic} if isinstance(net_arch, dict) else actor
+
+
+def _check_action_space(action_space: spaces.Space) -> None:
+    """Refuse an action space that is not a 1-D Box: the low level's actor emits a flat vector, and a Box of
+    another shape would train on flat actions and then fail (or mis-broadcast) where a batch is unscaled."""
+    if not isinstance(action_space, spaces.Box) or len(action_space.shape) != 1:
+        shape = getattr(action_space, "shape", None)
+        raise ValueError(
+            f"HierarchicalSAC needs a 1-D Box action space, got {action_space} (shape {shape}); wrap the env so "
+            "that its actions are a flat vector"
+        )
+
+
+def _refuse_obs_dict(caller: str, values: dict[str, Any], expected: str) -> None:
+    """Refuse a whole observation dict where a level's ``predict`` takes one of its entries (a natural slip),
+    saying which entries to pass (``expected``)."""
+    for name, value in values.items():
+        if isinstance(value, Mapping):
+            raise ValueError(
+                f"{caller} takes arrays, not the observation dict: {name} is a dict with the keys {list(value)}; "
+                f"pass {expected}"
+            )
 
 
 def as_rows(name: str, value: Any, dim: int) -> tuple[np.ndarray, bool]:
     """``value`` as float32 rows ``(n, dim)`` and whether it was batched; a wrong shape names the expected one, and
     NaN or inf is refused naming the input (a network would turn it into a NaN action without a word)."""
-    array = np.asarray(value, dtype=np.float32)
+    try:
+        array = np.asarray(value, dtype=np.float32)
+    except (TypeError, ValueError) as error:  # a dict, strings, ragged rows: numpy's message names no input
+        shown = repr(value) if len(repr(value)) <= 200 else f"{repr(value)[:200]}..."
+        raise ValueError(f"{name} must be an array of numbers, ({dim},) or (n_envs, {dim}), got {shown}: {error}") from error
     if array.ndim not in (1, 2) or array.shape[-1] != dim:
         raise ValueError(f"{name} has shape {array.shape}, expected ({dim},) or (n_envs, {dim})")
     if not np.isfinite(array).all():
@@ -141,6 +171,7 @@ class GoalMlpPolicy(BasePolicy):
         subgoal_key: str = "observation",
         subgoal_freq: int = 10,
     ) -> None:
+        _check_action_space(action_space)
         super().__init__(observation_space, action_space, squash_output=True)
         #: the subgoal space; the tensors ``subgoal_indices``, ``subgoal_low`` and ``subgoal_high`` are its device copy
         self.subgoal_box = SubgoalBox(subgoal_key, subgoal_indices, subgoal_low, subgoal_high)
@@ -154,9 +185,10 @@ class GoalMlpPolicy(BasePolicy):
         k = self.subgoal_box.dim
         self.level_options, self.learner_settings = level_options, learner_settings
         self.net_arch = _copy_arch(net_arch)
-        self.high_net_arch = None if high_net_arch is None else _copy_arch(high_net_arch)
-        self.low_net_arch = None if low_net_arch is None else _copy_arch(low_net_arch)
-        self.activation_fn, self.n_critics = activation_fn, n_critics
+        self.high_net_arch = None if high_net_arch is None else _copy_arch(high_net_arch, "high_net_arch")
+        self.low_net_arch = None if low_net_arch is None else _copy_arch(low_net_arch, "low_net_arch")
+        self.activation_fn = check_activation_fn(activation_fn, "policy_kwargs' activation_fn")
+        self.n_critics = n_critics
         self.low_zero_dims = [int(i) for i in low_zero_dims]
         bad = [i for i in self.low_zero_dims if not 0 <= i < obs_dim]
         if bad:
@@ -360,8 +392,18 @@ class HighLevelPolicy:
 
     def predict(self, observation: Any, goal: Any, achieved_goal: Any = None, deterministic: bool = True) -> np.ndarray:
         """Subgoal(s) for ``observation`` (its ``observation`` entry) and ``goal`` (``desired_goal``);
-        ``achieved_goal`` is needed with ``subgoal_key="achieved_goal"``."""
+        ``achieved_goal`` is needed with ``subgoal_key="achieved_goal"`` and refused otherwise (it would be unread)."""
         p = self.policy
+        _refuse_obs_dict(
+            "high_policy.predict",
+            dict(observation=observation, goal=goal, achieved_goal=achieved_goal),
+            "obs['observation'] and obs['desired_goal']" + (", achieved_goal=obs['achieved_goal']" if p.extra_dim else ""),
+        )
+        if not p.extra_dim and achieved_goal is not None:
+            raise ValueError(
+                f"high_policy.predict got achieved_goal, which is read only with subgoal_key='achieved_goal'; this "
+                f"model's subgoal_key is {p.subgoal_box.key!r} (its high level reads observation and goal): leave it out"
+            )
         obs, batched = as_rows("observation", observation, p.obs_dim)
         goals, _ = as_rows("goal", goal, p.goal_dim)
         if len(goals) != len(obs):
@@ -393,6 +435,9 @@ class LowLevelPolicy:
     def predict(self, observation: Any, subgoal: Any, deterministic: bool = True) -> np.ndarray:
         """Env action(s) for ``observation`` (its ``observation`` entry) and ``subgoal``."""
         p = self.policy
+        _refuse_obs_dict(
+            "low_policy.predict", dict(observation=observation, subgoal=subgoal), "obs['observation'] and the subgoal"
+        )
         obs, batched = as_rows("observation", observation, p.obs_dim)
         subgoals, _ = as_rows("subgoal", subgoal, p.subgoal_box.dim)
         if len(subgoals) != len(obs):

@@ -7,6 +7,8 @@ warns when the chosen dims do not look like a position.
 
 from __future__ import annotations
 
+import numbers
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -64,6 +66,51 @@ def integer_indices(indices: Any) -> list[int]:
     return [int(v) for v in values]
 
 
+def _is_real(value: Any) -> bool:
+    """A real number (numpy's included), not a bool: what a subgoal limit may be."""
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def real_limits(limits: Any) -> np.ndarray:
+    """``subgoal_limits`` as float64 half-ranges: one number or a flat sequence (or 1-D array) of numbers; nested
+    lists, bools, strings and other non-numbers are refused naming what was given (not flattened or converted)."""
+    if _is_real(limits):
+        return np.array([limits], dtype=np.float64)
+    if isinstance(limits, Sequence) and not isinstance(limits, (str, bytes)):
+        bad = [v for v in limits if not _is_real(v)]
+        if bad:
+            raise ValueError(
+                f"subgoal_limits must be a flat list of numbers, one half-range per subgoal dim, got {limits!r}: "
+                f"{bad!r} are not numbers (nested lists, bools and strings are refused, not flattened or converted)"
+            )
+        return np.asarray(limits, dtype=np.float64).reshape(-1)
+    if isinstance(limits, (str, bytes)) or not hasattr(limits, "__array__"):
+        raise ValueError(
+            f"subgoal_limits must be a number or a flat list of numbers, one half-range per subgoal dim, got {limits!r}"
+        )
+    array = np.asarray(limits)  # a numpy array, a tensor
+    if array.ndim > 1 or array.dtype.kind not in "iuf":
+        raise ValueError(
+            "subgoal_limits must be a number or a flat list of numbers, one half-range per subgoal dim, got an array "
+            f"of shape {array.shape} and dtype {array.dtype}: {array.tolist()!r}"
+        )
+    return array.astype(np.float64).reshape(-1)
+
+
+def _check_float32_box(low: np.ndarray, high: np.ndarray, source: str) -> None:
+    """Refuse a subgoal box whose bounds or widths overflow (or collapse) in float32, the precision of the box and
+    the networks: an inf bound or width would surface as a NaN subgoal or a numpy error deep inside ``learn``."""
+    with np.errstate(over="ignore"):
+        low32, high32 = low.astype(np.float32), high.astype(np.float32)
+        width = high32 - low32
+    if not (np.all(np.isfinite(low32)) and np.all(np.isfinite(high32)) and np.all(np.isfinite(width)) and np.all(width > 0)):
+        raise ValueError(
+            f"subgoal limits from {source} do not fit float32, the precision of the subgoal box: each bound and the "
+            f"width high - low must be finite there (at most {float(np.finfo(np.float32).max):.4g}) and above 0, got "
+            f"low={low.tolist()} high={high.tolist()}"
+        )
+
+
 def resolve_subgoal_space(
     key: str,
     key_space: spaces.Box,
@@ -79,7 +126,7 @@ def resolve_subgoal_space(
     and, for missing limits, name the keyword and the command line's flag with a value to start from."""
     indices, index_source = _resolve_indices(key, key_space.shape[0], indices, declared)
     if limits is not None:
-        high, source = np.asarray(limits, dtype=np.float64).reshape(-1), "subgoal_limits"
+        high, source = real_limits(limits), "subgoal_limits"
         low = -high
     elif declared_box is not None and declared is not None and set(indices) <= set(declared):
         rows = [declared.index(i) for i in indices]  # the declared box's entries of these dims
@@ -105,6 +152,7 @@ def resolve_subgoal_space(
         raise ValueError(
             f"subgoal limits from {source} must be finite with high > low, got low={low.tolist()} high={high.tolist()}"
         )
+    _check_float32_box(low, high, source)
     return indices, low.tolist(), high.tolist()
 
 
