@@ -22,7 +22,7 @@ from typing import Any
 
 from sb3_shiro import failures, runs
 from sb3_shiro.checkpoints import KEEP_LAST
-from sb3_shiro.common.arguments import at_least, finite, torch_device
+from sb3_shiro.common.arguments import at_least, finite, folder_to_write, random_seed, torch_device
 from sb3_shiro.common.level_spec import parse_ent_coef
 from sb3_shiro.hsac import HierarchicalSAC
 from sb3_shiro.hsac.hsac import LOW_NEXT_SUBGOALS
@@ -55,7 +55,10 @@ RUN_OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
         "--net-arch",
         dict(type=at_least(1), nargs="+", default=list(DEFAULT_NET_ARCH), help="hidden layers of every network"),
     ),
-    ("--eval-freq", dict(type=at_least(1), default=5000, help="env steps between evaluations")),
+    (
+        "--eval-freq",
+        dict(type=at_least(1), default=5000, help="env steps between evaluations (at most --timesteps, so that one runs)"),
+    ),
     ("--eval-episodes", dict(type=at_least(1), default=10, help="episodes per evaluation goal")),
     (
         "--eval-goals",
@@ -176,7 +179,11 @@ def _flag(key: str) -> str:
 def _add_train_options(t: argparse.ArgumentParser, command: str) -> None:
     """``train``'s and ``flat-sac``'s options: the run's own (env, variant, seed, folder, reporting, resume) and
     ``RUN_OPTIONS``."""
-    t.add_argument("--env", default="ShiroPointMaze-v0", help="a goal env's Gymnasium id")
+    t.add_argument(
+        "--env",
+        default="ShiroPointMaze-v0",
+        help="a goal env's Gymnasium id, or module:Id (as gym.make takes it) for an env the module registers",
+    )
     if command == "train":
         t.add_argument(
             "--variant",
@@ -185,18 +192,23 @@ def _add_train_options(t: argparse.ArgumentParser, command: str) -> None:
             f"level: {', '.join(LEARNER_KINDS)}; +code: its SAC levels as SHIRO's code runs them), or a flat "
             f"baseline: {', '.join(FLAT_BASELINES)}",
         )
-    t.add_argument("--seed", type=at_least(0), default=0, help="seed of the model and the envs")
-    t.add_argument("--log-dir", default="runs/demo", help="the run folder (logs, checkpoints, model)")
+    t.add_argument("--seed", type=random_seed, default=0, help="seed of the model and the envs (0 to 2**32 - 1)")
+    t.add_argument("--log-dir", type=folder_to_write, default="runs/demo", help="the run folder (logs, checkpoints, model)")
     for flag, options in RUN_OPTIONS:
         t.add_argument(flag, **options)
-    t.add_argument("--progress-bar", action="store_true", help="SB3's progress bar (default on a terminal)")
+    t.add_argument(
+        "--progress-bar",
+        action="store_true",
+        help="SB3's progress bar (default on a terminal), in place of the status lines: refused with a "
+        "--status-every other than 0",
+    )
     t.add_argument(
         "--status-every",
         type=at_least(0),
         default=10_000,
         metavar="N",
-        help="without a progress bar, print a one-line status every N env steps and at least once a minute "
-        "(0: none), and a line per evaluation",
+        help="without a progress bar (which a terminal shows; --progress-bar takes only N = 0), print a one-line "
+        "status every N env steps and at least once a minute (0: none), and a line per evaluation",
     )
     t.add_argument(
         "--resume",
@@ -282,8 +294,19 @@ def _resume_config(args: argparse.Namespace) -> dict[str, Any]:
     return config
 
 
+def check_report_options(args: argparse.Namespace) -> None:
+    """``--progress-bar`` with status lines (``--status-every N``, N > 0) is refused: the status lines are printed in
+    place of a progress bar, so one of the two would be dropped."""
+    if args.progress_bar and args.status_every and "status_every" in given_options(args):
+        raise runs.BadOptions(
+            f"--progress-bar and --status-every {args.status_every} do not go together: the status lines are "
+            "printed in place of a progress bar; give one of them (or --status-every 0 with the bar)"
+        )
+
+
 def cmd_train(args: argparse.Namespace) -> None:
     """Train one run, or resume one (``--resume``)."""
+    check_report_options(args)
     if args.resume:
         config = _resume_config(args)
         timesteps = args.timesteps if "timesteps" in given_options(args) else None
@@ -310,7 +333,10 @@ def cmd_ablate(args: argparse.Namespace) -> list[str]:
     _check_grid_options(args)
     check_checkpoint_options(args, args.variants)
     check_hierarchy_options(args, args.variants)
-    grid = runs.grid_configs(run_config(args), args.envs, args.variants, args.seeds, args.log_dir)
+    base = run_config(args)
+    runs.check_budget(base)  # the grid's runs share them: refused here, before any run, as train refuses them
+    runs.check_eval_freq(base)
+    grid = runs.grid_configs(base, args.envs, args.variants, args.seeds, args.log_dir)
     todo = [c for c in grid if not runs.finished(c)]
     print(f"{len(grid)} runs in the grid, {len(grid) - len(todo)} finished, {len(todo)} to run ({args.backend})", flush=True)
     if not todo:
@@ -364,7 +390,7 @@ def build_parser() -> argparse.ArgumentParser:
         _add_train_options(t, name)
         t.set_defaults(func=func)
     a = command("ablate", "the grid envs x variants x seeds, resumable, in parallel")
-    a.add_argument("--envs", nargs="+", default=["ShiroPointMaze-v0"], help="goal envs' Gymnasium ids")
+    a.add_argument("--envs", nargs="+", default=["ShiroPointMaze-v0"], help="goal envs' Gymnasium ids (or module:Id)")
     a.add_argument(
         "--variants",
         nargs="+",
@@ -372,8 +398,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="presets (PRESET+low=KIND for another low-level learner, PRESET+code for SHIRO's code's SAC levels) "
         f"and flat baselines ({', '.join(FLAT_BASELINES)})",
     )
-    a.add_argument("--seeds", type=at_least(0), nargs="+", default=[0, 1, 2], help="one run per seed")
-    a.add_argument("--log-dir", default="runs/ablate", help="the grid's folder: a run per LOG_DIR/ENV/VARIANT/seed_S")
+    a.add_argument("--seeds", type=random_seed, nargs="+", default=[0, 1, 2], help="one run per seed")
+    a.add_argument(
+        "--log-dir",
+        type=folder_to_write,
+        default="runs/ablate",
+        help="the grid's folder: a run per LOG_DIR/ENV/VARIANT/seed_S",
+    )
     a.add_argument("--workers", type=at_least(1), default=os.cpu_count() or 1, help="parallel runs (default: cores)")
     a.add_argument("--backend", choices=("process", "ray"), default="process", help="worker processes, or Ray tasks")
     a.add_argument("--address", default=None, help="Ray cluster address, with --backend ray (default: a local Ray)")
@@ -382,7 +413,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.set_defaults(func=cmd_ablate)
     p = command("plot", "draw the paper's figures from the runs under the given folders")
     p.add_argument("dirs", nargs="+", help="folders holding runs (searched below)")
-    p.add_argument("--out", default=None, help="folder for the PNGs (default: the first dir)")
+    p.add_argument("--out", type=folder_to_write, default=None, help="folder for the PNGs (default: the first dir)")
     p.set_defaults(func=cmd_plot)
     return parser
 

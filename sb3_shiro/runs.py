@@ -103,15 +103,41 @@ def train_ids() -> list[str]:
     return [e for e in ENV_IDS if e not in EVAL_IDS.values()]
 
 
-def check_names(envs: Sequence[str], variants: Sequence[str]) -> None:
-    """Unknown names are refused with the list of valid ones (any registered Gymnasium id works as an env,
-    e.g. gymnasium-robotics' PointMaze_UMaze-v3)."""
-    for env in envs:
-        if env not in train_ids() and env not in gym.registry:
+def check_env(env: str) -> None:
+    """``BadOptions`` for an env id ``gym.make`` would not find, listing the valid ones: any registered Gymnasium
+    id works (e.g. gymnasium-robotics' PointMaze_UMaze-v3), and ``module:Id``, gym.make's form for a user's env,
+    imports the module first (it registers the id)."""
+    module, _, name = env.rpartition(":")
+    if module:
+        import importlib
+
+        try:
+            importlib.import_module(module)
+        except Exception as err:  # not there, or failing on import: the user's package either way
             raise BadOptions(
-                f"unknown env {env!r}; choose one of {train_ids()} or a registered Gymnasium id "
-                "(e.g. gymnasium-robotics' PointMaze_UMaze-v3, AntMaze_UMaze-v5)"
-            )
+                f"--env {env}: the module {module!r} cannot be imported ({type(err).__name__}: {err}); a "
+                "module:Id env needs a module on the Python path (PYTHONPATH) that registers Id"
+            ) from None
+    if name not in train_ids() and name not in gym.registry:
+        registers = f" (importing {module!r} registers no {name!r})" if module else ""
+        raise BadOptions(
+            f"unknown env {env!r}{registers}; choose one of {train_ids()} or a registered Gymnasium id "
+            "(e.g. gymnasium-robotics' PointMaze_UMaze-v3, AntMaze_UMaze-v5, or module:Id for a module that "
+            "registers Id)"
+        )
+
+
+def gym_id(env: str, evaluation: bool = False) -> str:
+    """The id ``gym.make`` is given for a run's env (``evaluation``: its evaluation twin, ``EVAL_IDS``), with the
+    module that registers it, so that worker processes register it too: ``module:Id`` as given, else ours."""
+    module, _, name = env.rpartition(":")
+    return f"{module or 'sb3_shiro'}:{EVAL_IDS.get(name, name) if evaluation else name}"
+
+
+def check_names(envs: Sequence[str], variants: Sequence[str]) -> None:
+    """Unknown names are refused with the list of valid ones (``check_env``)."""
+    for env in envs:
+        check_env(env)
     for variant in variants:
         try:
             parse_variant(variant)
@@ -123,7 +149,7 @@ def make_eval_env(env: str) -> gym.Env:
     """The evaluation env of a training env id; ``BadOptions`` where it cannot be made or is no goal env (a Dict
     observation with ``observation`` and ``desired_goal``, which every run here needs)."""
     try:
-        made = gym.make(f"sb3_shiro:{EVAL_IDS.get(env, env)}")
+        made = gym.make(gym_id(env, evaluation=True))
     except gym.error.Error as err:  # a missing dependency, an unknown version, ...
         raise BadOptions(f"--env {env} cannot be made: {type(err).__name__}: {err}") from None
     space = made.observation_space
@@ -146,7 +172,7 @@ def build_env(config: dict[str, Any]):
     from sb3_shiro.common.env_checks import ObservationShapeCheck
 
     wrapper = _checked_flat_env if config["variant"] == "crossq" else ObservationShapeCheck
-    return make_vec_env(f"sb3_shiro:{config['env']}", n_envs=config["n_envs"], seed=config["seed"], wrapper_class=wrapper)
+    return make_vec_env(gym_id(config["env"]), n_envs=config["n_envs"], seed=config["seed"], wrapper_class=wrapper)
 
 
 def _checked_flat_env(env):
@@ -160,7 +186,8 @@ def _checked_flat_env(env):
 
 def build_model(config: dict[str, Any], env):
     """HierarchicalSAC for a variant name; SB3's SAC, sb3-contrib's TQC or CrossQ for a flat baseline (their
-    own defaults, with the run's nets and warm-up and ``FLAT_SETTINGS``); same env."""
+    own defaults, with the run's nets and warm-up and ``FLAT_SETTINGS``); same env. ``BadOptions`` where a
+    hierarchy's options fail its checks that need no env; a ``ValueError`` where they do not fit the env."""
     common = dict(
         seed=config["seed"],
         learning_starts=config["learning_starts"],
@@ -184,7 +211,12 @@ def build_model(config: dict[str, Any], env):
         return CrossQ("MlpPolicy", env, **flat)
     preset, learners = parse_variant(variant)
     options = {k: config[k] for k in HIERARCHY_OPTIONS if config.get(k) is not None}
-    return HierarchicalSAC("GoalMlp", env, variant=preset, **learners, **options, **common)
+    settings = dict(variant=preset, **learners, **options, **common)
+    try:  # the checks that need no env (as ``load`` builds it): their failure is the options' alone, not the env's
+        HierarchicalSAC("GoalMlp", None, **settings, _init_setup_model=False)
+    except ValueError as err:
+        raise BadOptions(str(err)) from None
+    return HierarchicalSAC("GoalMlp", env, **settings)
 
 
 def resolve_eval_goals(flat: Sequence[float] | None, eval_env) -> list[list[float]] | None:
@@ -366,6 +398,10 @@ def train_run(config: dict[str, Any], resume: bool = False, timesteps: int | Non
         done = read_json(os.path.join(log_dir, DONE_FILE))
         if done is not None and _nothing_to_do(log_dir, done, timesteps):
             return log_dir  # before the lock: a finished run's folder is not touched at all
+        try:  # a module:Id env's module must still be importable
+            check_env(config["env"])
+        except BadOptions as err:
+            raise BadOptions(f"cannot resume {log_dir!r} (the env of its {CONFIG_FILE}): {err}") from None
         with RunLock(log_dir) as lock:
             return _resume_locked(config, timesteps, lock)
     already = f"{log_dir!r} already holds a run (config.json): continue it with `train --resume {log_dir}`, or choose another --log-dir"
@@ -387,7 +423,7 @@ def train_run(config: dict[str, Any], resume: bool = False, timesteps: int | Non
     env = build_env(config)
     try:
         model = build_model(config, env)
-    except ValueError as err:  # an option that cannot work: refused before the folder is touched
+    except ValueError as err:  # an option that cannot work with this env: refused before the folder is touched
         raise BadOptions(f"--env {config['env']}: {err}") from None
     created = not os.path.isdir(log_dir)
     try:
@@ -433,9 +469,16 @@ def check_budget(config: dict[str, Any]) -> None:
 
 
 def check_eval_freq(config: dict[str, Any]) -> None:
-    """``BadOptions`` for an ``eval_freq`` that is no multiple of ``n_envs``: the envs step together, so the
+    """``BadOptions`` for an ``eval_freq`` above the budget (``timesteps``: no evaluation would run, so the run
+    would report no success), or one that is no multiple of ``n_envs``: the envs step together, so the
     evaluations would come at another period than the one asked for."""
     freq, n_envs = config["eval_freq"], config["n_envs"]
+    if freq > config["timesteps"]:
+        raise BadOptions(
+            f"--eval-freq {freq} is above --timesteps {config['timesteps']}: the run would end before its first "
+            f"evaluation, with no evaluations.npz and no success rate to report; give an --eval-freq of at most "
+            f"{config['timesteps']}, or more steps"
+        )
     if freq % n_envs:
         period = max(1, freq // n_envs) * n_envs
         raise BadOptions(

@@ -493,3 +493,87 @@ def test_help_shows_the_defaults(capsys):
     for shown in ("(a total) (default: 30000)", "(default: ShiroPointMaze-v0)", "(default: 5000)", "(default: 300 300)"):
         assert shown in text, shown
     assert "--debug" in text and "SB3_SHIRO_DEBUG=1" in text
+
+
+# ------------------------------------------------------------------------------------------------
+# a user's own env, as gym.make's module:Id
+def user_env_module(folder, module: str, body: str | None = None) -> str:
+    """A user's module in ``folder`` that registers our point maze as ``UserPointMaze_<module>-v0`` when imported (or
+    runs ``body``); returns that id."""
+    env_id = f"UserPointMaze_{module}-v0"
+    folder.mkdir(exist_ok=True)
+    (folder / f"{module}.py").write_text(
+        body
+        or "import gymnasium as gym\n"
+        f"gym.register({env_id!r}, entry_point='sb3_shiro.envs.point_maze:ShiroPointMazeEnv', max_episode_steps=100)\n"
+    )
+    return env_id
+
+
+@pytest.mark.filterwarnings("ignore:.*Overriding environment")  # the resume imports the module again
+def test_a_users_env_in_module_form_trains_ablates_and_resumes(tmp_path, monkeypatch):
+    """``--env module:Id`` imports the module, which registers Id, as gym.make does; a resume needs it again."""
+    import importlib
+
+    import gymnasium as gym
+
+    module = "sb3_shiro_test_user_envs"
+    env_id = user_env_module(tmp_path / "pkg", module)
+    monkeypatch.syspath_prepend(str(tmp_path / "pkg"))
+    assert env_id not in gym.registry, "only importing the module registers it"
+    env, run = f"{module}:{env_id}", str(tmp_path / "run")
+    assert main(["train", "--env", env, "--variant", "hiro", "--checkpoint-every", "75", "--log-dir", run, *TINY]) == 0
+    assert json.loads(open(os.path.join(run, "config.json")).read())["env"] == env
+    assert np.load(os.path.join(run, "evaluations.npz"))["timesteps"].tolist() == [75, 150]
+    # gone from the Python path: the resume says which module it cannot import, and changes nothing
+    os.rename(tmp_path / "pkg", tmp_path / "moved")
+    monkeypatch.delitem(sys.modules, module)
+    importlib.invalidate_caches()
+    before = mtimes(run)
+    with pytest.raises(SystemExit) as err:
+        main(["train", "--resume", run, "--timesteps", "225"])
+    assert err.value.code == 2
+    assert f"cannot resume {run!r} (the env of its config.json): --env {env}: the module {module!r} cannot be imported" in str(
+        err.value
+    )
+    assert mtimes(run) == before
+    os.rename(tmp_path / "moved", tmp_path / "pkg")
+    importlib.invalidate_caches()
+    assert main(["train", "--resume", run, "--timesteps", "225"]) == 0
+    assert np.load(os.path.join(run, "evaluations.npz"))["timesteps"].tolist() == [75, 150, 225]
+    grid = str(tmp_path / "grid")
+    assert (
+        main(["ablate", "--envs", env, "--variants", "hiro", "--seeds", "0", "--workers", "1", "--log-dir", grid, *TINY]) == 0
+    )
+    assert os.path.exists(os.path.join(grid, env, "hiro", "seed_0", "done.json"))
+
+
+@pytest.mark.parametrize("command", [["train", "--env"], ["ablate", "--seeds", "0", "--workers", "1", "--envs"]])
+def test_a_module_form_env_that_cannot_be_had_is_a_usage_error_naming_the_module(tmp_path, monkeypatch, command):
+    monkeypatch.syspath_prepend(str(tmp_path / "pkg"))
+    user_env_module(tmp_path / "pkg", "sb3_shiro_test_broken", body="raise RuntimeError('no licence')\n")
+    user_env_module(tmp_path / "pkg", "sb3_shiro_test_empty", body="")
+    for env, message in (
+        ("sb3_shiro_test_missing:Goal-v0", "the module 'sb3_shiro_test_missing' cannot be imported (ModuleNotFoundError"),
+        ("sb3_shiro_test_broken:Goal-v0", "the module 'sb3_shiro_test_broken' cannot be imported (RuntimeError: no licence)"),
+        (
+            "sb3_shiro_test_empty:Goal-v0",
+            "unknown env 'sb3_shiro_test_empty:Goal-v0' (importing 'sb3_shiro_test_empty' registers",
+        ),
+    ):
+        with pytest.raises(SystemExit) as err:
+            main([*command, env, "--log-dir", str(tmp_path / "run"), *TINY])
+        assert err.value.code == 2 and message in str(err.value), str(err.value)
+    assert not (tmp_path / "run").exists()
+
+
+def test_our_env_in_module_form_trains_and_evaluates_on_its_evaluation_twin(tmp_path):
+    """``sb3_shiro.envs:ShiroPointMaze-v0`` (the README's gym.make form) is ShiroPointMaze-v0, evaluated on its twin."""
+    from sb3_shiro.runs import gym_id
+
+    env = "sb3_shiro.envs:ShiroPointMaze-v0"
+    assert gym_id(env, evaluation=True) == "sb3_shiro.envs:ShiroPointMazeEval-v0"
+    assert gym_id(ENV, evaluation=True) == "sb3_shiro:ShiroPointMazeEval-v0" and gym_id(ENV) == f"sb3_shiro:{ENV}"
+    run = str(tmp_path / "run")
+    assert main(["train", "--env", env, "--variant", "hiro", "--log-dir", run, *TINY]) == 0
+    assert np.load(os.path.join(run, "evaluations.npz"))["timesteps"].tolist() == [75, 150]

@@ -43,6 +43,7 @@ def refused(capsys, argv: list[str]) -> str:
         (["--low-kl-target", "inf"], "argument --low-kl-target: must be a finite number, got 'inf'"),
         (["--eval-freq", "1.5"], "argument --eval-freq: expected an integer, got '1.5'"),
         (["--device", "bogus"], "argument --device: 'bogus' is no torch device"),
+        (["--seed", "4294967296"], "argument --seed: must be <= 2**32 - 1 = 4294967295 (numpy's seeds are 32-bit)"),
     ],
 )
 def test_train_refuses_impossible_values_before_writing(tmp_path, capsys, option, message):
@@ -88,12 +89,109 @@ def test_eval_goals_an_env_ignores_are_refused_before_writing(tmp_path, capsys):
     assert not os.path.exists(folder)
 
 
-def test_eval_freq_must_be_a_multiple_of_n_envs(tmp_path, capsys):
+GRID = ["ablate", "--envs", ENV, "--variants", "hiro", "--seeds", "0", "--workers", "1"]
+COMMANDS = pytest.mark.parametrize("command", [["train", "--env", ENV], GRID], ids=["train", "ablate"])
+
+
+@COMMANDS
+def test_eval_freq_must_be_a_multiple_of_n_envs(tmp_path, capsys, command):
     """Two envs step together: an --eval-freq of 75 would evaluate every 74 steps."""
     folder = tmp_path / "run"
-    err = refused(capsys, ["train", "--env", ENV, "--log-dir", str(folder), *TINY, "--n-envs", "2"])
+    err = refused(capsys, [*command, "--log-dir", str(folder), *TINY, "--n-envs", "2"])
     assert (
         "--eval-freq 75 is no multiple of --n-envs 2: the 2 envs step together, so the evaluations would come every 74 steps"
         in err
     )
     assert not folder.exists()
+
+
+@COMMANDS
+def test_an_eval_freq_above_the_budget_is_refused(tmp_path, capsys, command):
+    """No evaluation would run: the run would end with 'final success nan' and no evaluations.npz to plot."""
+    folder = tmp_path / "run"
+    err = refused(capsys, [*command, "--log-dir", str(folder), *TINY, "--eval-freq", "1000"])
+    assert "--eval-freq 1000 is above --timesteps 150: the run would end before its first evaluation" in err
+    assert not folder.exists()
+
+
+@COMMANDS
+def test_a_budget_within_the_warm_up_is_a_usage_error_for_ablate_as_for_train(tmp_path, capsys, command):
+    folder = tmp_path / "run"
+    err = refused(capsys, [*command, "--log-dir", str(folder), *TINY, "--timesteps", "40", "--eval-freq", "40"])
+    assert "--timesteps 40 is at or below --learning-starts 50: the run would end in its warm-up" in err
+    assert not folder.exists()
+
+
+@COMMANDS
+def test_a_seed_numpy_cannot_take_names_the_seed_option_not_the_env(tmp_path, capsys, command):
+    """SB3 seeds numpy with it, which would fail once the model is built, under the env's name."""
+    seed = ["--seed" if command[0] == "train" else "--seeds", "4294967296"]
+    err = refused(capsys, [*command, "--log-dir", str(tmp_path / "run"), *TINY, *seed])
+    message = err.strip().splitlines()[-1]  # the lines before it are argparse's usage
+    assert f"argument {seed[0]}: must be <= 2**32 - 1 = 4294967295" in message and "--env" not in message
+    assert not (tmp_path / "run").exists()
+
+
+def test_the_largest_seed_is_taken():
+    from sb3_shiro.cli import build_parser
+
+    assert build_parser().parse_args(["train", "--seed", "4294967295"]).seed == 4294967295
+    assert build_parser().parse_args(["ablate", "--seeds", "0", "4294967295"]).seeds == [0, 4294967295]
+
+
+@pytest.mark.parametrize("resume", [False, True], ids=["train", "resume"])
+def test_a_progress_bar_with_status_lines_is_refused(tmp_path, capsys, resume):
+    """The status lines are printed in place of a progress bar: with both, they were dropped without a word."""
+    folder = tmp_path / "run"
+    where = ["--resume", str(folder)] if resume else ["--env", ENV, "--log-dir", str(folder), *TINY]
+    err = refused(capsys, ["train", *where, "--progress-bar", "--status-every", "50"])
+    assert "--progress-bar and --status-every 50 do not go together: the status lines are printed in place of a " in err
+    assert not folder.exists()
+
+
+def test_a_progress_bar_with_no_status_lines_is_taken():
+    from sb3_shiro.cli import build_parser, check_report_options
+
+    for argv in (["--progress-bar", "--status-every", "0"], ["--progress-bar"], ["--status-every", "50"]):
+        args = build_parser().parse_args(["train", *argv])
+        args.argv = ["train", *argv]
+        check_report_options(args)  # nothing refused
+
+
+@pytest.mark.parametrize(
+    "command, flag",
+    [(["train", "--env", ENV, *TINY], "--log-dir"), (["flat-sac", *TINY], "--log-dir"), ([*GRID, *TINY], "--log-dir")]
+    + [(["plot", "."], "--out")],
+    ids=["train", "flat-sac", "ablate", "plot"],
+)
+def test_a_file_given_for_a_folder_to_write_is_a_usage_error(tmp_path, capsys, monkeypatch, command, flag):
+    """Not the bare 'File exists' (status 1) that making the folder would end in."""
+    monkeypatch.chdir(tmp_path)
+    afile = tmp_path / "afile"
+    afile.write_text("kept")
+    err = refused(capsys, [*command, flag, str(afile)])
+    assert f"argument {flag}: {str(afile)!r} is a file, not a folder" in err
+    below = afile / "run"
+    err = refused(capsys, [*command, flag, str(below)])
+    assert f"argument {flag}: {str(below)!r} cannot be made: {str(afile)!r} is a file, not a folder" in err
+    assert afile.read_text() == "kept" and os.listdir(tmp_path) == ["afile"]
+
+
+@pytest.mark.parametrize(
+    "option, message",
+    [
+        (["--low-kl-coef", "-1"], "low_kl_coef must be a non-negative"),
+        (["--variant", "hiro", "--low-ent-coef", "0.1"], "low_ent_coef applies to a SAC level"),
+    ],
+)
+def test_an_option_the_model_refuses_on_its_own_is_named_without_the_env(tmp_path, capsys, option, message):
+    """The model's checks that need no env: the env is not what is wrong."""
+    err = refused(capsys, ["train", "--env", ENV, "--log-dir", str(tmp_path / "run"), *TINY, *option])
+    assert err.startswith(f"sb3-shiro train: {message}") and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "run").exists()
+
+
+def test_an_option_that_does_not_fit_the_env_names_the_env(tmp_path, capsys):
+    err = refused(capsys, ["train", "--env", ENV, "--log-dir", str(tmp_path / "run"), *TINY, "--subgoal-indices", "2"])
+    assert f"sb3-shiro train: --env {ENV}: subgoal_limits is missing: the env's subgoal_space covers" in err
+    assert not (tmp_path / "run").exists()

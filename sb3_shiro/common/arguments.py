@@ -29,6 +29,18 @@ def at_least(minimum: int) -> Callable[[str], int]:
     return parse
 
 
+#: The largest seed there is: SB3 seeds numpy's global generator with it, which takes 32-bit seeds.
+MAX_SEED = 2**32 - 1
+
+
+def random_seed(text: str) -> int:
+    """A seed: an integer from 0 to ``MAX_SEED`` (a larger one would fail only once the model is built)."""
+    value = at_least(0)(text)
+    if value > MAX_SEED:
+        raise argparse.ArgumentTypeError(f"must be <= 2**32 - 1 = {MAX_SEED} (numpy's seeds are 32-bit), got {value}")
+    return value
+
+
 def finite(text: str) -> float:
     """A finite float option (argparse's ``float`` takes 'nan' and 'inf')."""
     try:
@@ -48,9 +60,14 @@ def existing_dir(text: str) -> str:
 
 
 def folder_to_write(text: str) -> str:
-    """A folder to write into: absent (it is made) or a folder, not a file."""
+    """A folder to write into: absent (it is made) or a folder, not a file, nor below one (it could not be made)."""
     if os.path.exists(text) and not os.path.isdir(text):
         raise argparse.ArgumentTypeError(f"{text!r} is a file, not a folder")
+    above = os.path.dirname(os.path.normpath(text))
+    while above and not os.path.exists(above):  # the nearest part of the path that exists ('': the working folder)
+        above = os.path.dirname(above)
+    if above and not os.path.isdir(above):
+        raise argparse.ArgumentTypeError(f"{text!r} cannot be made: {above!r} is a file, not a folder")
     return text
 
 
