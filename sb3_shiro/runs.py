@@ -214,7 +214,7 @@ def build_model(config: dict[str, Any], env):
     settings = dict(variant=preset, **learners, **options, **common)
     try:  # the checks that need no env (as ``load`` builds it): their failure is the options' alone, not the env's
         HierarchicalSAC("GoalMlp", None, **settings, _init_setup_model=False)
-    except ValueError as err:
+    except (TypeError, ValueError) as err:
         raise BadOptions(str(err)) from None
     return HierarchicalSAC("GoalMlp", env, **settings)
 

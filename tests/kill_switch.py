@@ -2,7 +2,8 @@
 
 ``python tests/kill_switch.py STEP WHEN ARGS...``: WHEN ``after`` kills the process once the checkpoint at STEP is
 complete (renamed into place, before anything else runs); ``during`` kills it while that checkpoint is being
-written (its model and replay buffer written under the temporary name, its state and manifest not yet).
+written (its model and replay buffer written under the temporary name; its state file just opened, empty, and no
+manifest).
 """
 
 from __future__ import annotations

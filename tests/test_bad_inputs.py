@@ -1,6 +1,6 @@
 """Bad input to the Python API is refused with an error that names the option and what was given: subgoal limits
 that are no flat list of numbers or that overflow float32, the whole observation dict passed to a level policy,
-an ``achieved_goal`` that would go unread, ``net_arch`` / ``activation_fn`` of the wrong form, and action spaces
+an ``achieved_goal`` that would go unread (warned about), ``net_arch`` / ``activation_fn`` of the wrong form, and action spaces
 that are no 1-D Box. Valid inputs of the same options keep working."""
 
 from __future__ import annotations
@@ -99,14 +99,14 @@ def test_level_policy_inputs_that_are_no_arrays_are_named():
         m.low_policy.predict([[1, 2, 3], [1, 2]], np.zeros(2))
 
 
-def test_achieved_goal_is_refused_where_the_subgoals_are_observation_dims():
+def test_achieved_goal_is_warned_about_where_the_subgoals_are_observation_dims():
+    """Unread there: warned about (a loop may pass every entry of the observation), and the subgoal is the same."""
     m = model()
     obs, _ = OpenPlaneGoalEnv().reset(seed=0)
-    with pytest.raises(
-        ValueError, match=r"got achieved_goal, which is read only with subgoal_key='achieved_goal'.*'observation'"
-    ):
-        m.high_policy.predict(obs["observation"], obs["desired_goal"], achieved_goal=obs["achieved_goal"])
-    assert m.high_policy.predict(obs["observation"], obs["desired_goal"]).shape == (2,)
+    without = m.high_policy.predict(obs["observation"], obs["desired_goal"])
+    with pytest.warns(UserWarning, match=r"got achieved_goal, which is read only with subgoal_key='achieved_goal'.*unused"):
+        given = m.high_policy.predict(obs["observation"], obs["desired_goal"], achieved_goal=obs["achieved_goal"])
+    np.testing.assert_array_equal(given, without)
 
 
 def test_achieved_goal_is_needed_where_the_subgoals_live_there():

@@ -6,13 +6,15 @@ from __future__ import annotations
 
 import math
 import re
+import warnings
 
 import numpy as np
 import pytest
 import torch as th
+from stable_baselines3.common.utils import LinearSchedule
 from toy_env import OpenPlaneGoalEnv
 
-from sb3_shiro.common.level_spec import LevelSpec
+from sb3_shiro.common.level_spec import DEFAULT_KL_MULTIPLIER_LR, LevelSpec
 from sb3_shiro.hsac import HierarchicalSAC
 from sb3_shiro.hsac.levels import SHIRO_CODE_ACTOR
 
@@ -262,9 +264,9 @@ def test_finite_reward_scales_are_taken():
 @pytest.mark.parametrize(
     "kw, error, match",
     [
-        (dict(learning_rate=math.inf), ValueError, "learning_rate must be a finite number > 0, got inf"),
-        (dict(actor_learning_rate=math.nan), ValueError, "actor_learning_rate must be a finite number > 0, got nan"),
-        (dict(learning_rate=-1e-3), ValueError, "learning_rate must be a finite number > 0, got -0.001"),
+        (dict(learning_rate=math.inf), ValueError, "learning_rate must be a finite number >= 0, got inf"),
+        (dict(actor_learning_rate=math.nan), ValueError, "actor_learning_rate must be a finite number >= 0, got nan"),
+        (dict(learning_rate=-1e-3), ValueError, "learning_rate must be a finite number >= 0, got -0.001"),
         (dict(learning_rate=True), TypeError, "learning_rate must be a number, got True"),
         (dict(learning_rate=lambda p: p - 0.5), ValueError, "learning_rate's value at progress_remaining=0 must be"),
         (dict(actor_learning_rate=lambda p: 1e-4 / p), ZeroDivisionError, "division by zero"),
@@ -285,12 +287,6 @@ def test_finite_reward_scales_are_taken():
             ValueError,
             "low_kl_coef \\(1.0\\) and low_kl_target \\(0.1\\) are alternatives",
         ),
-        (
-            dict(low_kl_multiplier_lr=0.05),
-            ValueError,
-            "low_kl_multiplier_lr \\(0.05\\) is the learning rate of .* no low_kl_target",
-        ),
-        (dict(low_kl_coef=1.0, low_kl_multiplier_lr=0.05), ValueError, "no low_kl_target is set: it would be unused"),
     ],
 )
 def test_sb3_and_kl_options_are_checked_by_name(kw, error, match):
@@ -299,10 +295,25 @@ def test_sb3_and_kl_options_are_checked_by_name(kw, error, match):
 
 
 def test_valid_sb3_and_kl_options_are_taken_as_given():
-    schedule = lambda p: 1e-3 * p + 1e-5  # noqa: E731
-    m = model(learning_rate=schedule, gradient_steps=-1, train_freq=(1, "episode"), seed=2**32 - 1, low_kl_coef=np.float32(2))
+    schedule = LinearSchedule(1e-3, 0.0, 1.0)  # rl-zoo3's lin_1e-3: 0 at the end
+    m = model(learning_rate=schedule, gradient_steps=-1, train_freq=(1, "episode"), seed=np.int64(2**32 - 1), verbose=True)
     assert m.learning_rate is schedule and m.gradient_steps == -1 and m.train_freq.frequency == 1
+    assert m.seed == 2**32 - 1 and type(m.seed) is int and m.verbose is True
+    m = model(learning_rate=0.0, actor_learning_rate=0, low_kl_coef=np.float32(2))  # 0: rl-zoo3's enjoy loads with it
     assert m.low_kl_coef == 2.0 and type(m.low_kl_coef) is float and m.policy.low.spec.kl_coef == 2.0
+
+
+def test_a_kl_multiplier_rate_without_a_target_is_warned_about_and_loads(tmp_path):
+    """Unused without low_kl_target: warned about, not refused (models saved with one before must still load);
+    the default, in any float type, is no warning."""
+    with pytest.warns(UserWarning, match=r"low_kl_multiplier_lr \(0.05\) is the learning rate of .* no low_kl_target is set"):
+        m = model(low_kl_multiplier_lr=0.05)
+    m.save(tmp_path / "m.zip")
+    with pytest.warns(UserWarning, match="it is unused"):
+        assert HierarchicalSAC.load(tmp_path / "m.zip").low_kl_multiplier_lr == 0.05
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        model(low_kl_multiplier_lr=np.float32(DEFAULT_KL_MULTIPLIER_LR))
 
 
 def test_learn_refuses_a_log_interval_below_one():
@@ -323,6 +334,11 @@ def test_load_checks_its_keywords_and_keeps_the_saved_subgoals(tmp_path):
             HierarchicalSAC.load(path, **{key: value})
     with pytest.raises(ValueError, match="batch_size must be >= 1, got 0"):
         HierarchicalSAC.load(path, batch_size=0)
+    one = str(tmp_path / "one.zip")
+    model(subgoal_indices=[0], subgoal_limits=5).save(one)  # one number: saved as a list, taken again as given
+    assert HierarchicalSAC.load(one, subgoal_indices=(0,), subgoal_limits=5.0).subgoal_high == [5.0]
+    # rl-zoo3's enjoy loads with a learning rate of 0
+    assert HierarchicalSAC.load(one, custom_objects={"learning_rate": 0.0}).learning_rate == 0.0
 
 
 def test_load_takes_the_saved_levels_keywords_and_refuses_changed_ones(tmp_path):

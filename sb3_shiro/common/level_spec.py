@@ -52,11 +52,6 @@ def check_kl_options(
         )
     if not (_real(multiplier_lr) and multiplier_lr > 0):
         raise ValueError(f"{prefix}kl_multiplier_lr must be a positive finite number, got {multiplier_lr!r}")
-    if target is None and multiplier_lr != DEFAULT_KL_MULTIPLIER_LR:
-        raise ValueError(
-            f"{prefix}kl_multiplier_lr ({multiplier_lr}) is the learning rate of the multiplier that meets "
-            f"{prefix}kl_target, and no {prefix}kl_target is set: it would be unused"
-        )
     return float(coef), None if target is None else float(target), float(multiplier_lr)
 
 

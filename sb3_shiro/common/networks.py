@@ -7,7 +7,7 @@ matrix products), so both Q-functions cost one forward and one backward instead 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any
 
@@ -19,7 +19,7 @@ LOG_STD_MIN = -20.0
 LOG_STD_MAX = 2.0
 
 
-def check_activation_fn(activation_fn: Any, name: str = "activation_fn") -> type[nn.Module]:
+def check_activation_fn(activation_fn: Any, name: str = "activation_fn") -> Callable[[], nn.Module]:
     """``activation_fn`` if calling it with no arguments makes a module (an ``nn.Module`` class such as ``nn.ReLU``,
     or e.g. a ``functools.partial`` of one), as every layer's activation is made; else refused naming ``name``
     (a string, a function such as ``F.relu``, a module instance), not left to a raw error while the nets are built."""

@@ -64,13 +64,20 @@ LOW_NEXT_SUBGOALS = ("transition", "new")
 
 
 def _same_setting(given: Any, saved: Any) -> bool:
-    """Whether a ``load`` keyword equals the saved value (numbers and sequences by value, e.g. a tuple and a list)."""
+    """Whether a ``load`` keyword equals the saved value (numbers and sequences by value, e.g. a tuple and a list,
+    and one number and a list of it: a single subgoal limit or index is saved as a list)."""
     if isinstance(given, str) or isinstance(saved, str) or saved is None:
         return given == saved
     try:
-        return bool(np.array_equal(np.asarray(given, dtype=np.float64), np.asarray(saved, dtype=np.float64)))
+        flat = [np.asarray(v, dtype=np.float64).reshape(-1) for v in (given, saved)]
+        return bool(np.array_equal(*flat))
     except (TypeError, ValueError):
         return False
+
+
+def _check_verbose(verbose: Any) -> None:
+    """SB3's ``verbose``: a non-negative int (a bool is taken, as SB3 takes it)."""
+    check_int("verbose", int(verbose) if isinstance(verbose, (bool, np.bool_)) else verbose, 0)
 
 
 class HierarchicalSAC(OffPolicyAlgorithm):
@@ -237,7 +244,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ) -> None:
-        check_int("verbose", verbose, 0)  # SB3 compares it with ints before any check of ours
+        _check_verbose(verbose)  # SB3 compares it with ints before any check of ours
         super().__init__(
             policy,
             env,
@@ -381,19 +388,26 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self.low_kl_coef, self.low_kl_target, self.low_kl_multiplier_lr = check_kl_options(
             self.low_kl_coef, self.low_kl_target, self.low_kl_multiplier_lr, prefix="low_"
         )
+        if self.low_kl_target is None and not math.isclose(self.low_kl_multiplier_lr, DEFAULT_KL_MULTIPLIER_LR, rel_tol=1e-6):
+            warnings.warn(  # not refused: models saved with one before this check must still load
+                f"low_kl_multiplier_lr ({self.low_kl_multiplier_lr:g}) is the learning rate of the multiplier that "
+                "meets low_kl_target, and no low_kl_target is set: it is unused",
+                UserWarning,
+                stacklevel=3,
+            )
         self._check_sb3_options()
 
     def _check_sb3_options(self) -> None:
         """SB3's own options that it checks late or not at all (a raw error inside ``learn``, or a run that never
         trains): the learning rates (a schedule by its values at the start and the end), ``train_freq``,
         ``gradient_steps``, ``seed`` and ``verbose``. The values are left as given."""
-        for name in ("learning_rate", "actor_learning_rate"):
-            value = getattr(self, name)
+        for name in ("learning_rate", "actor_learning_rate"):  # 0 is taken: rl-zoo3's enjoy loads with it, and a
+            value = getattr(self, name)  # linear schedule ends there
             if callable(value):
                 for progress in (1.0, 0.0):  # SB3's progress_remaining: 1 at the start, 0 at the end
-                    check_float(f"{name}'s value at progress_remaining={progress:g}", value(progress), 0.0, low_open=True)
+                    check_float(f"{name}'s value at progress_remaining={progress:g}", value(progress), 0.0)
             else:
-                check_float(name, value, 0.0, low_open=True)
+                check_float(name, value, 0.0)
         freq = self.train_freq
         if isinstance(freq, tuple):
             if len(freq) != 2:
@@ -404,10 +418,10 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         if steps == 0:
             raise ValueError("gradient_steps must be >= 1, or -1 (as many as the env steps collected), got 0: 0 never trains")
         if self.seed is not None:
-            seed = check_int("seed", self.seed, 0)
-            if seed >= 2**32:
-                raise ValueError(f"seed must be below 2**32 (numpy's seeds), got {seed}")
-        check_int("verbose", self.verbose, 0)  # again: ``load`` may set it
+            self.seed = check_int("seed", self.seed, 0)  # an int: Python's random.seed takes no numpy integer
+            if self.seed >= 2**32:
+                raise ValueError(f"seed must be below 2**32 (numpy's seeds), got {self.seed}")
+        _check_verbose(self.verbose)  # again: ``load`` may set it
 
     def _resolve_subgoal_space(self, indices: list[int] | None, limits: list[float] | None) -> None:
         """Set ``subgoal_key``, ``subgoal_indices``, ``subgoal_low`` and ``subgoal_high`` from the keywords, else the

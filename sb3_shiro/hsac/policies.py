@@ -10,6 +10,7 @@ and outputs the env action (scaled to [-1, 1] in the action box, unscaled by SB3
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any, NamedTuple
 
@@ -392,17 +393,19 @@ class HighLevelPolicy:
 
     def predict(self, observation: Any, goal: Any, achieved_goal: Any = None, deterministic: bool = True) -> np.ndarray:
         """Subgoal(s) for ``observation`` (its ``observation`` entry) and ``goal`` (``desired_goal``);
-        ``achieved_goal`` is needed with ``subgoal_key="achieved_goal"`` and refused otherwise (it would be unread)."""
+        ``achieved_goal`` is needed with ``subgoal_key="achieved_goal"``, and warned about otherwise (it is unread)."""
         p = self.policy
         _refuse_obs_dict(
             "high_policy.predict",
             dict(observation=observation, goal=goal, achieved_goal=achieved_goal),
             "obs['observation'] and obs['desired_goal']" + (", achieved_goal=obs['achieved_goal']" if p.extra_dim else ""),
         )
-        if not p.extra_dim and achieved_goal is not None:
-            raise ValueError(
+        if not p.extra_dim and achieved_goal is not None:  # warned, not refused: a loop may pass every entry
+            warnings.warn(
                 f"high_policy.predict got achieved_goal, which is read only with subgoal_key='achieved_goal'; this "
-                f"model's subgoal_key is {p.subgoal_box.key!r} (its high level reads observation and goal): leave it out"
+                f"model's subgoal_key is {p.subgoal_box.key!r} (its high level reads observation and goal): it is unused",
+                UserWarning,
+                stacklevel=2,
             )
         obs, batched = as_rows("observation", observation, p.obs_dim)
         goals, _ = as_rows("goal", goal, p.goal_dim)
