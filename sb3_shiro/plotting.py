@@ -212,7 +212,15 @@ def maze_geometry(env_id: str) -> MazeGeometry:
 
     from sb3_shiro.envs.goal_utils import DistanceGoalEnv  # importing sb3_shiro registers the ids
 
-    env = gym.make(env_id)
+    try:
+        env = gym.make(env_id)
+    except (ImportError, gym.error.Error) as err:  # a module:Id env whose module is not importable here, ...
+        print(
+            f"note: the position figures of {env_id} are drawn without its walls and goal: the env cannot be made "
+            f"here ({type(err).__name__}: {err})",
+            file=sys.stderr,
+        )
+        return MazeGeometry((), None, None)
     try:
         u = env.unwrapped
         if isinstance(u, DistanceGoalEnv):

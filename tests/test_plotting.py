@@ -531,6 +531,14 @@ def test_maze_geometry_of_each_kind_of_env():
     assert plotting.maze_geometry("Pendulum-v1") == plotting.MazeGeometry((), None, None)
 
 
+def test_maze_geometry_of_an_env_that_cannot_be_made_here_is_none_with_a_note(capsys):
+    """A run of a user's module:Id env is plotted where the module is not importable: no walls, said on stderr."""
+    assert plotting.maze_geometry("no_such_module_xyz:Goal-v0") == plotting.MazeGeometry((), None, None)
+    err = capsys.readouterr().err
+    assert "note: the position figures of no_such_module_xyz:Goal-v0 are drawn without its walls" in err
+    assert "ModuleNotFoundError" in err
+
+
 def test_one_folder_may_be_given_as_a_str_or_a_path(grid, tmp_path):
     # a str is one folder, not a sequence of one-character folders ("/" would be walked whole)
     expected = [(r.variant, r.seed) for r in find_runs([str(grid)])]
