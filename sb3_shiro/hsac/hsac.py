@@ -400,9 +400,10 @@ class HierarchicalSAC(OffPolicyAlgorithm):
     def _check_sb3_options(self) -> None:
         """SB3's own options that it checks late or not at all (a raw error inside ``learn``, or a run that never
         trains): the learning rates (a schedule by its values at the start and the end), ``train_freq``,
-        ``gradient_steps``, ``seed`` and ``verbose``. The values are left as given."""
-        for name in ("learning_rate", "actor_learning_rate"):  # 0 is taken: rl-zoo3's enjoy loads with it, and a
-            value = getattr(self, name)  # linear schedule ends there
+        ``gradient_steps``, ``seed`` (stored as an int) and ``verbose``; the others are left as given."""
+        # a rate of 0 is taken: rl-zoo3's enjoy loads models with it, and a linear schedule ends there
+        for name in ("learning_rate", "actor_learning_rate"):
+            value = getattr(self, name)
             if callable(value):
                 for progress in (1.0, 0.0):  # SB3's progress_remaining: 1 at the start, 0 at the end
                     check_float(f"{name}'s value at progress_remaining={progress:g}", value(progress), 0.0)
