@@ -199,16 +199,18 @@ def _add_train_options(t: argparse.ArgumentParser, command: str) -> None:
     t.add_argument(
         "--progress-bar",
         action="store_true",
-        help="SB3's progress bar (default on a terminal), in place of the status lines: refused with a "
-        "--status-every other than 0",
+        default=None,  # not given: the bar on a terminal unless --status-every asks for status lines
+        help="SB3's progress bar (default on a terminal, unless --status-every is given), in place of the status "
+        "lines: refused with a --status-every other than 0",
     )
     t.add_argument(
         "--status-every",
         type=at_least(0),
         default=10_000,
         metavar="N",
-        help="without a progress bar (which a terminal shows; --progress-bar takes only N = 0), print a one-line "
-        "status every N env steps and at least once a minute (0: none), and a line per evaluation",
+        help="without a progress bar, print a one-line status every N env steps and at least once a minute (0: "
+        "none), and a line per evaluation; a terminal shows the bar instead unless N is given (--progress-bar takes "
+        "only N = 0)",
     )
     t.add_argument(
         "--resume",
@@ -239,11 +241,20 @@ def run_config(args: argparse.Namespace) -> dict[str, Any]:
     """The run config of parsed options (a grid's runs each add their env, variant, seed and folder)."""
     config = {_dest(flag): getattr(args, _dest(flag)) for flag, _ in RUN_OPTIONS}
     config.update(
-        verbose=getattr(args, "verbose", False),
-        progress_bar=getattr(args, "progress_bar", False),
-        status_every=getattr(args, "status_every", 0),
+        verbose=getattr(args, "verbose", False), progress_bar=progress_bar(args), status_every=getattr(args, "status_every", 0)
     )
     return config
+
+
+def progress_bar(args: argparse.Namespace) -> bool | None:
+    """The run's ``progress_bar``: True with ``--progress-bar``; False where ``--status-every N`` (N > 0) is given
+    without it, so that a terminal shows the status lines asked for, not its default bar; else None (the bar on a
+    terminal, status lines elsewhere: ``runs``)."""
+    if getattr(args, "progress_bar", None):
+        return True
+    if getattr(args, "status_every", 0) and "status_every" in given_options(args):
+        return False
+    return None
 
 
 def check_hierarchy_options(args: argparse.Namespace, variants: Sequence[str]) -> None:
@@ -310,7 +321,7 @@ def cmd_train(args: argparse.Namespace) -> None:
     if args.resume:
         config = _resume_config(args)
         timesteps = args.timesteps if "timesteps" in given_options(args) else None
-        config.update(verbose=args.verbose, progress_bar=args.progress_bar, status_every=args.status_every)
+        config.update(verbose=args.verbose, progress_bar=progress_bar(args), status_every=args.status_every)
         runs.train_run(config, resume=True, timesteps=timesteps)
         return
     runs.check_names([args.env], [args.variant])

@@ -574,8 +574,10 @@ def _run_callbacks(config: dict[str, Any], eval_env, eval_period: int, resumed: 
             verbose=1,  # a line per evaluation
         )
     ]
-    progress_bar = config.get("progress_bar", False) or sys.stdout.isatty()
-    if not progress_bar and config.get("status_every", 0):  # not a terminal: one line every N steps instead of a bar
+    progress_bar = config.get("progress_bar")
+    if progress_bar is None:  # not chosen: SB3's bar on a terminal, the status lines elsewhere
+        progress_bar = sys.stdout.isatty()
+    if not progress_bar and config.get("status_every", 0):  # one line every N steps instead of a bar
         callbacks.append(StatusLineCallback(config["status_every"], eval_callback=callbacks[0]))
     if config["variant"] not in FLAT_BASELINES:
         callbacks += [KLDivergenceCallback(), TemperatureCallback()]

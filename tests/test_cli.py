@@ -224,6 +224,33 @@ def test_train_with_progress_bar(tmp_path, capsys, monkeypatch):
     assert json.loads((run / "config.json").read_text())["progress_bar"] is True
 
 
+@pytest.mark.filterwarnings("ignore:rich is experimental")
+@pytest.mark.parametrize(
+    "options, bar, lines",
+    [([], True, False), (["--status-every", "50"], False, True), (["--status-every", "0"], True, False)],
+    ids=["default", "status-every", "status-every-0"],
+)
+def test_a_terminal_shows_the_bar_unless_status_lines_are_asked_for(tmp_path, capsys, monkeypatch, options, bar, lines):
+    """On a terminal SB3's bar is the default; an explicit --status-every N (N > 0) gets its status lines instead
+    (it was dropped for the default bar), as a resume of the run does."""
+    from sb3_shiro.cli import main
+
+    learn, bars = HierarchicalSAC.learn, []
+
+    def recording_learn(self, *args, **kwargs):
+        bars.append(kwargs.get("progress_bar"))
+        return learn(self, *args, **kwargs)
+
+    monkeypatch.setattr(HierarchicalSAC, "learn", recording_learn)
+    monkeypatch.setattr(sys.stdout, "isatty", lambda: True)
+    run = tmp_path / "tty"
+    tiny = ["--net-arch", "8", "--learning-starts", "50", "--eval-freq", "100", "--eval-episodes", "1"]
+    main(["train", "--timesteps", "150", *tiny, *options, "--checkpoint-every", "100", "--log-dir", str(run)])
+    main(["train", "--resume", str(run), "--timesteps", "200", *options])
+    assert bars == [bar, bar]
+    assert ("steps 100/150 |" in capsys.readouterr().out) is lines
+
+
 def _grid_with_a_failing_run(tmp_path, *options):
     """An ablate command line over seeds 0 and 1, where seed 1's run fails inside its worker: its progress.csv
     is a folder, so its logger cannot open it once the run has started (config.json written)."""
