@@ -9,10 +9,15 @@ from typing import Any
 import numpy as np
 
 
+def is_number(value: Any) -> bool:
+    """A real number, numpy's included, and not a bool (``True`` is an int to Python, never a setting here)."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
 def check_int(name: str, value: Any, minimum: int = 1, why: str = "") -> int:
     """``value`` as an int, refused naming ``name``: a bool, a non-number, a float that is not whole (a whole one,
     e.g. YAML's ``!!float 1e6``, is taken: nothing is lost) or a value below ``minimum`` (``why`` says why)."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+    if not is_number(value):
         raise TypeError(f"{name} must be an integer, got {value!r} ({type(value).__name__})")
     if not float(value).is_integer():
         raise ValueError(f"{name} must be an integer, got {value!r}")
@@ -26,7 +31,7 @@ def check_float(
 ) -> float:
     """``value`` as a float, refused naming ``name``: a bool, a non-number, NaN or inf, or a value outside
     ``[low, high]`` (``(low, high]`` with ``low_open``; None: unbounded on that side)."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+    if not is_number(value):
         raise TypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
     number = float(value)
     too_low = low is not None and (number <= low if low_open else number < low)

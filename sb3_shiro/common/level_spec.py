@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from torch import nn
 
-from sb3_shiro.common.checks import check_float, check_int
+from sb3_shiro.common.checks import check_float, check_int, is_number
 
 #: Adam learning rate of the KL multiplier's log: its gradient is bounded (|1 - KL / target| <= 1 under the
 #: cap), so it moves by at most about this per update; 1e-2 follows a tenfold change in ~230 updates
@@ -32,8 +32,7 @@ CHOICES = {
 
 def _real(value: Any) -> bool:
     """A finite real number (numpy's included), not a bool."""
-    number = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
-    return number and math.isfinite(value)
+    return is_number(value) and math.isfinite(value)
 
 
 def check_kl_options(

@@ -7,12 +7,13 @@ warns when the chosen dims do not look like a position.
 
 from __future__ import annotations
 
-import numbers
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+
+from sb3_shiro.common.checks import is_number
 
 #: Observation keys the subgoal dimensions can index into.
 SUBGOAL_KEYS = ("observation", "achieved_goal")
@@ -66,18 +67,13 @@ def integer_indices(indices: Any) -> list[int]:
     return [int(v) for v in values]
 
 
-def _is_real(value: Any) -> bool:
-    """A real number (numpy's included), not a bool: what a subgoal limit may be."""
-    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
-
-
 def real_limits(limits: Any) -> np.ndarray:
     """``subgoal_limits`` as float64 half-ranges: one number or a flat sequence (or 1-D array) of numbers; nested
     lists, bools, strings and other non-numbers are refused naming what was given (not flattened or converted)."""
-    if _is_real(limits):
+    if is_number(limits):
         return np.array([limits], dtype=np.float64)
     if isinstance(limits, Sequence) and not isinstance(limits, (str, bytes)):
-        bad = [v for v in limits if not _is_real(v)]
+        bad = [v for v in limits if not is_number(v)]
         if bad:
             raise ValueError(
                 f"subgoal_limits must be a flat list of numbers, one half-range per subgoal dim, got {limits!r}: "
