@@ -1,6 +1,7 @@
 """What the long AntMaze runs show so far: one CSV row per evaluation and goal, the figures, a summary.
 
     python -m benchmarks.antmaze_long_results [RUNS] [--out docs/results]
+    python -m benchmarks.antmaze_long_results --from-csv docs/results/antmaze_long.csv [--out docs/results]
 
 RUNS (default ``$BENCH/runs/antmaze_long``, ``BENCH`` defaulting to ``bench/`` beside the checkout, as in
 ``STUDY=antmaze_long benchmarks/antmaze_seeds.sh``) holds run folders as ``sb3-shiro train`` writes them. Writes
@@ -10,6 +11,10 @@ rate and mean final distance over that goal's episodes), the figures of ``sb3-sh
 success per goal, and the mean success per goal over the evaluations from ``--mean-from`` (default 1M: the
 second half of the 2M-step runs) to the last step every run has been evaluated at: one window for all runs,
 so that their means compare side by side.
+
+``--from-csv CSV`` draws the success figures (``success_rate.png``, ``success_by_goal_ENV.png``) from such a CSV
+alone, for runs whose logs are gone: the CSV holds success rates, not positions or training logs, so the
+other figures need the runs themselves.
 """
 
 from __future__ import annotations
@@ -20,11 +25,13 @@ import os
 
 import numpy as np
 
-from sb3_shiro.common.arguments import at_least, existing_dir, folder_to_write
+from sb3_shiro.common.arguments import at_least, existing_dir, existing_file, folder_to_write
 from sb3_shiro.common.run_files import EVALUATIONS_FILE, PROGRESS_FILE
-from sb3_shiro.plotting import Run, find_runs, plot_all, read_progress
+from sb3_shiro.plotting import Run, find_runs, plot_all, plot_success, plot_success_by_goal, read_progress
 
 FIELDS = ("variant", "seed", "step", "goal_x", "goal_y", "success", "final_distance")
+ENV_ID = "ShiroAntMaze-v0"
+EPISODES = 10  # evaluation episodes per goal in the long runs
 
 
 def evaluation_rows(run: Run, final_distance: np.ndarray) -> list[dict[str, object]]:
@@ -47,6 +54,64 @@ def evaluation_rows(run: Run, final_distance: np.ndarray) -> list[dict[str, obje
         for i, step in enumerate(run.timesteps)
         for j, goal in enumerate(run.goals)
     ]
+
+
+#: a CSV's evaluations: ``{(variant, seed): {step: {(goal_x, goal_y): (success, final_distance)}}}``
+CsvRuns = dict[tuple[str, int], dict[int, dict[tuple[float, float], tuple[float, float]]]]
+
+
+def read_csv(path: str) -> CsvRuns:
+    """A CSV of ``FIELDS`` rows (one per evaluation and goal), runs, steps and goals in the file's order."""
+    runs: CsvRuns = {}
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        missing = [k for k in FIELDS if k not in (reader.fieldnames or [])]
+        if missing:
+            raise ValueError(f"{path}: no column {', '.join(missing)} (the columns are {', '.join(FIELDS)})")
+        for r in reader:
+            by_step = runs.setdefault((r["variant"], int(r["seed"])), {})
+            by_step.setdefault(int(r["step"]), {})[(float(r["goal_x"]), float(r["goal_y"]))] = (
+                float(r["success"]),
+                float(r["final_distance"]),
+            )
+    return runs
+
+
+def runs_from_csv(path: str, env_id: str = ENV_ID, episodes: int = EPISODES) -> list[Run]:
+    """The runs of a CSV of ``FIELDS`` rows as :class:`Run` objects for the success figures: each goal's rate
+    as that many successes of ``episodes`` (the figures read only the rates), goals in the CSV's order (the
+    order evaluated), no positions."""
+    csv_runs = read_csv(path)
+    if not csv_runs:
+        raise ValueError(f"{path}: no rows")
+    runs = []
+    for (variant, seed), by_step in sorted(csv_runs.items()):
+        name = f"{path} ({variant} seed {seed})"
+        steps = sorted(by_step)
+        goals = list(by_step[steps[0]])
+        for step in steps:
+            if list(by_step[step]) != goals:
+                raise ValueError(f"{name}: goals {list(by_step[step])} at {step:,}, {goals} at {steps[0]:,}")
+        counts = np.array([[by_step[s][g][0] for g in goals] for s in steps]) * episodes  # (evals, goals)
+        if not np.allclose(counts, np.round(counts), atol=1e-6) or counts.min() < 0 or counts.max() > episodes:
+            raise ValueError(f"{name}: success rates that are not a count of {episodes} episodes")
+        successes = (np.arange(episodes) < np.round(counts)[..., None]).reshape(len(steps), -1)  # goal-major
+        n = len(steps)
+        runs.append(
+            Run(
+                name,
+                env_id,
+                variant,
+                seed,
+                np.array(steps),
+                successes.mean(1),
+                np.zeros((n, 0, 2)),
+                np.zeros((n, 0, 0, 2)),
+                successes,
+                np.array(goals),
+            )
+        )
+    return runs
 
 
 def steps_reached(run: Run) -> int:
@@ -81,10 +146,31 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     checkout = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     default = os.path.join(os.environ.get("BENCH", os.path.join(os.path.dirname(checkout), "bench")), "runs", "antmaze_long")
-    parser.add_argument("runs", type=existing_dir, nargs="?", default=default, help="the run folders' folder")
+    parser.add_argument("runs", nargs="?", help=f"the run folders' folder (default {default})")
     parser.add_argument("--out", type=folder_to_write, default="docs/results")
     parser.add_argument("--mean-from", type=at_least(0), default=1_000_000, help="first step of the mean-success window")
+    parser.add_argument(
+        "--from-csv", metavar="CSV", type=existing_file, help="draw the success figures from this CSV instead of from RUNS"
+    )
     args = parser.parse_args(argv)
+
+    if args.from_csv is not None:
+        if args.runs is not None:
+            parser.error("--from-csv draws from the CSV alone: give RUNS or --from-csv, not both")
+        try:
+            runs = runs_from_csv(args.from_csv)
+        except ValueError as err:  # a CSV of other columns, or rates that are no episode counts
+            parser.error(f"argument --from-csv: {err}")
+        out = os.path.join(args.out, "antmaze_long")
+        os.makedirs(out, exist_ok=True)
+        for figure in [plot_success(runs, out), *plot_success_by_goal(runs, out)]:
+            print(figure)
+        return
+    args.runs = default if args.runs is None else args.runs
+    try:
+        existing_dir(args.runs)
+    except argparse.ArgumentTypeError as err:
+        parser.error(f"argument runs: {err}")
 
     try:
         runs = find_runs([args.runs])

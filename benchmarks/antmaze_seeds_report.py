@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from benchmarks.antmaze_long_results import FIELDS, read_csv
 from sb3_shiro.common.arguments import at_least, existing_dir, existing_file
 from sb3_shiro.common.run_files import CONFIG_FILE, EVALUATIONS_FILE
 from sb3_shiro.plotting import draw_seed_curves, steps_axis
@@ -49,7 +50,6 @@ REPS = 10_000
 #: the fewest resamples that leave one beyond each end of a 95% percentile interval (2.5% of 40 is 1)
 MIN_REPS = 40
 Aggregates = dict[int, tuple[dict[str, Interval], Interval | None]]  # step: (IQM per arm, P(improvement))
-FIELDS = ("variant", "seed", "step", "goal_x", "goal_y", "success", "final_distance")
 
 
 @dataclass(frozen=True)
@@ -109,18 +109,10 @@ def load_run_folder(path: str) -> StudyRun:
 
 def load_csv_runs(path: str, seeds: tuple[int, ...] = (0,)) -> list[StudyRun]:
     """The runs of ``seeds`` from a CSV of ``FIELDS`` rows (one per evaluation and goal)."""
-    rows: dict[tuple[str, int], dict[int, dict[tuple[float, float], tuple[float, float]]]] = {}
-    with open(path, newline="") as f:
-        for r in csv.DictReader(f):
-            if int(r["seed"]) not in seeds or r["variant"] not in ARMS:
-                continue
-            by_step = rows.setdefault((r["variant"], int(r["seed"])), {})
-            by_step.setdefault(int(r["step"]), {})[(float(r["goal_x"]), float(r["goal_y"]))] = (
-                float(r["success"]),
-                float(r["final_distance"]),
-            )
     runs = []
-    for (arm, seed), by_step in sorted(rows.items()):
+    for (arm, seed), by_step in sorted(read_csv(path).items()):
+        if seed not in seeds or arm not in ARMS:
+            continue
         steps = np.array(sorted(by_step))
         for step in steps:
             if set(by_step[step]) != set(GOALS):

@@ -493,3 +493,56 @@ def test_env_ids_in_module_form_are_taken():
     from sb3_shiro.common.arguments import env_id
 
     assert env_id("sb3_shiro:ShiroPointMaze-v0") == "sb3_shiro:ShiroPointMaze-v0"
+
+
+def _long_csv(path, rows) -> str:
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=antmaze_long_results.FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+    return str(path)
+
+
+def _long_rows(variant: str, rates: dict[int, list[float]]) -> list[dict]:
+    goals = [(16.0, 0.0), (16.0, 16.0), (0.0, 16.0)]
+    return [
+        dict(variant=variant, seed=0, step=step, goal_x=g[0], goal_y=g[1], success=rate, final_distance=1.0)
+        for step, per_goal in rates.items()
+        for g, rate in zip(goals, per_goal)
+    ]
+
+
+def test_antmaze_long_results_draws_the_success_figures_from_its_csv(tmp_path, capsys):
+    """Runs whose logs are gone: the CSV's rates come back as the runs' per-goal success, goals in the CSV's
+    order, and the two success figures are drawn from them."""
+    rates = {50_000: [0.0, 0.0, 0.0], 100_000: [0.3, 0.1, 0.0], 150_000: [1.0, 0.7, 0.5]}
+    path = _long_csv(tmp_path / "long.csv", _long_rows("hiro", rates) + _long_rows("shiro-hl-learned", rates))
+    runs = antmaze_long_results.runs_from_csv(path)
+    assert [(r.variant, r.seed) for r in runs] == [("hiro", 0), ("shiro-hl-learned", 0)]
+    for run in runs:
+        np.testing.assert_allclose(run.success_by_goal(), np.array(list(rates.values())))
+        assert run.goals.tolist() == [[16.0, 0.0], [16.0, 16.0], [0.0, 16.0]] and run.timesteps.tolist() == list(rates)
+        assert run.successes.shape == (3, 30)  # 10 episodes per goal, goal-major
+    antmaze_long_results.main(["--from-csv", path, "--out", str(tmp_path / "out")])
+    drawn = capsys.readouterr().out.split()
+    assert [os.path.basename(p) for p in drawn] == ["success_rate.png", "success_by_goal_ShiroAntMaze-v0.png"]
+    assert all(os.path.getsize(p) > 0 for p in drawn)
+
+
+def test_antmaze_long_results_refuses_a_csv_it_cannot_draw(tmp_path, capsys):
+    out = tmp_path / "out"
+    odd = _long_csv(tmp_path / "odd.csv", _long_rows("hiro", {50_000: [0.55, 0.0, 0.0]}))
+    err = refused(capsys, antmaze_long_results.main, ["--from-csv", odd, "--out", str(out)])
+    assert "success rates that are not a count of 10 episodes" in err
+    rows = _long_rows("hiro", {50_000: [0.0, 0.0, 0.0], 100_000: [0.0, 0.0, 0.0]})
+    swapped = _long_csv(tmp_path / "swapped.csv", rows[:3] + [rows[4], rows[3], rows[5]])
+    err = refused(capsys, antmaze_long_results.main, ["--from-csv", swapped, "--out", str(out)])
+    assert "goals [(16.0, 16.0), (16.0, 0.0), (0.0, 16.0)] at 100,000" in err
+    (tmp_path / "other.csv").write_text("a,b\n1,2\n")
+    err = refused(capsys, antmaze_long_results.main, ["--from-csv", str(tmp_path / "other.csv"), "--out", str(out)])
+    assert "no column variant, seed, step, goal_x, goal_y, success" in err
+    err = refused(capsys, antmaze_long_results.main, ["--from-csv", str(tmp_path / "none.csv"), "--out", str(out)])
+    assert "argument --from-csv: " in err and "none.csv' is not a file" in err
+    err = refused(capsys, antmaze_long_results.main, [str(tmp_path), "--from-csv", odd, "--out", str(out)])
+    assert "give RUNS or --from-csv, not both" in err
+    assert not out.exists()
