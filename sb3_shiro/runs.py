@@ -35,11 +35,13 @@ import torch as th
 
 import sb3_shiro
 from sb3_shiro.callbacks import (
+    SUCCESS_KEYS,
     HierarchyEvalCallback,
     KLDivergenceCallback,
     StatusLineCallback,
     TemperatureCallback,
     check_goal_taken,
+    success_key,
 )
 from sb3_shiro.checkpoints import (
     KEEP_LAST,
@@ -233,18 +235,28 @@ def resolve_eval_goals(flat: Sequence[float] | None, eval_env) -> list[list[floa
     return [[float(v) for v in flat[i : i + goal_dim]] for i in range(0, len(flat), goal_dim)]
 
 
-def check_goals_taken(env: str, goals: Sequence[Sequence[float]]) -> None:
-    """``BadOptions`` where the eval env picks its own goals whatever reset's options say (gymnasium-robotics' envs):
-    tried on a copy of the eval env, so that the run's own keeps its state."""
+def check_eval_env(env: str, goals: Sequence[Sequence[float]] | None) -> None:
+    """``BadOptions``, before training, for an eval env the evaluations would fail on only later (at the first
+    evaluation, maybe hours in): one that picks its own goals whatever reset's options say (gymnasium-robotics'
+    envs; checked for given ``goals`` only), or whose step info has no success flag (none of ``SUCCESS_KEYS``).
+    Tried on a copy of the eval env, so that the run's own keeps its state."""
     probe = make_eval_env(env)
     try:
-        for goal in goals:
+        for goal in goals or ():
             observation, _ = probe.reset(seed=0, options={"goal": list(goal)})
             check_goal_taken(observation["desired_goal"], goal, f"the eval env of --env {env}", option="--eval-goals")
+        probe.reset(seed=0)
+        probe.action_space.seed(0)
+        info = probe.step(probe.action_space.sample())[4]
     except ValueError as err:
         raise BadOptions(str(err)) from None
     finally:
         probe.close()
+    if success_key(info) is None:
+        raise BadOptions(
+            f"--env {env}: the eval env's step info has none of {list(SUCCESS_KEYS)} (its keys: {sorted(info)}), "
+            "and the evaluations score an episode by that flag on its last step"
+        )
 
 
 def code_revision() -> str | None:
@@ -418,8 +430,8 @@ def train_run(config: dict[str, Any], resume: bool = False, timesteps: int | Non
     # the goals are recorded resolved, so that a resume evaluates on the same ones
     given_goals = config.get("eval_goals")
     config = {**config, "eval_goals": resolve_eval_goals(given_goals, eval_env)}
-    if given_goals is not None:  # the env's own goals are its by construction
-        check_goals_taken(config["env"], config["eval_goals"])
+    # the env's own goals are its by construction: only given ones are tried
+    check_eval_env(config["env"], None if given_goals is None else config["eval_goals"])
     env = build_env(config)
     try:
         model = build_model(config, env)

@@ -89,6 +89,35 @@ def test_eval_goals_an_env_ignores_are_refused_before_writing(tmp_path, capsys):
     assert not os.path.exists(folder)
 
 
+NO_SUCCESS_ENV = """
+import gymnasium as gym
+
+from sb3_shiro.envs.point_maze import ShiroPointMazeEnv
+
+
+class NoSuccess(ShiroPointMazeEnv):
+    def step(self, action):
+        obs, reward, terminated, truncated, info = super().step(action)
+        return obs, reward, terminated, truncated, {"distance": info["distance"]}
+
+
+gym.register("NoSuccessPointMaze-v0", entry_point=NoSuccess, max_episode_steps=100)
+"""
+
+
+def test_an_eval_env_that_reports_no_success_is_refused_before_writing(tmp_path, capsys, monkeypatch):
+    """The evaluations score an episode by its last step's ``is_success`` (or ``success``): an env reporting neither
+    is refused at the start, naming the keys it does report, not at the first evaluation after eval_freq steps."""
+    (tmp_path / "pkg").mkdir()
+    (tmp_path / "pkg" / "sb3_shiro_test_no_success.py").write_text(NO_SUCCESS_ENV)
+    monkeypatch.syspath_prepend(str(tmp_path / "pkg"))
+    folder = tmp_path / "run"
+    env = "sb3_shiro_test_no_success:NoSuccessPointMaze-v0"
+    err = refused(capsys, ["train", "--env", env, "--variant", "hiro", "--log-dir", str(folder), *TINY])
+    assert f"--env {env}: the eval env's step info has none of ['is_success', 'success'] (its keys: ['distance'])" in err
+    assert not os.path.exists(folder)
+
+
 GRID = ["ablate", "--envs", ENV, "--variants", "hiro", "--seeds", "0", "--workers", "1"]
 COMMANDS = pytest.mark.parametrize("command", [["train", "--env", ENV], GRID], ids=["train", "ablate"])
 
