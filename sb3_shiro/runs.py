@@ -35,6 +35,7 @@ import torch as th
 
 import sb3_shiro
 from sb3_shiro.callbacks import (
+    DEFAULT_EVAL_EPISODE_CAP,
     SUCCESS_KEYS,
     HierarchyEvalCallback,
     KLDivergenceCallback,
@@ -238,8 +239,9 @@ def resolve_eval_goals(flat: Sequence[float] | None, eval_env) -> list[list[floa
 def check_eval_env(env: str, goals: Sequence[Sequence[float]] | None) -> None:
     """``BadOptions``, before training, for an eval env the evaluations would fail on only later (at the first
     evaluation, maybe hours in): one that picks its own goals whatever reset's options say (gymnasium-robotics'
-    envs; checked for given ``goals`` only), or whose step info has no success flag (none of ``SUCCESS_KEYS``).
-    Tried on a copy of the eval env, so that the run's own keeps its state."""
+    envs; checked for given ``goals`` only), or one whose episode ends with no success flag (none of
+    ``SUCCESS_KEYS``) in any step's info. Tried on a copy of the eval env, with random actions, until a step reports
+    a flag or the episode ends (``DEFAULT_EVAL_EPISODE_CAP`` steps at most), so that the run's own keeps its state."""
     probe = make_eval_env(env)
     try:
         for goal in goals or ():
@@ -247,16 +249,19 @@ def check_eval_env(env: str, goals: Sequence[Sequence[float]] | None) -> None:
             check_goal_taken(observation["desired_goal"], goal, f"the eval env of --env {env}", option="--eval-goals")
         probe.reset(seed=0)
         probe.action_space.seed(0)
-        info = probe.step(probe.action_space.sample())[4]
+        for _ in range(DEFAULT_EVAL_EPISODE_CAP):
+            *_, terminated, truncated, info = probe.step(probe.action_space.sample())
+            if success_key(info) is not None:
+                return
+            if terminated or truncated:
+                raise BadOptions(
+                    f"--env {env}: the eval env's step info has none of {list(SUCCESS_KEYS)} (its keys: "
+                    f"{sorted(info)}), and the evaluations score an episode by that flag on its last step"
+                )
     except ValueError as err:
         raise BadOptions(str(err)) from None
     finally:
         probe.close()
-    if success_key(info) is None:
-        raise BadOptions(
-            f"--env {env}: the eval env's step info has none of {list(SUCCESS_KEYS)} (its keys: {sorted(info)}), "
-            "and the evaluations score an episode by that flag on its last step"
-        )
 
 
 def code_revision() -> str | None:

@@ -101,13 +101,28 @@ class NoSuccess(ShiroPointMazeEnv):
         return obs, reward, terminated, truncated, {"distance": info["distance"]}
 
 
-gym.register("NoSuccessPointMaze-v0", entry_point=NoSuccess, max_episode_steps=100)
+class LastStepSuccess(NoSuccess):
+    def reset(self, **kwargs):
+        self.steps = 0
+        return super().reset(**kwargs)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = super().step(action)
+        self.steps += 1
+        return obs, reward, terminated, truncated, {**info, **({"is_success": False} if self.steps == 20 else {})}
+
+
+gym.register("NoSuccessPointMaze-v0", entry_point=NoSuccess, max_episode_steps=20)
+gym.register("LastStepSuccessPointMaze-v0", entry_point=LastStepSuccess, max_episode_steps=20)
 """
 
 
 def test_an_eval_env_that_reports_no_success_is_refused_before_writing(tmp_path, capsys, monkeypatch):
-    """The evaluations score an episode by its last step's ``is_success`` (or ``success``): an env reporting neither
-    is refused at the start, naming the keys it does report, not at the first evaluation after eval_freq steps."""
+    """The evaluations score an episode by its last step's ``is_success`` (or ``success``): an env whose episode ends
+    with neither in any step's info is refused at the start, naming the keys it does report, not at the first
+    evaluation after eval_freq steps. One that reports it on the last step only is taken."""
+    from sb3_shiro.runs import check_eval_env
+
     (tmp_path / "pkg").mkdir()
     (tmp_path / "pkg" / "sb3_shiro_test_no_success.py").write_text(NO_SUCCESS_ENV)
     monkeypatch.syspath_prepend(str(tmp_path / "pkg"))
@@ -116,6 +131,7 @@ def test_an_eval_env_that_reports_no_success_is_refused_before_writing(tmp_path,
     err = refused(capsys, ["train", "--env", env, "--variant", "hiro", "--log-dir", str(folder), *TINY])
     assert f"--env {env}: the eval env's step info has none of ['is_success', 'success'] (its keys: ['distance'])" in err
     assert not os.path.exists(folder)
+    check_eval_env("sb3_shiro_test_no_success:LastStepSuccessPointMaze-v0", None)  # no error
 
 
 GRID = ["ablate", "--envs", ENV, "--variants", "hiro", "--seeds", "0", "--workers", "1"]
