@@ -341,6 +341,25 @@ def test_load_checks_its_keywords_and_keeps_the_saved_subgoals(tmp_path):
     assert HierarchicalSAC.load(one, custom_objects={"learning_rate": 0.0}).learning_rate == 0.0
 
 
+@pytest.mark.parametrize(
+    "kw, error, match",
+    [
+        (dict(kl_interval=-1), ValueError, "kl_interval must be >= 0, got -1"),
+        (dict(kl_interval=2.5), ValueError, "kl_interval must be an integer, got 2.5"),
+        (dict(kl_probe_size=0), ValueError, "kl_probe_size must be >= 1, got 0"),
+        (dict(kl_probe_size="64"), TypeError, "kl_probe_size must be an integer, got '64'"),
+    ],
+)
+def test_load_checks_the_kl_measurement_keywords(tmp_path, kw, error, match):
+    """rl-zoo3 passes a run's hyperparameters to load: a bad KL interval would switch the logging off silently."""
+    path = str(tmp_path / "m.zip")
+    model().save(path)
+    with pytest.raises(error, match=match):
+        HierarchicalSAC.load(path, **kw)
+    loaded = HierarchicalSAC.load(path, kl_interval=np.int64(3), kl_probe_size=32.0)
+    assert (loaded.kl_interval, loaded.kl_probe_size) == (3, 32) and type(loaded.kl_probe_size) is int
+
+
 def test_load_takes_the_saved_levels_keywords_and_refuses_changed_ones(tmp_path):
     """SB3 would set them as attributes that nothing reads (the levels are built in the constructor): equal to the
     saved ones (by meaning) they are taken, as the zoo passes a run's hyperparameters again; changed, refused."""

@@ -164,7 +164,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
     :param low_kl_target: hard KL constraint on the low level: the mean KL per actor update is held at or below
         this epsilon by a learned Lagrange multiplier, and no single update exceeds 2 epsilon (None: off)
     :param low_kl_multiplier_lr: Adam learning rate of that multiplier's log (it starts where the first actor
-        update's KL meets the target); another value than the default without ``low_kl_target`` is refused (unused)
+        update's KL meets the target); another value than the default without ``low_kl_target`` is warned about
+        (unused)
     :param kl_interval: measure the low-level KL across one actor update every this many actor updates (0: never);
         under a KL constraint it is logged as ``train/low_kl_probe``, and ``train/low_kl`` is the KL of every
         actor update on its batch
@@ -287,11 +288,11 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         self.low_next_subgoal = low_next_subgoal
         self.low_kl_coef, self.low_kl_target, self.low_kl_multiplier_lr = low_kl_coef, low_kl_target, low_kl_multiplier_lr
         self.flush_denormal = flush_denormal
+        self.kl_interval, self.kl_probe_size = kl_interval, kl_probe_size
         self._check_options()
         #: the fixed batch of low-level inputs the KL is measured on, drawn at the first measurement (a
         #: checkpoint keeps it, a model file does not)
         self.kl_probe: th.Tensor | None = None
-        self.set_kl_measurement(kl_interval, kl_probe_size)
         # the training's counters (``load`` restores the saved ones over these) and the high level's buffer
         self._low_updates_since_high = 0
         self.last_low_kl: float | None = None
@@ -362,6 +363,8 @@ class HierarchicalSAC(OffPolicyAlgorithm):
             high_gradient_steps=1,
             policy_delay=1,
             n_candidates=2,
+            kl_interval=0,
+            kl_probe_size=1,
         )
         why = {"n_candidates": " (the stored subgoal and s_(t+c) - s_t)"}
         for name, minimum in minimums.items():
