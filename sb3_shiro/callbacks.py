@@ -21,7 +21,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from sb3_shiro.checkpoints import HierarchyCheckpointCallback, checkpoint_seed
-from sb3_shiro.common.checks import check_float, check_int
+from sb3_shiro.common.checks import check_bool, check_float, check_int
 from sb3_shiro.common.env_checks import ObservationShapeCheck, space_misfit
 from sb3_shiro.common.files import replacing
 from sb3_shiro.common.run_files import EVALUATIONS_FILE, EVALUATIONS_TMP
@@ -159,7 +159,7 @@ class HierarchyEvalCallback(BaseCallback):
         self._eval_env_arg = eval_env
         self.eval_freq = check_int("eval_freq", eval_freq)
         self.n_eval_episodes = check_int("n_eval_episodes", n_eval_episodes)
-        self.log_path, self.deterministic = log_path, deterministic
+        self.log_path, self.deterministic = log_path, check_bool("deterministic", deterministic)
         self.results: dict[str, list[Any]] = {k: [] for k in RESULT_KEYS}
         self.eval_env: VecEnv | None = None
         self.last_success_rate: float | None = None
@@ -397,8 +397,10 @@ class KLDivergenceCallback(BaseCallback):
     ``kl/low_max``. The measurements themselves are the model's ``train/low_kl``; the summary is the model's
     (``low_kl_sum``, ``low_kl_records``, ``low_kl_max``, saved with it), so a resumed run goes on from where it stood.
 
-    The model measures the KL across one update on a fixed probe batch every ``interval`` low-level
-    updates; ``interval`` and ``probe_size`` (None: keep the model's settings) are applied to it here.
+    The model measures the KL across one update on a fixed probe batch every ``interval`` actor updates of
+    the low level (each of its updates for SAC, each ``policy_delay``-th for TD3); ``interval`` (>= 1: the
+    model's ``kl_interval=0`` is how to measure nothing) and ``probe_size`` (None: keep the model's settings)
+    are applied to it here.
     Under a low-level KL constraint (``low_kl_coef`` / ``low_kl_target``) it records instead the KL of every
     actor update on its batch, as the constraint measures it (the probe's is logged as ``train/low_kl_probe``).
     """

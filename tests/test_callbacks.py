@@ -116,6 +116,8 @@ def test_bad_callback_arguments_are_refused_by_name():
     ):
         with pytest.raises(ValueError, match=re.escape(match)):
             HierarchyEvalCallback(POINT_EVAL, **kwargs)
+    with pytest.raises(TypeError, match="deterministic must be True or False, got 'no'"):
+        HierarchyEvalCallback(POINT_EVAL, deterministic="no")
     with pytest.raises(ValueError, match="interval must be >= 1, got 0"):
         KLDivergenceCallback(interval=0)
     with pytest.raises(ValueError, match="interval must be an integer, got 2.5"):

@@ -613,6 +613,17 @@ def test_ant_bad_constructor_values_are_refused_by_name(kwargs, match):
         gym.make("ShiroAntMaze-v0", **kwargs)
 
 
+@pytest.mark.parametrize("env_id", ["ShiroAntMaze-v0", "ShiroPointMaze-v0"])
+@pytest.mark.parametrize("value", ["no", 0, None])
+def test_eval_mode_must_be_a_bool(env_id, value):
+    """``bool("no")`` is True: a config's string would switch the training goals off without a word."""
+    with pytest.raises(TypeError, match=f"eval_mode must be True or False, got {value!r}"):
+        gym.make(env_id, eval_mode=value)
+    env = gym.make(env_id, eval_mode=np.bool_(True))
+    assert env.unwrapped.eval_mode is True
+    env.close()
+
+
 def test_ant_takes_a_whole_float_image_size():
     """YAML and JSON configs write 480.0: a whole number is taken, as int() took it before the checks."""
     env = gym.make("ShiroAntMaze-v0", width=96.0, height=64.0)

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from sb3_shiro.common.checks import check_float, check_int
+from sb3_shiro.common.checks import check_bool, check_float, check_int
 
 
 def drop_adroit_notice(text: str) -> str:
@@ -134,7 +134,7 @@ class DistanceGoalEnv(GoalEnv):
             raise ValueError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}")
         self.render_mode = render_mode
         self.eval_goal = np.array(self.default_eval_goal, dtype=np.float64)
-        self.eval_mode = bool(eval_mode)
+        self.eval_mode = check_bool("eval_mode", eval_mode)
         self._fixed_goal = as_goal(goal, len(self.goal_indices)) if goal is not None else None
         self.success_radius = SUCCESS_RADIUS
         self.goal = self.eval_goal.copy()
