@@ -288,6 +288,11 @@ def _check_grid_options(args: argparse.Namespace) -> None:
             raise runs.BadOptions(f"{flag} repeats {', '.join(repeated)}: give each once")
     if args.address is not None and args.backend != "ray":
         raise runs.BadOptions("--address is a Ray cluster's: give --backend ray too")
+    if args.address is not None and args.workers is not None:
+        raise runs.BadOptions(
+            f"--workers {args.workers} would be ignored: on the Ray cluster at --address the cluster's CPUs decide how "
+            "many runs go at once (one CPU each)"
+        )
 
 
 def _resume_config(args: argparse.Namespace) -> dict[str, Any]:
@@ -352,7 +357,8 @@ def cmd_ablate(args: argparse.Namespace) -> list[str]:
     print(f"{len(grid)} runs in the grid, {len(grid) - len(todo)} finished, {len(todo)} to run ({args.backend})", flush=True)
     if not todo:
         return []
-    results = runs.run_grid(todo, args.backend, args.workers, args.address)
+    workers = args.workers or os.cpu_count() or 1
+    results = runs.run_grid(todo, args.backend, workers, args.address)
     problems = [why for _, why in results if why is not None]
     if problems:
         raise runs.RunRefused(f"{len(problems)} of the grid's runs were not run:\n" + "\n".join(problems))
@@ -416,7 +422,12 @@ def build_parser() -> argparse.ArgumentParser:
         default="runs/ablate",
         help="the grid's folder: a run per LOG_DIR/ENV/VARIANT/seed_S",
     )
-    a.add_argument("--workers", type=at_least(1), default=os.cpu_count() or 1, help="parallel runs (default: cores)")
+    a.add_argument(
+        "--workers",
+        type=at_least(1),
+        default=None,
+        help="parallel runs (default: cores; with --address the Ray cluster's CPUs decide, and it is refused)",
+    )
     a.add_argument("--backend", choices=("process", "ray"), default="process", help="worker processes, or Ray tasks")
     a.add_argument("--address", default=None, help="Ray cluster address, with --backend ray (default: a local Ray)")
     for flag, options in RUN_OPTIONS:

@@ -74,6 +74,8 @@ def test_ablate_refuses_what_it_would_ignore(tmp_path, capsys):
     assert "--variants repeats hiro: give each once" in err
     err = refused(capsys, [*grid, "--variants", "hiro", "--seeds", "0", "--address", "ray://nowhere:10001"])
     assert "--address is a Ray cluster's: give --backend ray too" in err
+    err = refused(capsys, [*grid, "--variants", "hiro", "--seeds", "0", "--backend", "ray", "--address", "ray://nowhere:1"])
+    assert "--workers 1 would be ignored: on the Ray cluster at --address the cluster's CPUs decide" in err
     err = refused(capsys, [*grid, "--variants", "sac", "tqc", "--seeds", "0", "--checkpoint-every", "100"])
     assert "--checkpoint-every is for HierarchicalSAC variants, not the flat baselines sac, tqc" in err
     assert not (tmp_path / "g").exists()
