@@ -395,3 +395,14 @@ def test_load_takes_the_saved_levels_keywords_and_refuses_changed_ones(tmp_path)
         HierarchicalSAC.load(path, high_ent_coef="bogus")
     with pytest.raises(TypeError, match=re.escape("load got keywords that are no option of HierarchicalSAC: ['gama']")):
         HierarchicalSAC.load(path, gama=0.5)
+
+
+@pytest.mark.parametrize(
+    "key, value",
+    [("optimizer_class", th.optim.SGD), ("optimizer_kwargs", {"eps": 1e-5}), ("share_features_extractor", True)],
+)
+def test_sb3_policy_kwargs_the_levels_do_not_take_are_refused_by_name(key, value):
+    """Each level's learner builds its own Adam optimisers and MLPs: SB3's policy options for them would be
+    dropped, so they are refused, naming the keyword."""
+    with pytest.raises(TypeError, match=f"unexpected keyword argument '{key}'"):
+        model(policy_kwargs={"net_arch": [8], key: value})
