@@ -240,28 +240,36 @@ def check_eval_env(env: str, goals: Sequence[Sequence[float]] | None) -> None:
     """``BadOptions``, before training, for an eval env the evaluations would fail on only later (at the first
     evaluation, maybe hours in): one that picks its own goals whatever reset's options say (gymnasium-robotics'
     envs; checked for given ``goals`` only), or one whose episode ends with no success flag (none of
-    ``SUCCESS_KEYS``) in any step's info. Tried on a copy of the eval env, with random actions, until a step reports
-    a flag or the episode ends (``DEFAULT_EVAL_EPISODE_CAP`` steps at most), so that the run's own keeps its state."""
+    ``SUCCESS_KEYS``) in any step's info. Tried on a copy of the eval env (so that the run's own keeps its state),
+    from a reset as an evaluation's (with the last given goal), with random actions, until a step reports a flag or
+    the episode ends; an env with no time limit is scored, as the evaluation scores it, on its
+    ``DEFAULT_EVAL_EPISODE_CAP``-th step. An env that drops the flag on the last step only is not caught."""
     probe = make_eval_env(env)
     try:
         for goal in goals or ():
             observation, _ = probe.reset(seed=0, options={"goal": list(goal)})
             check_goal_taken(observation["desired_goal"], goal, f"the eval env of --env {env}", option="--eval-goals")
-        probe.reset(seed=0)
+        if not goals:
+            probe.reset(seed=0)
         probe.action_space.seed(0)
+        ended = False
         for _ in range(DEFAULT_EVAL_EPISODE_CAP):
             *_, terminated, truncated, info = probe.step(probe.action_space.sample())
             if success_key(info) is not None:
                 return
             if terminated or truncated:
-                raise BadOptions(
-                    f"--env {env}: the eval env's step info has none of {list(SUCCESS_KEYS)} (its keys: "
-                    f"{sorted(info)}), and the evaluations score an episode by that flag on its last step"
-                )
+                ended = True
+                break
+        if not ended and getattr(probe.spec, "max_episode_steps", None) is not None:
+            return  # a time limit beyond the cap: its last step cannot be seen here
     except ValueError as err:
         raise BadOptions(str(err)) from None
     finally:
         probe.close()
+    raise BadOptions(
+        f"--env {env}: the eval env's step info has none of {list(SUCCESS_KEYS)} (its keys: {sorted(info)}), and "
+        "the evaluations score an episode by that flag on its last step"
+    )
 
 
 def code_revision() -> str | None:

@@ -66,6 +66,20 @@ def test_keep_checkpoints_needs_checkpoint_every(tmp_path, capsys, command):
     assert not (tmp_path / "x").exists()
 
 
+def test_ablate_runs_as_many_workers_as_cores_unless_told(tmp_path, monkeypatch):
+    """``--workers`` left out: one per core (an int, as the process pool and a local Ray take it); with a Ray
+    cluster's ``--address`` the cluster decides, and the run is not refused."""
+    from sb3_shiro import runs
+
+    seen = []
+    monkeypatch.setattr(runs, "run_grid", lambda configs, backend, workers, address: seen.append((workers, address)) or [])
+    grid = ["ablate", "--envs", ENV, "--variants", "hiro", "--seeds", "0", *TINY]
+    assert main([*grid, "--log-dir", str(tmp_path / "a")]) == 0
+    assert main([*grid, "--log-dir", str(tmp_path / "b"), "--workers", "3"]) == 0
+    assert main([*grid, "--log-dir", str(tmp_path / "c"), "--backend", "ray", "--address", "ray://head:10001"]) == 0
+    assert seen == [(os.cpu_count() or 1, None), (3, None), (os.cpu_count() or 1, "ray://head:10001")]
+
+
 def test_ablate_refuses_what_it_would_ignore(tmp_path, capsys):
     grid = ["ablate", "--envs", ENV, "--workers", "1", "--log-dir", str(tmp_path / "g"), *TINY]
     err = refused(capsys, [*grid, "--variants", "hiro", "--seeds", "0", "0"])
@@ -115,6 +129,7 @@ class LastStepSuccess(NoSuccess):
 
 
 gym.register("NoSuccessPointMaze-v0", entry_point=NoSuccess, max_episode_steps=20)
+gym.register("NoSuccessNoLimitPointMaze-v0", entry_point=NoSuccess)
 gym.register("LastStepSuccessPointMaze-v0", entry_point=LastStepSuccess, max_episode_steps=20)
 """
 
@@ -134,6 +149,11 @@ def test_an_eval_env_that_reports_no_success_is_refused_before_writing(tmp_path,
     assert f"--env {env}: the eval env's step info has none of ['is_success', 'success'] (its keys: ['distance'])" in err
     assert not os.path.exists(folder)
     check_eval_env("sb3_shiro_test_no_success:LastStepSuccessPointMaze-v0", None)  # no error
+    # no time limit: the evaluation would score its capped episode's last step, which has no flag either
+    unlimited = "sb3_shiro_test_no_success:NoSuccessNoLimitPointMaze-v0"
+    err = refused(capsys, ["train", "--env", unlimited, "--variant", "hiro", "--log-dir", str(folder), *TINY])
+    assert f"--env {unlimited}: the eval env's step info has none of ['is_success', 'success']" in err
+    assert not os.path.exists(folder)
 
 
 GRID = ["ablate", "--envs", ENV, "--variants", "hiro", "--seeds", "0", "--workers", "1"]
