@@ -25,6 +25,7 @@ from sb3_shiro.common.checks import check_bool, check_float, check_int
 from sb3_shiro.common.env_checks import ObservationShapeCheck, space_misfit
 from sb3_shiro.common.files import replacing
 from sb3_shiro.common.run_files import EVALUATIONS_FILE, EVALUATIONS_TMP
+from sb3_shiro.envs.blocks import BLOCK_INFO_KEY
 from sb3_shiro.hsac import HierarchicalSAC
 
 #: Info keys an env may report success under: Gymnasium-Robotics' Fetch/Hand envs and ours use ``is_success``,
@@ -85,9 +86,18 @@ def final_xy(observation: dict[str, np.ndarray]) -> np.ndarray:
     return xy
 
 
+def final_block(last_info: dict[str, Any]) -> np.ndarray | None:
+    """The movable blocks' x, y, z on an episode's last step (the env's ``info["block_xyz"]``), None for an env
+    that reports no block."""
+    if BLOCK_INFO_KEY not in last_info:
+        return None
+    return np.asarray(last_info[BLOCK_INFO_KEY], dtype=np.float64).reshape(-1)
+
+
 class EpisodeOutcome(NamedTuple):
     """One evaluation episode: the paper's success, the final distance to the goal, the final position (x, y of
-    the achieved goal), the absolute x, y of every subgoal the high level chose ``(n, 2)``, return and length."""
+    the achieved goal), the absolute x, y of every subgoal the high level chose ``(n, 2)``, return, length, and
+    the movable blocks' final x, y, z (None for an env without one)."""
 
     success: bool
     final_distance: float
@@ -95,10 +105,15 @@ class EpisodeOutcome(NamedTuple):
     subgoals_xy: np.ndarray
     ret: float
     length: int
+    final_block: np.ndarray | None
 
 
-#: What ``HierarchyEvalCallback`` records per evaluation (the keys of ``evaluations.npz`` but ``goals``).
+#: What ``HierarchyEvalCallback`` records per evaluation (the keys of ``evaluations.npz`` but ``goals`` and
+#: ``BLOCK_KEY``).
 RESULT_KEYS = ("timesteps", "results", "ep_lengths", "successes", "final_distance", "final_xy", "subgoals_xy")
+#: The key of the movable blocks' final positions, (n_evals, episodes, 3 * n_blocks), recorded for an env whose
+#: step info reports them (AntPush, AntFall) and for none other.
+BLOCK_KEY = "final_block_xyz"
 
 
 class HierarchyEvalCallback(BaseCallback):
@@ -111,7 +126,9 @@ class HierarchyEvalCallback(BaseCallback):
     (n_evals,), ``results`` (episode returns) and ``ep_lengths``, ``successes`` (each (n_evals, episodes)),
     and ours: ``final_distance`` (per episode), ``final_xy`` (episode's final achieved goal, first two dims)
     and ``subgoals_xy`` (absolute x, y of every high-level subgoal: the subgoal dims' values + subgoal on the
-    first two subgoal dimensions; NaN-padded to the longest episode).
+    first two subgoal dimensions; NaN-padded to the longest episode), and for an env with movable blocks (its
+    step info has ``block_xyz``: AntPush, AntFall) ``final_block_xyz``, the blocks' x, y, z on each episode's
+    last step (n_evals, episodes, 3 * n_blocks).
 
     With ``eval_goals`` (HIRO evaluates AntMaze at (16, 0), (16, 16) and (0, 16)), each evaluation runs
     ``n_eval_episodes`` episodes per goal (passed as the env's ``goal`` reset option), the per-episode
@@ -250,6 +267,8 @@ class HierarchyEvalCallback(BaseCallback):
                 "cannot resume it"
             )
         keep = data["timesteps"] <= self.model.num_timesteps
+        if BLOCK_KEY in data:
+            self.results[BLOCK_KEY] = []
         for key in self.results:
             self.results[key] = list(data[key][keep])
 
@@ -281,7 +300,8 @@ class HierarchyEvalCallback(BaseCallback):
             if done[0]:
                 success, dist = episode_outcome(info[0])
                 xy = final_xy(info[0]["terminal_observation"])
-                return EpisodeOutcome(success, dist, xy, np.asarray(subgoals).reshape(-1, 2), ret, length), obs
+                subgoals_xy = np.asarray(subgoals).reshape(-1, 2)
+                return EpisodeOutcome(success, dist, xy, subgoals_xy, ret, length, final_block(info[0])), obs
         warnings.warn(
             f"an evaluation episode reached the cap of {self._cap} steps without ending: scored on its "
             "last step (does the eval env end its episodes?)",
@@ -289,7 +309,8 @@ class HierarchyEvalCallback(BaseCallback):
         )
         success, dist = episode_outcome(info[0])
         xy = final_xy({k: v[0] for k, v in obs.items()})
-        return EpisodeOutcome(success, dist, xy, np.asarray(subgoals).reshape(-1, 2), ret, length), env.reset()
+        subgoals_xy = np.asarray(subgoals).reshape(-1, 2)
+        return EpisodeOutcome(success, dist, xy, subgoals_xy, ret, length, final_block(info[0])), env.reset()
 
     def _model_obs(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray] | np.ndarray:
         """The observation as the model takes it: flattened (as gymnasium's ``FlattenObservation`` does) for a
@@ -324,6 +345,7 @@ class HierarchyEvalCallback(BaseCallback):
         for i, r in enumerate(runs):
             subgoals[i, : len(r.subgoals_xy)] = r.subgoals_xy
         rate = float(successes.mean())
+        self._record_blocks(runs)
         for key, value in (
             ("timesteps", self.num_timesteps),
             ("successes", successes),
@@ -351,6 +373,28 @@ class HierarchyEvalCallback(BaseCallback):
         if self.log_path is not None:
             self._save()
         return rate
+
+    def _record_blocks(self, runs: list[EpisodeOutcome]) -> None:
+        """Append this evaluation's final block positions (before the other results of it) where the env reports
+        them. Refused: an env that reports a block on some episodes, or evaluations, and not on others."""
+        blocks = [r.final_block for r in runs]
+        has = [b is not None for b in blocks]
+        if not any(has) and BLOCK_KEY not in self.results:
+            return
+        if not all(has) or len({b.shape for b in blocks}) != 1:
+            raise ValueError(
+                f"{self._env_id} reported info['{BLOCK_INFO_KEY}'] on some evaluation episodes and not on others "
+                f"(or of varying sizes): the block positions of {BLOCK_KEY} could not be filed per episode"
+            )
+        if BLOCK_KEY not in self.results:
+            if self.results["timesteps"]:  # evaluations of a file written before blocks were recorded
+                raise ValueError(
+                    f"{self._env_id} reports block positions, but the evaluations.npz this run resumed holds "
+                    f"{len(self.results['timesteps'])} evaluations without {BLOCK_KEY}: they cannot be filed "
+                    "beside them (start the run's evaluations afresh, or resume it with the code that wrote them)"
+                )
+            self.results[BLOCK_KEY] = []
+        self.results[BLOCK_KEY].append(np.stack(blocks))
 
     def summary(self, successes: np.ndarray, distances: np.ndarray) -> str:
         """One evaluation as a line: its step, the success rate and mean final distance, and with ``eval_goals``
@@ -388,6 +432,7 @@ class HierarchyEvalCallback(BaseCallback):
             results=np.array(self.results["results"]),
             ep_lengths=np.array(self.results["ep_lengths"]),
             **({} if self.eval_goals is None else {"goals": self.eval_goals}),
+            **({BLOCK_KEY: np.array(self.results[BLOCK_KEY])} if BLOCK_KEY in self.results else {}),
         )
 
 

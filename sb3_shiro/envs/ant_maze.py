@@ -25,6 +25,7 @@ import numpy as np
 from gymnasium import spaces
 
 import sb3_shiro.envs.maze_layouts as ml
+from sb3_shiro.envs.blocks import BLOCK_INFO_KEY, MOVED, BlockRule
 from sb3_shiro.envs.goal_utils import (
     U_MAZE_EVAL_GOALS,
     DistanceGoalEnv,
@@ -208,6 +209,9 @@ class ShiroAntMazeBaseEnv(DistanceGoalEnv):
 
     frame_skip = 5
     subgoal_indices: tuple[int, ...] = tuple(range(ANT_NQ))
+    #: When the movable block counts as moved out of the way (the first rule) and the other outcomes worth
+    #: counting; empty for a maze without a movable block.
+    block_rules: ClassVar[tuple[BlockRule, ...]] = ()
 
     def __init__(
         self,
@@ -238,6 +242,11 @@ class ShiroAntMazeBaseEnv(DistanceGoalEnv):
         self.init_qpos = self.data.qpos.copy()
         self.init_qvel = self.data.qvel.copy()
         self._goal_site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, "goal")
+        names = (mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_BODY, b) or "" for b in range(self.model.nbody))
+        self._block_bodies = [b for b, name in enumerate(names) if name.startswith("movable_")]
+        mujoco.mj_forward(self.model, self.data)
+        #: Start (x, y, z) of each movable block, (n_blocks, 3): the reset never moves a block.
+        self.block_starts = self.movable_block_positions()
 
         act_low, act_high = self.model.actuator_ctrlrange.T.astype(np.float32)
         self.action_space = spaces.Box(low=act_low, high=act_high, dtype=np.float32)
@@ -268,6 +277,10 @@ class ShiroAntMazeBaseEnv(DistanceGoalEnv):
                 x, y = self.data.geom_xpos[g][:2]
                 out.append((x - hx, y - hy, x + hx, y + hy))
         return out
+
+    def movable_block_positions(self) -> np.ndarray:
+        """World (x, y, z) of every movable block's centre now, (n_blocks, 3) (no rows without a block)."""
+        return self.data.xpos[self._block_bodies].copy()
 
     @property
     def dt(self) -> float:
@@ -331,7 +344,10 @@ class ShiroAntMazeBaseEnv(DistanceGoalEnv):
 
     def _get_info(self, obs) -> dict[str, Any]:
         dist = float(goal_distance(obs["achieved_goal"], obs["desired_goal"]))
-        return {"is_success": bool(dist < self.success_radius), "distance": dist}
+        info = {"is_success": bool(dist < self.success_radius), "distance": dist}
+        if self._block_bodies:  # where the block is when an episode ends: the evaluation records it
+            info[BLOCK_INFO_KEY] = self.data.xpos[self._block_bodies].reshape(-1)
+        return info
 
     # ------------------------------------------------------------------ rendering
     def _camera_config(self) -> dict[str, Any]:
@@ -379,6 +395,12 @@ class ShiroAntPushEnv(ShiroAntMazeBaseEnv):
     """AntPush: push the XY block at (0, 8) to the right, reach (0, 19) (fixed goal)."""
 
     maze_name = "Push"
+    # The block (8 x 8) starts in the cell below the goal corridor's 8-wide opening (x in [-4, 4], y = 12).
+    block_rules = (
+        BlockRule("aside", 0, 0, 4.0, "moved at least 4 sideways (half its width): half the goal corridor's opening is free"),
+        BlockRule("forward", 1, 1, 4.0, "pushed at least 4 forward (+y), half into the goal corridor: the greedy failure"),
+        MOVED,
+    )
     default_eval_goal = (0.0, 19.0)
     eval_goals = ((0.0, 19.0),)
     train_goal_low = None
@@ -390,6 +412,13 @@ class ShiroAntFallEnv(ShiroAntMazeBaseEnv):
     """AntFall: raised maze; push the YZ block into the chasm, reach (0, 27, 4.5) (3-D distance)."""
 
     maze_name = "Fall"
+    # The block starts at (8, 8, 6); it slides in y by at most 8 and drops 4 (top flush with the platforms)
+    # only once it is entirely over the chasm (y in [12, 20]), at y = 16.
+    block_rules = (
+        BlockRule("fallen", 2, -1, 2.0, "sunk at least 2 (half the drop of 4) into the chasm: the bridge forms"),
+        BlockRule("toward_chasm", 1, 1, 4.0, "pushed at least 4 toward the chasm (+y, half the way to falling)"),
+        MOVED,
+    )
     default_eval_goal = (0.0, 27.0, 4.5)
     eval_goals = ((0.0, 27.0, 4.5),)
     train_goal_low = None
