@@ -4,7 +4,7 @@
     python -m benchmarks.antmaze_long_results --from-csv docs/results/antmaze_long.csv [--out docs/results]
 
 RUNS (default ``$BENCH/runs/antmaze_long``, ``BENCH`` defaulting to ``bench/`` beside the checkout, as in
-``STUDY=antmaze_long benchmarks/antmaze_seeds.sh``) holds run folders as ``sb3-shiro train`` writes them. Writes
+``STUDY=antmaze_long ... benchmarks/long_runs.sh grid``) holds run folders as ``sb3-shiro train`` writes them. Writes
 ``OUT/antmaze_long.csv`` (``variant, seed, step, goal_x, goal_y, success, final_distance``: the success
 rate and mean final distance over that goal's episodes), the figures of ``sb3-shiro plot`` under
 ``OUT/antmaze_long/``, and prints, per run, the steps reached, the latest evaluation and the best

@@ -4,7 +4,7 @@ arm") from the committed logs, as tables and figures.
     python -m benchmarks.antmaze_seeds_report [--runs docs/results/antmaze_seeds] [--seed0 docs/results/antmaze_long.csv]
 
 ``--runs`` holds ``VARIANT/seed_N/`` folders with ``config.json`` and ``evaluations.npz`` (seeds 1-4, as
-``benchmarks/antmaze_seeds.sh collect`` copies them); seed 0's evaluations are the rows of ``--seed0`` (its raw
+``benchmarks/long_runs.sh antmaze_seeds collect`` copies them); seed 0's evaluations are the rows of ``--seed0`` (its raw
 logs are lost). Everything is cut at 1.5M steps. A run still going counts with the evaluations it has: its
 time to a threshold it has not reached is censored at its last evaluation, which Kaplan-Meier handles, and
 the verdict is marked provisional until every arm has five seeds at 1.5M. Writes ``OUT/antmaze_seeds.csv``
