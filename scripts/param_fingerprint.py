@@ -5,10 +5,17 @@
                                                                  # (variants the file lacks are listed, not compared)
 
 Each variant (the seven presets, a CrossQ and a TQC low level, and SHIRO's code's mode of the presets with a SAC
-level, ``PRESET+code``) trains on ShiroPointMaze-v0 for
+level, ``PRESET+code``) trains on ``--env`` (ShiroPointMaze-v0; ShiroAntMaze-v0 checks the Ant too) for
 ``--steps`` env steps from seed 3 with small nets; the fingerprint is a SHA-256 of every parameter, buffer
 and optimiser state of both levels, in a fixed order, and of what ``predict`` then does: the actions and
 subgoal states of 25 deterministic and 25 stochastic steps on two seeded envs (episode starts included).
+
+``--code DIR`` fingerprints the ``sb3_shiro`` package of another checkout (a git worktree of an older commit)
+with this venv's packages, so that two commits are compared under the same libraries (a pinned long run's code
+against the commit it must train as):
+
+    python scripts/param_fingerprint.py --code ../old_worktree --variants hiro --out old.json
+    python scripts/param_fingerprint.py --variants hiro --compare old.json
 """
 
 from __future__ import annotations
@@ -25,7 +32,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
-from sb3_shiro.common.arguments import at_least, existing_file, file_to_write, hierarchy_variant
+from sb3_shiro.common.arguments import at_least, existing_dir, existing_file, file_to_write, hierarchy_variant
 from sb3_shiro.hsac.levels import VARIANTS, parse_variant
 
 VARIANT_NAMES = (
@@ -53,11 +60,11 @@ def fingerprint(model: HierarchicalSAC) -> str:
     return h.hexdigest()
 
 
-def predict_fingerprint(model: HierarchicalSAC, steps: int = 25) -> str:
+def predict_fingerprint(model: HierarchicalSAC, env_id: str = "ShiroPointMaze-v0", steps: int = 25) -> str:
     """SHA-256 of ``predict``'s actions and subgoal states over ``steps`` deterministic, then ``steps``
     stochastic steps on two seeded envs (each reset counted as an episode start)."""
     h = hashlib.sha256()
-    env = make_vec_env("ShiroPointMaze-v0", n_envs=2, seed=11)
+    env = make_vec_env(env_id, n_envs=2, seed=11)
     obs, state, starts = env.reset(), None, np.ones(2, dtype=bool)
     th.manual_seed(5)
     for i in range(2 * steps):
@@ -68,12 +75,12 @@ def predict_fingerprint(model: HierarchicalSAC, steps: int = 25) -> str:
     return h.hexdigest()
 
 
-def run(variant: str, steps: int) -> str:
+def run(variant: str, steps: int, env_id: str = "ShiroPointMaze-v0") -> str:
     preset, learners = parse_variant(variant)
     th.set_num_threads(1)
     model = HierarchicalSAC(
         "GoalMlp",
-        "ShiroPointMaze-v0",
+        env_id,
         variant=preset,
         seed=3,
         learning_starts=300,
@@ -81,7 +88,21 @@ def run(variant: str, steps: int) -> str:
         **learners,
     )
     model.learn(steps)
-    return f"{fingerprint(model)}:{predict_fingerprint(model)}"
+    return f"{fingerprint(model)}:{predict_fingerprint(model, env_id)}"
+
+
+def use_code(folder: str) -> None:
+    """Import ``sb3_shiro`` (and register its envs) from the checkout in ``folder`` instead of the installed one:
+    this module's ``HierarchicalSAC`` becomes that code's."""
+    global HierarchicalSAC
+    for name in [m for m in sys.modules if m == "sb3_shiro" or m.startswith("sb3_shiro.")]:
+        del sys.modules[name]
+    sys.path.insert(0, os.path.abspath(folder))
+    import sb3_shiro as other  # (imported here: after the path is set)
+
+    if os.path.dirname(os.path.abspath(other.__file__)) != os.path.join(os.path.abspath(folder), "sb3_shiro"):
+        raise RuntimeError(f"sb3_shiro was imported from {other.__file__}, not from {folder}")
+    HierarchicalSAC = other.HierarchicalSAC
 
 
 def read_fingerprints(path: str) -> dict:
@@ -102,6 +123,8 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=at_least(1), default=1500, help="env steps each variant trains")
     parser.add_argument("--variants", type=hierarchy_variant, nargs="+", default=list(VARIANT_NAMES))
+    parser.add_argument("--env", default="ShiroPointMaze-v0", choices=("ShiroPointMaze-v0", "ShiroAntMaze-v0"))
+    parser.add_argument("--code", type=existing_dir, help="fingerprint the sb3_shiro package of this checkout instead")
     group = parser.add_mutually_exclusive_group(required=True)
     group.add_argument("--out", type=file_to_write, help="write the fingerprints to this JSON file")
     group.add_argument("--compare", type=existing_file, help="compare with the fingerprints in this JSON file")
@@ -116,6 +139,8 @@ def main(argv: list[str] | None = None) -> None:
             parser.error(f"argument --compare: {err}")
         if before["steps"] != args.steps:
             parser.error(f"argument --compare: {args.compare} was made with --steps {before['steps']}, not {args.steps}")
+        if before.get("env", "ShiroPointMaze-v0") != args.env:
+            parser.error(f"argument --compare: {args.compare} was made with --env {before.get('env')}, not {args.env}")
         if not any(v in before["fingerprints"] for v in args.variants):
             print(
                 f"nothing to compare: {args.compare} has none of the variants {', '.join(args.variants)} "
@@ -123,13 +148,17 @@ def main(argv: list[str] | None = None) -> None:
                 file=sys.stderr,
             )
             sys.exit(1)
+    if args.code:
+        if not os.path.isfile(os.path.join(args.code, "sb3_shiro", "__init__.py")):
+            parser.error(f"argument --code: {args.code!r} holds no sb3_shiro package")
+        use_code(args.code)
     prints = {}
     for v in args.variants:
-        prints[v] = run(v, args.steps)
+        prints[v] = run(v, args.steps, args.env)
         print(f"{v:<32} {prints[v][:16]}", flush=True)
     if before is None:
         with open(args.out, "w") as f:
-            json.dump({"steps": args.steps, "fingerprints": prints}, f, indent=1)
+            json.dump({"steps": args.steps, "env": args.env, "fingerprints": prints}, f, indent=1)
         return
     new = [v for v in prints if v not in before["fingerprints"]]
     differ = [v for v in prints if v not in new and before["fingerprints"][v] != prints[v]]

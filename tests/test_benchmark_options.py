@@ -236,6 +236,14 @@ def fingerprints(tmp_path, content) -> str:
         (None, ["--steps", "0", "--out", "x.json"], "argument --steps: must be >= 1, got 0"),
         (None, ["--variants", "hiro+low=foo", "--out", "x.json"], "argument --variants: variant 'hiro+low=foo'"),
         (None, ["--out", "no/such/folder/x.json"], "argument --out: 'no/such/folder' is not a folder"),
+        (None, ["--env", "ShiroAntPush-v0", "--out", "x.json"], "argument --env: invalid choice: 'ShiroAntPush-v0'"),
+        (None, ["--code", "no/such/checkout", "--out", "x.json"], "argument --code: 'no/such/checkout' is not a folder"),
+        (None, ["--code", os.path.join(ROOT, "tests"), "--out", "x.json"], "tests' holds no sb3_shiro package"),
+        (
+            {"steps": 1500, "env": "ShiroAntMaze-v0", "fingerprints": {"hiro": "x"}},
+            [],
+            "was made with --env ShiroAntMaze-v0, not ShiroPointMaze-v0",
+        ),
     ],
 )
 def test_param_fingerprint_refuses_before_training(tmp_path, capsys, monkeypatch, content, option, message):
@@ -252,7 +260,7 @@ def test_param_fingerprint_refuses_a_compare_that_shares_no_variant(tmp_path, ca
 
 
 def test_param_fingerprint_compares_the_shared_variants(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(param_fingerprint, "run", lambda variant, steps: f"{variant}:{steps}")
+    monkeypatch.setattr(param_fingerprint, "run", lambda variant, steps, env: f"{variant}:{steps}")
     path = fingerprints(tmp_path, {"steps": 1500, "fingerprints": {"hiro": "hiro:1500"}})
     with pytest.raises(SystemExit) as err:
         param_fingerprint.main(["--compare", path, "--variants", "hiro", "shiro-hl"])
