@@ -320,13 +320,13 @@ def test_diagnostics_draw_kl_and_multiplier_on_log_axes(tmp_path, monkeypatch):
 
     monkeypatch.setattr(matplotlib.axes.Axes, "set_yscale", record)
     drawn = {}
-    save = plotting._save
+    save = plotting.style.save_figure
 
     def keep(fig, out, name, dpi=120):
         drawn[name] = fig
         return save(fig, out, name, dpi)
 
-    monkeypatch.setattr(plotting, "_save", keep)
+    monkeypatch.setattr(plotting.style, "save_figure", keep)
     assert plot_diagnostics(find_runs([str(tmp_path)]), str(tmp_path))
     assert scales == {"low-level KL between updates": "log", "low-level KL multiplier (constrained runs)": "log"}
     # only the panels of columns the run logged: no empty panel for the temperatures or the Q loss

@@ -115,13 +115,13 @@ def test_read_progress_empty_cells_are_nan(grid):
 def drawn(monkeypatch):
     """The figures the plot functions save, by file name (closed, still inspectable)."""
     figures = {}
-    save = plotting._save
+    save = plotting.style.save_figure
 
     def keep(fig, out, name, dpi=120):
         figures[name] = fig
         return save(fig, out, name, dpi=30)  # small PNGs: the tests read the figure objects
 
-    monkeypatch.setattr(plotting, "_save", keep)
+    monkeypatch.setattr(plotting.style, "save_figure", keep)
     return figures
 
 
@@ -349,7 +349,7 @@ def test_positions_per_goal_with_success_circles_and_contours(tmp_path, monkeypa
     write_goal_run(str(top / "hiro" / "s1"), "hiro", 1, [[[0, 0], [1, 0], [1, 1]]])
     write_goal_run(str(top / "shiro" / "s0"), "shiro-hl-learned", 0, [[[0, 0], [1, 0], [1, 1]]])
     contoured = []
-    monkeypatch.setattr(plotting, "_density_contour", lambda ax, pts, color: contoured.append((pts.copy(), color)))
+    monkeypatch.setattr(plotting.positions, "_density_contour", lambda ax, pts, color: contoured.append((pts.copy(), color)))
     plotting.plot_positions(find_runs([str(top)]), str(tmp_path), "final")
     fig = drawn[f"final_xy_{ENV}.png"]
     assert len(fig.axes) == 2, "one panel per variant"
