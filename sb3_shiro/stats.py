@@ -187,10 +187,20 @@ def _rliable():
 
 
 def _interval_estimates(scores: dict, func: Callable, reps: int, seed: int) -> dict[str, Interval]:
+    """rliable's stratified-bootstrap intervals, repeatable for a ``seed``: its ``StratifiedBootstrap`` draws its
+    resamples from numpy's global generator (``np.random.choice``), not from the ``random_state`` it is handed, so
+    the global generator is seeded for the call and given back its state afterwards."""
     library, _ = _rliable()
-    with warnings.catch_warnings():  # rliable hands arch a RandomState, which arch 7 deprecates
-        warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
-        points, intervals = library.get_interval_estimates(scores, func, reps=reps, random_state=np.random.RandomState(seed))
+    saved = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        with warnings.catch_warnings():  # rliable hands arch a RandomState, which arch 7 deprecates
+            warnings.filterwarnings("ignore", "random_state is deprecated", FutureWarning)
+            points, intervals = library.get_interval_estimates(
+                scores, func, reps=reps, random_state=np.random.RandomState(seed)
+            )
+    finally:
+        np.random.set_state(saved)
     return {k: Interval(float(points[k][0]), float(intervals[k][0, 0]), float(intervals[k][1, 0])) for k in scores}
 
 

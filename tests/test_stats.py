@@ -135,6 +135,22 @@ def test_iqm_is_the_mean_of_the_middle_half_with_an_interval_around_it():
         iqm({"a": np.array([[np.nan]])})
 
 
+def test_bootstrap_intervals_are_repeatable_for_a_seed_and_leave_numpy_as_they_found_it():
+    """rliable draws its resamples from numpy's global generator: a seed gives the same interval whatever state
+    that generator was in, another seed another, and the caller's global stream is not moved."""
+    scores = np.random.default_rng(1).random((5, 3))
+    y = np.random.default_rng(2).random((5, 3))
+    first = iqm({"a": scores}, reps=300, seed=0)["a"]
+    np.random.seed(7)
+    before = np.random.get_state()[1].copy()
+    assert iqm({"a": scores}, reps=300, seed=0)["a"] == first
+    assert np.array_equal(np.random.get_state()[1], before), "the global generator's state is given back"
+    assert iqm({"a": scores}, reps=300, seed=1)["a"] != first
+    p = probability_of_improvement(scores, y, reps=300, seed=3)
+    np.random.seed(11)
+    assert probability_of_improvement(scores, y, reps=300, seed=3) == p
+
+
 def test_probability_of_improvement_known_values():
     x, y = np.ones((5, 3)), np.zeros((4, 3))
     p = probability_of_improvement(x, y, reps=200)
