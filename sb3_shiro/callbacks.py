@@ -24,7 +24,7 @@ from sb3_shiro.checkpoints import HierarchyCheckpointCallback, checkpoint_seed
 from sb3_shiro.common.checks import check_bool, check_float, check_int
 from sb3_shiro.common.env_checks import ObservationShapeCheck, space_misfit
 from sb3_shiro.common.files import replacing
-from sb3_shiro.common.run_files import EVALUATIONS_FILE, EVALUATIONS_TMP
+from sb3_shiro.common.run_files import BLOCK_KEY, EVALUATIONS_FILE, EVALUATIONS_TMP
 from sb3_shiro.envs.blocks import BLOCK_INFO_KEY
 from sb3_shiro.hsac import HierarchicalSAC
 
@@ -111,9 +111,6 @@ class EpisodeOutcome(NamedTuple):
 #: What ``HierarchyEvalCallback`` records per evaluation (the keys of ``evaluations.npz`` but ``goals`` and
 #: ``BLOCK_KEY``).
 RESULT_KEYS = ("timesteps", "results", "ep_lengths", "successes", "final_distance", "final_xy", "subgoals_xy")
-#: The key of the movable blocks' final positions, (n_evals, episodes, 3 * n_blocks), recorded for an env whose
-#: step info reports them (AntPush, AntFall) and for none other.
-BLOCK_KEY = "final_block_xyz"
 
 
 class HierarchyEvalCallback(BaseCallback):

@@ -614,3 +614,156 @@ def test_runs_without_success_records_are_left_out_of_the_success_figures_with_a
     paths = plot_all([str(only)], str(tmp_path / "out"))
     assert "success_rate.png" not in [os.path.basename(p) for p in paths] and paths
     assert "no success records" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------------------------------
+# the movable block and the chasm (AntPush, AntFall)
+PUSH, FALL = "ShiroAntPush-v0", "ShiroAntFall-v0"
+
+
+def write_block_run(folder, env_id, variant, blocks, successes, steps=None):
+    """A run folder of a block task: ``blocks`` (evals, episodes, 3) the final block positions."""
+    os.makedirs(folder, exist_ok=True)
+    with open(os.path.join(folder, "config.json"), "w") as f:
+        json.dump({"env": env_id, "variant": variant, "seed": 0}, f)
+    blocks, succ = np.asarray(blocks, dtype=float), np.asarray(successes, dtype=bool)
+    E, M = succ.shape
+    xy = np.random.default_rng(0).uniform(-4, 4, size=(E, M, 2))
+    np.savez(
+        os.path.join(folder, "evaluations.npz"),
+        timesteps=50_000 * np.arange(1, E + 1) if steps is None else np.asarray(steps),
+        successes=succ,
+        final_distance=np.full((E, M), 9.0),
+        final_xy=xy,
+        subgoals_xy=np.zeros((E, M, 3, 2)),
+        results=np.zeros((E, M)),
+        ep_lengths=np.full((E, M), 500),
+        goals=np.array([[0.0, 19.0]] if env_id == PUSH else [[0.0, 27.0, 4.5]]),
+        final_block_xyz=blocks,
+    )
+    return folder
+
+
+def test_maze_geometry_of_the_block_tasks():
+    push, fall = plotting.maze_geometry(PUSH), plotting.maze_geometry(FALL)
+    assert push.blocks == ((-4.0, 4.0, 4.0, 12.0),) and push.chasms == () and push.block_starts == ((0.0, 8.0, 2.0),)
+    assert [r.name for r in push.block_rules] == ["aside", "forward", "moved"]
+    assert fall.chasms == ((-4.0, 12.0, 4.0, 20.0), (4.0, 12.0, 12.0, 20.0))
+    assert np.allclose(fall.blocks, [(4.04, 4.04, 11.96, 11.96)]) and fall.block_starts == ((8.0, 8.0, 6.0),)
+    assert [r.name for r in fall.block_rules] == ["fallen", "toward_chasm", "moved"]
+    maze = plotting.maze_geometry("ShiroAntMaze-v0")
+    assert maze.chasms == maze.blocks == maze.block_starts == maze.block_rules == ()
+
+
+def test_read_progress_reads_a_gzipped_log(tmp_path):
+    import gzip
+
+    plain = tmp_path / "progress.csv"
+    plain.write_text("time/total_timesteps,train/low_kl\n100,0.5\n200,\n")
+    with open(plain, "rb") as f, gzip.open(tmp_path / "copy.csv.gz", "wb") as g:
+        g.write(f.read())
+    a, b = read_progress(str(plain)), read_progress(str(tmp_path / "copy.csv.gz"))
+    assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
+    assert plotting.progress_path(str(tmp_path)) == str(plain)
+    plain.unlink()
+    (tmp_path / "copy.csv.gz").rename(tmp_path / "progress.csv.gz")
+    assert plotting.progress_path(str(tmp_path)) == str(tmp_path / "progress.csv.gz")
+    assert plotting.progress_path(str(tmp_path / "nowhere")) is None
+
+
+def _push_blocks():
+    """Three evaluations of four episodes: the block aside in 0, 2 and 3 of them, forward in 1, 1, 0."""
+    start = np.array([0.0, 8.0, 2.0])
+    blocks = np.tile(start, (3, 4, 1))
+    blocks[1, :2, 0] += 5.0  # two aside
+    blocks[2, :3, 0] -= 4.0  # three aside (to the left counts too)
+    blocks[0, 3, 1] += 6.0  # one forward
+    blocks[1, 3, 1] += 4.0
+    return blocks
+
+
+def test_block_story_figure_draws_the_shares_of_each_rule(tmp_path, drawn):
+    top = tmp_path / "runs"
+    succ = [[0, 0, 0, 0], [1, 0, 0, 0], [1, 1, 0, 0]]
+    write_block_run(str(top / PUSH / "hiro" / "seed_0"), PUSH, "hiro", _push_blocks(), succ)
+    write_run(str(top / ENV / "hiro" / "seed_0"), "hiro", 0, SUCCESSES[("hiro", 0)])  # a point-maze run: no block
+    runs = find_runs(str(top))
+    run = next(r for r in runs if r.env_id == PUSH)
+    measures = plotting.block_measures(run)
+    assert list(measures) == ["aside", "forward", "moved"]
+    assert measures["aside"].tolist() == [0.0, 0.5, 0.75]
+    assert measures["forward"].tolist() == [0.25, 0.25, 0.0]
+    assert measures["moved"].tolist() == [0.25, 0.75, 0.75]
+    assert plotting.block_measures(next(r for r in runs if r.env_id == ENV)) == {}
+    assert plotting.plot_block_story(runs, str(tmp_path)) == [str(tmp_path / f"block_{PUSH}.png")]
+    fig = drawn[f"block_{PUSH}.png"]
+    top_ax, block_ax = fig.axes[:2]
+    primary = {ln.get_label(): ln for ln in block_ax.lines if not ln.get_label().startswith("_")}
+    assert list(primary) == ["hiro (1 seed)"]
+    np.testing.assert_array_equal(primary["hiro (1 seed)"].get_ydata(), [0.0, 0.5, 0.75])
+    styled = {ln.get_linestyle(): ln.get_ydata().tolist() for ln in block_ax.lines if ln.get_label().startswith("_")}
+    assert styled == {"--": [0.25, 0.25, 0.0], ":": [0.25, 0.75, 0.75]}
+    np.testing.assert_array_equal(curves(top_ax)[0]["hiro (1 seed)"][1], [0.0, 0.25, 0.5])
+    assert "aside" in block_ax.get_title()
+    assert is_png(tmp_path / f"block_{PUSH}.png")
+
+
+def test_final_positions_draw_the_chasm_the_block_start_and_its_final_positions(tmp_path, drawn):
+    top = tmp_path / "runs"
+    blocks = np.tile([8.0, 8.0, 6.0], (2, 3, 1))
+    blocks[1, 0] = [8.0, 16.0, 2.0]  # fallen into the chasm in the last evaluation's first episode
+    write_block_run(str(top / FALL / "hiro" / "seed_0"), FALL, "hiro", blocks, [[0, 0, 0], [1, 0, 0]])
+    plotting.plot_positions(find_runs(str(top)), str(tmp_path), "final")
+    ax = drawn[f"final_xy_{FALL}.png"].axes[0]
+    hatched = [p for p in ax.patches if p.get_hatch() == "//"]
+    assert sorted((p.get_x(), p.get_y(), p.get_width()) for p in hatched) == [(-4.0, 12.0, 8.0), (4.0, 12.0, 8.0)]
+    starts = [
+        p
+        for p in ax.patches
+        if p.get_linestyle() == "--" and not p.get_fill() and to_rgb(p.get_edgecolor()) == to_rgb("tab:red")
+    ]
+    assert len(starts) == 1 and np.allclose(starts[0].get_xy(), (4.04, 4.04))
+    squares = [c for c in ax.collections if len(c.get_offsets()) == 3 and to_rgb(c.get_facecolor()[0]) == to_rgb("tab:red")]
+    assert len(squares) == 1 and np.allclose(squares[0].get_offsets(), [[8, 16], [8, 8], [8, 8]])
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("x", "y")
+    legend = [t.get_text() for t in drawn[f"final_xy_{FALL}.png"].legends[0].get_texts()]
+    assert {"chasm", "movable block at its start", "block at the episode's end"} <= set(legend)
+
+
+def test_stage_steps_spread_over_the_shared_evaluations():
+    def run(steps):
+        return plotting.Run(
+            "r",
+            ENV,
+            "hiro",
+            0,
+            np.asarray(steps),
+            np.zeros(len(steps)),
+            np.zeros((len(steps), 1, 2)),
+            np.zeros((len(steps), 1, 0, 2)),
+        )
+
+    eight = 50_000 * np.arange(1, 9)
+    assert plotting.stage_steps([run(eight)]) == [100_000, 200_000, 300_000, 400_000]
+    assert plotting.stage_steps([run(eight), run(eight[:4])]) == [50_000, 100_000, 150_000, 200_000]
+    assert plotting.stage_steps([run(eight[:2])]) == [50_000, 100_000]
+    assert plotting.stage_steps([run(eight[:4]), run(eight[4:])]) == []
+
+
+def test_position_stages_figure_a_row_per_variant_and_a_column_per_stage(tmp_path, drawn):
+    top = tmp_path / "runs"
+    blocks = np.tile([0.0, 8.0, 2.0], (8, 4, 1))
+    blocks[5:, 0, 0] = 6.0
+    succ = np.zeros((8, 4))
+    for variant in ("hiro", "shiro-hl-learned"):
+        write_block_run(str(top / PUSH / variant / "seed_0"), PUSH, variant, blocks, succ)
+    assert plotting.plot_position_stages(find_runs(str(top)), str(tmp_path)) == [str(tmp_path / f"stages_{PUSH}.png")]
+    fig = drawn[f"stages_{PUSH}.png"]
+    titles = [ax.get_title() for ax in fig.axes]
+    assert len(titles) == 8
+    assert titles[0] == "hiro (1 seed)\nat 100k steps" and titles[7] == "shiro-hl-learned (1 seed)\nat 400k steps"
+    # the last stage (400k, the 8th evaluation) has the block aside in its first episode
+    last = fig.axes[3]
+    squares = [c for c in last.collections if len(c.get_facecolor()) and to_rgb(c.get_facecolor()[0]) == to_rgb("tab:red")]
+    assert len(squares) == 1 and np.allclose(squares[0].get_offsets(), [[6, 8], [0, 8], [0, 8], [0, 8]])
+    assert plotting.plot_position_stages([], str(tmp_path)) == []

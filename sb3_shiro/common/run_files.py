@@ -14,3 +14,6 @@ PROGRESS_FILE = "progress.csv"
 EVALUATIONS_FILE = "evaluations.npz"
 #: The temporary the evaluations are written to, then renamed: ``np.savez`` adds ".npz" to a name without it.
 EVALUATIONS_TMP = EVALUATIONS_FILE + ".tmp.npz"
+#: The key of ``evaluations.npz`` holding the movable blocks' final x, y, z per episode, (n_evals, episodes,
+#: 3 * n_blocks), for an env whose step info reports them (AntPush, AntFall) and for none other.
+BLOCK_KEY = "final_block_xyz"

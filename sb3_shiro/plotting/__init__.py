@@ -12,10 +12,18 @@ from __future__ import annotations
 import os
 import sys
 
-from sb3_shiro.plotting.curves import SeedBand, align_seeds, draw_seed_curves, plot_success, plot_success_by_goal
+from sb3_shiro.plotting.curves import (
+    SeedBand,
+    align_seeds,
+    block_measures,
+    draw_seed_curves,
+    plot_block_story,
+    plot_success,
+    plot_success_by_goal,
+)
 from sb3_shiro.plotting.diagnostics import DIAGNOSTICS, Panel, diagnostics_columns, plot_diagnostics
 from sb3_shiro.plotting.maze import MazeGeometry, draw_goal, draw_walls, maze_geometry
-from sb3_shiro.plotting.positions import plot_positions
+from sb3_shiro.plotting.positions import plot_position_stages, plot_positions, stage_steps
 from sb3_shiro.plotting.run_logs import (
     CONFIG_KEYS,
     Folders,
@@ -23,6 +31,7 @@ from sb3_shiro.plotting.run_logs import (
     as_folders,
     find_runs,
     goal_order,
+    progress_path,
     read_progress,
     run_label,
     zoo_variant_label,
@@ -39,6 +48,7 @@ __all__ = [
     "Run",
     "SeedBand",
     "align_seeds",
+    "block_measures",
     "diagnostics_columns",
     "draw_goal",
     "draw_seed_curves",
@@ -47,13 +57,17 @@ __all__ = [
     "goal_order",
     "maze_geometry",
     "plot_all",
+    "plot_block_story",
     "plot_diagnostics",
+    "plot_position_stages",
     "plot_positions",
     "plot_success",
     "plot_success_by_goal",
+    "progress_path",
     "read_progress",
     "run_colors",
     "run_label",
+    "stage_steps",
     "steps_axis",
     "zoo_variant_label",
 ]
@@ -77,7 +91,9 @@ def plot_all(dirs: Folders, out: str | None = None) -> list[str]:
     return [
         *([plot_success(scored, out)] if scored else []),
         *plot_success_by_goal(scored, out),
+        *plot_block_story(scored, out),
         *plot_positions(runs, out, "final"),
+        *plot_position_stages(runs, out),
         *plot_positions(runs, out, "subgoals"),
         *plot_diagnostics(runs, out),
     ]

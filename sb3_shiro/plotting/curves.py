@@ -10,9 +10,12 @@ from dataclasses import dataclass
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.lines import Line2D
 from numpy.typing import ArrayLike
 
+from sb3_shiro.envs.blocks import block_outcomes
 from sb3_shiro.plotting import style
+from sb3_shiro.plotting.maze import maze_geometry
 from sb3_shiro.plotting.run_logs import Run, goal_order
 from sb3_shiro.plotting.style import goal_text, legend_below, short_steps, steps_axis, steps_list, variant_colors
 
@@ -213,4 +216,62 @@ def plot_success_by_goal(runs: list[Run], out: str) -> list[str]:
         fig.tight_layout()
         legend_below(fig, axes[0], members, ncol=min(len({r.variant for r in members}), 3))
         paths.append(style.save_figure(fig, out, f"success_by_goal_{env_id}.png"))
+    return paths
+
+
+#: Line styles of the block rules after the first (the first, the primary measure, is solid).
+RULE_STYLES = ("--", ":", "-.")
+
+
+def block_measures(run: Run) -> dict[str, np.ndarray]:
+    """Per evaluation of ``run``, the share of its episodes whose first movable block ended meeting each of its env's
+    block rules (``{rule name: (n_evals,)}``, in the rules' order; empty for a run without block positions)."""
+    geometry = maze_geometry(run.env_id)
+    if run.final_block_xyz is None or not geometry.block_rules:
+        return {}
+    outcomes = block_outcomes(geometry.block_rules, geometry.block_starts[0], run.final_block_xyz)
+    return {name: np.nanmean(v, axis=1) for name, v in outcomes.items()}
+
+
+def plot_block_story(runs: list[Run], out: str) -> list[str]:
+    """Per env with a movable block: success over steps (a multi-seed curve per variant) above the block's story,
+    the share of evaluation episodes whose block ended out of the way (the env's first block rule, solid, a
+    multi-seed curve) and meeting its other rules (dashed, dotted: mean over seeds); ``block_ENV.png``."""
+    colors = variant_colors(runs)
+    paths = []
+    for env_id in sorted({r.env_id for r in runs}):
+        members = [r for r in runs if r.env_id == env_id and block_measures(r)]
+        if not members:
+            continue
+        rules = maze_geometry(env_id).block_rules
+        fig, (ax, ax_block) = plt.subplots(2, 1, figsize=(6.4, 5.6), sharex=True, gridspec_kw=dict(height_ratios=[3, 2]))
+        for variant in sorted({r.variant for r in members}):
+            group = [r for r in members if r.variant == variant]
+            color = colors[(env_id, variant)]
+            _draw_runs(ax, group, lambda m: m.success_rate, variant, color)
+            measures = [block_measures(r) for r in group]
+            draw_seed_curves(
+                ax_block, [r.timesteps for r in group], [m[rules[0].name] for m in measures], [r.seed for r in group],
+                variant, color, names=[r.path for r in group],
+            )  # fmt: skip
+            for rule, line_style in zip(rules[1:], RULE_STYLES):
+                band = align_seeds([r.timesteps for r in group], [m[rule.name] for m in measures], [r.seed for r in group])
+                ax_block.plot(band.steps, band.mean, color=color, ls=line_style, lw=1.1)
+        _success_axes(ax, _success_title(env_id, members))
+        ax.set_xlabel("")
+        ax.grid(alpha=0.3)
+        ax_block.set_title(f"the block: {rules[0].name}, {rules[0].meaning}", fontsize=8)
+        ax_block.set_ylabel("share of episodes", fontsize=9)
+        ax_block.set_ylim(-0.02, 1.02)
+        ax_block.grid(alpha=0.3)
+        steps_axis(ax_block)
+        key = [Line2D([], [], color="0.3", lw=1.5, label=f"{rules[0].name} (solid)")]
+        key += [
+            Line2D([], [], color="0.3", ls=line_style, lw=1.1, label=f"{rule.name}: {rule.meaning}")
+            for rule, line_style in zip(rules[1:], RULE_STYLES)
+        ]
+        fig.tight_layout()
+        legend_below(fig, [ax], members, ncol=2)
+        fig.legend(handles=key, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=1, fontsize=7, frameon=False)
+        paths.append(style.save_figure(fig, out, f"block_{env_id}.png"))
     return paths

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from collections import Counter
 from typing import NamedTuple
 
@@ -11,9 +10,8 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.lines import Line2D
 
-from sb3_shiro.common.run_files import PROGRESS_FILE
 from sb3_shiro.plotting import style
-from sb3_shiro.plotting.run_logs import Run, read_progress
+from sb3_shiro.plotting.run_logs import Run, progress_path, read_progress
 from sb3_shiro.plotting.style import run_colors, steps_axis
 
 
@@ -94,13 +92,13 @@ def plot_diagnostics(runs: list[Run], out: str) -> list[str]:
     """The appendix panels (KL, temperatures, losses, subgoal distance) against env steps, per env a grid of
     :func:`diagnostics_columns` panels a row: only the panels some run logged, one colour per run (the same
     in every panel), a line style per column where a panel has several; no figure where no run has a
-    ``progress.csv``."""
+    ``progress.csv`` (or ``progress.csv.gz``)."""
     paths = []
     for env_id in sorted({r.env_id for r in runs}):
         logs = []
         for r in runs:
-            path = os.path.join(r.path, PROGRESS_FILE)
-            if r.env_id == env_id and os.path.exists(path):
+            path = progress_path(r.path)
+            if r.env_id == env_id and path is not None:
                 cols = read_progress(path)
                 if any(_logged(cols, key) for panel in DIAGNOSTICS for key, _ in panel.columns):
                     logs.append((r, cols))

@@ -11,13 +11,23 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.patches import Circle, Rectangle
 
+from sb3_shiro.envs.blocks import BlockRule
+
+Rect = tuple[float, float, float, float]  # (x_min, y_min, x_max, y_max)
+
 
 class MazeGeometry(NamedTuple):
-    """What the position figures draw of an env: its fixed walls, its evaluation goal, its success radius."""
+    """What the position figures draw of an env: its fixed walls, its evaluation goal, its success radius, and
+    where it has them its chasms (AntFall) and movable blocks (their start footprints, start centres and the
+    rules of when one counts as moved out of the way)."""
 
-    walls: tuple[tuple[float, float, float, float], ...]  # (x_min, y_min, x_max, y_max) each
+    walls: tuple[Rect, ...]
     goal: tuple[float, ...] | None  # None: it has no fixed evaluation goal
     success_radius: float | None  # distance to the goal that counts as success (None: the env does not say)
+    chasms: tuple[Rect, ...] = ()
+    blocks: tuple[Rect, ...] = ()
+    block_starts: tuple[tuple[float, float, float], ...] = ()
+    block_rules: tuple[BlockRule, ...] = ()
 
 
 @functools.cache
@@ -42,8 +52,19 @@ def maze_geometry(env_id: str) -> MazeGeometry:
     try:
         u = env.unwrapped
         if isinstance(u, DistanceGoalEnv):
-            walls = tuple(tuple(float(v) for v in rect) for rect in u.wall_rects())
-            return MazeGeometry(walls, tuple(float(v) for v in u.eval_goal), float(u.success_radius))
+
+            def rects(of) -> tuple[Rect, ...]:
+                return tuple(tuple(float(v) for v in rect) for rect in of)
+
+            return MazeGeometry(
+                rects(u.wall_rects()),
+                tuple(float(v) for v in u.eval_goal),
+                float(u.success_radius),
+                rects(u.chasm_rects()) if hasattr(u, "chasm_rects") else (),
+                rects(u.movable_block_rects()) if hasattr(u, "movable_block_rects") else (),
+                tuple(tuple(float(v) for v in xyz) for xyz in getattr(u, "block_starts", ())),
+                tuple(getattr(u, "block_rules", ())),
+            )
         if not isinstance(u, (maze.MazeEnv, maze_v4.MazeEnv)):  # maze.py: AntMaze v3; maze_v4.py: AntMaze v4, v5, PointMaze v3
             return MazeGeometry((), None, None)
         cells_of = u.maze
@@ -59,11 +80,22 @@ def maze_geometry(env_id: str) -> MazeGeometry:
         env.close()
 
 
+#: How the maze's parts are drawn (the position figures' legends use the same).
+CHASM_STYLE = dict(facecolor="0.15", edgecolor="0.15", hatch="//", alpha=0.35, lw=0)
+BLOCK_START_STYLE = dict(fill=False, edgecolor="tab:red", ls="--", lw=1.3)
+BLOCK_FINAL_STYLE = dict(marker="s", s=14, color="tab:red", alpha=0.55, edgecolors="darkred", linewidths=0.4)
+
+
 def draw_walls(ax: Axes, env_id: str, mark_goal: bool = True) -> None:
-    """The maze's fixed walls as grey rectangles (from the env's own geometry), and its evaluation goal."""
+    """The maze's fixed walls as grey rectangles (from the env's own geometry), its chasms hatched dark, the
+    movable blocks' start footprints as dashed red outlines, and its evaluation goal."""
     geometry = maze_geometry(env_id)
     for x0, y0, x1, y1 in geometry.walls:
         ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, color="0.6", zorder=0))
+    for x0, y0, x1, y1 in geometry.chasms:
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, zorder=0, **CHASM_STYLE))
+    for x0, y0, x1, y1 in geometry.blocks:
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, zorder=2, **BLOCK_START_STYLE))
     if mark_goal and geometry.goal is not None:
         draw_goal(ax, geometry.goal, "gold", geometry.success_radius)
     ax.set_aspect("equal")

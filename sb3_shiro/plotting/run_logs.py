@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sb3_shiro.common.run_files import CONFIG_FILE, EVALUATIONS_FILE
+from sb3_shiro.common.run_files import BLOCK_KEY, CONFIG_FILE, EVALUATIONS_FILE, PROGRESS_FILE
 
 
 @dataclass
@@ -26,6 +26,7 @@ class Run:
     subgoals_xy: np.ndarray  # (n_evals, episodes, decisions, 2)
     successes: np.ndarray | None = None  # (n_evals, episodes), goal-major when ``goals`` is set
     goals: np.ndarray | None = None  # (n_goals, goal_dim): the evaluation goals, None: the env's own
+    final_block_xyz: np.ndarray | None = None  # (n_evals, episodes, 3 * n_blocks): None for an env without a block
 
     def success_by_goal(self) -> np.ndarray:
         """``(n_evals, n_goals)`` success rates, one column per evaluation goal."""
@@ -131,6 +132,7 @@ def _read_run(root: str, env_id: str, variant: str, seed: int) -> Run:
         subgoals_xy,
         successes,
         data["goals"] if "goals" in data else None,
+        data[BLOCK_KEY] if BLOCK_KEY in data else None,
     )
 
 
@@ -191,11 +193,21 @@ def goal_order(runs: Sequence[Run]) -> list[tuple[float, ...]]:
     return list(order)
 
 
-def read_progress(path: str) -> dict[str, np.ndarray]:
-    """SB3's ``progress.csv`` as columns of floats (empty cells become NaN)."""
-    import csv
+def progress_path(run_folder: str) -> str | None:
+    """A run folder's ``progress.csv``, else its gzipped copy ``progress.csv.gz``; None where it has neither."""
+    for name in (PROGRESS_FILE, PROGRESS_FILE + ".gz"):
+        if os.path.exists(path := os.path.join(run_folder, name)):
+            return path
+    return None
 
-    with open(path, newline="") as f:
+
+def read_progress(path: str) -> dict[str, np.ndarray]:
+    """SB3's ``progress.csv`` (or a gzipped copy, ``progress.csv.gz``, as studies commit it) as columns of floats
+    (empty cells become NaN)."""
+    import csv
+    import gzip
+
+    with gzip.open(path, "rt", newline="") if path.endswith(".gz") else open(path, newline="") as f:
         rows = list(csv.DictReader(f))
     columns: dict[str, np.ndarray] = {}
     for key in rows[0].keys() if rows else ():
