@@ -1,0 +1,271 @@
+"""AntPush and AntFall, first runs (and the AntMaze ablation's seed 0): every measure of the protocol
+(``docs/results/push_fall/PROTOCOL.md``) from the committed logs alone, as tables.
+
+    python -m benchmarks.push_fall_report [--runs docs/results/push_fall] [--ablation docs/results/antmaze_ablation]
+
+``--runs`` and ``--ablation`` hold ``ENV/VARIANT/seed_N/`` folders with ``config.json``, ``evaluations.npz`` and
+``progress.csv.gz``, as ``benchmarks/long_runs.sh push_fall collect docs/results`` copies them. A run still going
+counts with the evaluations it has: a threshold it has not reached is "not by" its last evaluation, a step it has
+not reached is "-", and every reading is marked provisional until its run reaches its budget. Writes
+``--runs/report.md`` (what it prints). The figures are ``sb3-shiro plot``'s (``block_ENV.png``, ``stages_ENV.png``,
+...): ``sb3-shiro plot docs/results/push_fall --out docs/results/push_fall/figures``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from benchmarks.antmaze_seeds_report import load_study
+from sb3_shiro.common.arguments import existing_dir
+from sb3_shiro.common.run_files import CONFIG_FILE, DONE_FILE, EVALUATIONS_FILE
+from sb3_shiro.plotting import block_measures, find_runs, maze_geometry, progress_path, read_progress
+from sb3_shiro.plotting.run_logs import Run
+from sb3_shiro.stats import TimeToEvent, first_reach
+
+TASKS = ("ShiroAntPush-v0", "ShiroAntFall-v0")
+ARMS = ("hiro", "shiro-hl-learned")
+#: The protocol's budgets: 3M steps on AntPush and AntFall, 1.5M for the AntMaze ablation.
+BUDGET = {"ShiroAntPush-v0": 3_000_000, "ShiroAntFall-v0": 3_000_000, "ShiroAntMaze-v0": 1_500_000}
+CHECK_STEPS = {"ShiroAntPush-v0": (1_000_000, 2_000_000, 3_000_000), "ShiroAntFall-v0": (1_000_000, 2_000_000, 3_000_000)}
+ABLATION_STEPS = (500_000, 1_000_000, 1_500_000)
+EVAL_EVERY = 50_000
+#: The ablation's primary goal (the five-seed study's): (0, 16), the third of HIRO's evaluation goals.
+ABLATION_GOAL = (0.0, 16.0)
+LOGGED = (("train/high_ent_coef", "high temperature"), ("train/low_ent_coef", "low temperature"), ("train/low_kl", "low KL"))
+
+#: The published figures these runs are set beside, with their sources.
+PUBLISHED = (
+    (
+        "HIRO paper (Nachum et al. 2018), Fig. 3 / Table 1",
+        "first leaves 0 near 0.75M; ~0.38 at 2M; 0.92 at 10M",
+        "0.66 at 10M",
+    ),
+    ("SHIRO's authors' PFRL HIRO (hiro_pytorch issue #2)", "starts learning near 8M", "starts learning near 8M"),
+    ("h-baselines (issue #226)", "solved in 3-4 of 10 seeds", "-"),
+    ("rl_hiro (issue #1)", "solved in about half of its runs", "never solved"),
+)
+
+
+@dataclass(frozen=True)
+class RunLog:
+    """One run's committed logs: its evaluations (``Run``, as the figures read them), ``progress.csv`` columns and
+    whether it is finished (``done.json``)."""
+
+    run: Run
+    progress: dict[str, np.ndarray]
+    done: bool
+
+    @property
+    def budget(self) -> int:
+        return BUDGET[self.run.env_id]
+
+    @property
+    def steps_reached(self) -> int:
+        steps = self.progress.get("time/total_timesteps", np.zeros(0))
+        steps = steps[np.isfinite(steps)]
+        return int(steps.max()) if steps.size else int(self.run.timesteps[-1])
+
+
+def load_runs(folder: str) -> list[RunLog]:
+    """Every run folder under ``folder`` (``config.json`` + ``evaluations.npz``), with its progress log."""
+    logs = []
+    for run in find_runs(folder):
+        path = progress_path(run.path)
+        progress = read_progress(path) if path else {}
+        logs.append(RunLog(run, progress, os.path.exists(os.path.join(run.path, DONE_FILE))))
+    return logs
+
+
+def short(step: float) -> str:
+    """A step count as the tables write it: ``750k``, ``1.5M``."""
+    return f"{step / 1e6:g}M" if step >= 1e6 else f"{step / 1e3:g}k"
+
+
+def time_text(event: TimeToEvent) -> str:
+    return short(event.time) if event.observed else f"not by {short(event.time)}"
+
+
+def success_of(run: Run, goal: tuple[float, ...] | None = None) -> np.ndarray:
+    """Success rate per evaluation, on one goal of a multi-goal evaluation (``goal``) or over all episodes."""
+    if goal is None:
+        return run.success_rate
+    goals = [tuple(float(v) for v in g[: len(goal)]) for g in run.goals]
+    return run.success_by_goal()[:, goals.index(goal)]
+
+
+def at(steps: np.ndarray, values: np.ndarray, step: int) -> float | None:
+    """The value of the evaluation at ``step``; None where there is none (the run has not got there)."""
+    hit = np.flatnonzero(steps == step)
+    return float(values[hit[0]]) if hit.size else None
+
+
+def last_logged(progress: dict[str, np.ndarray], key: str, step: int) -> float | None:
+    """The last finite value of ``key`` logged at or before ``step``; None where none is (or the run is short of it)."""
+    steps = progress.get("time/total_timesteps")
+    if steps is None or key not in progress:
+        return None
+    ok = np.isfinite(steps) & np.isfinite(progress[key]) & (steps <= step)
+    if not ok.any() or np.nanmax(steps) < step:
+        return None
+    return float(progress[key][ok][-1])
+
+
+def fmt(value: float | None, spec: str = ".2f") -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def table(header: list[str], rows: list[list[str]]) -> list[str]:
+    """A Markdown table."""
+    return ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header), *("| " + " | ".join(r) + " |" for r in rows)]
+
+
+def state_text(log: RunLog) -> str:
+    return "finished" if log.done else f"running, {log.steps_reached:,} of {log.budget:,} (provisional)"
+
+
+def first_times(log: RunLog, goal: tuple[float, ...] | None = None) -> tuple[TimeToEvent, TimeToEvent]:
+    """(first success > 0, first success >= 0.5), censored at the last evaluation."""
+    values = success_of(log.run, goal)
+    return first_reach(log.run.timesteps, values, 0.0, strict=True), first_reach(log.run.timesteps, values, 0.5)
+
+
+def order_text(hiro: TimeToEvent, shiro: TimeToEvent, finished: bool) -> str:
+    """The protocol's reading of one seed: "SHIRO first" where shiro-hl-learned's time is at least one evaluation
+    earlier, or it reached and hiro did not by the budget; "HIRO first" the mirror; else "no order"."""
+    if shiro.observed and (not hiro.observed or hiro.time - shiro.time >= EVAL_EVERY):
+        verdict = "SHIRO first"
+    elif hiro.observed and (not shiro.observed or shiro.time - hiro.time >= EVAL_EVERY):
+        verdict = "HIRO first"
+    else:
+        verdict = "no order"
+    return verdict if finished else f"{verdict} so far (provisional: a run is short of its budget)"
+
+
+def task_lines(env_id: str, logs: list[RunLog]) -> list[str]:
+    """The tables of one task: first success, success and block measures at the check steps, temperatures and KL,
+    and the protocol's reading of the order."""
+    checks = CHECK_STEPS[env_id]
+    rules = maze_geometry(env_id).block_rules
+    lines = [f"## {env_id}", ""]
+    if not logs:
+        return [*lines, "No run yet.", ""]
+    at_steps = [f"at {short(step)}" for step in checks]
+    rows = []
+    for log in logs:
+        first, half = first_times(log)
+        rates = [fmt(at(log.run.timesteps, log.run.success_rate, step)) for step in checks]
+        last = f"{log.run.success_rate[-1]:.2f} at {short(log.run.timesteps[-1])}"
+        rows.append([log.run.variant, str(log.run.seed), state_text(log), time_text(first), time_text(half), *rates, last])
+    header = ["arm", "seed", "state", "first success > 0", "first success >= 0.5"]
+    lines += table([*header, *[f"success {a}" for a in at_steps], "latest evaluation"], rows)
+    lines += ["", f"The block (share of the 10 episodes; rules: `{env_id}`'s `block_rules`):", ""]
+    for rule in rules:
+        lines.append(f"- **{rule.name}**: {rule.meaning}")
+    rows = []
+    for log in logs:
+        measures = block_measures(log.run)
+        for rule in rules:
+            values = measures[rule.name]
+            seen = np.flatnonzero(values > 0)
+            first = short(log.run.timesteps[seen[0]]) if seen.size else f"not by {short(log.run.timesteps[-1])}"
+            marks = [fmt(at(log.run.timesteps, values, step)) for step in checks]
+            last = f"{values[-1]:.2f} at {short(log.run.timesteps[-1])}"
+            rows.append([log.run.variant, str(log.run.seed), rule.name, first, f"{np.nanmax(values):.2f}", *marks, last])
+    lines += ["", *table(["arm", "seed", "measure", "first > 0", "highest", *at_steps, "latest evaluation"], rows)]
+    rows = [
+        [
+            log.run.variant,
+            str(log.run.seed),
+            f"{name} (`{key}`)",
+            *[fmt(last_logged(log.progress, key, step), ".3g") for step in checks],
+        ]
+        for log in logs
+        for key, name in LOGGED
+    ]
+    lines += ["", *table(["arm", "seed", "logged (last value at or before)", *at_steps], rows)]
+    by_arm = {log.run.variant: log for log in logs if log.run.seed == 0}
+    if all(arm in by_arm for arm in ARMS):
+        hiro, shiro = (first_times(by_arm[arm])[1] for arm in ARMS)
+        finished = all(by_arm[arm].done for arm in ARMS)
+        lines += ["", f"Seed 0, first success >= 0.5: **{order_text(hiro, shiro, finished)}** (hiro {time_text(hiro)}, "
+                  f"shiro-hl-learned {time_text(shiro)}). One seed per arm cannot carry the paper's claim (the protocol)."]  # fmt: skip
+    return [*lines, ""]
+
+
+def ablation_lines(logs: list[RunLog], seeds_runs: str | None, seed0_csv: str | None) -> list[str]:
+    """The AntMaze ablation's runs on (0, 16), beside the five-seed study's ten runs where their logs are given."""
+    lines = ["## ShiroAntMaze-v0: the ablation's seed 0 (goal (0, 16), the five-seed study's primary goal)", ""]
+    if not logs:
+        return [*lines, "No run yet.", ""]
+    rows = []
+    for log in logs:
+        first, half = first_times(log, ABLATION_GOAL)
+        rates = [fmt(at(log.run.timesteps, success_of(log.run, ABLATION_GOAL), step)) for step in ABLATION_STEPS]
+        rows.append([log.run.variant, str(log.run.seed), state_text(log), time_text(first), time_text(half), *rates])
+    header = ["arm", "seed", "state", "first success > 0", "first success >= 0.5"]
+    lines += table([*header, *[f"success at {short(step)}" for step in ABLATION_STEPS]], rows)
+    if seeds_runs and seed0_csv:
+        study = load_study(seeds_runs, seed0_csv)
+        lines += ["", "Beside the five-seed study (first success >= 0.5 on (0, 16), per seed 0-4):", ""]
+        for arm in ("hiro", "shiro-hl-learned"):
+            runs = sorted((r for r in study if r.arm == arm), key=lambda r: r.seed)
+            lines.append(f"- {arm}: " + ", ".join(time_text(r.time_to(2, ">= 0.5")) for r in runs))
+    return [*lines, ""]
+
+
+def published_lines() -> list[str]:
+    return ["## The published figures", "", *table(["source", "AntPush", "AntFall"], [list(p) for p in PUBLISHED]), ""]
+
+
+def report_lines(runs: list[RunLog], ablation: list[RunLog], seeds_runs: str | None, seed0_csv: str | None) -> list[str]:
+    lines = ["# AntPush and AntFall, first runs: the report", ""]
+    lines += ["Every number below is computed by `python -m benchmarks.push_fall_report` from the committed logs.", ""]
+    for env_id in TASKS:
+        lines += task_lines(env_id, sorted((r for r in runs if r.run.env_id == env_id), key=_order))
+    lines += published_lines()
+    lines += ablation_lines(sorted(ablation, key=_order), seeds_runs, seed0_csv)
+    return lines
+
+
+def _order(log: RunLog) -> tuple:
+    return (ARMS.index(log.run.variant) if log.run.variant in ARMS else len(ARMS), log.run.variant, log.run.seed)
+
+
+def _check_folder(path: str, what: str) -> None:
+    """``SystemExit`` naming a run folder whose files are not the study's (each needs config.json and evaluations)."""
+    for root, _, files in os.walk(path):
+        if EVALUATIONS_FILE in files and CONFIG_FILE in files:
+            with open(os.path.join(root, CONFIG_FILE)) as f:
+                env = json.load(f).get("env")
+            if env not in BUDGET:
+                raise SystemExit(f"{what}: {root} is a run of {env!r}, not of the study's envs {sorted(BUDGET)}")
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--runs", type=existing_dir, default="docs/results/push_fall", help="AntPush / AntFall run folders")
+    parser.add_argument("--ablation", default="docs/results/antmaze_ablation", help="the AntMaze ablation's run folders")
+    parser.add_argument("--seeds-runs", default="docs/results/antmaze_seeds", help="the five-seed study's seeds 1-4")
+    parser.add_argument("--seed0", default="docs/results/antmaze_long.csv", help="the five-seed study's seed 0 (CSV)")
+    args = parser.parse_args(argv)
+    _check_folder(args.runs, "--runs")
+    runs = load_runs(args.runs)
+    ablation = load_runs(args.ablation) if os.path.isdir(args.ablation) and _has_runs(args.ablation) else []
+    have_study = os.path.isdir(args.seeds_runs) and os.path.isfile(args.seed0)
+    lines = report_lines(runs, ablation, args.seeds_runs if have_study else None, args.seed0 if have_study else None)
+    with open(os.path.join(args.runs, "report.md"), "w") as f:
+        f.write("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+def _has_runs(folder: str) -> bool:
+    return any(EVALUATIONS_FILE in files for _, _, files in os.walk(folder))
+
+
+if __name__ == "__main__":
+    main()

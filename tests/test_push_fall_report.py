@@ -1,0 +1,93 @@
+"""The AntPush / AntFall report from run folders: first success, success at the check steps, the block's measures,
+the last logged temperatures and KL, the protocol's reading of one seed, and refusals."""
+
+from __future__ import annotations
+
+import csv
+import gzip
+import json
+import os
+
+import numpy as np
+import pytest
+
+from benchmarks import push_fall_report as report
+from sb3_shiro.stats import TimeToEvent
+from tests.test_plotting import PUSH, write_block_run
+
+
+def write_progress(folder, rows):
+    keys = ["time/total_timesteps", "train/high_ent_coef", "train/low_kl"]
+    with gzip.open(os.path.join(folder, "progress.csv.gz"), "wt", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(keys)
+        w.writerows(rows)
+
+
+def push_run(top, variant, first_success_eval, aside_from, evals=24):
+    """A 50k-grid AntPush run of 10 episodes an evaluation: success 0.6 from evaluation ``first_success_eval`` on
+    (0.1 the one before), the block aside in 5 episodes from evaluation ``aside_from`` on."""
+    succ = np.zeros((evals, 10), dtype=bool)
+    succ[first_success_eval - 1, 0] = True
+    succ[first_success_eval:, :6] = True
+    blocks = np.tile([0.0, 8.0, 2.0], (evals, 10, 1))
+    blocks[aside_from:, :5, 0] = 5.0
+    folder = write_block_run(str(top / PUSH / variant / "seed_0"), PUSH, variant, blocks, succ)
+    write_progress(folder, [[50_000 * k, 1.0 / k, 0.1 * k] for k in range(1, evals + 1)])
+    return folder
+
+
+def test_report_of_two_push_runs(tmp_path, capsys):
+    top = tmp_path / "push_fall"
+    push_run(top, "hiro", 10, 12)
+    push_run(top, "shiro-hl-learned", 6, 8)
+    report.main(["--runs", str(top), "--ablation", str(tmp_path / "none")])
+    out = capsys.readouterr().out
+    assert out == (top / "report.md").read_text()
+    # hiro: first success (0.1) at the 10th evaluation, 500k; >= 0.5 at the 11th, 550k; success 0.6 at 1M
+    first_table = [line for line in out.splitlines() if "running, 1,200,000 of 3,000,000" in line]
+    assert first_table[0] == (
+        "| hiro | 0 | running, 1,200,000 of 3,000,000 (provisional) | 500k | 550k | 0.60 | - | - | 0.60 at 1.2M |"
+    )
+    assert first_table[1].startswith("| shiro-hl-learned | 0 | running, 1,200,000 of 3,000,000 (provisional) | 300k | 350k |")
+    assert "| hiro | 0 | aside | 650k | 0.50 | 0.50 | - | - | 0.50 at 1.2M |" in out
+    assert "| hiro | 0 | forward | not by 1.2M | 0.00 | 0.00 | - | - | 0.00 at 1.2M |" in out
+    # the last logged value at or before 1M: the 20th row (1 / 20, 0.1 * 20); none logged for the low temperature
+    assert "| hiro | 0 | high temperature (`train/high_ent_coef`) | 0.05 | - | - |" in out
+    assert "| hiro | 0 | low temperature (`train/low_ent_coef`) | - | - | - |" in out
+    assert "| hiro | 0 | low KL (`train/low_kl`) | 2 | - | - |" in out
+    assert "**SHIRO first so far (provisional: a run is short of its budget)** (hiro 550k, shiro-hl-learned 350k)" in out
+    assert "## ShiroAntFall-v0\n\nNo run yet." in out
+    assert "| HIRO paper (Nachum et al. 2018), Fig. 3 / Table 1 |" in out
+
+
+@pytest.mark.parametrize(
+    "hiro, shiro, finished, expected",
+    [
+        (TimeToEvent(600_000, True), TimeToEvent(550_000, True), True, "SHIRO first"),
+        (TimeToEvent(600_000, True), TimeToEvent(600_000, True), True, "no order"),
+        (TimeToEvent(3_000_000, False), TimeToEvent(2_000_000, True), True, "SHIRO first"),
+        (TimeToEvent(1_000_000, True), TimeToEvent(3_000_000, False), True, "HIRO first"),
+        (TimeToEvent(3_000_000, False), TimeToEvent(3_000_000, False), True, "no order"),
+        (TimeToEvent(600_000, True), TimeToEvent(500_000, True), False, "SHIRO first so far (provisional"),
+    ],
+)
+def test_the_protocol_reading_of_one_seed(hiro, shiro, finished, expected):
+    assert report.order_text(hiro, shiro, finished).startswith(expected)
+
+
+def test_last_logged_is_none_before_the_run_gets_there():
+    progress = {"time/total_timesteps": np.array([100.0, np.nan, 200.0]), "k": np.array([1.0, 5.0, np.nan])}
+    assert report.last_logged(progress, "k", 150) == 1.0
+    assert report.last_logged(progress, "k", 200) == 1.0, "the last finite value at or before the step"
+    assert report.last_logged(progress, "k", 300) is None, "the run has not reached the step"
+    assert report.last_logged(progress, "other", 100) is None
+
+
+def test_report_refuses_a_folder_of_another_env(tmp_path):
+    folder = tmp_path / "runs" / "x"
+    os.makedirs(folder)
+    (folder / "config.json").write_text(json.dumps({"env": "Pendulum-v1", "variant": "sac", "seed": 0}))
+    np.savez(folder / "evaluations.npz", timesteps=np.array([1]))
+    with pytest.raises(SystemExit, match="is a run of 'Pendulum-v1', not of the study's envs"):
+        report.main(["--runs", str(tmp_path / "runs")])
