@@ -18,6 +18,7 @@ import argparse
 import csv
 import json
 import os
+from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +26,7 @@ import numpy as np
 from benchmarks.antmaze_long_results import FIELDS, read_csv
 from sb3_shiro.common.arguments import at_least, existing_dir, existing_file
 from sb3_shiro.common.run_files import CONFIG_FILE, EVALUATIONS_FILE
-from sb3_shiro.plotting import draw_seed_curves, steps_axis
+from sb3_shiro.plotting import align_seeds, steps_axis
 from sb3_shiro.stats import (
     Interval,
     MedianRatio,
@@ -311,68 +312,110 @@ def aggregates(runs: list[StudyRun], reps: int = REPS) -> Aggregates:
 COLORS = {"shiro-hl-learned": "tab:orange", "hiro": "tab:blue"}
 
 
-def plot_success(runs: list[StudyRun], path: str) -> None:
-    """Success per goal against steps: per arm the mean over seeds, min-max shading, one thin line per seed."""
-    import matplotlib.pyplot as plt
+#: Where the step axes end: a little past the horizon, so that the last evaluations and the runs censored at the
+#: horizon stay in view.
+X_END = HORIZON * 1.07
+#: One marker per seed, the same in every panel, so that a seed's line can be followed across goals.
+SEED_MARKERS = ("o", "s", "^", "v", "D", "P", "X")
 
-    fig, axes = plt.subplots(1, len(GOALS), figsize=(13, 3.6), sharey=True)
-    for j, (ax, goal) in enumerate(zip(axes, GOALS)):
-        for arm, group in by_arm(runs).items():
-            if group:
-                draw_seed_curves(
-                    ax,
-                    [r.steps for r in group],
-                    [r.success[:, j] for r in group],
-                    [r.seed for r in group],
-                    arm,
-                    COLORS[arm],
-                    names=[r.source for r in group],
-                )
-        ax.set_title(f"goal ({goal[0]:g}, {goal[1]:g})" + (": primary" if j == PRIMARY[0] else ""))
-        steps_axis(ax)
-        ax.set_xlim(0, HORIZON)
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("success rate (10 episodes)")
-    axes[-1].legend(loc="upper left", fontsize=8)
+
+def _study_steps_axis(ax) -> None:
+    """Steps from 0 to a little past the horizon, with the horizon labelled and drawn dotted."""
+    steps_axis(ax)
+    ax.set_xlim(0, X_END)
+    ax.set_xticks([0, 500_000, 1_000_000, HORIZON])
+    ax.axvline(HORIZON, color="0.4", ls=":", lw=1)
+
+
+def plot_success(runs: list[StudyRun], path: str) -> None:
+    """Success per goal against steps, a row per arm: one line per seed (its own marker, the same in every panel)
+    and the mean over seeds, thick."""
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    arms = {arm: group for arm, group in by_arm(runs).items() if group}
+    seeds = sorted({r.seed for r in runs})
+    fig, axes = plt.subplots(len(arms), len(GOALS), figsize=(13, 2.9 * len(arms)), sharex=True, sharey=True, squeeze=False)
+    for i, (arm, group) in enumerate(arms.items()):
+        for j, goal in enumerate(GOALS):
+            ax = axes[i, j]
+            for r in group:
+                marker = SEED_MARKERS[seeds.index(r.seed) % len(SEED_MARKERS)]
+                ax.plot(r.steps, r.success[:, j], color=COLORS[arm], lw=0.8, alpha=0.6, marker=marker, ms=3)
+            band = align_seeds(
+                [r.steps for r in group], [r.success[:, j] for r in group], [r.seed for r in group], [r.source for r in group]
+            )
+            ax.plot(band.steps, band.mean, color=COLORS[arm], lw=2.4)
+            ax.set_title(f"{arm}, goal ({goal[0]:g}, {goal[1]:g})" + (": primary" if j == PRIMARY[0] else ""), fontsize=9)
+            ax.axhline(0.5, color="0.5", ls="--", lw=0.8)
+            _study_steps_axis(ax)
+            ax.grid(alpha=0.3)
+            if j == 0:
+                ax.set_ylabel("success (10 episodes)")
+            if i < len(arms) - 1:
+                ax.set_xlabel("")
+    handles = [Line2D([], [], color=COLORS[a], lw=2.4, label=f"{a}: mean over seeds") for a in arms]
+    handles += [
+        Line2D([], [], color="0.4", lw=0.8, marker=SEED_MARKERS[k % len(SEED_MARKERS)], ms=4, label=f"seed {s}")
+        for k, s in enumerate(seeds)
+    ]
+    handles.append(Line2D([], [], color="0.5", ls="--", lw=0.8, label="0.5: the primary threshold"))
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=5, fontsize=8, frameon=False)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
 
 
 def plot_kaplan_meier(runs: list[StudyRun], path: str) -> None:
-    """P(not yet reached) against steps per arm, one panel per goal and threshold (the primary one marked)."""
+    """P(not yet reached) against steps per arm, one panel per goal and threshold (the primary one marked), drawn a
+    little past the horizon: the curves end there, each censored run is a tick (with the count where several
+    share one), the horizon and the 0.5 level (the median) are drawn."""
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(len(THRESHOLDS), len(GOALS), figsize=(12, 8.5), sharex=True, sharey=True)
     for i, name in enumerate(THRESHOLDS):
         for j, goal in enumerate(GOALS):
             ax = axes[i, j]
-            for arm, group in by_arm(runs).items():
+            for k, (arm, group) in enumerate(by_arm(runs).items()):
                 if not group:
                     continue
                 sample = [r.time_to(j, name) for r in group]
                 t, s = kaplan_meier(sample)
-                ax.step(np.r_[0, t, HORIZON], np.r_[1, s, s[-1]], where="post", color=COLORS[arm], label=arm)
-                censored = [e.time for e in sample if not e.observed]
-                if censored:  # a censored run: a tick where it left the study
-                    ax.plot(
-                        censored, [np.interp(c, np.r_[0, t], np.r_[1, s]) for c in censored], "|", color=COLORS[arm], ms=10
-                    )
+                ax.step(np.r_[0, t, HORIZON], np.r_[1, s, s[-1]], where="post", color=COLORS[arm], label=arm, lw=1.6)
+                censored = Counter(e.time for e in sample if not e.observed)
+                for c, count in censored.items():  # a censored run: a tick where it left the study
+                    y = float(np.interp(c, np.r_[0, t], np.r_[1, s]))
+                    ax.plot(c, y, "|", color=COLORS[arm], ms=12, mew=2)
+                    if count > 1:
+                        ax.annotate(
+                            f"{count}",
+                            (c, y),
+                            xytext=(5, 4 - 12 * k),
+                            textcoords="offset points",
+                            fontsize=7,
+                            color=COLORS[arm],
+                        )
             primary = (j, name) == PRIMARY
             ax.set_title(
                 f"({goal[0]:g}, {goal[1]:g}), first success {name}" + ("  [primary]" if primary else ""),
                 fontsize=9,
                 fontweight="bold" if primary else "normal",
             )
-            ax.set_xlim(0, HORIZON)
+            ax.axhline(0.5, color="0.5", ls="--", lw=0.8)
+            _study_steps_axis(ax)
             ax.set_ylim(-0.03, 1.03)
             ax.grid(alpha=0.3)
             if j == 0:
                 ax.set_ylabel("P(not reached yet)")
-            if i == len(THRESHOLDS) - 1:
-                steps_axis(ax)
+            if i < len(THRESHOLDS) - 1:
+                ax.set_xlabel("")
     axes[0, 0].legend(fontsize=8, loc="lower left")
-    fig.suptitle("Kaplan-Meier estimates of the steps to a success threshold (| = run censored)")
+    fig.suptitle(
+        "Kaplan-Meier estimates of the steps to a success threshold\n"
+        f"(| = a run censored: not reached by its last evaluation; dotted: the {HORIZON / 1e6:g}M horizon; dashed: 0.5, "
+        "the median)",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
