@@ -193,7 +193,7 @@ def plot_position_stages(runs: list[Run], out: str, stages: int = 4) -> list[str
                 title = f"{variant} ({n} seed{'s' if n > 1 else ''})\nat {short_steps(step)} steps"
                 _draw_panel(ax, env_id, "final", _position_points(group, "final", step), color, blocks, title)
         fig.suptitle(f"{env_id}: final positions of the evaluation episodes over training", fontsize=10)
-        fig.tight_layout()
+        fig.tight_layout(h_pad=2.0)  # room between a row's x labels and the next row's two-line titles
         _legend(fig, env_id, "final", goals, color, any_blocks)
         paths.append(style.save_figure(fig, out, f"stages_{env_id}.png"))
     return paths
