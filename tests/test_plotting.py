@@ -246,7 +246,11 @@ def test_plot_command_writes_every_figure(grid, tmp_path, capsys):
     out = tmp_path / "figs"
     assert main(["plot", str(grid), "--out", str(out)]) == 0
     names = [
-        "success_rate.png", f"final_xy_{ENV}.png", f"stages_{ENV}.png", f"subgoals_xy_{ENV}.png", f"diagnostics_{ENV}.png"
+        "success_rate.png",
+        f"final_xy_{ENV}.png",
+        f"stages_{ENV}.png",
+        f"subgoals_xy_{ENV}.png",
+        f"diagnostics_{ENV}.png",
     ]
     for name in names:
         assert is_png(out / name), f"{name} missing or empty"
@@ -263,7 +267,9 @@ def test_plot_flat_runs_without_subgoals_or_progress(tmp_path):
     write_run(str(top / "sac" / "seed_0"), "sac", 0, [[0, 1, 0, 0], [1, 1, 0, 0]], with_subgoals=False, progress=False)
     write_run(str(top / "sac" / "seed_1"), "sac", 1, [[0, 0, 0, 0], [0, 1, 0, 0]], with_subgoals=False, progress=False)
     paths = plot_all([str(top)])
-    assert sorted(os.path.basename(p) for p in paths) == sorted(["success_rate.png", f"final_xy_{ENV}.png", f"stages_{ENV}.png"])
+    assert sorted(os.path.basename(p) for p in paths) == sorted(
+        ["success_rate.png", f"final_xy_{ENV}.png", f"stages_{ENV}.png"]
+    )
     assert all(is_png(p) for p in paths)
     assert not os.path.exists(top / f"diagnostics_{ENV}.png"), "no diagnostics without progress.csv"
     assert not os.path.exists(top / f"subgoals_xy_{ENV}.png"), "no subgoal figure without subgoals"
@@ -602,7 +608,11 @@ def test_runs_without_success_records_are_left_out_of_the_success_figures_with_a
     np.savez(os.path.join(folder, "evaluations.npz"), **data)
     paths = plot_all([str(grid)], str(tmp_path))
     names = [
-        "success_rate.png", f"final_xy_{ENV}.png", f"stages_{ENV}.png", f"subgoals_xy_{ENV}.png", f"diagnostics_{ENV}.png"
+        "success_rate.png",
+        f"final_xy_{ENV}.png",
+        f"stages_{ENV}.png",
+        f"subgoals_xy_{ENV}.png",
+        f"diagnostics_{ENV}.png",
     ]
     assert sorted(paths) == sorted(str(tmp_path / n) for n in names), "the other figures are kept"
     assert not any(label.startswith("sac") for label in curves(drawn["success_rate.png"].axes[0])[0])
