@@ -36,7 +36,7 @@ class SegmentTracker:
         self.length = np.zeros(n_envs, dtype=np.int64)  # 0: a new subgoal is due
         self.goal = np.zeros((n_envs, goal_dim), dtype=np.float32)
         self.start_subgoal = np.zeros((n_envs, subgoal_dim), dtype=np.float32)
-        self.reward = np.zeros(n_envs, dtype=np.float64)
+        self.reward = np.zeros(n_envs)  # float64 (numpy's default): the summed env reward
         self.states = np.zeros((n_envs, subgoal_freq, state_dim), dtype=np.float32)
         self.actions = np.zeros((n_envs, subgoal_freq, action_dim), dtype=np.float32)
         # the step in flight: what ``_sample_action`` acted on, read back by ``_store_transition``
@@ -133,9 +133,10 @@ class SubgoalStats:
     def add_progress(self, start: np.ndarray, end: np.ndarray) -> None:
         """Ending periods: ``start`` is the subgoal chosen at each one's start (its distance from there), ``end``
         what is left of it at the end (s_0 + g - s_c), on all subgoal dims and on x, y (the first two)."""
-        for key, dims in (("all", slice(None)), ("xy", slice(0, 2))):
-            if key == "xy" and start.shape[1] < 2:
-                continue
+        measures = [("all", slice(None))]
+        if start.shape[1] >= 2:  # x, y: the first two subgoal dims (none for a 1-D subgoal)
+            measures.append(("xy", slice(2)))
+        for key, dims in measures:
             d0 = np.linalg.norm(start[:, dims], axis=1)
             d1 = np.linalg.norm(end[:, dims], axis=1)
             self.progress[key] += np.array([float((d0 - d1).sum()), float(d0.sum())])
