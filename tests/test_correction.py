@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import io
+import re
 from types import SimpleNamespace
 
 import numpy as np
@@ -445,3 +447,187 @@ def test_subgoal_dims_outside_the_low_observation(kind, fitness, net_arch):
     )
     assert res.best_index.tolist() == ref_best.tolist()
     assert th.allclose(res.subgoals, ref_cands[th.arange(6), ref_best], atol=1e-6)
+
+
+# ------------------------------------------------------------------------------------------------
+# boundaries: two candidates, the near-tie rule, the CPU's bf16 units
+def test_two_candidates_are_the_stored_subgoal_and_the_reached_one_without_draws():
+    """``n_candidates=2`` (the smallest): no Gaussian draw, so the global generator is left where it was."""
+    subgoals, start, end = th.tensor([[1.0, -7.0]]), th.tensor([[0.5, 0.5]]), th.tensor([[2.5, -0.5]])
+    th.manual_seed(3)
+    before = th.get_rng_state()
+    cands = candidate_subgoals(subgoals, start, end, LOW, HIGH, 2)
+    assert th.equal(th.get_rng_state(), before), "no random numbers drawn"
+    assert cands.tolist() == [[[1.0, -5.0], [2.0, -1.0]]]
+    th.manual_seed(3)
+    three = candidate_subgoals(subgoals, start, end, LOW, HIGH, 3)
+    th.manual_seed(3)
+    draw = th.randn(1, 1, 2) * 2.5 + th.tensor([2.0, -1.0])  # std 0.5 x half-range 5
+    assert th.allclose(three[:, :2], cands) and th.allclose(three[:, 2:], draw.clamp(-5.0, 5.0))
+    for bad in (1, 0, -1):
+        with pytest.raises(
+            ValueError, match=rf"^n_candidates must be >= 2 \(the stored subgoal and s_\(t\+c\) - s_t\), got {bad}$"
+        ):
+            candidate_subgoals(subgoals, start, end, LOW, HIGH, bad)
+
+
+def test_relabel_with_two_candidates_equals_the_loop_reference():
+    low = _td3()
+    subgoals, seg_obs, seg_actions, seg_len, next_obs = _random_batch(b=6, seed=7)
+    ref_cands = _ref_candidates(subgoals, seg_obs[:, 0, IDX], next_obs[:, IDX], LOW, HIGH, 2, seed=0)
+    ref_best = _ref_scores(low, ref_cands, seg_obs, seg_actions, seg_len, "mean").argmax(1)
+    assert 0 < ref_best.sum() < 6, "both candidates win somewhere"
+    for precision in ("float32", "bfloat16"):
+        res = relabel_subgoals(
+            low, LAYOUT, segment_sample(subgoals, seg_obs, seg_actions, seg_len, next_obs), (LOW, HIGH), 2, "mean", precision
+        )
+        assert res.best_index.tolist() == ref_best.tolist(), precision
+        assert th.equal(res.subgoals, ref_cands[th.arange(6), ref_best])
+
+
+def _scripted_scores(monkeypatch):
+    """Stand-in for the scoring network: a candidate's bf16 (autocast) score is its first value, its float32
+    score its second, so that the tests set both, exactly, per candidate; records each call's batch."""
+    calls = []
+
+    def scores(low, layout, cands, segments, fitness):
+        bf16 = th.is_autocast_enabled("cpu")
+        calls.append(("bf16" if bf16 else "float32", cands.shape[0], segments.seg_len.tolist()))
+        return cands[..., 0 if bf16 else 1].clone()
+
+    monkeypatch.setattr(correction, "score_candidates", scores)
+    return calls
+
+
+def _pairs(rows):
+    """Segments whose candidates carry (bf16 score, float32 score) pairs; seg_len numbers the rows."""
+    cands = th.tensor(rows, dtype=th.float32)
+    b = cands.shape[0]
+    return cands, SegmentRows(th.zeros(b, 1, OBS_DIM), th.zeros(b, 1, ACT_DIM), th.arange(1, b + 1))
+
+
+def test_near_ties_are_the_gaps_within_margin_times_the_best_score(monkeypatch):
+    """Re-checked where ``best - second <= margin * |best|`` (the best bf16 score's scale, not the second's);
+    the float32 scores of the top two then decide, the others do not take part. (Powers of two: exact.)"""
+    calls = _scripted_scores(monkeypatch)
+    cands, segments = _pairs(
+        [
+            [[-64.0, 0.0], [-72.0, 1.0], [-500.0, 9.0]],  # gap 8 = 0.125 * 64: re-checked, float32 prefers 1
+            [[-64.0, 0.0], [-72.5, 1.0], [-500.0, 9.0]],  # gap 8.5 > 8 (0.125 * 72.5 would re-check it)
+            [[-500.0, 9.0], [128.0, 0.0], [120.0, 1.0]],  # gap 8 <= 0.125 * 128: re-checked; 2 wins in float32
+            [[300.0, 0.0], [0.0, 1.0], [-1.0, 2.0]],  # far apart: the bf16 winner, 0
+        ]
+    )
+    best, rechecked = fast_scores(None, LAYOUT, cands, segments, "mean", margin=0.125)
+    assert rechecked.tolist() == [True, False, True, False]
+    assert best.tolist() == [1, 0, 2, 0]
+    assert calls == [("bf16", 4, [1, 2, 3, 4]), ("float32", 2, [1, 3])], "the top two of re-checked segments only"
+
+
+def test_the_near_tie_scale_has_a_floor_for_scores_near_zero(monkeypatch):
+    """Best scores near 0 (actions the actor reproduces): the threshold is ``margin * 1e-3``, not 0."""
+    _scripted_scores(monkeypatch)
+    cands, segments = _pairs(
+        [
+            [[0.0, 0.0], [-1e-4, 1.0]],  # gap 1e-4 <= 0.125 * 1e-3: re-checked
+            [[0.0, 0.0], [-2e-4, 1.0]],  # gap 2e-4 > 1.25e-4: not
+            [[-1e-4, 0.0], [-1e-4, 1.0]],  # an exact tie: re-checked
+            [[0.5, 0.0], [0.4, 1.0]],  # the scale is |best| = 0.5, above the floor: 0.1 > 0.0625
+        ]
+    )
+    best, rechecked = fast_scores(None, LAYOUT, cands, segments, "mean", margin=0.125)
+    assert rechecked.tolist() == [True, False, True, False]
+    assert best.tolist() == [1, 0, 1, 0]
+    _, rechecked = fast_scores(None, LAYOUT, cands, segments, "mean")  # the default margin, RESCORE_MARGIN = 0.01
+    assert correction.RESCORE_MARGIN == 0.01 and rechecked.tolist() == [False, False, True, False]
+    _, rechecked = fast_scores(None, LAYOUT, cands, segments, "mean", margin=0.25)  # 2e-4 <= 2.5e-4, 0.1 <= 0.125
+    assert rechecked.tolist() == [True, True, True, True]
+
+
+def test_no_near_tie_no_float32_pass(monkeypatch):
+    calls = _scripted_scores(monkeypatch)
+    cands, segments = _pairs([[[5.0, 0.0], [1.0, 1.0]], [[-1.0, 0.0], [-9.0, 1.0]]])
+    best, rechecked = fast_scores(None, LAYOUT, cands, segments, "mean")
+    assert best.tolist() == [0, 0] and not rechecked.any() and [c[0] for c in calls] == ["bf16"]
+
+
+@pytest.mark.parametrize(
+    "cpuinfo, expected",
+    [
+        ("flags\t\t: fpu sse2 avx2 avx512f avx512bw\n", False),
+        ("flags\t\t: fpu avx512f avx512_bf16 avx512_vnni\n", True),
+        ("flags\t\t: fpu amx_tile amx_bf16 amx_int8\n", True),
+        ("", False),
+    ],
+)
+def test_cpu_bf16_units_are_read_from_proc_cpuinfo(cpuinfo, expected, monkeypatch):
+    """What "auto" picks on a CPU follows the flags of /proc/cpuinfo (read through a faked file)."""
+    opened = []
+
+    def fake_open(path, *args, **kwargs):
+        opened.append(path)
+        return io.StringIO(cpuinfo)
+
+    monkeypatch.setattr(correction, "open", fake_open, raising=False)
+    assert correction._cpu_has_bf16() is expected
+    assert opened == ["/proc/cpuinfo"]
+    assert resolve_precision("auto", th.device("cpu")) == ("bfloat16" if expected else "float32")
+    assert resolve_precision("auto", th.device("cuda")) == "bfloat16", "every GPU scores in bf16"
+    assert resolve_precision("auto", th.device("meta")) == "float32", "neither a CPU nor a GPU: float32"
+
+
+def test_a_cpu_without_proc_cpuinfo_scores_in_float32(monkeypatch):
+    def no_file(path, *args, **kwargs):
+        raise FileNotFoundError(path)
+
+    monkeypatch.setattr(correction, "open", no_file, raising=False)
+    assert correction._cpu_has_bf16() is False
+    assert resolve_precision("auto", th.device("cpu")) == "float32"
+
+
+def test_precision_and_fitness_refusals_name_the_choices():
+    with pytest.raises(
+        ValueError, match=r"^correction_precision 'fp16' unknown; choose 'auto' or one of \('float32', 'bfloat16'\)$"
+    ):
+        resolve_precision("fp16", th.device("cuda"))
+    with pytest.raises(ValueError, match=r"^correction_fitness 'x' unknown; choose 'auto' or one of \('mean', 'log_prob'\)$"):
+        resolve_fitness("x", _sac())
+    message = "correction_fitness 'log_prob' needs a SAC, CrossQ or TQC low level; a TD3 low level has no likelihood"
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
+        resolve_fitness("log_prob", _td3())
+    assert resolve_fitness("auto", _sac(), mode_action=True) == "mean", "SHIRO's code scores the mode action"
+    assert resolve_fitness("auto", _td3(), mode_action=True) == "mean"
+
+
+def test_candidates_scores_and_relabelling_stay_on_the_segments_device():
+    """Every tensor the correction makes is made on the device of its inputs (``meta``: a device without data,
+    which refuses to mix with CPU tensors as CUDA does, to check this without a GPU)."""
+    low = _td3((16,))
+    low.actor.to("meta")
+    subgoals, seg_obs, seg_actions, seg_len, next_obs = (t.to("meta") for t in _random_batch(b=3))
+    bounds = (LOW.to("meta"), HIGH.to("meta"))
+    cands = candidate_subgoals(subgoals, seg_obs[:, 0, IDX], next_obs[:, IDX], *bounds, 4)
+    assert cands.device.type == "meta" and cands.shape == (3, 4, K)
+    scores = score_candidates(low, LAYOUT, cands, SegmentRows(seg_obs, seg_actions, seg_len), "mean")
+    assert scores.device.type == "meta" and scores.shape == (3, 4)
+    res = relabel_subgoals(low, LAYOUT, segment_sample(subgoals, seg_obs, seg_actions, seg_len, next_obs), bounds, 4)
+    assert res.subgoals.device.type == "meta" and res.subgoals.shape == (3, K) and res.best_index.shape == (3,)
+
+
+def test_fast_scores_use_bfloat16_whatever_the_devices_autocast_default(monkeypatch):
+    """bf16, not the device's default autocast dtype (float16 on CUDA; set here on the CPU to see it)."""
+    seen = []
+
+    def scores(low, layout, cands, segments, fitness):
+        seen.append(th.get_autocast_dtype("cpu") if th.is_autocast_enabled("cpu") else None)
+        return cands[..., 0].clone()
+
+    monkeypatch.setattr(correction, "score_candidates", scores)
+    cands, segments = _pairs([[[1.0, 0.0], [0.0, 1.0]]])
+    default = th.get_autocast_dtype("cpu")
+    th.set_autocast_dtype("cpu", th.float16)
+    try:
+        best, _ = fast_scores(None, LAYOUT, cands, segments, "mean")
+    finally:
+        th.set_autocast_dtype("cpu", default)
+    assert seen == [th.bfloat16] and best.tolist() == [0]
