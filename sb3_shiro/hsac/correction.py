@@ -181,7 +181,8 @@ def _step_scores(
         goals = segment_goals(candidates, layout.subgoal_values(seg_obs))  # (B, K, c, k)
         inputs = layout.state_input(seg_obs.unsqueeze(1).expand(-1, n_cand, -1, -1), goals)
     targets = low.fitness_targets(segments.seg_actions, fitness)  # (B, c, A)
-    step = batch if seg_obs.device.type != "cpu" else max(1, CPU_CHUNK_ROWS // (n_cand * c))
+    # rows per block (all at once off a CPU): the block size changes the speed, not the scores (beyond rounding)
+    step = batch if seg_obs.device.type != "cpu" else max(1, CPU_CHUNK_ROWS // (n_cand * c))  # pragma: no mutate: speed only
     blocks = []
     for s in range(0, batch, step):
         e = min(s + step, batch)
@@ -193,7 +194,7 @@ def _step_scores(
         blocks.append(low.fitness_from_features(features, targets[s:e].unsqueeze(1), fitness))
     scores = th.cat(blocks)
     mask = th.arange(c, device=seg_len.device).unsqueeze(0) < seg_len.unsqueeze(1)  # (B, c)
-    return scores * mask.unsqueeze(1).to(scores.dtype)
+    return scores * mask.unsqueeze(1)  # (the bool mask takes the scores' dtype)
 
 
 def score_candidates(
@@ -261,4 +262,4 @@ def relabel_subgoals(
         best, _ = fast_scores(low, layout, cands, sample, fitness)
     else:
         best = score_candidates(low, layout, cands, sample, fitness).argmax(dim=1)
-    return CorrectionResult(cands[th.arange(cands.shape[0], device=cands.device), best], best)
+    return CorrectionResult(th.take_along_dim(cands, best[:, None, None], dim=1)[:, 0], best)
