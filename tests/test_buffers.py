@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import os
+import re
 
 import numpy as np
 import pytest
@@ -164,6 +165,266 @@ def test_high_buffer_rejects_non_finite(field):
         buf.add(**rows)
 
 
+_LOW_FIELDS = ("obs", "next_obs", "actions", "rewards", "dones")
+_HIGH_FIELDS = ("obs", "goals", "subgoals", "rewards", "next_obs", "next_goals", "dones", "seg_len", "seg_obs", "seg_actions")
+
+
+# ------------------------------------------------------------------------------------------------
+# boundaries and refusals of the buffers themselves
+@pytest.mark.parametrize(
+    "make", [lambda n: LowLevelBuffer(n, IN_DIM, ACT_DIM), lambda n: HighLevelBuffer(n, OBS, GOAL, SUB, ACT_DIM, SEG)]
+)
+def test_a_buffer_of_one_row_keeps_the_latest(make):
+    buf = make(1)
+    assert buf.size() == 0 and not buf.full
+    for row in range(3):
+        buf.add(*_low_rows(row, 1)) if isinstance(buf, LowLevelBuffer) else buf.add(**_high_rows(row, 1))
+        assert buf.full and buf.size() == 1 and buf.pos == 0
+        assert buf.rewards.tolist() == [float(row)] and buf.obs[0, 0].item() == row
+    assert buf.sample(4).rewards.tolist() == [2.0] * 4
+    with pytest.raises(ValueError, match="^cannot add 2 rows at once to a buffer of size 1$"):
+        buf.add(*_low_rows(0, 2)) if isinstance(buf, LowLevelBuffer) else buf.add(**_high_rows(0, 2))
+
+
+def test_an_empty_buffer_refuses_to_sample_naming_itself():
+    with pytest.raises(RuntimeError, match=r"^LowLevelBuffer is empty: nothing to sample$"):
+        LowLevelBuffer(2, IN_DIM, ACT_DIM).sample(1)
+    with pytest.raises(RuntimeError, match=r"^HighLevelBuffer is empty: nothing to sample$"):
+        HighLevelBuffer(2, OBS, GOAL, SUB, ACT_DIM, SEG).sample(1)
+
+
+def test_buffer_size_refusal_names_the_value():
+    with pytest.raises(ValueError, match=r"^buffer_size must be >= 1, got -3$"):
+        LowLevelBuffer(-3, IN_DIM, ACT_DIM)
+    with pytest.raises(ValueError, match=r"^buffer_size must be >= 1, got '0'$"):
+        HighLevelBuffer("0", OBS, GOAL, SUB, ACT_DIM, SEG)
+    assert LowLevelBuffer("2", IN_DIM, ACT_DIM).buffer_size == 2
+
+
+def test_a_write_ending_at_the_last_row_fills_the_ring_and_wraps_its_position():
+    buf = LowLevelBuffer(5, IN_DIM, ACT_DIM)
+    buf.add(*_low_rows(0, 4))
+    assert not buf.full and buf.pos == 4 and buf.size() == 4
+    buf.add(*_low_rows(4, 1))
+    assert buf.full and buf.pos == 0 and buf.size() == 5
+    buf.add(*_low_rows(5, 2))  # rows 5, 6 overwrite rows 0, 1
+    assert buf.full and buf.pos == 2 and buf.rewards.tolist() == [5.0, 6.0, 2.0, 3.0, 4.0]
+    buf.add(*_low_rows(7, 4))  # a wrapping write: positions 2, 3, 4, 0
+    assert buf.pos == 1 and buf.rewards.tolist() == [10.0, 6.0, 7.0, 8.0, 9.0]
+    assert buf.dones.tolist() == [0.0, 0.0, 1.0, 0.0, 1.0] and buf.actions[:, 1].tolist() == pytest.approx(
+        [0.1, 0.06, 0.07, 0.08, 0.09]
+    )
+
+
+def test_high_buffer_stores_every_field_of_its_segments():
+    buf = HighLevelBuffer(3, OBS, GOAL, SUB, ACT_DIM, SEG)
+    rows = _high_rows(0, 2, seg_len=[2, 3])
+    rows["goals"] = rows["goals"] + 10
+    rows["next_goals"] = rows["next_goals"] - 10
+    rows["subgoals"] = rows["subgoals"] * 3
+    rows["dones"] = np.array([1.0, 0.0])
+    rows["seg_actions"] = np.arange(2 * SEG * ACT_DIM, dtype=np.float64).reshape(2, SEG, ACT_DIM) / 10
+    rows["seg_obs"] = rows["seg_obs"] + np.arange(SEG)[None, :, None]
+    buf.add(**rows)
+    assert buf.dones[:2].tolist() == [1.0, 0.0] and buf.seg_len[:2].tolist() == [2, 3]
+    buf.add(**_high_rows(5, 2))  # wraps: positions 2, 0
+    stored = {f: getattr(buf, f) for f in _HIGH_FIELDS}
+    assert all(v.device.type == "cpu" for v in stored.values())
+    assert stored["goals"][1].tolist() == [11.0, 11.0] and stored["next_goals"][1].tolist() == [-9.0, -9.0]
+    assert stored["subgoals"][1].tolist() == [3.0, 3.0] and stored["dones"].tolist() == [0.0, 0.0, 0.0]
+    assert stored["seg_len"].tolist() == [3, 3, 3] and stored["rewards"].tolist() == [6.0, 1.0, 5.0]
+    assert np.allclose(stored["seg_actions"][1].numpy(), rows["seg_actions"][1])
+    assert stored["seg_obs"][1, :, 0].tolist() == [1.0, 2.0, 3.0] and stored["obs"][1].tolist() == [1.0] * OBS
+    assert stored["next_obs"][1].tolist() == [1.5] * OBS
+    assert {f: getattr(buf, f).dtype for f in _HIGH_FIELDS} == {
+        f: th.long if f == "seg_len" else th.float32 for f in _HIGH_FIELDS
+    }
+    sample = buf.sample(64)
+    assert sample._fields == _HIGH_FIELDS
+    assert th.equal(sample.goals[:, 0] - sample.next_goals[:, 0], 20.0 * (sample.rewards == 1))  # one row's fields
+
+
+@pytest.mark.parametrize("field", list(_HIGH_FIELDS[:6]) + ["seg_obs", "seg_actions"])
+def test_high_buffer_refusal_names_each_float_field(field):
+    """Every float field is checked, ``goals`` and ``next_goals`` included, and the message names it with what
+    it holds; nothing of the refused segments is stored."""
+    from sb3_shiro.hsac.buffers import FIELD_NAMES
+
+    buf = HighLevelBuffer(4, OBS, GOAL, SUB, ACT_DIM, SEG)
+    rows = _high_rows(0, 2)
+    rows[field] = np.array(rows[field], dtype=np.float64)
+    rows[field].reshape(-1)[0] = -np.inf
+    meaning = FIELD_NAMES["high-level segment"][field]
+    message = f"high-level segment: non-finite values (NaN or inf) in '{field}' ({meaning}) reached the replay buffer"
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
+        buf.add(**rows)
+    assert buf.size() == 0 and buf.pos == 0
+
+
+@pytest.mark.parametrize("field, index", [("obs", 0), ("actions", 1), ("rewards", 2), ("next_obs", 3)])
+def test_low_buffer_refusal_names_the_field(field, index):
+    from sb3_shiro.hsac.buffers import FIELD_NAMES
+
+    rows = list(_low_rows(0, 2))
+    rows[index] = rows[index].astype(np.float64)
+    rows[index].reshape(-1)[-1] = np.nan
+    meaning = FIELD_NAMES["low-level transition"][field]
+    message = f"low-level transition: non-finite values (NaN or inf) in '{field}' ({meaning}) reached the replay buffer"
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
+        LowLevelBuffer(4, IN_DIM, ACT_DIM).add(*rows)
+
+
+def test_high_buffer_seg_len_bounds_are_inclusive():
+    buf = HighLevelBuffer(4, OBS, GOAL, SUB, ACT_DIM, SEG)
+    buf.add(**_high_rows(0, 2, seg_len=[[1], [SEG]]))  # the first and the last legal length, any shape
+    assert buf.seg_len[:2].tolist() == [1, SEG]
+    with pytest.raises(ValueError, match=rf"^segment lengths must lie in \[1, {SEG}\], got \[{SEG}, 0\]$"):
+        buf.add(**_high_rows(0, 2, seg_len=[SEG, 0]))
+    assert buf.size() == 2
+
+
+@pytest.mark.parametrize("label, make", [("low-level transition", "low"), ("high-level segment", "high")])
+def test_check_finite_reads_the_filled_rows_of_every_field(label, make):
+    """A loaded buffer's rows are checked field by field; rows past the fill level are not rows yet."""
+    from sb3_shiro.hsac.buffers import FIELD_NAMES
+
+    for field in FIELD_NAMES[label]:
+        if make == "low":
+            buf = LowLevelBuffer(4, IN_DIM, ACT_DIM)
+            buf.add(*_low_rows(0, 2))
+        else:
+            buf = HighLevelBuffer(4, OBS, GOAL, SUB, ACT_DIM, SEG)
+            buf.add(**_high_rows(0, 2))
+        buf.check_finite()
+        getattr(buf, field)[2:] = float("nan")  # not filled: not checked
+        buf.check_finite()
+        getattr(buf, field)[1].view(-1)[-1] = float("inf")
+        message = f"{label} buffer: non-finite values (NaN or inf) in '{field}' ({FIELD_NAMES[label][field]})"
+        with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
+            buf.check_finite()
+
+
+def test_init_args_rebuild_an_equal_empty_buffer():
+    low = LowLevelBuffer(7, IN_DIM, ACT_DIM)
+    assert low.init_args() == dict(buffer_size=7, input_dim=IN_DIM, action_dim=ACT_DIM)
+    high = HighLevelBuffer(6, OBS, GOAL, SUB, ACT_DIM, SEG)
+    args = dict(buffer_size=6, obs_dim=OBS, goal_dim=GOAL, subgoal_dim=SUB, action_dim=ACT_DIM, segment_len=SEG)
+    assert high.init_args() == args
+    again = HighLevelBuffer(**high.init_args())
+    assert {f: tuple(getattr(again, f).shape) for f in _HIGH_FIELDS} == {
+        "obs": (6, OBS),
+        "goals": (6, GOAL),
+        "subgoals": (6, SUB),
+        "rewards": (6,),
+        "next_obs": (6, OBS),
+        "next_goals": (6, GOAL),
+        "dones": (6,),
+        "seg_len": (6,),
+        "seg_obs": (6, SEG, OBS),
+        "seg_actions": (6, SEG, ACT_DIM),
+    }
+    assert {f: tuple(getattr(low, f).shape) for f in _LOW_FIELDS} == {
+        "obs": (7, IN_DIM),
+        "next_obs": (7, IN_DIM),
+        "actions": (7, ACT_DIM),
+        "rewards": (7,),
+        "dones": (7,),
+    }
+    assert all(not getattr(again, f).any() for f in _HIGH_FIELDS) and all(not getattr(low, f).any() for f in _LOW_FIELDS)
+    assert low.FIELDS == _LOW_FIELDS and high.FIELDS == _HIGH_FIELDS
+
+
+def test_to_moves_every_stored_tensor():
+    for buf, fields in (
+        (LowLevelBuffer(3, IN_DIM, ACT_DIM), _LOW_FIELDS),
+        (HighLevelBuffer(3, OBS, GOAL, SUB, ACT_DIM, SEG), _HIGH_FIELDS),
+    ):
+        buf.add(*_low_rows(0, 2)) if isinstance(buf, LowLevelBuffer) else buf.add(**_high_rows(0, 2))
+        buf.to("meta")  # a device without data: where each tensor went, without a GPU
+        assert buf.device == th.device("meta") and all(getattr(buf, f).device.type == "meta" for f in fields)
+        assert (buf.pos, buf.size()) == (2, 2)
+
+
+# ------------------------------------------------------------------------------------------------
+# the env's values, refused before they reach either buffer
+@pytest.mark.parametrize(
+    "key, name", [("observation", "observation"), ("achieved_goal", "achieved goal"), ("desired_goal", "desired goal")]
+)
+@pytest.mark.parametrize("bad", [np.nan, -np.inf])
+def test_check_env_step_names_the_field_the_step_and_the_call(key, name, bad):
+    from sb3_shiro.hsac.buffers import check_env_step
+
+    obs = {k: np.zeros((2, 3)) for k in ("observation", "achieved_goal", "desired_goal")}
+    check_env_step(obs, np.zeros(2), 7)
+    obs[key] = np.arange(12.0).reshape(2, 6)
+    obs[key][1, 4] = bad  # the 11th value: past the 8 shown
+    obs[key][0, 2] = bad
+    shown = f"[0.0, 1.0, {bad}, 3.0, 4.0, 5.0, 6.0, 7.0]"
+    message = (
+        f"the env returned a non-finite {name} (NaN or inf) at step 7: {shown}; refused before it reached the replay buffers"
+    )
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
+        check_env_step(obs, np.zeros(2), 7)
+    with pytest.raises(ValueError, match=re.escape(f"non-finite {name} (NaN or inf) from reset() at step 0: ")):
+        check_env_step(obs, None, 0, "from reset() ")
+
+
+def test_check_env_step_checks_the_reward_and_the_keys_there_are():
+    from sb3_shiro.hsac.buffers import check_env_step
+
+    check_env_step({"observation": np.ones((1, 2))}, None, 3)  # no goals, no reward: nothing to check
+    obs = {"observation": np.ones((1, 2)), "desired_goal": np.ones((1, 2))}
+    message = "the env returned a non-finite reward (NaN or inf) at step 12: [1.0, inf]; refused before it reached the replay buffers"
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
+        check_env_step(obs, np.array([1.0, np.inf], np.float32), 12)
+    with pytest.raises(ValueError, match=re.escape("non-finite reward (NaN or inf) after a restore at step 12: [1.0, inf]")):
+        check_env_step(obs, np.array([1.0, np.inf]), 12, "after a restore ")
+    obs["desired_goal"] = np.array([[np.nan, 0.0]])
+    with pytest.raises(ValueError, match=re.escape("non-finite desired goal (NaN or inf) at step 12: [nan, 0.0]")):
+        check_env_step(obs, np.array([np.nan]), 12)  # the observation's fields first, then the reward
+
+
+def test_check_intrinsic_reward_refuses_an_overflow_naming_the_magnitude():
+    from sb3_shiro.hsac.buffers import check_intrinsic_reward
+
+    check_intrinsic_reward(np.array([0.0, 3.4e38], np.float32), np.array([[1.0, -2.0]]), 5)  # finite: passes
+    message = (
+        "the env returned an observation at step 5 with values up to 2.5e+38 in magnitude: the intrinsic reward "
+        "-||s + g - s'|| overflows float32 (inf); refused before it reached the replay buffers"
+    )
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
+        check_intrinsic_reward(np.array([1.0, np.inf], np.float32), np.array([[1.0, -2.5e38], [0.0, 0.0]]), 5)
+
+
+def test_rows_of_any_dtype_are_stored_as_float32_also_where_a_write_wraps():
+    """The env's float64 observations and rewards (and int32 lengths) are converted before they are stored: an
+    indexed write (one that wraps) needs the buffer's own dtype."""
+    low = LowLevelBuffer(3, IN_DIM, ACT_DIM)
+    for start in (0, 2, 4):  # the second and third writes wrap
+        low.add(*(np.asarray(a, np.float64) for a in _low_rows(start, 2)))
+    assert low.rewards.tolist() == [3.0, 4.0, 5.0] and low.obs.dtype == th.float32
+    high = HighLevelBuffer(3, OBS, GOAL, SUB, ACT_DIM, SEG)
+    for start in (0, 2):
+        rows = {k: np.asarray(v, np.float64) for k, v in _high_rows(start, 2).items()}
+        rows["seg_len"] = np.array([1, 2], np.int32)
+        high.add(**rows)
+    assert high.rewards.tolist() == [3.0, 1.0, 2.0] and high.seg_len.tolist() == [2, 2, 1]
+    assert high.seg_len.dtype == th.long and all(getattr(high, f).dtype == th.float32 for f in _HIGH_FIELDS if f != "seg_len")
+
+
+def test_buffers_built_on_a_device_keep_their_tensors_and_draws_there():
+    """Every stored tensor, each converted row and the sampled indices are on the buffer's device (``meta``: a
+    device without data, to see where each tensor goes without a GPU)."""
+    for buf, fields in (
+        (LowLevelBuffer(3, IN_DIM, ACT_DIM, device="meta"), _LOW_FIELDS),
+        (HighLevelBuffer(3, OBS, GOAL, SUB, ACT_DIM, SEG, device="meta"), _HIGH_FIELDS),
+    ):
+        assert buf.device == th.device("meta") and all(getattr(buf, f).device.type == "meta" for f in fields)
+        assert buf._tensor(np.ones(2)).device.type == "meta" and buf._tensor(np.ones(2)).dtype == th.float32
+        buf.pos = 2
+        assert buf._sample_indices(5).device.type == "meta"
+
+
 # ------------------------------------------------------------------------------------------------
 # save_replay_buffer / load_replay_buffer through the algorithm
 def _model(seed=0, **kw):
@@ -182,10 +443,6 @@ def _model(seed=0, **kw):
     )
     opts.update(kw)
     return HierarchicalSAC("GoalMlp", env, **opts)
-
-
-_LOW_FIELDS = ("obs", "next_obs", "actions", "rewards", "dones")
-_HIGH_FIELDS = ("obs", "goals", "subgoals", "rewards", "next_obs", "next_goals", "dones", "seg_len", "seg_obs", "seg_actions")
 
 
 def test_replay_buffer_round_trip(tmp_path):
