@@ -72,8 +72,8 @@ def check_intrinsic_reward(distances: np.ndarray, observation: np.ndarray, step:
         )
 
 
-def _bad_env_value(field: str, values: np.ndarray, step: int, where: str = "") -> str:
-    shown = np.asarray(values, dtype=np.float64).reshape(-1)[:8].tolist()
+def _bad_env_value(field: str, values: np.ndarray, step: int, where: str) -> str:
+    shown = np.ravel(values)[:8].tolist()  # (floats: only they can be non-finite)
     return (
         f"the env returned a non-finite {field} (NaN or inf) {where}at step {step}: {shown}; refused before it "
         "reached the replay buffers"
@@ -131,21 +131,22 @@ class _RingBuffer:
         start, end = self.pos, self.pos + n
         self.full = self.full or end >= self.buffer_size
         self.pos = end % self.buffer_size
-        if end <= self.buffer_size:  # a slice write is cheaper than an indexed one (once per env step)
+        if end <= self.buffer_size:  # pragma: no mutate: a slice is cheaper than an index (same rows), once per env step
             return slice(start, end)
-        return ((th.arange(n) + start) % self.buffer_size).to(self.device)
+        return ((th.arange(n) + start) % self.buffer_size).to(self.device)  # pragma: no mutate: CUDA takes CPU indices too
 
     def _sample_indices(self, batch_size: int) -> th.Tensor:
         if self.size() == 0:
             raise RuntimeError(f"{type(self).__name__} is empty: nothing to sample")
-        return th.randint(0, self.size(), (batch_size,), device=self.device)
+        return th.randint(self.size(), (batch_size,), device=self.device)  # from 0
 
     def init_args(self) -> dict[str, int]:
         """The constructor's sizes (``buffer_size`` and the dims), without the device."""
         raise NotImplementedError
 
-    def _tensor(self, array: np.ndarray) -> th.Tensor:
-        return th.as_tensor(np.asarray(array, dtype=np.float32), device=self.device)
+    def _tensor(self, array: np.ndarray, dtype: type = np.float32) -> th.Tensor:
+        """Rows as a tensor of the buffer's device and dtype (an indexed write, where the ring wraps, needs both)."""
+        return th.as_tensor(np.asarray(array, dtype=dtype), device=self.device)
 
     def to(self, device: th.device | str) -> None:
         """Move every stored tensor to ``device`` (after loading a buffer saved elsewhere)."""
@@ -247,7 +248,7 @@ class HighLevelBuffer(_RingBuffer):
         seg_actions: np.ndarray,
     ) -> None:
         """Store ``n`` finished segments (leading dimension n on every argument)."""
-        seg_len = np.asarray(seg_len).reshape(-1)
+        seg_len = np.ravel(seg_len)
         if np.any(seg_len < 1) or np.any(seg_len > self.segment_len):
             raise ValueError(f"segment lengths must lie in [1, {self.segment_len}], got {seg_len.tolist()}")
         _check_finite(
@@ -269,7 +270,7 @@ class HighLevelBuffer(_RingBuffer):
         self.next_obs[rows] = self._tensor(next_obs)
         self.next_goals[rows] = self._tensor(next_goals)
         self.dones[rows] = self._tensor(dones).reshape(-1)
-        self.seg_len[rows] = th.as_tensor(seg_len, dtype=th.long, device=self.device)
+        self.seg_len[rows] = self._tensor(seg_len, np.int64)
         self.seg_obs[rows] = self._tensor(seg_obs)
         self.seg_actions[rows] = self._tensor(seg_actions)
 
