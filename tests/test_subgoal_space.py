@@ -5,6 +5,7 @@ env's declaration), and the warm-up watch of dims that do not look like a positi
 from __future__ import annotations
 
 import re
+import warnings
 
 import numpy as np
 import pytest
@@ -45,6 +46,7 @@ def test_subgoal_box_holds_flat_arrays_and_reads_its_dims():
     box = SubgoalBox("achieved_goal", [[2], [0]], [[-1.0], [-2.0]], np.array([1.0, 2.0]))
     assert box.key == "achieved_goal" and box.dim == 2
     assert box.indices.dtype == np.int64 and box.indices.tolist() == [2, 0]
+    assert SubgoalBox("observation", np.array([1], np.int32), [0], [1]).indices.dtype == np.int64
     assert box.low.dtype == np.float32 and box.low.tolist() == [-1.0, -2.0]
     assert box.high.dtype == np.float32 and box.high.tolist() == [1.0, 2.0]
     obs = {"observation": np.zeros((2, 3)), "achieved_goal": np.array([[1, 2, 3], [4, 5, 6]], np.float64)}
@@ -108,6 +110,7 @@ def test_integer_indices_refuse_what_is_not_an_integer(indices, message):
         ([1, 2.5, np.int8(3)], [1.0, 2.5, 3.0]),
         ((0.5,), [0.5]),
         (np.array([1, 2], np.uint8), [1.0, 2.0]),
+        (np.array([3, 1]), [3.0, 1.0]),
         (np.array(4.0), [4.0]),  # a 0-d array: one number
         (np.array([-1.0, 7.0]), [-1.0, 7.0]),
         (th.tensor([0.25, 3.0]), [0.25, 3.0]),
@@ -321,8 +324,10 @@ def test_limits_must_fit_float32(limits):
         "subgoal limits from subgoal_limits do not fit float32, the precision of the subgoal box: each bound and the "
         f"width high - low must be finite there (at most {FLOAT32_MAX}) and above 0, got low={low} high={high}"
     )
-    with pytest.raises(ValueError, match=exactly(message)):
-        resolve_subgoal_space("observation", OPEN, [0], limits)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the overflow of the float32 cast is part of the check, not a warning
+        with pytest.raises(ValueError, match=exactly(message)):
+            resolve_subgoal_space("observation", OPEN, [0], limits)
 
 
 def test_the_largest_limits_float32_holds():

@@ -85,7 +85,7 @@ def real_limits(limits: Any) -> np.ndarray:
             f"subgoal_limits must be a number or a flat list of numbers, one half-range per subgoal dim, got {limits!r}"
         )
     array = np.asarray(limits)  # a numpy array, a tensor
-    if array.ndim > 1 or array.dtype.kind not in "iuf":
+    if array.ndim > 1 or array.dtype.kind not in ("i", "u", "f"):  # ints, unsigned ints, floats
         raise ValueError(
             "subgoal_limits must be a number or a flat list of numbers, one half-range per subgoal dim, got an array "
             f"of shape {array.shape} and dtype {array.dtype}: {array.tolist()!r}"
@@ -208,7 +208,8 @@ class SubgoalDimensionWatch:
         """One step's subgoal-dim values ``(n_envs, k)`` and achieved goals ``(n_envs, a)`` (None: the env has none)."""
         self.low, self.high = np.minimum(self.low, sub.min(0)), np.maximum(self.high, sub.max(0))
         if achieved is not None:
-            same = np.isclose(sub[:, :, None], np.asarray(achieved, np.float32)[:, None, :], rtol=1e-5, atol=1e-5).all(0)
+            # (float32's rounding, 6e-8 relative, lies well within these tolerances: no cast needed)
+            same = np.isclose(sub[:, :, None], np.asarray(achieved)[:, None, :], rtol=1e-5, atol=1e-5).all(0)
             self.matches = same if self.matches is None else self.matches & same
 
     def report(self) -> str | None:
