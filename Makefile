@@ -2,6 +2,7 @@
 #   make demo   set up .venv, train the default variant on the point maze for a few minutes, plot it
 #   make test   set up .venv and run the test suite
 #   make lint   ruff check and ruff format --check (CI runs it before the tests)
+#   make mutate MODULE=sb3_shiro/hsac/segments.py   mutation testing of one module (slow; not in CI)
 VENV ?= .venv
 PYTHON ?= python3
 PY := $(VENV)/bin/python
@@ -14,7 +15,7 @@ DEMO_STEPS ?= 30000
 # build where that index serves CUDA builds (PyPI's Linux torch is a CUDA build of several GB)
 TORCH_INDEX ?=
 
-.PHONY: demo test lint setup clean
+.PHONY: demo test lint mutate setup clean
 
 setup: $(STAMP)
 
@@ -42,6 +43,14 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check sb3_shiro tests benchmarks scripts
 	$(VENV)/bin/ruff format --check sb3_shiro tests benchmarks scripts
+
+# mutation testing of one core module against its own tests ([tool.sb3-shiro.mutation-tests] in pyproject.toml):
+# its score (killed / generated) and its surviving mutants; see docs/development_mutation.md. One worker by
+# default (MUTATE_CHILDREN=2 for two); the scratch tree is build/mutate/<module>/
+MUTATE_CHILDREN ?= 1
+mutate: $(STAMP)
+	@test -n "$(MODULE)" || { echo "usage: make mutate MODULE=sb3_shiro/hsac/segments.py"; exit 2; }
+	OMP_NUM_THREADS=1 $(PY) scripts/mutate.py $(MODULE) --max-children $(MUTATE_CHILDREN)
 
 clean:
 	rm -rf $(VENV) runs
