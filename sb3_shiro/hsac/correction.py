@@ -221,7 +221,7 @@ def fast_scores(
     """
     with th.autocast(device_type=segments.seg_obs.device.type, dtype=th.bfloat16):
         approx = score_candidates(low, layout, candidates, segments, fitness)
-    top2 = approx.topk(2, dim=1)
+    top2 = approx.topk(2)  # over the last dim: the candidates
     best = top2.indices[:, 0].clone()
     gap = top2.values[:, 0] - top2.values[:, 1]
     close = gap <= margin * top2.values[:, 0].abs().clamp_min(1e-3)
