@@ -43,7 +43,7 @@ def test_subgoal_keys_and_the_refusal_of_another():
 
 
 def test_subgoal_box_holds_flat_arrays_and_reads_its_dims():
-    box = SubgoalBox("achieved_goal", [[2], [0]], [[-1.0], [-2.0]], np.array([1.0, 2.0]))
+    box = SubgoalBox("achieved_goal", [[2], [0]], [[-1.0], [-2.0]], np.array([[1.0], [2.0]]))
     assert box.key == "achieved_goal" and box.dim == 2
     assert box.indices.dtype == np.int64 and box.indices.tolist() == [2, 0]
     assert SubgoalBox("observation", np.array([1], np.int32), [0], [1]).indices.dtype == np.int64
@@ -109,6 +109,7 @@ def test_integer_indices_refuse_what_is_not_an_integer(indices, message):
         (np.float32(1.5), [1.5]),
         ([1, 2.5, np.int8(3)], [1.0, 2.5, 3.0]),
         ((0.5,), [0.5]),
+        ([2, 3], [2.0, 3.0]),
         (np.array([1, 2], np.uint8), [1.0, 2.0]),
         (np.array([3, 1]), [3.0, 1.0]),
         (np.array(4.0), [4.0]),  # a 0-d array: one number
@@ -203,6 +204,16 @@ def test_the_declaration_gives_indices_and_box():
     assert resolve_subgoal_space("observation", OPEN, [1, 3], None, [3, 0, 1], declared) == ([1, 3], [-3.0, -1.0], [4.0, 1.0])
 
 
+def test_limits_come_back_as_floats_whatever_the_declared_box_holds():
+    declared = spaces.Box(np.array([-2, -1]), np.array([3, 1]), dtype=np.int64)
+    indices, low, high = resolve_subgoal_space("observation", OPEN, [1], None, [0, 1], declared)
+    assert (indices, low, high) == ([1], [-1.0], [1.0]) and type(low[0]) is float and type(high[0]) is float
+    declared = box([[-1.0, -2.0]], [[1.0, 2.0]])  # a 2-D declared box: its entries in order
+    assert resolve_subgoal_space("observation", OPEN, [1], None, [0, 1], declared) == ([1], [-2.0], [2.0])
+    _, low, high = resolve_subgoal_space("observation", OPEN, [0, 1], [2, 3])
+    assert all(type(v) is float for v in low + high)
+
+
 def test_declared_indices_without_a_box_still_need_limits():
     message = (
         "subgoal_limits is missing for subgoal_indices [0, 1] (the env's subgoal_indices): the env's subgoal_space; "
@@ -234,6 +245,16 @@ def test_missing_limits_name_the_keyword_the_flag_and_a_value_to_start_from():
         resolve_subgoal_space("observation", wide, [0, 1], None, source="from the maze")
 
 
+def test_the_hint_reads_a_float32_space_in_float64():
+    """The widest finite float32 bounds have a width float32 cannot hold (6e38): the hint gives it, not 1."""
+    space = spaces.Box(-3e38, 3e38, (1,), np.float32)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no overflow on the way
+        with pytest.raises(ValueError) as err:
+            resolve_subgoal_space("observation", space, None, None)
+    assert str(err.value).endswith("e.g. subgoal_limits=[6e+38], --subgoal-limits 6e+38")
+
+
 def test_missing_limits_of_all_dims_of_the_key():
     message = (
         "subgoal_limits is missing for subgoal_indices [0, 1, 2, 3] (all dims of 'observation'): the env's "
@@ -250,14 +271,14 @@ def test_many_dims_are_shown_shortened():
     with pytest.raises(ValueError, match=re.escape(f"subgoal_indices {list(range(12))} (all dims of 'observation')")) as err:
         resolve_subgoal_space("observation", twelve, None, None)
     assert str(err.value).endswith(f"subgoal_limits={[2.0] * 12}, --subgoal-limits {' '.join(['2'] * 12)}")
-    thirteen = box([-1.0] * 13, [1.0] * 13)
+    thirteen = box([-1.0] * 13, [3.0] + [1.0] * 12)  # widths 4, then 2
     with pytest.raises(ValueError) as err:
         resolve_subgoal_space("observation", thirteen, None, None)
     message = str(err.value)
     assert message.startswith(
         "subgoal_limits is missing for subgoal_indices [0, 1, 2, 3, 4, 5, 6, 7, ...] (13 dims) (all dims of 'observation')"
     )
-    assert message.endswith(f"subgoal_limits=[2.0] * 13, --subgoal-limits {' '.join(['2'] * 12)} ...")
+    assert message.endswith(f"subgoal_limits=[4.0] * 13, --subgoal-limits 4 {' '.join(['2'] * 11)} ...")
 
 
 def test_a_declaration_that_misses_keyword_indices_needs_limits():
@@ -392,3 +413,25 @@ def test_both_problems_are_reported_together():
     )
     assert watch.report() == message
     assert SubgoalDimensionWatch.CONSTANT_SHARE == 0.01
+
+
+def test_a_dim_equal_to_the_achieved_goal_only_later_is_no_match():
+    """The match must hold on every step, the first included; near 0 the tolerance is absolute (1e-5)."""
+    watch = SubgoalDimensionWatch(np.array([0]), np.array([1.0]))
+    watch.add(np.array([[0.0]]), np.array([[0.5]]))
+    watch.add(np.array([[0.0]]), np.array([[0.0]]))
+    assert watch.matches.tolist() == [[False]]
+    near_zero = SubgoalDimensionWatch(np.array([0]), np.array([1.0]))
+    near_zero.add(np.array([[0.0], [1e-6]]), np.array([[5e-6], [-4e-6]]))
+    assert near_zero.matches.tolist() == [[True]]
+    near_zero.add(np.array([[0.0]]), np.array([[2e-5]]))
+    assert near_zero.matches.tolist() == [[False]]
+
+
+def test_the_flat_threshold_is_one_percent_in_float64_whatever_the_widths_dtype():
+    """A float32 width of 0.1: 1% of it is 0.00100000001490116 in float64 (float32 would round it up to
+    0.00100000004749745), so a range of 0.00100000003 is not flat."""
+    watch = SubgoalDimensionWatch(np.array([0]), np.array([0.1], np.float32))
+    assert watch.widths.dtype == np.float64
+    watch.add(np.array([[0.0], [0.00100000003]]), None)
+    assert watch.report() is None

@@ -34,9 +34,9 @@ class SubgoalBox:
     def __init__(self, key: str, indices: Any, low: Any, high: Any) -> None:
         check_subgoal_key(key)
         self.key = key
-        self.indices = np.asarray(indices, dtype=np.int64).reshape(-1)
-        self.low = np.asarray(low, dtype=np.float32).reshape(-1)
-        self.high = np.asarray(high, dtype=np.float32).reshape(-1)
+        self.indices = np.asarray(indices, dtype=np.int64).ravel()
+        self.low = np.asarray(low, dtype=np.float32).ravel()
+        self.high = np.asarray(high, dtype=np.float32).ravel()
         if not len(self.indices) == len(self.low) == len(self.high):
             raise ValueError(
                 f"subgoal box sizes differ: {len(self.indices)} indices, {len(self.low)} low, {len(self.high)} high bounds"
@@ -79,7 +79,7 @@ def real_limits(limits: Any) -> np.ndarray:
                 f"subgoal_limits must be a flat list of numbers, one half-range per subgoal dim, got {limits!r}: "
                 f"{bad!r} are not numbers (nested lists, bools and strings are refused, not flattened or converted)"
             )
-        return np.asarray(limits, dtype=np.float64).reshape(-1)
+        return np.asarray(limits, dtype=np.float64).ravel()
     if isinstance(limits, (str, bytes)) or not hasattr(limits, "__array__"):
         raise ValueError(
             f"subgoal_limits must be a number or a flat list of numbers, one half-range per subgoal dim, got {limits!r}"
@@ -90,7 +90,7 @@ def real_limits(limits: Any) -> np.ndarray:
             "subgoal_limits must be a number or a flat list of numbers, one half-range per subgoal dim, got an array "
             f"of shape {array.shape} and dtype {array.dtype}: {array.tolist()!r}"
         )
-    return array.astype(np.float64).reshape(-1)
+    return np.asarray(array, dtype=np.float64).ravel()
 
 
 def _check_float32_box(low: np.ndarray, high: np.ndarray, source: str) -> None:
@@ -126,8 +126,8 @@ def resolve_subgoal_space(
         low = -high
     elif declared_box is not None and declared is not None and set(indices) <= set(declared):
         rows = [declared.index(i) for i in indices]  # the declared box's entries of these dims
-        low = np.asarray(declared_box.low, np.float64).reshape(-1)[rows]
-        high = np.asarray(declared_box.high, np.float64).reshape(-1)[rows]
+        low = np.asarray(declared_box.low, np.float64).ravel()[rows]
+        high = np.asarray(declared_box.high, np.float64).ravel()[rows]
     elif declared_box is not None and declared is not None:
         raise ValueError(
             f"subgoal_limits is missing: {source} covers {key} dims {declared}, not "
@@ -209,7 +209,7 @@ class SubgoalDimensionWatch:
         self.low, self.high = np.minimum(self.low, sub.min(0)), np.maximum(self.high, sub.max(0))
         if achieved is not None:
             # (float32's rounding, 6e-8 relative, lies well within these tolerances: no cast needed)
-            same = np.isclose(sub[:, :, None], np.asarray(achieved)[:, None, :], rtol=1e-5, atol=1e-5).all(0)
+            same = np.isclose(sub[:, :, None], np.asarray(achieved)[:, None, :], atol=1e-5).all(0)  # rtol: numpy's 1e-5
             self.matches = same if self.matches is None else self.matches & same
 
     def report(self) -> str | None:
