@@ -29,8 +29,8 @@ import sb3_shiro  # noqa: F401  (registers the envs)
 from benchmarks.subnormals import checkpoint_problem, subnormal_count
 from sb3_shiro import HierarchicalSAC
 from sb3_shiro.common.arguments import at_least, existing_dir
-from sb3_shiro.common.learners import LevelLearner
 from sb3_shiro.hsac.buffers import LowLevelBuffer
+from sb3_shiro.learners.base import LevelLearner
 
 SETTINGS = ("baseline", "lr3e-4", "mse", "reward0.1", "standardized", "no_time")
 TIME_FEATURE = 29  # the Ant observation's 0.001 * t entry

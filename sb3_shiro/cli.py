@@ -23,10 +23,10 @@ from typing import Any
 from sb3_shiro import failures, runs
 from sb3_shiro.checkpoints import KEEP_LAST
 from sb3_shiro.common.arguments import at_least, finite, folder_to_write, random_seed, torch_device
-from sb3_shiro.common.level_spec import parse_ent_coef
 from sb3_shiro.hsac import HierarchicalSAC
 from sb3_shiro.hsac.hsac import LOW_NEXT_SUBGOALS
 from sb3_shiro.hsac.levels import DEFAULT_NET_ARCH, DEFAULT_VARIANT, FLAT_BASELINES, LEARNER_KINDS
+from sb3_shiro.learners.spec import parse_ent_coef
 
 
 def _ent_coef_arg(text: str) -> float | str:

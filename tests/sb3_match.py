@@ -13,8 +13,8 @@ from gymnasium import spaces
 from stable_baselines3.common.logger import configure
 from torch import nn
 
-from sb3_shiro.common.learners import LevelBatch
-from sb3_shiro.common.level_spec import LevelSpec
+from sb3_shiro.learners.base import LevelBatch
+from sb3_shiro.learners.spec import LevelSpec
 
 OBS, ACT, B, N_TRANSITIONS, LR, GAMMA = 6, 3, 32, 200, 1e-3, 0.99
 TOL = dict(rtol=1e-5, atol=1e-6)

@@ -21,7 +21,8 @@ from sb3_match import (
     step_both,
 )
 
-from sb3_shiro.common.contrib_learners import CrossQLearner, TQCLearner
+from sb3_shiro.learners.crossq import CrossQLearner
+from sb3_shiro.learners.tqc import TQCLearner
 
 th.set_num_threads(1)
 

@@ -23,14 +23,15 @@ from test_hsac import _rollout_actions, point_model, point_vec
 from toy_env import OpenPlaneGoalEnv
 
 import sb3_shiro  # noqa: F401  (registers the env ids)
-from sb3_shiro.common.contrib_learners import CrossQLearner, TQCLearner
-from sb3_shiro.common.learners import LevelBatch
-from sb3_shiro.common.level_spec import LevelSpec
-from sb3_shiro.common.networks import eval_mode
 from sb3_shiro.hsac import HierarchicalSAC, correction
 from sb3_shiro.hsac.correction import SegmentRows, relabel_subgoals, resolve_fitness, score_candidates
 from sb3_shiro.hsac.levels import LEARNER_KINDS, LEARNERS, make_learner
 from sb3_shiro.hsac.policies import LowInputLayout
+from sb3_shiro.learners.base import LevelBatch
+from sb3_shiro.learners.crossq import CrossQLearner
+from sb3_shiro.learners.networks import eval_mode
+from sb3_shiro.learners.spec import LevelSpec
+from sb3_shiro.learners.tqc import TQCLearner
 
 th.set_num_threads(1)
 

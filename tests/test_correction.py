@@ -9,8 +9,6 @@ import pytest
 import torch as th
 from torch.distributions import Normal
 
-from sb3_shiro.common.learners import SACLearner, TD3Learner
-from sb3_shiro.common.level_spec import LevelSpec
 from sb3_shiro.hsac import correction
 from sb3_shiro.hsac.correction import (
     SegmentRows,
@@ -23,6 +21,9 @@ from sb3_shiro.hsac.correction import (
     segment_goals,
 )
 from sb3_shiro.hsac.policies import LowInputLayout
+from sb3_shiro.learners.sac import SACLearner
+from sb3_shiro.learners.spec import LevelSpec
+from sb3_shiro.learners.td3 import TD3Learner
 
 th.set_num_threads(1)
 

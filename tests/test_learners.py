@@ -11,15 +11,12 @@ import torch as th
 from sb3_match import random_batch
 from torch.distributions import Normal, kl_divergence
 
-from sb3_shiro.common.learners import (
-    LevelBatch,
-    SACLearner,
-    TD3Learner,
-    gaussian_kl,
-    pre_tanh_actions,
-)
-from sb3_shiro.common.level_spec import LevelSpec, parse_ent_coef
 from sb3_shiro.hsac.levels import make_learner
+from sb3_shiro.learners.base import LevelBatch, pre_tanh_actions
+from sb3_shiro.learners.networks import gaussian_kl
+from sb3_shiro.learners.sac import SACLearner
+from sb3_shiro.learners.spec import LevelSpec, parse_ent_coef
+from sb3_shiro.learners.td3 import TD3Learner
 
 th.set_num_threads(1)  # tiny nets: threads only add overhead on a 2-core machine
 
@@ -405,7 +402,7 @@ def test_soft_constraint_shortens_the_step_by_the_penalised_minimiser(kind, coef
     assert float(out["kl_multiplier"]) == pytest.approx(coef)
     # the gain of Adam's model for the full step, from the plain twin's optimiser state
     full_steps = [a - b for a, b in zip(_params(plain.actor), before)]
-    from sb3_shiro.common.learners import adam_model_gain
+    from sb3_shiro.learners.kl import adam_model_gain
 
     gain = float(adam_model_gain(plain.actor_optimizer, list(plain.actor.parameters()), full_steps))
     t = gain / (gain + 2 * coef * kl_full)
@@ -429,7 +426,7 @@ def test_larger_coefficients_lower_the_kl_per_update(kind):
 
 @pytest.mark.parametrize("kind", ["sac", "td3"])
 def test_kl_multiplier_starts_where_the_first_step_meets_the_target(kind):
-    from sb3_shiro.common.learners import MIN_KL_MULTIPLIER
+    from sb3_shiro.learners.kl import MIN_KL_MULTIPLIER
 
     batch = _batch(seed=6)
     _, free = _twins(kind, seed=3)
@@ -462,7 +459,7 @@ def test_kl_multiplier_moves_toward_the_target(factor, direction):
 
 
 def test_kl_multiplier_has_a_floor():
-    from sb3_shiro.common.learners import MIN_KL_MULTIPLIER
+    from sb3_shiro.learners.kl import MIN_KL_MULTIPLIER
 
     th.manual_seed(0)
     learner = _sac(kl_target=1e-4, kl_multiplier_lr=1.0)
@@ -476,7 +473,7 @@ def test_kl_multiplier_has_a_floor():
 @pytest.mark.parametrize("kind", ["sac", "td3"])
 def test_hard_target_caps_every_single_step(kind):
     """While the multiplier is too low a step can overshoot; no single step's KL exceeds KL_CAP_RATIO targets."""
-    from sb3_shiro.common.learners import KL_CAP_RATIO, MIN_KL_MULTIPLIER
+    from sb3_shiro.learners.kl import KL_CAP_RATIO, MIN_KL_MULTIPLIER
 
     batch = _batch(seed=4)
     _, hard = _twins(kind, seed=1, kl_target=1.0)

@@ -14,9 +14,9 @@ import torch as th
 from stable_baselines3.common.utils import LinearSchedule
 from toy_env import OpenPlaneGoalEnv
 
-from sb3_shiro.common.level_spec import DEFAULT_KL_MULTIPLIER_LR, LevelSpec
 from sb3_shiro.hsac import HierarchicalSAC
 from sb3_shiro.hsac.levels import SHIRO_CODE_ACTOR
+from sb3_shiro.learners.spec import DEFAULT_KL_MULTIPLIER_LR, LevelSpec
 
 th.set_num_threads(1)
 

@@ -31,7 +31,8 @@ from sb3_match import (
 )
 from stable_baselines3 import SAC, TD3
 
-from sb3_shiro.common.learners import SACLearner, TD3Learner
+from sb3_shiro.learners.sac import SACLearner
+from sb3_shiro.learners.td3 import TD3Learner
 
 th.set_num_threads(1)
 

@@ -26,11 +26,12 @@ from torch import distributions, nn
 from torch.nn import functional as F
 
 import sb3_shiro  # noqa: F401  (registers the env ids)
-from sb3_shiro.common.contrib_learners import TQCLearner
-from sb3_shiro.common.learners import LevelBatch, SACLearner
-from sb3_shiro.common.level_spec import LevelSpec
 from sb3_shiro.hsac import HierarchicalSAC
 from sb3_shiro.hsac.levels import SHIRO_CODE_ACTOR, parse_variant
+from sb3_shiro.learners.base import LevelBatch
+from sb3_shiro.learners.sac import SACLearner
+from sb3_shiro.learners.spec import LevelSpec
+from sb3_shiro.learners.tqc import TQCLearner
 
 th.set_num_threads(1)
 

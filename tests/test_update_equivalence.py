@@ -11,8 +11,10 @@ import torch as th
 from sb3_match import plain_critics, random_batch
 from torch.nn import functional as F
 
-from sb3_shiro.common.learners import LevelBatch, SACLearner, TD3Learner
-from sb3_shiro.common.level_spec import LevelSpec
+from sb3_shiro.learners.base import LevelBatch
+from sb3_shiro.learners.sac import SACLearner
+from sb3_shiro.learners.spec import LevelSpec
+from sb3_shiro.learners.td3 import TD3Learner
 
 B, OBS, ACT, ARCH, GAMMA = 16, 7, 3, [32, 32], 0.99
 TOL = dict(rtol=1e-4, atol=1e-5)

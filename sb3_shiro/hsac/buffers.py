@@ -20,7 +20,7 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 import torch as th
 
-from sb3_shiro.common.learners import LevelBatch
+from sb3_shiro.learners.base import LevelBatch
 
 #: What each stored field holds, for error messages (the env's field a bad value most likely came from).
 FIELD_NAMES = {

@@ -31,8 +31,8 @@ import torch as th
 from torch import nn
 from torch.nn import functional as F
 
-from sb3_shiro.common.learners import LevelLearner
 from sb3_shiro.hsac.policies import LowInputLayout
+from sb3_shiro.learners.base import LevelLearner
 
 FITNESSES = ("mean", "log_prob")
 PRECISIONS = ("float32", "bfloat16")

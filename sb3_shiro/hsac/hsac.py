@@ -40,8 +40,6 @@ from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
 from sb3_shiro.common.checks import check_bool, check_float, check_int
 from sb3_shiro.common.denormals import flush_denormal_enabled
 from sb3_shiro.common.env_checks import ObservationShapeCheck, check_vec_observation
-from sb3_shiro.common.learners import CRITIC_LOSSES, LevelBatch
-from sb3_shiro.common.level_spec import DEFAULT_KL_MULTIPLIER_LR, check_kl_options
 from sb3_shiro.hsac.buffer_file import MAGIC as BUFFER_FILE_MAGIC
 from sb3_shiro.hsac.buffer_file import BufferFileError, is_buffer_file, read_buffers, write_buffers
 from sb3_shiro.hsac.buffers import HighLevelBuffer, LowLevelBuffer, check_env_step, check_intrinsic_reward
@@ -52,6 +50,8 @@ from sb3_shiro.hsac.model_file import check_model_file
 from sb3_shiro.hsac.policies import GoalMlpPolicy, HierarchyState, HighLevelPolicy, LowLevelPolicy
 from sb3_shiro.hsac.segments import SegmentTracker, SubgoalStats
 from sb3_shiro.hsac.subgoal_space import SubgoalDimensionWatch, check_subgoal_key, resolve_subgoal_space
+from sb3_shiro.learners.base import CRITIC_LOSSES, LevelBatch
+from sb3_shiro.learners.spec import DEFAULT_KL_MULTIPLIER_LR, check_kl_options
 
 SelfHierarchicalSAC = TypeVar("SelfHierarchicalSAC", bound="HierarchicalSAC")
 

@@ -22,13 +22,8 @@ from typing import Any
 import numpy as np
 
 from sb3_shiro.common.checks import check_float, check_int
-from sb3_shiro.common.contrib_learners import CrossQLearner, TQCLearner
-from sb3_shiro.common.learners import LevelLearner, SACLearner, TD3Learner
-from sb3_shiro.common.level_spec import LevelSpec, check_target_entropy, parse_ent_coef
-
-#: The learner class of each kind.
-LEARNERS: dict[str, type[LevelLearner]] = {cls.kind: cls for cls in (SACLearner, TD3Learner, CrossQLearner, TQCLearner)}
-LEARNER_KINDS = tuple(LEARNERS)
+from sb3_shiro.learners import LEARNER_KINDS, LEARNERS, make_learner  # noqa: F401  (make_learner: re-exported until config)
+from sb3_shiro.learners.spec import LevelSpec, check_target_entropy, parse_ent_coef
 
 #: The paper's variants: learner kind per level and the temperatures of the SAC levels.
 VARIANTS: dict[str, dict[str, Any]] = {
@@ -97,13 +92,6 @@ LEVEL_KEYWORDS = tuple(
 )
 
 NetArch = Sequence[int] | dict[str, Sequence[int]]
-
-
-def make_learner(spec: LevelSpec) -> LevelLearner:
-    """The learner that ``spec`` describes (its kind's class, built from it)."""
-    if spec.kind not in LEARNERS:
-        raise ValueError(f"learner kind {spec.kind!r} unknown; choose one of {LEARNER_KINDS}")
-    return LEARNERS[spec.kind](spec)
 
 
 def all_variants() -> list[str]:

@@ -21,10 +21,10 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
-from sb3_shiro.common.learners import LevelLearner
-from sb3_shiro.common.networks import check_activation_fn
 from sb3_shiro.hsac.levels import DEFAULT_NET_ARCH, NetArch, level_spec, make_learner, split_net_arch
 from sb3_shiro.hsac.subgoal_space import SubgoalBox
+from sb3_shiro.learners.base import LevelLearner
+from sb3_shiro.learners.networks import check_activation_fn
 
 
 def _copy_arch(net_arch: Any, name: str = "net_arch") -> list[int] | dict[str, list[int]]:

@@ -1,4 +1,4 @@
-"""Actor and critic networks shared by both levels of the hierarchy.
+"""The learners' networks and their helpers: actors, stacked critics, Adam, Polyak averaging, Gaussian densities.
 
 The twin critics are one module with stacked weights (an "ensemble" of MLPs evaluated with batched
 matrix products), so both Q-functions cost one forward and one backward instead of two.
@@ -203,3 +203,24 @@ def polyak_update_(params: Iterable[th.Tensor], target_params: Iterable[th.Tenso
     order; kept over SB3's own for its one foreach kernel: 68 us against 1,150 us per 300x300 twin critic."""
     with th.no_grad():
         th._foreach_lerp_(list(target_params), list(params), tau)
+
+
+def make_adam(params, lr: float, **kwargs) -> th.optim.Adam:
+    """Adam with the fused kernel where this torch build has it (one kernel for all tensors); ``kwargs``
+    (e.g. ``betas``) go to ``th.optim.Adam``."""
+    params = list(params)
+    try:
+        return th.optim.Adam(params, lr=lr, fused=True, **kwargs)
+    except (RuntimeError, TypeError):  # pragma: no cover - depends on the torch build
+        return th.optim.Adam(params, lr=lr, foreach=True, **kwargs)
+
+
+def gaussian_kl(mean0: th.Tensor, log_std0: th.Tensor, mean1: th.Tensor, log_std1: th.Tensor) -> th.Tensor:
+    """KL(N0 || N1) of diagonal Gaussians, summed over the last dimension.
+
+    Written as ``(expm1(u) - u) / 2 + (mean0 - mean1)^2 / (2 var1)`` with ``u = 2 (log_std0 - log_std1)``:
+    the textbook ``log(s1 / s0) + (var0 + dm^2) / (2 var1) - 1/2`` cancels to float32 noise (~1e-7 per
+    dimension) between nearby policies, the size of the per-update KLs a constraint works with.
+    """
+    u = 2 * (log_std0 - log_std1)
+    return (0.5 * (th.expm1(u) - u) + (mean0 - mean1).pow(2) * (0.5 * (-2 * log_std1).exp())).sum(-1)

@@ -1,21 +1,12 @@
-"""CrossQ and TQC as level learners, on sb3-contrib's own building blocks and with its defaults.
+"""CrossQ as a level learner (Bhatt et al., ICLR 2024; ``sb3_contrib.CrossQ``), on sb3-contrib's own building blocks
+and with its defaults.
 
-Both belong to the SAC family (``SACLearner``'s squashed Gaussian actor and its constant or learned
-temperature); each has sb3-contrib's update rule:
-
-* **CrossQ** (Bhatt et al., ICLR 2024; ``sb3_contrib.CrossQ``): ``BatchRenorm1d`` before every linear layer
-  of the actor and of the critics, no target network, one joint critic pass over (s, a) and (s', a') so
-  that the batch statistics are those of their mixture, MSE critic loss, the actor and the temperature
-  updated every ``policy_delay`` (3) critic updates, Adam betas (0.5, 0.999) for actor and critic.
-* **TQC** (Kuznetsov et al., ICML 2020; ``sb3_contrib.TQC``): ``n_critics`` critics of ``n_quantiles``
-  quantiles each (stacked, as ``EnsembleCritic``); the target pools the target critics' quantiles at
-  (s', a') and drops the ``top_quantiles_to_drop_per_net * n_critics`` largest; the loss is sb3-contrib's
-  ``quantile_huber_loss``; the actor maximises the mean of every quantile.
-
-The update steps follow sb3-contrib's ``train()`` line by line, random draws included (tested against it).
-Both are built from a ``LevelSpec``: the networks' sizes, learning rates, gamma, tau and the temperature's
-options are the caller's (in the hierarchy: ``HierarchicalSAC``'s own arguments); the spec's CrossQ and TQC
-settings default to sb3-contrib's.
+It belongs to the SAC family (``SACLearner``'s squashed Gaussian actor and its constant or learned temperature), with
+sb3-contrib's update rule: ``BatchRenorm1d`` before every linear layer of the actor and of the critics, no target
+network, one joint critic pass over (s, a) and (s', a') so that the batch statistics are those of their mixture, MSE
+critic loss, the actor and the temperature updated every ``policy_delay`` (3) critic updates, Adam betas (0.5, 0.999)
+for actor and critic. The update follows sb3-contrib's ``train()`` line by line, random draws included (tested
+against it).
 
 BatchRenorm layers use batch statistics (and update their running ones) only where ``update`` asks for it;
 everything else runs the actor in eval mode: ``act`` and ``policy_stats`` switch to it themselves (and restore
@@ -30,13 +21,13 @@ from functools import partial
 
 import torch as th
 from sb3_contrib.common.torch_layers import BatchRenorm, BatchRenorm1d
-from sb3_contrib.common.utils import quantile_huber_loss
 from stable_baselines3.common.torch_layers import create_mlp
 from torch import nn
 
-from sb3_shiro.common.learners import LevelBatch, SACLearner, make_adam
-from sb3_shiro.common.level_spec import LevelSpec
-from sb3_shiro.common.networks import EnsembleCritic, SquashedGaussianActor, eval_mode
+from sb3_shiro.learners.base import LevelBatch
+from sb3_shiro.learners.networks import SquashedGaussianActor, eval_mode, make_adam
+from sb3_shiro.learners.sac import SACLearner
+from sb3_shiro.learners.spec import LevelSpec
 
 
 def batch_renorm_mlp(
@@ -188,45 +179,3 @@ class CrossQLearner(SACLearner):
         """The acting policy's distribution: BatchRenorm on its running statistics, which stay untouched."""
         with eval_mode(self.actor):
             return super().policy_stats(obs)
-
-
-class TQCLearner(SACLearner):
-    """TQC: truncated mixture of quantile critics (the spec's TQC group: ``n_quantiles``,
-    ``top_quantiles_to_drop_per_net``; the critic loss is the quantile Huber loss). ``SACLearner``'s update with
-    TQC's target and actor value: ``policy_delay`` d > 1 steps the actor, a learned temperature and the targets
-    at every d-th critic update, as there."""
-
-    kind = "tqc"
-    title = "TQC"
-    critic_losses = ("quantile_huber",)
-    options = ("n_critics", "policy_delay", "n_quantiles", "top_quantiles_to_drop_per_net")
-
-    def __init__(self, spec: LevelSpec) -> None:
-        self.n_quantiles = int(spec.n_quantiles)
-        self.top_quantiles_to_drop_per_net = int(spec.top_quantiles_to_drop_per_net)
-        super().__init__(spec)
-        self.n_target_quantiles = (self.n_quantiles - self.top_quantiles_to_drop_per_net) * spec.n_critics
-
-    def _make_critic(self, spec: LevelSpec) -> nn.Module:
-        return EnsembleCritic(
-            spec.obs_dim, spec.action_dim, spec.net_arch, spec.n_critics, spec.activation_fn, n_outputs=self.n_quantiles
-        )
-
-    def _critic_loss(self, q: th.Tensor, target: th.Tensor) -> th.Tensor:
-        """sb3-contrib's quantile Huber loss of the ``(n_critics, batch, n_quantiles)`` quantiles against the
-        ``(batch, n_target_quantiles)`` truncated target, averaged over every pair (``sum_over_quantiles=False``)."""
-        return quantile_huber_loss(q.permute(1, 0, 2), target.unsqueeze(1), sum_over_quantiles=False)
-
-    def _soft_target(self, batch: LevelBatch, ent_coef: th.Tensor) -> th.Tensor:
-        """sb3-contrib's truncated target: the lowest ``n_target_quantiles`` of all target critics' quantiles at
-        (s', a'), a' ~ pi(s'), less alpha log pi(a' | s'), discounted onto the reward; ``(batch, n_target_quantiles)``."""
-        next_actions, next_log_prob = self.actor.sample(batch.next_obs)
-        pooled = self.critic_target(batch.next_obs, next_actions).permute(1, 0, 2).reshape(batch.obs.shape[0], -1)
-        kept = pooled.sort(dim=1).values[:, : self.n_target_quantiles]
-        return batch.rewards.unsqueeze(1) + (1.0 - batch.dones).unsqueeze(1) * self.gamma * (
-            kept - ent_coef * next_log_prob.unsqueeze(1)
-        )
-
-    def _actor_q(self, obs: th.Tensor, actions: th.Tensor) -> th.Tensor:
-        """sb3-contrib's: the mean of every critic's quantiles, with gradients to the actions only."""
-        return self.critic(obs, actions, detach_params=True).mean(dim=(0, 2))
