@@ -42,8 +42,8 @@ import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
 from sb3_shiro.checkpoints import checkpoint_now, complete_checkpoints, load_checkpoint
 from sb3_shiro.common.arguments import at_least, existing_dir, folder_to_write, given
-from sb3_shiro.hsac.levels import LEARNER_KINDS
 from sb3_shiro.hsac.policies import GoalMlpPolicy
+from sb3_shiro.learners import LEARNER_KINDS
 
 ENV_ID = "ShiroAntMaze-v0"
 FIELDS = ("kind", "step", "share_all", "share_xy", "zero_all", "zero_xy", "seconds")

@@ -21,10 +21,11 @@ import tempfile
 import torch as th
 from stable_baselines3.common.save_util import save_to_pkl
 
-from sb3_shiro import runs
+from sb3_shiro import run_setup
 from sb3_shiro.checkpoints import save_checkpoint
 from sb3_shiro.cli import build_parser, run_config
-from sb3_shiro.common.arguments import at_least, existing_dir, hierarchy_variant
+from sb3_shiro.cli_options import hierarchy_variant
+from sb3_shiro.common.arguments import at_least, existing_dir
 
 
 def build_ant_model(variant: str):
@@ -32,7 +33,7 @@ def build_ant_model(variant: str):
     args = build_parser().parse_args(["train", "--env", "ShiroAntMaze-v0", "--variant", variant])
     config = {**run_config(args), "env": args.env, "variant": variant, "seed": 0, "log_dir": ""}
     config["device"] = "cpu"  # the files do not depend on it
-    return runs.build_model(config, runs.build_env(config))
+    return run_setup.build_model(config, run_setup.build_env(config))
 
 
 def fill(buffer, rows: int, generator: th.Generator) -> None:

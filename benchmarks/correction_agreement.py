@@ -25,7 +25,8 @@ import torch as th
 
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
-from sb3_shiro.common.arguments import at_least, env_id, model_file
+from sb3_shiro.cli_options import model_file
+from sb3_shiro.common.arguments import at_least, env_id
 from sb3_shiro.hsac import correction
 
 

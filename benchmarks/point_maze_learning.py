@@ -44,7 +44,7 @@ import numpy as np
 
 from sb3_shiro.common.arguments import at_least, existing_dir, file_to_write, finite, folder_to_write, given
 from sb3_shiro.common.run_files import CONFIG_FILE, DONE_FILE, EVALUATIONS_FILE, PROGRESS_FILE
-from sb3_shiro.hsac.hsac import LOW_NEXT_SUBGOALS
+from sb3_shiro.hsac.options import LOW_NEXT_SUBGOALS
 
 #: the soft coefficient and the hard target of the study: the sweep's picks (benchmarks/README.md)
 STUDY_KL_COEF = 1.0

@@ -17,7 +17,8 @@ import numpy as np
 
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
-from sb3_shiro.common.arguments import at_least, env_id, model_file
+from sb3_shiro.cli_options import model_file
+from sb3_shiro.common.arguments import at_least, env_id
 from sb3_shiro.common.env_checks import space_misfit
 
 

@@ -32,9 +32,10 @@ from stable_baselines3.common.env_util import make_vec_env
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
 from sb3_shiro.checkpoints import buffer_file
-from sb3_shiro.common.arguments import at_least, existing_dir, given, hierarchy_variant
+from sb3_shiro.cli_options import hierarchy_variant
+from sb3_shiro.common.arguments import at_least, existing_dir, given
 from sb3_shiro.common.denormals import flush_denormal_enabled
-from sb3_shiro.hsac.levels import parse_variant
+from sb3_shiro.hsac.config import parse_variant
 
 TINY = th.finfo(th.float32).tiny  # the smallest normal float32
 

@@ -32,7 +32,7 @@ REPORT_STEPS = (50_000, 100_000, 200_000, 300_000)
 def read_run(folder: str, level: str) -> dict:
     """The run's label, its temperature and entropy columns (finite rows only) and its temperature steps per env step."""
     from sb3_shiro import HierarchicalSAC
-    from sb3_shiro.hsac.levels import parse_variant, resolve_levels
+    from sb3_shiro.hsac.config import HierarchyConfig
     from sb3_shiro.plotting import read_progress, run_label
 
     with open(os.path.join(folder, CONFIG_FILE)) as f:
@@ -46,9 +46,7 @@ def read_run(folder: str, level: str) -> dict:
     target = columns.get(f"temperature/{level}_target_entropy", np.full(len(steps), np.nan))
     keep = np.isfinite(steps) & np.isfinite(alpha)
     defaults = {k: p.default for k, p in inspect.signature(HierarchicalSAC).parameters.items()}
-    preset, keywords = parse_variant(config["variant"])
-    reference = keywords.pop("reference", "paper")
-    code = resolve_levels(preset, keywords, reference)[level].get("shiro_code", False)
+    code = HierarchyConfig.from_keywords(config["variant"]).levels[level].get("shiro_code", False)
     delay = defaults["policy_delay"] if code else 1  # the SAC family's own delay is 1 unless learner kwargs say so
     per_step = 1.0 / (config.get("subgoal_freq") or defaults["subgoal_freq"]) if level == "high" else 1.0
     return dict(

@@ -32,9 +32,10 @@ from stable_baselines3 import SAC
 
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
-from sb3_shiro.common.arguments import at_least, given, hierarchy_variant
+from sb3_shiro.cli_options import hierarchy_variant
+from sb3_shiro.common.arguments import at_least, given
 from sb3_shiro.hsac import correction
-from sb3_shiro.hsac.levels import parse_variant
+from sb3_shiro.hsac.config import parse_variant
 
 try:  # run as ``python benchmarks/throughput.py`` or as ``python -m benchmarks.throughput``
     from subnormals import OPTIONS as SUBNORMAL_OPTIONS

@@ -45,6 +45,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from sb3_shiro.common.checks import check_int
 from sb3_shiro.common.files import naming
 from sb3_shiro.hsac import HierarchicalSAC
+from sb3_shiro.hsac.model_file import check_model_file, saved_config
 
 PREFIX = "step_"
 COMPLETE = "COMPLETE"
@@ -66,6 +67,10 @@ NO_EPISODE_END_PERIODS = 3
 
 class CorruptCheckpointError(ValueError):
     """A checkpoint whose files are missing, cut off, changed or inconsistent (the message names the file)."""
+
+
+class _OtherVariant(ValueError):
+    """A checkpoint of another variant than the one asked for."""
 
 
 class LegacyCheckpointError(ValueError):
@@ -366,17 +371,20 @@ def load_checkpoint(path: str, env, variant: str | None = None, device: str = "a
     The files are verified against the manifest first; a damaged checkpoint raises
     ``CorruptCheckpointError``, one that is intact but cannot be used here (another variant, spaces that
     differ from ``env``'s, no manifest: ``LegacyCheckpointError``) a plain ``ValueError``. ``variant`` (if
-    given) must match the checkpoint's.
+    given, a name as the command line writes it) must be the checkpoint's.
     """
     if not os.path.isdir(path):
         raise FileNotFoundError(f"no checkpoint folder at {path!r}")
     buffers = os.path.join(path, BUFFER_FILES[verify_checkpoint(path)["version"]])
     state = _read_state(path)
-    if variant is not None and state["variant"] != variant:
-        raise ValueError(f"{path!r} is a checkpoint of variant {state['variant']!r}, not {variant!r}")
     model_file = os.path.join(path, "model.zip")
-    try:  # ``load`` checks the zip first (``check_model_file``)
-        model = HierarchicalSAC.load(model_file, env=env, device=device, variant=state["variant"])
+    try:  # the zip is checked first (``check_model_file``), and ``load`` checks it again
+        data = check_model_file(model_file) if variant is not None else None
+        if data is not None and not saved_config(data).same_variant(variant, data["variant"]):
+            raise _OtherVariant(f"{path!r} is a checkpoint of variant {state['variant']!r}, not {variant!r}")
+        model = HierarchicalSAC.load(model_file, env=env, device=device)
+    except _OtherVariant:
+        raise
     except Exception as err:
         raise ValueError(f"{model_file!r} cannot be loaded ({type(err).__name__}: {err})") from err
     model.load_replay_buffer(buffers)

@@ -30,19 +30,14 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-import gymnasium as gym
 import torch as th
 
 import sb3_shiro
 from sb3_shiro.callbacks import (
-    DEFAULT_EVAL_EPISODE_CAP,
-    SUCCESS_KEYS,
     HierarchyEvalCallback,
     KLDivergenceCallback,
     StatusLineCallback,
     TemperatureCallback,
-    check_goal_taken,
-    success_key,
 )
 from sb3_shiro.checkpoints import (
     KEEP_LAST,
@@ -56,10 +51,21 @@ from sb3_shiro.checkpoints import (
 from sb3_shiro.common.files import naming, read_json, temporary, write_json
 from sb3_shiro.common.run_files import CHECKPOINTS_DIR, CONFIG_FILE, DONE_FILE, EVALUATIONS_FILE, LOCK_FILE, PROGRESS_FILE
 from sb3_shiro.hsac import HierarchicalSAC
-from sb3_shiro.hsac.levels import FLAT_BASELINES, parse_variant
+from sb3_shiro.hsac.levels import FLAT_BASELINES
+from sb3_shiro.run_setup import (
+    BadOptions,
+    RunLocked,
+    RunRefused,
+    build_env,
+    build_model,
+    check_env,
+    check_eval_env,
+    code_revision,
+    make_eval_env,
+    make_logger,
+    resolve_eval_goals,
+)
 
-#: The evaluation env of each training env (the paper's fixed goal); the others evaluate on themselves.
-EVAL_IDS = {"ShiroAntMaze-v0": "ShiroAntMazeEval-v0", "ShiroPointMaze-v0": "ShiroPointMazeEval-v0"}
 #: The logs of a run (besides TensorBoard's events files), moved aside when a resume must start afresh.
 LOG_FILES = (PROGRESS_FILE, EVALUATIONS_FILE)
 #: The temporaries of the run's atomic writes that a kill can leave (the evaluations' own: its callback removes it).
@@ -68,241 +74,6 @@ LEFTOVERS = tuple(temporary(name) for name in (CONFIG_FILE, DONE_FILE, PROGRESS_
 RESUMABLE = ("timesteps", "verbose", "progress_bar", "status_every")
 #: Options added after runs were recorded without them: such a run ran with this value.
 ADDED_OPTIONS = {"low_next_subgoal": "transition"}
-#: Config entries that are ``HierarchicalSAC`` keywords of the same name (None or absent: its default); a flat
-#: baseline has no low level and no subgoals, so none of them applies to it.
-HIERARCHY_OPTIONS = (
-    "low_zero_xy",
-    "low_next_subgoal",
-    "low_ent_coef",
-    "low_kl_coef",
-    "low_kl_target",
-    "subgoal_key",
-    "subgoal_indices",
-    "subgoal_limits",
-)
-#: The flat baselines' settings that follow the hierarchy's instead of their library's defaults.
-FLAT_SETTINGS = dict(buffer_size=200_000, batch_size=100)
-
-
-class RunRefused(RuntimeError):
-    """A run that cannot be started or resumed as asked (the message says why)."""
-
-
-class BadOptions(RunRefused):
-    """Options that cannot work: an unknown name, an env of the wrong kind, a missing or impossible option (a
-    usage error: the command line exits with status 2)."""
-
-
-class RunLocked(RunRefused):
-    """Another process is writing the run folder."""
-
-
-# ------------------------------------------------------------------------------------------------
-# what a run is built from
-def train_ids() -> list[str]:
-    """Our env ids that train (their evaluation twins left out)."""
-    from sb3_shiro.envs import ENV_IDS
-
-    return [e for e in ENV_IDS if e not in EVAL_IDS.values()]
-
-
-def check_env(env: str) -> None:
-    """``BadOptions`` for an env id ``gym.make`` would not find, listing the valid ones: any registered Gymnasium
-    id works (e.g. gymnasium-robotics' PointMaze_UMaze-v3), and ``module:Id``, gym.make's form for a user's env,
-    imports the module first (it registers the id)."""
-    module, _, name = env.rpartition(":")
-    if module:
-        import importlib
-
-        try:
-            importlib.import_module(module)
-        except Exception as err:  # not there, or failing on import: the user's package either way
-            raise BadOptions(
-                f"--env {env}: the module {module!r} cannot be imported ({type(err).__name__}: {err}); a "
-                "module:Id env needs a module on the Python path (PYTHONPATH) that registers Id"
-            ) from None
-    if name not in train_ids() and name not in gym.registry:
-        registers = f" (importing {module!r} registers no {name!r})" if module else ""
-        raise BadOptions(
-            f"unknown env {env!r}{registers}; choose one of {train_ids()} or a registered Gymnasium id "
-            "(e.g. gymnasium-robotics' PointMaze_UMaze-v3, AntMaze_UMaze-v5, or module:Id for a module that "
-            "registers Id)"
-        )
-
-
-def gym_id(env: str, evaluation: bool = False) -> str:
-    """The id ``gym.make`` is given for a run's env (``evaluation``: its evaluation twin, ``EVAL_IDS``), with the
-    module that registers it, so that worker processes register it too: ``module:Id`` as given, else ours."""
-    module, _, name = env.rpartition(":")
-    return f"{module or 'sb3_shiro'}:{EVAL_IDS.get(name, name) if evaluation else name}"
-
-
-def check_names(envs: Sequence[str], variants: Sequence[str]) -> None:
-    """Unknown names are refused with the list of valid ones (``check_env``)."""
-    for env in envs:
-        check_env(env)
-    for variant in variants:
-        try:
-            parse_variant(variant)
-        except ValueError as err:
-            raise BadOptions(str(err)) from None
-
-
-def make_eval_env(env: str) -> gym.Env:
-    """The evaluation env of a training env id; ``BadOptions`` where it cannot be made or is no goal env (a Dict
-    observation with ``observation`` and ``desired_goal``, which every run here needs)."""
-    try:
-        made = gym.make(gym_id(env, evaluation=True))
-    except gym.error.Error as err:  # a missing dependency, an unknown version, ...
-        raise BadOptions(f"--env {env} cannot be made: {type(err).__name__}: {err}") from None
-    space = made.observation_space
-    if not isinstance(space, gym.spaces.Dict) or not {"observation", "desired_goal"} <= set(space.spaces):
-        made.close()
-        raise BadOptions(
-            f"--env {env} is not a goal env: its observation space is {space}, and sb3-shiro trains envs whose "
-            "observation is a Dict with 'observation' and 'desired_goal' (ours, or gymnasium-robotics' mazes and "
-            "Fetch envs)"
-        )
-    return made
-
-
-def build_env(config: dict[str, Any]):
-    """The run's training VecEnv (string entry point, so SubprocVecEnv workers know the id), each env's
-    observations checked against its space; flattened after the check for CrossQ, which has no policy for Dict
-    observations."""
-    from stable_baselines3.common.env_util import make_vec_env
-
-    from sb3_shiro.common.env_checks import ObservationShapeCheck
-
-    wrapper = _checked_flat_env if config["variant"] == "crossq" else ObservationShapeCheck
-    return make_vec_env(gym_id(config["env"]), n_envs=config["n_envs"], seed=config["seed"], wrapper_class=wrapper)
-
-
-def _checked_flat_env(env):
-    """``ObservationShapeCheck`` on the Dict observations, then gymnasium's ``FlattenObservation``."""
-    from gymnasium.wrappers import FlattenObservation
-
-    from sb3_shiro.common.env_checks import ObservationShapeCheck
-
-    return FlattenObservation(ObservationShapeCheck(env))
-
-
-def build_model(config: dict[str, Any], env):
-    """HierarchicalSAC for a variant name; SB3's SAC, sb3-contrib's TQC or CrossQ for a flat baseline (their
-    own defaults, with the run's nets and warm-up and ``FLAT_SETTINGS``); same env. ``BadOptions`` where a
-    hierarchy's options fail its checks that need no env; a ``ValueError`` where they do not fit the env."""
-    common = dict(
-        seed=config["seed"],
-        learning_starts=config["learning_starts"],
-        device=config["device"],
-        verbose=0,
-        policy_kwargs=dict(net_arch=list(config["net_arch"])),
-    )
-    variant = config["variant"]
-    if variant in FLAT_BASELINES:
-        flat = {**FLAT_SETTINGS, **common}
-        if variant == "sac":
-            from stable_baselines3 import SAC
-
-            return SAC("MultiInputPolicy", env, learning_rate=3e-4, **flat)
-        if variant == "tqc":
-            from sb3_contrib import TQC
-
-            return TQC("MultiInputPolicy", env, **flat)
-        from sb3_contrib import CrossQ
-
-        return CrossQ("MlpPolicy", env, **flat)
-    preset, learners = parse_variant(variant)
-    options = {k: config[k] for k in HIERARCHY_OPTIONS if config.get(k) is not None}
-    settings = dict(variant=preset, **learners, **options, **common)
-    try:  # the checks that need no env (as ``load`` builds it): their failure is the options' alone, not the env's
-        HierarchicalSAC("GoalMlp", None, **settings, _init_setup_model=False)
-    except (TypeError, ValueError) as err:
-        raise BadOptions(str(err)) from None
-    return HierarchicalSAC("GoalMlp", env, **settings)
-
-
-def resolve_eval_goals(flat: Sequence[float] | None, eval_env) -> list[list[float]] | None:
-    """``eval_goals`` (flat numbers, one goal after another) as goals of the eval env's goal dimension;
-    none given: the env's ``eval_goals`` (HIRO's three for the U-mazes), else None (the env's own goals)."""
-    goal_dim = eval_env.observation_space["desired_goal"].shape[0]
-    if flat is None:
-        goals = getattr(eval_env.unwrapped, "eval_goals", None)
-        return None if goals is None else [[float(v) for v in g] for g in goals]
-    if len(flat) == 0 or len(flat) % goal_dim:
-        raise BadOptions(
-            f"--eval-goals needs a multiple of the goal dimension ({goal_dim}) of numbers, got {len(flat)}: {list(flat)}"
-        )
-    return [[float(v) for v in flat[i : i + goal_dim]] for i in range(0, len(flat), goal_dim)]
-
-
-def check_eval_env(env: str, goals: Sequence[Sequence[float]] | None) -> None:
-    """``BadOptions``, before training, for an eval env the evaluations would fail on only later (at the first
-    evaluation, maybe hours in): one that picks its own goals whatever reset's options say (gymnasium-robotics'
-    envs; checked for given ``goals`` only), or one whose episode ends with no success flag (none of
-    ``SUCCESS_KEYS``) in any step's info. Tried on a copy of the eval env (so that the run's own keeps its state),
-    from a reset as an evaluation's (with the last given goal), with random actions, until a step reports a flag or
-    the episode ends; an env with no time limit is scored, as the evaluation scores it, on its
-    ``DEFAULT_EVAL_EPISODE_CAP``-th step. An env that drops the flag on the last step only is not caught."""
-    probe = make_eval_env(env)
-    try:
-        for goal in goals or ():
-            observation, _ = probe.reset(seed=0, options={"goal": list(goal)})
-            check_goal_taken(observation["desired_goal"], goal, f"the eval env of --env {env}", option="--eval-goals")
-        if not goals:
-            probe.reset(seed=0)
-        probe.action_space.seed(0)
-        ended = False
-        for _ in range(DEFAULT_EVAL_EPISODE_CAP):
-            *_, terminated, truncated, info = probe.step(probe.action_space.sample())
-            if success_key(info) is not None:
-                return
-            if terminated or truncated:
-                ended = True
-                break
-        if not ended and getattr(probe.spec, "max_episode_steps", None) is not None:
-            return  # a time limit beyond the cap: its last step cannot be seen here
-    except ValueError as err:
-        raise BadOptions(str(err)) from None
-    finally:
-        probe.close()
-    raise BadOptions(
-        f"--env {env}: the eval env's step info has none of {list(SUCCESS_KEYS)} (its keys: {sorted(info)}), and "
-        "the evaluations score an episode by that flag on its last step"
-    )
-
-
-def code_revision() -> str | None:
-    """The git commit this package runs from (``+dirty`` with uncommitted changes); None outside a checkout."""
-    import subprocess
-
-    here = os.path.dirname(os.path.abspath(__file__))
-    try:
-        commit = subprocess.run(
-            ["git", "-C", here, "rev-parse", "HEAD"], capture_output=True, text=True, check=True
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "-C", here, "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True, check=True
-        ).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return None
-    return commit + ("+dirty" if dirty else "")
-
-
-def make_logger(log_dir: str, verbose: bool, resume_step: int | None):
-    """CSV + TensorBoard (+ stdout) logger; on a resume the CSV is continued, cut back to ``resume_step``
-    (evaluations once each), and TensorBoard drops the earlier events past that step."""
-    from stable_baselines3.common.logger import HumanOutputFormat, Logger
-
-    from sb3_shiro.log_formats import AppendingCSVOutputFormat, TensorBoardOutputFormat
-
-    formats = [
-        AppendingCSVOutputFormat(os.path.join(log_dir, PROGRESS_FILE), resume_step),
-        TensorBoardOutputFormat(log_dir, None if resume_step is None else resume_step + 1),
-    ]
-    if verbose:
-        formats.insert(0, HumanOutputFormat(sys.stdout))
-    return Logger(log_dir, formats)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -534,7 +305,7 @@ def _resume_locked(config: dict[str, Any], timesteps: int | None, lock: RunLock)
     try:
         if os.path.isdir(_checkpoint_dir(config)):  # absent: the run stopped before its first checkpoint
             model, checkpoint, corrupt = load_latest_checkpoint(
-                _checkpoint_dir(config), env, variant=parse_variant(config["variant"])[0], device=config["device"]
+                _checkpoint_dir(config), env, variant=config["variant"], device=config["device"]
             )
     except (ValueError, FileNotFoundError) as err:
         raise RunRefused(f"cannot resume {log_dir}: {err}") from None
@@ -652,7 +423,7 @@ def grid_configs(
             "env": env,
             "variant": variant,
             "seed": seed,
-            "log_dir": os.path.join(root, env, variant, f"seed_{seed}"),
+            "log_dir": run_folder(root, env, variant, seed),
             "checkpoint_every": 0 if variant in FLAT_BASELINES else base.get("checkpoint_every", 0),
         }
         for env in envs
@@ -675,24 +446,39 @@ def config_differences(recorded: dict[str, Any], config: dict[str, Any]) -> list
     return differs
 
 
-def grid_run(config: dict[str, Any]) -> tuple[str, str | None]:
-    """One run of a grid, resumed (with its config.json) if an earlier attempt was interrupted: ``(log_dir,
-    None)``, or ``(log_dir, why)`` where it is refused (another process holds the folder, the grid's options
-    differ from the run's: only ``timesteps``, a new total, may)."""
+def run_folder(root: str, env: str, variant: str, seed: int) -> str:
+    """A run's folder under ``root``: ``ROOT/ENV/VARIANT/seed_S`` (a grid's, and ``train``'s default under ``runs``)."""
+    return os.path.join(root, env, variant, f"seed_{seed}")
+
+
+def start_or_continue(config: dict[str, Any], reporting: Sequence[str] = ("verbose", "progress_bar", "status_every")) -> str:
+    """Train the run of ``config`` in its folder, or continue the run the folder holds (with its config.json) if it
+    was started with the same options: resumed if an earlier attempt was interrupted, left alone (it says so) if it
+    is finished, unless ``timesteps`` asks for more; ``RunRefused`` where another process holds the folder or the
+    options differ from the run's (only ``timesteps``, a new total, and the ``reporting`` entries, taken from
+    ``config``, may)."""
     log_dir = config["log_dir"]
+    recorded = read_config(log_dir)
+    if recorded is None:
+        return train_run(config)
+    differs = config_differences(recorded, config)
+    if differs:
+        raise RunRefused(
+            f"{log_dir!r} was started with other options; refused: {', '.join(differs)} (continue it with "
+            f"`train --resume {log_dir}`, or choose another --log-dir)"
+        )
+    run = {**recorded, **{key: config[key] for key in reporting if key in config}}
+    timesteps = config["timesteps"] if config["timesteps"] != recorded["timesteps"] else None
+    return train_run(run, resume=True, timesteps=timesteps)
+
+
+def grid_run(config: dict[str, Any]) -> tuple[str, str | None]:
+    """One run of a grid (``start_or_continue``): ``(log_dir, None)``, or ``(log_dir, why)`` where it is refused."""
     try:
-        recorded = read_config(log_dir)
-        if recorded is None:
-            return train_run(config), None
-        differs = config_differences(recorded, config)
-        if differs:
-            raise RunRefused(f"{log_dir!r} was started with other options; refused: {', '.join(differs)}")
-        run = {**recorded, "verbose": config["verbose"], "progress_bar": config["progress_bar"]}
-        timesteps = config["timesteps"] if config["timesteps"] != recorded["timesteps"] else None
-        return train_run(run, resume=True, timesteps=timesteps), None
+        return start_or_continue(config, reporting=("verbose", "progress_bar")), None
     except RunRefused as err:
         print(f"skipped: {err}", flush=True)
-        return log_dir, str(err)
+        return config["log_dir"], str(err)
 
 
 def finished(config: dict[str, Any]) -> bool:

@@ -14,11 +14,11 @@ changes nothing and the sampler/converter can be used without the zoo.
 
 What the bridge adds to the zoo's command line:
 
-* ``train`` without ``-conf`` reads the shipped ``sb3_shiro/zoo_configs/<algo>.yml`` (``hsac``; the flat baselines
-  ``sac``, ``tqc`` and ``crossq`` on our env ids).
-* ``train --variant NAME`` sets the ``variant`` hyperparameter (same as ``--hyperparams variant:"'NAME'"``); a
-  name with the command line's modifiers (``PRESET+low=KIND``, ``PRESET+code``) sets their keywords too
-  (``low_learner``, ``reference: shiro-code``).
+* ``train`` without ``-conf`` reads the shipped ``zoo_configs/<algo>.yml`` (``CONFIG_DIR``: ``hsac``; the flat
+  baselines ``sac``, ``tqc`` and ``crossq`` on our env ids).
+* ``train --variant NAME`` sets the ``variant`` hyperparameter (same as ``--hyperparams variant:"'NAME'"``): a
+  preset, with the command line's modifiers where it has them (``PRESET+low=KIND``, ``PRESET+code``), which
+  ``HierarchicalSAC`` reads as the command line does.
 * ``-optimize`` samples the hierarchy's own hyperparameters (``sample_hsac_params``) and merges the sampled
   network sizes into the config's ``policy_kwargs`` instead of replacing them; reloading a trial with
   ``--storage ... --study-name ... --trial-id N`` merges the same way.
@@ -39,7 +39,9 @@ from typing import Any
 import sb3_shiro  # noqa: F401  (registers the env ids before the zoo validates --env)
 from sb3_shiro.envs import ENV_IDS
 from sb3_shiro.hsac import VARIANTS, HierarchicalSAC
-from sb3_shiro.hsac.levels import FLAT_BASELINES, LEARNERS, LEVEL_KEYWORDS, parse_variant, resolve_levels
+from sb3_shiro.hsac.config import LEVEL_KEYWORDS, SETTING_OF, HierarchyConfig, parse_variant
+from sb3_shiro.hsac.levels import FLAT_BASELINES
+from sb3_shiro.learners.spec import parse_ent_coef
 
 #: rl_zoo3 key of the algorithm.
 ALGO_KEY = "hsac"
@@ -64,19 +66,18 @@ _USAGE = __doc__.split("\n\n")[1]
 _TRAIN_HELP = (
     "the bridge's option (before rl_zoo3's, below):\n"
     "  --variant NAME   --algo hsac: a HierarchicalSAC preset, with the command line's modifiers (PRESET+low=KIND,\n"
-    "                   PRESET+code); sets the variant hyperparameter (and low_learner / reference)\n"
+    "                   PRESET+code); sets the variant hyperparameter\n"
 )
 _SAMPLER_CONTEXT = threading.local()  # the hyperparameters of the study being optimized (per Optuna thread)
 
 
 # ------------------------------------------------------------------------------------------------
 # Optuna: sampler and converter
-def _level_kinds(hyperparams: dict[str, Any]) -> dict[str, tuple[str, bool]]:
-    """(learner kind, temperature learned?) per level, from the variant preset and explicit keywords."""
+def _levels(hyperparams: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """Each level's options (kind, temperature or noise) of the config's hierarchy: its variant and level keywords."""
     variant = hyperparams.get("variant", sb3_shiro.DEFAULT_VARIANT)
     explicit = {k: hyperparams[k] for k in LEVEL_KEYWORDS if k in hyperparams}
-    levels = resolve_levels(variant, explicit, hyperparams.get("reference", "paper"))
-    return {level: (opts["kind"], str(opts.get("ent_coef", "")).startswith("auto")) for level, opts in levels.items()}
+    return HierarchyConfig.from_keywords(variant, hyperparams.get("reference"), explicit).levels
 
 
 def convert_hsac_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
@@ -121,12 +122,13 @@ def sample_hsac_params(trial: Any, n_actions: int, n_envs: int, additional_args:
         "low_net": trial.suggest_categorical("low_net", list(NET_ARCHS)),
     }
     any_learned = False
-    for level, (kind, learned) in _level_kinds(base).items():
-        if LEARNERS[kind].family == "sac":
+    for level, options in _levels(base).items():  # a temperature where the level has one, else its noise
+        if SETTING_OF[f"{level}_ent_coef"].takes(options):
+            learned = parse_ent_coef(options["ent_coef"])[1]
             name = f"{level}_ent_coef_init" if learned else f"{level}_ent_coef"
             raw[name] = trial.suggest_float(name, *TEMPERATURE_RANGES[level], log=True)
             any_learned |= learned
-        else:
+        elif SETTING_OF[f"{level}_noise_std"].takes(options):
             raw[f"{level}_noise_std"] = trial.suggest_float(f"{level}_noise_std", *NOISE_STD_RANGE, log=True)
     if any_learned:
         raw["ent_coef_learning_rate"] = trial.suggest_float("ent_coef_learning_rate", 1e-5, 1e-3, log=True)
@@ -262,8 +264,10 @@ def register(key: str = ALGO_KEY) -> None:
 
 # ------------------------------------------------------------------------------------------------
 # configs
-#: Where the shipped configs live: the package's data (installed with it).
-CONFIG_DIR = Path(__file__).resolve().parent / "zoo_configs"
+#: Where the shipped configs live: the copy an installed wheel carries in the package (setup.py puts it there), else
+#: the checkout's top-level ``zoo_configs/`` (an editable install, or a checkout on the path).
+_PACKAGE = Path(__file__).resolve().parent
+CONFIG_DIR = _PACKAGE / "zoo_configs" if (_PACKAGE / "zoo_configs").is_dir() else _PACKAGE.parent / "zoo_configs"
 
 
 def default_config(algo: str, env_id: str | None = None) -> str | None:
@@ -322,12 +326,12 @@ def prepare_train_args(args: Sequence[str]) -> list[str]:
         if algo != ALGO_KEY:
             raise SystemExit(f"--variant applies to --algo {ALGO_KEY}, not {algo}")
         try:
-            preset, keywords = parse_variant(variant)
+            preset, _ = parse_variant(variant)
         except ValueError as err:
             raise SystemExit(f"--variant: {err}") from None
         if preset not in VARIANTS:
             raise SystemExit(f"--variant {variant!r} is a flat baseline: use --algo {preset}")
-        given = [f"{key}:{value!r}" for key, value in {"variant": preset, **keywords}.items()]
+        given = [f"variant:{variant!r}"]  # HierarchicalSAC reads the whole name, as the command line does
         if flags:  # the one --hyperparams: add the variant to it
             i = flags[0]
             name, eq, first = args[i].partition("=")

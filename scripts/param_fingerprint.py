@@ -32,9 +32,13 @@ from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_shiro  # noqa: F401  (registers the envs)
 from sb3_shiro import HierarchicalSAC
-from sb3_shiro.common.arguments import at_least, existing_dir, existing_file, file_to_write, hierarchy_variant
-from sb3_shiro.hsac.levels import VARIANTS, parse_variant
+from sb3_shiro.cli_options import hierarchy_variant
+from sb3_shiro.common.arguments import at_least, existing_dir, existing_file, file_to_write
+from sb3_shiro.hsac.config import parse_variant
+from sb3_shiro.hsac.levels import VARIANTS
 
+#: whether ``HierarchicalSAC`` is another checkout's (``--code``)
+OTHER_CODE = False
 VARIANT_NAMES = (
     *sorted(VARIANTS),
     "shiro-hl-learned+low=crossq",
@@ -76,17 +80,11 @@ def predict_fingerprint(model: HierarchicalSAC, env_id: str = "ShiroPointMaze-v0
 
 
 def run(variant: str, steps: int, env_id: str = "ShiroPointMaze-v0") -> str:
-    preset, learners = parse_variant(variant)
     th.set_num_threads(1)
-    model = HierarchicalSAC(
-        "GoalMlp",
-        env_id,
-        variant=preset,
-        seed=3,
-        learning_starts=300,
-        policy_kwargs=dict(net_arch=[32, 32]),
-        **learners,
-    )
+    # another checkout's code (--code) may predate names with modifiers: it gets the preset and their keywords
+    preset, learners = parse_variant(variant)
+    hierarchy = dict(variant=preset, **learners) if OTHER_CODE else dict(variant=variant)
+    model = HierarchicalSAC("GoalMlp", env_id, seed=3, learning_starts=300, policy_kwargs=dict(net_arch=[32, 32]), **hierarchy)
     model.learn(steps)
     return f"{fingerprint(model)}:{predict_fingerprint(model, env_id)}"
 
@@ -94,7 +92,8 @@ def run(variant: str, steps: int, env_id: str = "ShiroPointMaze-v0") -> str:
 def use_code(folder: str) -> None:
     """Import ``sb3_shiro`` (and register its envs) from the checkout in ``folder`` instead of the installed one:
     this module's ``HierarchicalSAC`` becomes that code's."""
-    global HierarchicalSAC
+    global HierarchicalSAC, OTHER_CODE
+    OTHER_CODE = True
     for name in [m for m in sys.modules if m == "sb3_shiro" or m.startswith("sb3_shiro.")]:
         del sys.modules[name]
     sys.path.insert(0, os.path.abspath(folder))

@@ -16,8 +16,9 @@ from stable_baselines3 import SAC
 
 from sb3_shiro.cli import build_parser, main
 from sb3_shiro.hsac import VARIANTS, HierarchicalSAC
-from sb3_shiro.hsac.levels import all_variants, parse_variant
-from sb3_shiro.runs import train_ids
+from sb3_shiro.hsac.config import parse_variant
+from sb3_shiro.hsac.levels import all_variants
+from sb3_shiro.run_setup import train_ids
 
 th.set_num_threads(1)
 
@@ -421,15 +422,16 @@ def test_ablate_other_low_level_kinds_and_resume(tmp_path, variant):
     assert args.func(args) == [folder]
     check_run_folder(folder, variant)
     model = HierarchicalSAC.load(os.path.join(folder, "model.zip"), device="cpu")
+    assert model.variant == variant, "the model holds the variant's whole name, as the command line gave it"
     if variant.endswith("+code"):
-        assert model.variant == "shiro-bl-learned" and model.reference == "shiro-code"
+        assert model.reference == "shiro-code"
         assert model.policy.low.policy_delay == model.policy.high.policy_delay == 2
     else:
-        assert model.variant == "shiro-hl-learned" and model.policy.low.kind == "crossq" and model.policy.high.kind == "sac"
+        assert model.policy.low.kind == "crossq" and model.policy.high.kind == "sac"
     from sb3_shiro.plotting import find_runs
 
     assert [r.variant for r in find_runs([log])] == [variant]
-    # interrupted after its checkpoint: the grid resumes it (the checkpoint holds the preset's name)
+    # interrupted after its checkpoint: the grid resumes it
     os.remove(os.path.join(folder, "done.json"))
     args = parse(argv)
     assert args.func(args) == [folder]
@@ -596,7 +598,7 @@ def test_a_module_form_env_that_cannot_be_had_is_a_usage_error_naming_the_module
 
 def test_our_env_in_module_form_trains_and_evaluates_on_its_evaluation_twin(tmp_path):
     """``sb3_shiro.envs:ShiroPointMaze-v0`` (the README's gym.make form) is ShiroPointMaze-v0, evaluated on its twin."""
-    from sb3_shiro.runs import gym_id
+    from sb3_shiro.run_setup import gym_id
 
     env = "sb3_shiro.envs:ShiroPointMaze-v0"
     assert gym_id(env, evaluation=True) == "sb3_shiro.envs:ShiroPointMazeEval-v0"

@@ -138,7 +138,7 @@ def test_an_eval_env_that_reports_no_success_is_refused_before_writing(tmp_path,
     """The evaluations score an episode by its last step's ``is_success`` (or ``success``): an env whose episode ends
     with neither in any step's info is refused at the start, naming the keys it does report, not at the first
     evaluation after eval_freq steps. One that reports it on the last step only is taken."""
-    from sb3_shiro.runs import check_eval_env
+    from sb3_shiro.run_setup import check_eval_env
 
     (tmp_path / "pkg").mkdir()
     (tmp_path / "pkg" / "sb3_shiro_test_no_success.py").write_text(NO_SUCCESS_ENV)
@@ -194,8 +194,9 @@ def test_a_seed_numpy_cannot_take_names_the_seed_option_not_the_env(tmp_path, ca
     """SB3 seeds numpy with it, which would fail once the model is built, under the env's name."""
     seed = ["--seed" if command[0] == "train" else "--seeds", "4294967296"]
     err = refused(capsys, [*command, "--log-dir", str(tmp_path / "run"), *TINY, *seed])
-    message = err.strip().splitlines()[-1]  # the lines before it are argparse's usage
+    message, hint = err.strip().splitlines()  # a usage error: the error, and where the help is
     assert f"argument {seed[0]}: must be <= 2**32 - 1 = 4294967295" in message and "--env" not in message
+    assert hint.strip() == f"see: sb3-shiro {command[0]} --help"
     assert not (tmp_path / "run").exists()
 
 

@@ -41,7 +41,7 @@ def test_crossq_matches_sb3_contrib(learned, steps):
             "crossq",
             [32, 32],
             ent_coef=ent_coef,
-            ent_coef_lr=LR,
+            ent_coef_learning_rate=LR,
             critic_net_arch=[48, 48],
             renorm_warmup_steps=2,
         )
@@ -91,7 +91,7 @@ def test_tqc_matches_sb3_contrib(learned, steps):
             [32, 32],
             tau=0.05,
             ent_coef=ent_coef,
-            ent_coef_lr=LR,
+            ent_coef_learning_rate=LR,
             n_critics=3,
             n_quantiles=7,
             top_quantiles_to_drop_per_net=2,

@@ -25,8 +25,8 @@ from toy_env import OpenPlaneGoalEnv
 import sb3_shiro  # noqa: F401  (registers the env ids)
 from sb3_shiro.hsac import HierarchicalSAC, correction
 from sb3_shiro.hsac.correction import SegmentRows, relabel_subgoals, resolve_fitness, score_candidates
-from sb3_shiro.hsac.levels import LEARNER_KINDS, LEARNERS, make_learner
 from sb3_shiro.hsac.policies import LowInputLayout
+from sb3_shiro.learners import LEARNER_KINDS, LEARNERS, make_learner
 from sb3_shiro.learners.base import LevelBatch
 from sb3_shiro.learners.crossq import CrossQLearner
 from sb3_shiro.learners.networks import eval_mode
@@ -331,7 +331,7 @@ def test_level_options_follow_the_family():
     assert model.policy.high.temperature == pytest.approx(1.0) and model.policy.high.learn_ent_coef
     assert model.policy.low.temperature == pytest.approx(0.1) and model.policy.low.learn_ent_coef
     model = HierarchicalSAC(
-        "GoalMlp", toy, variant="hiro", low_learner="tqc", low_ent_coef=0.2, low_target_entropy=-1.0, **TOY_KW
+        "GoalMlp", toy, variant="hiro", low_learner="tqc", low_ent_coef="auto_0.2", low_target_entropy=-1.0, **TOY_KW
     )
     assert model.policy.low.temperature == pytest.approx(0.2) and model.policy.low.target_entropy == -1.0
     with pytest.raises(ValueError, match="low_noise_std applies to a TD3 level, but the low level is CrossQ"):

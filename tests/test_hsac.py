@@ -676,7 +676,7 @@ def test_explicit_keywords_override_presets(kw, high, low):
 
 
 def test_explicit_target_entropy_and_noise():
-    model = toy_model(variant="shiro-bl", high_target_entropy=-7.0, low_target_entropy=0.5)
+    model = toy_model(variant="shiro-bl-learned", high_target_entropy=-7.0, low_target_entropy=0.5)
     assert model.policy.high.target_entropy == -7.0 and model.policy.low.target_entropy == 0.5
     model = toy_model(variant="hiro", high_noise_std=2.0, low_noise_std=0.25)
     assert th.allclose(model.policy.high.noise_scaled, th.tensor([0.4, 0.4]))  # 2 / half-range 5
@@ -758,8 +758,9 @@ def test_subgoal_space_from_env_declaration():
         (
             OpenPlaneGoalEnv,
             dict(TOY_KW, variant="shiro"),
-            "variant 'shiro' unknown; choose one of ['hiro', 'shiro-bl', 'shiro-bl-learned', 'shiro-hl', "
-            "'shiro-hl-learned', 'shiro-ll', 'shiro-ll-learned']",
+            "unknown variant 'shiro'; choose one of ['hiro', 'shiro-bl', 'shiro-bl-learned', 'shiro-hl', "
+            "'shiro-hl-learned', 'shiro-ll', 'shiro-ll-learned', 'sac', 'tqc', 'crossq'], a preset optionally followed "
+            "by +high=KIND and/or +low=KIND (KIND: sac, td3, crossq, tqc) and/or +code (SHIRO's code)",
         ),
         (
             OpenPlaneGoalEnv,

@@ -11,7 +11,7 @@ import torch as th
 from sb3_match import random_batch
 from torch.distributions import Normal, kl_divergence
 
-from sb3_shiro.hsac.levels import make_learner
+from sb3_shiro.learners import make_learner
 from sb3_shiro.learners.base import LevelBatch, pre_tanh_actions
 from sb3_shiro.learners.networks import gaussian_kl
 from sb3_shiro.learners.sac import SACLearner
@@ -116,7 +116,7 @@ def test_sac_learner_temperature_options():
 def test_learned_temperature_moves_toward_target(target_entropy, direction):
     """Entropy below the target -> alpha grows; entropy above the target -> alpha shrinks."""
     th.manual_seed(0)
-    learner = _sac(ent_coef="auto_0.5", target_entropy=target_entropy, ent_coef_lr=1e-2)
+    learner = _sac(ent_coef="auto_0.5", target_entropy=target_entropy, ent_coef_learning_rate=1e-2)
     start = learner.temperature
     temps = [start]
     for i in range(10):
@@ -131,7 +131,7 @@ def test_learned_temperature_moves_toward_target(target_entropy, direction):
 
 def test_constant_temperature_never_changes():
     th.manual_seed(0)
-    learner = _sac(ent_coef=0.2, target_entropy=100.0, ent_coef_lr=1e-1)
+    learner = _sac(ent_coef=0.2, target_entropy=100.0, ent_coef_learning_rate=1e-1)
     before = learner.log_ent_coef.detach().clone()
     actor_before = _params(learner.actor)
     for i in range(5):
@@ -202,7 +202,7 @@ def test_td3_exploration_noise_scale():
     "kw, match",
     [
         (dict(noise_std=-1.0), "noise_std"),
-        (dict(target_noise=float("nan")), "target_noise"),
+        (dict(target_policy_noise=float("nan")), "target_policy_noise"),
         (dict(target_noise_clip=-0.1), "target_noise_clip"),
         (dict(policy_delay=0), "policy_delay"),
     ],
@@ -234,7 +234,7 @@ def test_critic_loss_value(critic_loss):
     """The returned critic loss is the (huber | mse) TD error at the pre-update critic, summed over critics
     (TD3's MSE without the 0.5 of SAC's, as in SB3's TD3.train)."""
     th.manual_seed(0)
-    learner = _td3(critic_loss=critic_loss, target_noise=0.0, policy_delay=1)
+    learner = _td3(critic_loss=critic_loss, target_policy_noise=0.0, policy_delay=1)
     batch = _batch()
     with th.no_grad():
         next_q = learner.critic_target(batch.next_obs, learner.actor_target(batch.next_obs)).min(0).values

@@ -181,7 +181,7 @@ def test_gamma_tau_n_critics_bounds_are_taken():
         (dict(tau=0), ValueError, r"tau must be a finite number in \(0, 1\]"),
         (dict(n_critics=0), ValueError, "n_critics must be >= 1, got 0"),
         (dict(n_critics=True), TypeError, "n_critics must be an integer"),
-        (dict(ent_coef_lr=0.0), ValueError, "ent_coef_lr must be a finite number > 0"),
+        (dict(ent_coef_learning_rate=0.0), ValueError, "ent_coef_learning_rate must be a finite number > 0"),
         (dict(target_entropy="bogus"), ValueError, "target_entropy must be 'auto' or a finite number, got 'bogus'"),
         (dict(policy_delay=1.5), ValueError, "policy_delay must be an integer, got 1.5"),
         (dict(n_quantiles="5"), TypeError, "n_quantiles must be an integer, got '5'"),
@@ -219,11 +219,35 @@ def test_unread_shared_settings_are_still_checked(variant, kw, match):
         model(variant=variant, **kw)
 
 
-def test_valid_shared_settings_are_taken_by_variants_that_do_not_read_them():
-    shared = dict(target_policy_noise=0.0, target_noise_clip=0.0, policy_delay=1, ent_coef_learning_rate=1e-3)
-    for variant in ("hiro", "shiro-bl"):
-        m = model(variant=variant, **shared)
-        assert (m.target_policy_noise, m.target_noise_clip, m.policy_delay, m.ent_coef_learning_rate) == (0.0, 0.0, 1, 1e-3)
+@pytest.mark.parametrize(
+    "variant, kw, named",
+    [
+        ("shiro-bl", dict(target_policy_noise=0.0), "target_policy_noise=0.0 applies to a TD3 level"),
+        ("shiro-bl", dict(target_noise_clip=0.1), "target_noise_clip=0.1 applies to a TD3 level"),
+        ("shiro-bl", dict(policy_delay=1), "policy_delay=1 applies to a TD3 level, or a SAC level with reference="),
+        ("hiro", dict(ent_coef_learning_rate=1e-3), "ent_coef_learning_rate=0.001 applies to a SAC level (SAC, CrossQ"),
+        ("shiro-hl", dict(ent_coef_learning_rate=1e-3), "with a learned temperature, and the high level is SAC (temperature"),
+        ("shiro-bl+high=crossq+low=tqc", dict(critic_loss="mse"), "critic_loss='mse' applies to a SAC or TD3 level"),
+        ("shiro-bl+high=crossq+low=crossq", dict(tau=0.01), "tau=0.01 applies to a SAC, TD3 or TQC level"),
+    ],
+)
+def test_shared_settings_no_level_reads_are_refused_by_name(variant, kw, named):
+    """A value other than the default that no level of the hierarchy would read is refused, naming the setting,
+    what it applies to and the levels; the default itself, given, changes nothing and is taken."""
+    with pytest.raises(ValueError, match=re.escape(named)):
+        model(variant=variant, **kw)
+    with pytest.raises(ValueError, match="no level reads it"):
+        model(variant=variant, **kw)
+    defaults = dict(target_policy_noise=0.2, target_noise_clip=0.5, policy_delay=2, ent_coef_learning_rate=3e-5)
+    m = model(variant="shiro-bl", **defaults, critic_loss="huber", tau=0.005)
+    assert (m.target_policy_noise, m.target_noise_clip, m.policy_delay) == (0.2, 0.5, 2)
+
+
+def test_shared_settings_apply_where_one_level_reads_them():
+    m = model(variant="shiro-hl", policy_delay=3, target_policy_noise=0.1)  # the TD3 low level reads them
+    assert m.policy.low.policy_delay == 3 and m.policy.high.policy_delay == 1
+    m = model(variant="shiro-bl", reference="shiro-code", policy_delay=3)  # SHIRO's code's SAC levels read it
+    assert m.policy.low.policy_delay == 3 and m.policy.high.policy_delay == 3
 
 
 # ------------------------------------------------------------------------------------------------
@@ -303,17 +327,19 @@ def test_valid_sb3_and_kl_options_are_taken_as_given():
     assert m.low_kl_coef == 2.0 and type(m.low_kl_coef) is float and m.policy.low.spec.kl_coef == 2.0
 
 
-def test_a_kl_multiplier_rate_without_a_target_is_warned_about_and_loads(tmp_path):
-    """Unused without low_kl_target: warned about, not refused (models saved with one before must still load);
-    the default, in any float type, is no warning."""
-    with pytest.warns(UserWarning, match=r"low_kl_multiplier_lr \(0.05\) is the learning rate of .* no low_kl_target is set"):
-        m = model(low_kl_multiplier_lr=0.05)
+def test_a_kl_multiplier_rate_without_a_target_is_refused_and_a_saved_one_loads(tmp_path):
+    """Unused without low_kl_target: refused where the model is built (the default, in any float type, is taken);
+    a model saved with one before this refusal still loads."""
+    with pytest.raises(ValueError, match=r"low_kl_multiplier_lr=0.05 applies to the low level under low_kl_target, and no"):
+        model(low_kl_multiplier_lr=0.05)
+    m = model(low_kl_multiplier_lr=np.float32(DEFAULT_KL_MULTIPLIER_LR))
+    m.low_kl_multiplier_lr = 0.05  # as a model of an earlier version saved it
     m.save(tmp_path / "m.zip")
-    with pytest.warns(UserWarning, match="it is unused"):
-        assert HierarchicalSAC.load(tmp_path / "m.zip").low_kl_multiplier_lr == 0.05
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        model(low_kl_multiplier_lr=np.float32(DEFAULT_KL_MULTIPLIER_LR))
+        assert HierarchicalSAC.load(tmp_path / "m.zip").low_kl_multiplier_lr == 0.05
+    with pytest.raises(ValueError, match="low_kl_multiplier_lr=0.02 applies to the low level under low_kl_target"):
+        HierarchicalSAC.load(tmp_path / "m.zip", low_kl_multiplier_lr=0.02)
 
 
 def test_learn_refuses_a_log_interval_below_one():

@@ -658,7 +658,7 @@ def test_fresh_train_over_an_existing_run_is_refused(tmp_path):
     run = tmp_path / "run"
     main(["train", *TINY, "--log-dir", str(run)])
     before = snapshot(run)
-    with pytest.raises(SystemExit, match="already holds a run .* --resume"):
+    with pytest.raises(SystemExit, match="was started with other options; refused: --seed 5 .* --resume"):
         main(["train", *TINY, "--seed", "5", "--log-dir", str(run)])
     assert snapshot(run) == before, "a refused command leaves the folder, its lock file's pid included, as it was"
 

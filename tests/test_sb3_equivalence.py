@@ -59,7 +59,7 @@ def test_sac_matches_sb3(ent_coef, steps):
     -dim(action)) or constant temperature."""
     learned = ent_coef == "auto"
     theirs = sb3_model(SAC, ent_coef=ent_coef, tau=TAU, learning_starts=0, policy_kwargs=dict(net_arch=ARCH))
-    ours = SACLearner(spec("sac", ARCH, tau=TAU, ent_coef=ent_coef, ent_coef_lr=LR, critic_loss="mse"))
+    ours = SACLearner(spec("sac", ARCH, tau=TAU, ent_coef=ent_coef, ent_coef_learning_rate=LR, critic_loss="mse"))
     assert ours.target_entropy == theirs.target_entropy == -ACT
     their_temperature = (lambda: float(theirs.log_ent_coef.detach().exp())) if learned else (lambda: 0.3)
     assert ours.temperature == pytest.approx(their_temperature(), rel=1e-6)
@@ -113,7 +113,7 @@ def test_td3_matches_sb3(steps):
             ARCH,
             tau=TAU,
             half_range=th.ones(ACT),
-            target_noise=0.3,
+            target_policy_noise=0.3,
             target_noise_clip=0.4,
             policy_delay=3,
             critic_loss="mse",

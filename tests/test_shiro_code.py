@@ -27,7 +27,8 @@ from torch.nn import functional as F
 
 import sb3_shiro  # noqa: F401  (registers the env ids)
 from sb3_shiro.hsac import HierarchicalSAC
-from sb3_shiro.hsac.levels import SHIRO_CODE_ACTOR, parse_variant
+from sb3_shiro.hsac.config import parse_variant
+from sb3_shiro.hsac.levels import SHIRO_CODE_ACTOR
 from sb3_shiro.learners.base import LevelBatch
 from sb3_shiro.learners.sac import SACLearner
 from sb3_shiro.learners.spec import LevelSpec
@@ -40,7 +41,7 @@ TOL = dict(rtol=1e-5, atol=1e-6)
 
 
 def spec(kind: str = "sac", **kw) -> LevelSpec:
-    return LevelSpec(kind, OBS, ACT, [16, 16], GAMMA, actor_lr=LR, critic_lr=LR, tau=TAU, ent_coef_lr=LR, **kw)
+    return LevelSpec(kind, OBS, ACT, [16, 16], GAMMA, actor_lr=LR, critic_lr=LR, tau=TAU, ent_coef_learning_rate=LR, **kw)
 
 
 def batch(seed: int) -> LevelBatch:

@@ -8,6 +8,8 @@ import math
 import os
 from collections.abc import Callable, Iterable
 
+from sb3_shiro.common.checks import MAX_SEED
+
 
 def given(parser: argparse.ArgumentParser, args: argparse.Namespace, dests: Iterable[str]) -> list[str]:
     """The flags of ``dests`` whose parsed values differ from their defaults: for refusing options a mode ignores."""
@@ -27,10 +29,6 @@ def at_least(minimum: int) -> Callable[[str], int]:
         return value
 
     return parse
-
-
-#: The largest seed there is: SB3 seeds numpy's global generator with it, which takes 32-bit seeds.
-MAX_SEED = 2**32 - 1
 
 
 def random_seed(text: str) -> int:
@@ -85,43 +83,13 @@ def existing_file(text: str) -> str:
     return text
 
 
-def hierarchy_variant(text: str) -> str:
-    """A hierarchy's variant as the command line names it (``PRESET[+high=KIND][+low=KIND][+code]``), not a flat
-    baseline."""
-    from sb3_shiro.hsac.levels import VARIANTS, parse_variant
-
-    try:
-        preset, _ = parse_variant(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
-    if preset not in VARIANTS:
-        raise argparse.ArgumentTypeError(f"{text!r} is a flat baseline, not a hierarchy; choose one of {sorted(VARIANTS)}")
-    return text
-
-
 def env_id(text: str) -> str:
     """A Gymnasium id ``gym.make`` finds: registered, or ``module:Id`` whose module registers it."""
-    import importlib
-
-    import gymnasium as gym
-
-    module, _, name = text.rpartition(":")
-    try:
-        if module:
-            importlib.import_module(module)
-        gym.spec(name)
-    except (gym.error.Error, ModuleNotFoundError) as err:
-        raise argparse.ArgumentTypeError(f"{text!r}: {err}") from None
-    return text
-
-
-def model_file(text: str) -> str:
-    """A readable HierarchicalSAC model zip, found as ``HierarchicalSAC.load`` finds it (``.zip`` added where missing)."""
-    from sb3_shiro.hsac.model_file import check_model_file
+    from sb3_shiro.common.env_checks import find_env_id
 
     try:
-        check_model_file(text, None)
-    except (FileNotFoundError, ValueError) as err:
+        find_env_id(text)
+    except ValueError as err:
         raise argparse.ArgumentTypeError(str(err)) from None
     return text
 

@@ -8,6 +8,9 @@ from typing import Any
 
 import numpy as np
 
+#: The largest seed there is: SB3 seeds numpy's global generator with it, which takes 32-bit seeds.
+MAX_SEED = 2**32 - 1
+
 
 def is_number(value: Any) -> bool:
     """A real number, numpy's included, and not a bool (``True`` is an int to Python, never a setting here)."""

@@ -3,12 +3,34 @@ the shape its observation space expects, instead of a numpy broadcast error deep
 
 from __future__ import annotations
 
+import importlib
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv
+
+
+def find_env_id(env: str, known: Sequence[str] = ()) -> None:
+    """Refuse (``ValueError``, the message saying why) an env id ``gym.make`` would not find: ``module:Id``, gym.make's
+    form for a user's env, imports the module first (it registers the id); ``known`` are ids to list as choices."""
+    module, _, name = env.rpartition(":")
+    if module:
+        try:
+            importlib.import_module(module)
+        except Exception as err:  # not there, or failing on import: the user's package either way
+            raise ValueError(
+                f"--env {env}: the module {module!r} cannot be imported ({type(err).__name__}: {err}); a module:Id env "
+                "needs a module on the Python path (PYTHONPATH) that registers Id"
+            ) from None
+    if name not in known and name not in gym.registry:
+        registers = f" (importing {module!r} registers no {name!r})" if module else ""
+        raise ValueError(
+            f"unknown env {env!r}{registers}; choose one of {list(known)} or a registered Gymnasium id (e.g. "
+            "gymnasium-robotics' PointMaze_UMaze-v3, AntMaze_UMaze-v5, or module:Id for a module that registers Id)"
+        )
 
 
 def env_name(env: gym.Env | VecEnv) -> str:

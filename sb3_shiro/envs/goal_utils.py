@@ -41,6 +41,8 @@ SUCCESS_RADIUS = 5.0
 #: HIRO's AntMaze evaluation goals (its official code): the U-maze's three far cell centres; (0, 16),
 #: the end of the U, is the one the papers report
 U_MAZE_EVAL_GOALS: tuple[tuple[float, ...], ...] = ((16.0, 0.0), (16.0, 16.0), (0.0, 16.0))
+#: HIRO's AntMaze training goals: uniform over the U-maze's whole square, x, y in [-4, 20] (``maze_layouts.MAZE``)
+U_MAZE_TRAIN_GOAL_LOW, U_MAZE_TRAIN_GOAL_HIGH = (-4.0, -4.0), (20.0, 20.0)
 
 
 def goal_distance(achieved_goal, desired_goal) -> np.ndarray:

@@ -31,6 +31,8 @@ from gymnasium import spaces
 import sb3_shiro.envs.maze_layouts as ml
 from sb3_shiro.envs.goal_utils import (
     U_MAZE_EVAL_GOALS,
+    U_MAZE_TRAIN_GOAL_HIGH,
+    U_MAZE_TRAIN_GOAL_LOW,
     DistanceGoalEnv,
     check_action,
     check_env_options,
@@ -63,8 +65,7 @@ class ShiroPointMazeEnv(DistanceGoalEnv):
 
     subgoal_indices: tuple[int, ...] = (0, 1)
     eval_goals = U_MAZE_EVAL_GOALS
-    train_goal_low = (-4.0, -4.0)
-    train_goal_high = (20.0, 20.0)
+    train_goal_low, train_goal_high = U_MAZE_TRAIN_GOAL_LOW, U_MAZE_TRAIN_GOAL_HIGH
 
     def __init__(
         self,

@@ -10,13 +10,18 @@ is as large as what the buffers hold, and it holds no pickle: reading it runs no
 
 from __future__ import annotations
 
+import functools
+import io
 import json
+import pathlib
+import pickle
 import sys
 from collections.abc import Callable
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 import numpy as np
 import torch as th
+from stable_baselines3.common.save_util import open_path
 
 from sb3_shiro.hsac.buffers import HighLevelBuffer, LowLevelBuffer, _RingBuffer
 
@@ -148,3 +153,90 @@ def _fill(file: BinaryIO, rows: th.Tensor, what: str) -> None:
         got += n
     if rows.device.type != "cpu":
         rows.copy_(th.from_numpy(target))
+
+
+# ------------------------------------------------------------------------------------------------
+# a model's two buffers, to and from a path or a stream (``HierarchicalSAC.save_replay_buffer`` / ``load_replay_buffer``)
+def save_buffers(path: str | pathlib.Path | io.BufferedIOBase, low: LowLevelBuffer, high: HighLevelBuffer, verbose: int = 0):
+    """Write both buffers to one file: their filled rows only; a path without a suffix gets ``.pkl``, as in SB3. A
+    stream given is written and left open (SB3 closes it, which discards an ``io.BytesIO``'s contents)."""
+    file = open_path(path, "w", verbose, suffix="pkl")
+    try:
+        write_buffers(file, {"low": low, "high": high})
+    finally:
+        if file is not path:
+            file.close()
+        else:
+            file.flush()
+
+
+def load_buffers(
+    path: str | pathlib.Path | io.BufferedIOBase,
+    low: LowLevelBuffer,
+    high: HighLevelBuffer,
+    device: th.device | str,
+    verbose: int = 0,
+) -> tuple[LowLevelBuffer, HighLevelBuffer]:
+    """The buffers of a file that ``save_buffers`` wrote (read into ``low`` and ``high`` where they fit), or the
+    pickled whole-capacity buffers of older versions; refused (``ValueError``) unless their spaces are those of
+    ``low`` and ``high``, which are then left as they were."""
+    name = "the replay buffer stream"
+    if isinstance(path, (str, pathlib.Path)):
+        name = repr(str(path))
+        if not pathlib.Path(path).exists() and not pathlib.Path(f"{path}.pkl").exists():  # SB3 tries PATH.pkl too
+            raise FileNotFoundError(f"no replay buffer file at {name}")
+    file = open_path(path, "r", verbose, suffix="pkl")
+    try:
+        data = _read_any(file, name, low, high, device)
+    finally:
+        if file is not path:  # the caller's stream stays the caller's
+            file.close()
+    data["low"].to(device)
+    data["high"].to(device)
+    return data["low"], data["high"]
+
+
+def _read_any(file: BinaryIO, name: str, low: LowLevelBuffer, high: HighLevelBuffer, device: th.device | str) -> dict:
+    unreadable = f"{name} is not a readable replay buffer file: truncated or corrupt"
+    offset = file.tell() if file.seekable() else None  # a caller's stream may start further in
+    start = file.read(len(MAGIC))
+    check = functools.partial(_check_spaces, low=low, high=high, name=name)
+    if is_buffer_file(start):
+        try:
+            return read_buffers(file, device, {"low": low, "high": high}, check)
+        except BufferFileError as err:
+            raise ValueError(f"{unreadable} ({err})") from None
+    try:
+        if offset is not None:
+            file.seek(offset)
+            data = pickle.load(file)
+        else:
+            data = pickle.loads(start + file.read())
+    except Exception as err:  # unpickling a damaged file raises almost anything (EOFError, MemoryError, ...)
+        raise ValueError(f"{unreadable} ({type(err).__name__}: {err})") from None
+    check(data)
+    return data
+
+
+def _check_spaces(data: Any, low: LowLevelBuffer, high: HighLevelBuffer, name: str) -> None:
+    """``data`` is a low and a high buffer with the spaces of ``low`` and ``high`` (ValueError saying what differs)."""
+    if not isinstance(data, dict) or set(data) != {"low", "high"}:
+        raise ValueError(f"{name} is not a HierarchicalSAC replay buffer file (expected 'low' and 'high' buffers)")
+    got_low, got_high = data["low"], data["high"]
+    if not isinstance(got_low, LowLevelBuffer) or not isinstance(got_high, HighLevelBuffer):
+        raise ValueError(f"{name} holds {type(got_low).__name__}/{type(got_high).__name__}, not HIRO buffers")
+    expect = (_low_dims(low), _high_dims(high))
+    got = (_low_dims(got_low), _high_dims(got_high))
+    if got != expect:
+        raise ValueError(
+            f"replay buffer spaces do not match this model: low (input, action) dims {got[0]} vs {expect[0]}, "
+            f"high (obs, goal, subgoal, action, c) {got[1]} vs {expect[1]}"
+        )
+
+
+def _low_dims(buffer: LowLevelBuffer) -> tuple[int, int]:
+    return buffer.input_dim, buffer.action_dim
+
+
+def _high_dims(buffer: HighLevelBuffer) -> tuple[int, ...]:
+    return buffer.obs_dim, buffer.goal_dim, buffer.subgoal_dim, buffer.action_dim, buffer.segment_len

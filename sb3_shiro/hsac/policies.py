@@ -21,10 +21,38 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
-from sb3_shiro.hsac.levels import DEFAULT_NET_ARCH, NetArch, level_spec, make_learner, split_net_arch
-from sb3_shiro.hsac.subgoal_space import SubgoalBox
-from sb3_shiro.learners.base import LevelLearner
+from sb3_shiro.hsac.config import HierarchyConfig
+from sb3_shiro.hsac.levels import DEFAULT_NET_ARCH
+from sb3_shiro.hsac.subgoal_space import SubgoalBox, subgoal_transition
+from sb3_shiro.learners import LevelLearner, make_learner
 from sb3_shiro.learners.networks import check_activation_fn
+
+NetArch = Sequence[int] | dict[str, Sequence[int]]
+
+
+def split_net_arch(net_arch: NetArch, name: str = "net_arch") -> tuple[list[int], list[int]]:
+    """``(actor layers, critic layers)`` from a list (both) or SB3's ``dict(pi=[...], qf=[...])``; anything else (an
+    int, a string, a bool or non-positive width) is refused naming ``name`` and the expected form."""
+    if isinstance(net_arch, dict):
+        if set(net_arch) != {"pi", "qf"}:
+            raise ValueError(
+                f"{name} as a dict needs exactly the keys 'pi' (actor) and 'qf' (critics), got {sorted(net_arch)}"
+            )
+        pi, qf = net_arch["pi"], net_arch["qf"]
+    else:
+        pi = qf = net_arch
+    layers = []
+    for part, value in (("pi", pi), ("qf", qf)):
+        listed = isinstance(value, Sequence) and not isinstance(value, (str, bytes))
+        listed = listed or (isinstance(value, np.ndarray) and value.ndim == 1)
+        widths = listed and all(
+            isinstance(w, (int, np.integer)) and not isinstance(w, (bool, np.bool_)) and w > 0 for w in value
+        )
+        if not widths:
+            where, form = (f"[{part!r}]", "") if isinstance(net_arch, dict) else ("", " or dict(pi=[...], qf=[...])")
+            raise ValueError(f"{name}{where} must be a list of positive layer widths{form}, e.g. [64, 64], got {value!r}")
+        layers.append([int(w) for w in value])
+    return layers[0], layers[1]
 
 
 def _copy_arch(net_arch: Any, name: str = "net_arch") -> list[int] | dict[str, list[int]]:
@@ -130,10 +158,9 @@ class GoalMlpPolicy(BasePolicy):
     :param observation_space: Dict space with ``observation`` and ``desired_goal`` Boxes
     :param action_space: the env's Box action space (the low level's)
     :param lr_schedule: critic learning-rate schedule (SB3 convention; the rates come in ``learner_settings``)
-    :param level_options: each level's learner options (``levels.resolve_levels``: kind, temperature or noise,
-        ``learner_kwargs``, whose ``n_critics`` overrides the policy's)
-    :param learner_settings: each level's settings from the hierarchy's keywords (``LevelSpec`` fields: gamma,
-        tau, learning rates, TD3 target smoothing, critic loss, policy delay, the low level's KL constraint)
+    :param config: the hierarchy's settings (``config.HierarchyConfig``: each level's kind and settings, whose
+        ``learner_kwargs``' ``n_critics`` overrides the policy's), which make the levels' ``LevelSpec``s
+    :param common: what every level takes besides: ``gamma`` and the learning rates' starts (``actor_lr``, ``critic_lr``)
     :param subgoal_indices: dimensions of ``observation[subgoal_key]`` that form the subgoal space
     :param subgoal_low: lower bounds of the (relative) subgoal box
     :param subgoal_high: upper bounds of the subgoal box
@@ -149,7 +176,7 @@ class GoalMlpPolicy(BasePolicy):
         ``"achieved_goal"`` the high level also reads ``achieved_goal`` (its state is ``[observation, achieved_goal]``)
     :param subgoal_freq: the high level's decision period c, for ``predict``
 
-    The constructor builds both levels (from their ``LevelSpec``, made by ``levels.level_spec``) and registers
+    The constructor builds both levels (from their ``LevelSpec``, made by ``config.level_spec``) and registers
     the subgoal box and the low level's input mask as buffers, so they move with ``.to(device)``.
     """
 
@@ -158,8 +185,8 @@ class GoalMlpPolicy(BasePolicy):
         observation_space: spaces.Dict,
         action_space: spaces.Box,
         lr_schedule: Schedule,
-        level_options: dict[str, dict[str, Any]],
-        learner_settings: dict[str, dict[str, Any]],
+        config: HierarchyConfig,
+        common: dict[str, Any],
         subgoal_indices: Sequence[int],
         subgoal_low: Sequence[float],
         subgoal_high: Sequence[float],
@@ -184,7 +211,7 @@ class GoalMlpPolicy(BasePolicy):
         self.extra_dim = observation_space["achieved_goal"].shape[0] if subgoal_key == "achieved_goal" else 0
         self.state_dim = obs_dim + self.extra_dim
         k = self.subgoal_box.dim
-        self.level_options, self.learner_settings = level_options, learner_settings
+        self.config, self.common = config, common
         self.net_arch = _copy_arch(net_arch)
         self.high_net_arch = None if high_net_arch is None else _copy_arch(high_net_arch, "high_net_arch")
         self.low_net_arch = None if low_net_arch is None else _copy_arch(low_net_arch, "low_net_arch")
@@ -222,10 +249,11 @@ class GoalMlpPolicy(BasePolicy):
             "low": dict(obs_dim=obs_dim + k, action_dim=action_space.shape[0], half_range=(act_high - act_low) / 2),
         }
         specs = {}
+        shared = {**common, "activation_fn": activation_fn, "n_critics": n_critics}
         for level, level_arch in (("high", self.high_net_arch), ("low", self.low_net_arch)):
-            hierarchy = {**learner_settings[level], **sizes[level], "activation_fn": activation_fn, "n_critics": n_critics}
             name, arch = ("net_arch", self.net_arch) if level_arch is None else (f"{level}_net_arch", level_arch)
-            specs[level] = level_spec(level, level_options[level], hierarchy, name, arch)
+            layers = split_net_arch(arch, name)
+            specs[level] = config.level_spec(level, sizes[level], shared, layers, name, isinstance(arch, dict))
         self.high: LevelLearner = make_learner(specs["high"])
         self.low: LevelLearner = make_learner(specs["low"])
 
@@ -320,7 +348,7 @@ class GoalMlpPolicy(BasePolicy):
             count[np.asarray(episode_start, dtype=bool).reshape(-1)] = 0
         current = self.subgoal_box.values(rows)
         decide = count % self.subgoal_freq == 0
-        subgoal = np.where(decide[:, None], subgoal, prev + subgoal - current).astype(np.float32)
+        subgoal = np.where(decide[:, None], subgoal, subgoal_transition(prev, subgoal, current)).astype(np.float32)
         if decide.any():
             achieved = rows.get("achieved_goal")
             subgoal[decide] = HighLevelPolicy(self).predict(
@@ -363,8 +391,8 @@ class GoalMlpPolicy(BasePolicy):
         return dict(
             observation_space=self.observation_space,
             action_space=self.action_space,
-            level_options=self.level_options,
-            learner_settings=self.learner_settings,
+            config=self.config,
+            common=self.common,
             subgoal_indices=self.subgoal_box.indices.tolist(),
             subgoal_low=self.subgoal_box.low.tolist(),
             subgoal_high=self.subgoal_box.high.tolist(),

@@ -14,9 +14,64 @@ import numpy as np
 from gymnasium import spaces
 
 from sb3_shiro.common.checks import is_number
+from sb3_shiro.hsac.env_subgoals import env_subgoal_declaration
 
 #: Observation keys the subgoal dimensions can index into.
 SUBGOAL_KEYS = ("observation", "achieved_goal")
+
+
+def subgoal_transition(previous: Any, subgoal: Any, current: Any) -> Any:
+    """h(s, g, s') = s + g - s': the relative subgoal that keeps targeting the same point after the subgoal dims moved
+    from ``previous`` to ``current`` (numpy or torch, any shape); also the low level's reward's residual."""
+    return previous + subgoal - current
+
+
+def check_goal_observation_space(space: spaces.Space, subgoal_key: str = "observation") -> None:
+    """Refuse an observation space that is not a Dict of 1-D Boxes with ``observation``, ``desired_goal`` and
+    ``subgoal_key``: the hierarchy reads those."""
+    if not isinstance(space, spaces.Dict):
+        raise ValueError(
+            f"HierarchicalSAC needs a Dict observation space with 'observation' and 'desired_goal' keys, got {space}"
+        )
+    for key in dict.fromkeys(("observation", "desired_goal", subgoal_key)):
+        if key not in space.spaces:
+            raise ValueError(f"the observation space has no {key!r} key (keys: {list(space.spaces)})")
+        sub = space[key]
+        if not isinstance(sub, spaces.Box) or len(sub.shape) != 1:
+            raise ValueError(f"observation[{key!r}] must be a 1-D Box, got {sub}")
+
+
+def model_subgoal_space(
+    env: Any,
+    space: spaces.Dict,
+    subgoal_freq: int,
+    key: str | None,
+    indices: Any,
+    limits: Any,
+    low_zero_xy: bool = False,
+) -> tuple[str, list[int], list[float], list[float]]:
+    """A model's ``(subgoal_key, subgoal_indices, subgoal_low, subgoal_high)``: from its keywords, else the env's
+    declaration or the one derived for it (``env_subgoals``: gymnasium-robotics' mazes and Fetch)."""
+    declaration = env_subgoal_declaration(env, subgoal_freq)
+    key = key or (declaration.key if declaration else "observation")
+    check_goal_observation_space(space, key)
+    if low_zero_xy and key == "achieved_goal":
+        raise ValueError(
+            "low_zero_xy hides the subgoal's x, y in the low level's observation; with "
+            "subgoal_key='achieved_goal' they are not part of that observation (it sees no x, y already)"
+        )
+    if declaration is None:
+        declared, box = None, None
+        source = "the env declares no subgoal space (no subgoal_indices / subgoal_space) and none is derived for it"
+    elif key in declaration.spaces:
+        (declared, box), source = declaration.spaces[key], declaration.source
+    else:
+        declared, box = None, None
+        source = (
+            f"{declaration.source} is for {' and '.join(map(repr, declaration.spaces))} dims, not {key!r} ones "
+            f"(leave subgoal_key to the env, {declaration.key!r}, or give --subgoal-key {declaration.key})"
+        )
+    return (key, *resolve_subgoal_space(key, space[key], indices, limits, declared, box, source))
 
 
 def check_subgoal_key(key: str | None) -> None:

@@ -15,7 +15,7 @@ from sb3_shiro.learners.networks import (
     make_adam,
     polyak_update_,
 )
-from sb3_shiro.learners.spec import LevelSpec, parse_ent_coef
+from sb3_shiro.learners.spec import LevelSpec
 
 
 class SACLearner(LevelLearner):
@@ -42,10 +42,10 @@ class SACLearner(LevelLearner):
                 if isinstance(layer, nn.Linear):
                     nn.init.xavier_uniform_(layer.weight)
         self.actor_optimizer = self._make_optimizer(self.actor.parameters(), spec.actor_lr)
-        init, self.learn_ent_coef = parse_ent_coef(spec.ent_coef)
+        init, self.learn_ent_coef = spec.ent_coef_start, spec.learns_ent_coef
         self.target_entropy = -float(spec.action_dim) if spec.target_entropy == "auto" else float(spec.target_entropy)
         self.log_ent_coef = nn.Parameter(th.tensor(math.log(init)), requires_grad=self.learn_ent_coef)
-        self.ent_coef_optimizer = make_adam([self.log_ent_coef], spec.ent_coef_lr) if self.learn_ent_coef else None
+        self.ent_coef_optimizer = make_adam([self.log_ent_coef], spec.ent_coef_learning_rate) if self.learn_ent_coef else None
 
     def _make_actor(self, spec: LevelSpec) -> SquashedGaussianActor:
         """The actor: a squashed Gaussian over an MLP trunk."""

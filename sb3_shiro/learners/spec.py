@@ -8,8 +8,8 @@ variant, its per-level keywords and its shared settings; tests and scripts build
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -71,20 +71,65 @@ def parse_ent_coef(ent_coef: float | str, name: str = "ent_coef") -> tuple[float
     return init, learned
 
 
-def check_target_entropy(target_entropy: float | str, name: str = "target_entropy") -> None:
-    """Refuse a target entropy that is neither ``"auto"`` nor a finite number, naming the option ``name``."""
+def check_target_entropy(target_entropy: float | str, name: str = "target_entropy") -> float | str:
+    """A target entropy: ``"auto"`` or a finite number (returned as a float), refused otherwise naming the option
+    ``name``."""
     if isinstance(target_entropy, str) and target_entropy == "auto":
-        return
+        return target_entropy
     try:
         number = float(target_entropy)
     except (TypeError, ValueError):
         number = math.nan
     if isinstance(target_entropy, (bool, np.bool_)) or not math.isfinite(number):
         raise ValueError(f"{name} must be 'auto' or a finite number, got {target_entropy!r}")
+    return number
 
 
 def _layers(name: str, value: Sequence[int] | None) -> tuple[int, ...] | None:
     return None if value is None else tuple(check_int(name, w) for w in value)
+
+
+def _ent_coef(name: str, value: float | str) -> float | str:
+    parse_ent_coef(value, name)
+    return value
+
+
+def _choice(choices: tuple[str, ...]) -> Callable[[str, Any], str]:
+    def check(name: str, value: Any) -> str:
+        if value not in choices:
+            raise ValueError(f"{name} must be one of {choices}, got {value!r}")
+        return value
+
+    return check
+
+
+#: The check of each setting that has one, called with the name to show (a field's, or the keyword that sets it:
+#: ``high_ent_coef``): it refuses a value that cannot work and returns the value as the spec holds it. The one
+#: definition of each check: ``LevelSpec`` runs them where it is made, a hierarchy's config where it is given.
+FIELD_CHECKS: dict[str, Callable[[str, Any], Any]] = {
+    "gamma": lambda name, value: check_float(name, value, 0.0, 1.0),
+    "tau": lambda name, value: check_float(name, value, 0.0, 1.0, low_open=True),
+    "n_critics": check_int,
+    "policy_delay": lambda name, value: None if value is None else check_int(name, value),
+    "ent_coef": _ent_coef,
+    "target_entropy": lambda name, value: check_target_entropy(value, name),
+    "ent_coef_learning_rate": lambda name, value: check_float(name, value, 0.0, low_open=True),
+    "noise_std": lambda name, value: check_float(name, value, 0.0),
+    "target_policy_noise": lambda name, value: check_float(name, value, 0.0),
+    "target_noise_clip": lambda name, value: check_float(name, value, 0.0),
+    **{name: _choice(choices) for name, choices in CHOICES.items()},
+    "critic_net_arch": _layers,
+    "renorm_warmup_steps": lambda name, value: check_int(name, value, minimum=0),
+    "n_quantiles": check_int,
+    "top_quantiles_to_drop_per_net": lambda name, value: check_int(name, value, minimum=0),
+}
+
+
+def check_setting(field: str, value: Any, name: str | None = None) -> Any:
+    """``value`` of the spec's ``field`` checked (``FIELD_CHECKS``; a field without a check is returned as given),
+    an error naming ``name`` (default: the field)."""
+    check = FIELD_CHECKS.get(field)
+    return value if check is None else check(name or field, value)
 
 
 @dataclass(frozen=True)
@@ -114,7 +159,7 @@ class LevelSpec:
     :param kl_multiplier_lr: Adam learning rate of the hard constraint's multiplier (its log)
     :param ent_coef: the SAC family's temperature: a float (constant), ``"auto"`` or ``"auto_<init>"``
     :param target_entropy: the target of a learned temperature; ``"auto"`` = -action_dim
-    :param ent_coef_lr: learning rate of a learned temperature (its log)
+    :param ent_coef_learning_rate: learning rate of a learned temperature (its log)
     :param ent_coef_loss: the learned temperature's loss, a function of ``log alpha``: ``"log_alpha"`` (SB3's
         ``-log alpha * (log pi + target)``) or ``"alpha"`` (pfrl's, in SHIRO's code: ``-alpha * (log pi + target)``)
     :param actor_q: SAC: what the actor's loss takes of the critics at its actions: ``"min"`` (SB3's SAC: their
@@ -123,7 +168,7 @@ class LevelSpec:
         (xavier-uniform weights of every linear layer, biases PyTorch's: SHIRO's code's SAC actors)
     :param half_range: TD3: half the width of the level's output box in its own units (converts the noises)
     :param noise_std: TD3 exploration std, in the level's own units
-    :param target_noise: TD3 target smoothing std, in the level's own units
+    :param target_policy_noise: TD3 target smoothing std, in the level's own units
     :param target_noise_clip: TD3 target smoothing clip, in the level's own units
     :param critic_net_arch: CrossQ: hidden layers of the critics (None: ``net_arch``)
     :param batch_norm_momentum: CrossQ: rate of the BatchRenorm running statistics
@@ -155,14 +200,14 @@ class LevelSpec:
     # the SAC family: SAC, CrossQ, TQC
     ent_coef: float | str = "auto"
     target_entropy: float | str = "auto"
-    ent_coef_lr: float = 3e-5
+    ent_coef_learning_rate: float = 3e-5
     ent_coef_loss: str = "log_alpha"
     actor_q: str = "min"
     actor_init: str = "default"
     # TD3
     half_range: Sequence[float] | None = None
     noise_std: float = 1.0
-    target_noise: float = 0.2
+    target_policy_noise: float = 0.2
     target_noise_clip: float = 0.5
     # CrossQ (sb3-contrib's defaults)
     critic_net_arch: Sequence[int] | None = None
@@ -173,48 +218,36 @@ class LevelSpec:
     # TQC (sb3-contrib's defaults)
     n_quantiles: int = 25
     top_quantiles_to_drop_per_net: int = 2
+    # derived in __post_init__: the temperature's start and whether it is learned (``ent_coef`` parsed once)
+    ent_coef_start: float = field(init=False, repr=False)
+    learns_ent_coef: bool = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        """Check every setting once, naming it; sequences become tuples (a spec does not change), counts ints."""
+        """Check every setting once, naming it (``FIELD_CHECKS``); sequences become tuples (a spec does not change),
+        counts ints, and the temperature is parsed once (``ent_coef_start``, ``learns_ent_coef``)."""
         check_kl_options(self.kl_coef, self.kl_target, self.kl_multiplier_lr)
-        check_float("gamma", self.gamma, 0.0, 1.0)
-        check_float("tau", self.tau, 0.0, 1.0, low_open=True)
-        n_critics = check_int("n_critics", self.n_critics)
-        parse_ent_coef(self.ent_coef)
-        check_target_entropy(self.target_entropy)
-        check_float("ent_coef_lr", self.ent_coef_lr, 0.0, low_open=True)
-        for name in ("noise_std", "target_noise", "target_noise_clip"):
-            check_float(name, getattr(self, name), 0.0)
-        policy_delay = None if self.policy_delay is None else check_int("policy_delay", self.policy_delay)
-        for name, choices in CHOICES.items():
-            if getattr(self, name) not in choices:
-                raise ValueError(f"{name} must be one of {choices}, got {getattr(self, name)!r}")
+        start, learned = parse_ent_coef(self.ent_coef)  # its check, once
+        normal = {name: check_setting(name, getattr(self, name)) for name in FIELD_CHECKS if name != "ent_coef"}
         if not 0.0 < self.batch_norm_momentum <= 1.0:
             raise ValueError(f"batch_norm_momentum must lie in (0, 1], got {self.batch_norm_momentum!r}")
         if not (math.isfinite(self.batch_norm_eps) and self.batch_norm_eps > 0):
             raise ValueError(f"batch_norm_eps must be a positive finite number, got {self.batch_norm_eps!r}")
-        warmup = check_int("renorm_warmup_steps", self.renorm_warmup_steps, minimum=0)
         betas = tuple(float(b) for b in self.adam_betas)
         if len(betas) != 2 or not all(0.0 <= b < 1.0 for b in betas):
             raise ValueError(f"adam_betas must be two numbers in [0, 1), got {self.adam_betas!r}")
-        n_quantiles = check_int("n_quantiles", self.n_quantiles)
-        drop = check_int("top_quantiles_to_drop_per_net", self.top_quantiles_to_drop_per_net, minimum=0)
+        drop, n_quantiles = normal["top_quantiles_to_drop_per_net"], normal["n_quantiles"]
         if drop >= n_quantiles:
             raise ValueError(
                 f"top_quantiles_to_drop_per_net ({drop}) must be below n_quantiles ({n_quantiles}): "
                 "the target needs at least one quantile per critic"
             )
-        normal = dict(
+        normal.update(
             net_arch=tuple(self.net_arch),
             actor_net_arch=None if self.actor_net_arch is None else tuple(self.actor_net_arch),
-            critic_net_arch=_layers("critic_net_arch", self.critic_net_arch),
             half_range=None if self.half_range is None else tuple(float(h) for h in self.half_range),
             adam_betas=betas,
-            n_critics=n_critics,
-            policy_delay=policy_delay,
-            renorm_warmup_steps=warmup,
-            n_quantiles=n_quantiles,
-            top_quantiles_to_drop_per_net=drop,
+            ent_coef_start=start,
+            learns_ent_coef=learned,
         )
         for name, value in normal.items():
             object.__setattr__(self, name, value)

@@ -14,7 +14,7 @@ from sb3_shiro.learners.spec import LevelSpec
 class TD3Learner(LevelLearner):
     """TD3: deterministic actor, Gaussian exploration, target smoothing, delayed policy updates.
 
-    ``noise_std``, ``target_noise`` and ``target_noise_clip`` are in the level's own units (as in
+    ``noise_std``, ``target_policy_noise`` and ``target_noise_clip`` are in the level's own units (as in
     HIRO's code) and converted to the scaled box with ``half_range``.
     """
 
@@ -33,7 +33,7 @@ class TD3Learner(LevelLearner):
         self.actor_optimizer = make_adam(self.actor.parameters(), spec.actor_lr)
         half_range = th.as_tensor(spec.half_range, dtype=th.float32)
         self.register_buffer("noise_scaled", spec.noise_std / half_range)
-        self.register_buffer("target_noise_scaled", spec.target_noise / half_range)
+        self.register_buffer("target_noise_scaled", spec.target_policy_noise / half_range)
         self.register_buffer("target_clip_scaled", spec.target_noise_clip / half_range)
         if spec.policy_delay is not None:
             self.policy_delay = spec.policy_delay

@@ -18,7 +18,7 @@
 # would be rejected when a variant makes that level TD3. TD3 levels: exploration std 1.0 in the level's own
 # units (HIRO's code), target smoothing 0.2 clipped at 0.5, policy delay 2.
 # `reference` chooses where SHIRO's paper text and its code differ (README: "Choices where the reference codes
-# differ"): `paper` (below) or `shiro-code`, whose SAC levels keep TD3's scaffolding (policy_delay above, the first
+# differ"): `paper` (the default) or `shiro-code`, whose SAC levels keep TD3's scaffolding (policy_delay above, the first
 # critic in the actor's loss), pfrl's temperature loss, 256x256 xavier actors, and score the correction by the
 # mode action (`--variant PRESET+code` sets it).
 #
@@ -41,7 +41,7 @@ ShiroAntMaze-v0: &ant
   n_timesteps: !!float 5e6
   policy: GoalMlp
   variant: shiro-hl-learned
-  reference: paper                # or shiro-code: the SAC levels as SHIRO's code runs them
+  # reference: shiro-code        # the SAC levels as SHIRO's code runs them (or --variant PRESET+code); default paper
   learning_rate: 0.001            # critics of both levels (constant)
   actor_learning_rate: 0.0001     # actors of both levels
   ent_coef_learning_rate: 3.0e-5  # learned temperatures only
