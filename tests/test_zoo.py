@@ -446,7 +446,7 @@ def test_importing_the_bridge_does_not_import_rl_zoo3():
 def test_prepare_train_args_variant_and_default_config():
     from sb3_shiro.zoo import prepare_train_args
 
-    shipped = str(ROOT / "sb3_shiro" / "zoo_configs" / "hsac.yml")
+    shipped = str(ROOT / "zoo_configs" / "hsac.yml")
     args = prepare_train_args(["--algo", "hsac", "--env", POINT, "--variant", "hiro"])
     assert args == ["-conf", shipped, "--algo", "hsac", "--env", POINT, "--hyperparams", "variant:'hiro'"]
     # merged into the user's (last) --hyperparams, whose other entries stay; an explicit -conf is kept
@@ -476,7 +476,7 @@ def test_prepare_train_args_variant_and_default_config():
         "1",
     ]
     for algo in ("sac", "tqc", "crossq"):
-        conf = str(ROOT / "sb3_shiro" / "zoo_configs" / f"{algo}.yml")
+        conf = str(ROOT / "zoo_configs" / f"{algo}.yml")
         assert prepare_train_args(["--algo", algo, "--env", POINT])[:2] == ["-conf", conf]
     assert prepare_train_args(["--algo", "sac", "--env", "Pendulum-v1"]) == ["--algo", "sac", "--env", "Pendulum-v1"]
     # the command line's modifiers set their keywords beside the preset
