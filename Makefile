@@ -1,7 +1,7 @@
 # Two entry points on a fresh machine (see README.md):
 #   make demo   set up .venv, train the default variant on the point maze for a few minutes, plot it
 #   make test   set up .venv and run the test suite
-#   make lint   ruff check and ruff format --check (CI runs it before the tests)
+#   make lint   ruff check, ruff format --check and the import layers (CI runs it before the tests)
 VENV ?= .venv
 PYTHON ?= python3
 PY := $(VENV)/bin/python
@@ -38,10 +38,12 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
-# what CI checks besides the tests: ruff's lint rules and its formatting (pyproject.toml [tool.ruff])
+# what CI checks besides the tests: ruff's lint rules and its formatting (pyproject.toml [tool.ruff]), and the
+# package's layers (pyproject.toml [tool.importlinter]: no import from a lower floor to a higher one, no cycle)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check sb3_shiro tests benchmarks scripts
 	$(VENV)/bin/ruff format --check sb3_shiro tests benchmarks scripts
+	$(VENV)/bin/lint-imports --no-cache
 
 clean:
 	rm -rf $(VENV) runs
