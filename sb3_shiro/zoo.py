@@ -326,12 +326,13 @@ def prepare_train_args(args: Sequence[str]) -> list[str]:
         if algo != ALGO_KEY:
             raise SystemExit(f"--variant applies to --algo {ALGO_KEY}, not {algo}")
         try:
-            preset, _ = parse_variant(variant)
+            preset, implied = parse_variant(variant)
         except ValueError as err:
             raise SystemExit(f"--variant: {err}") from None
         if preset not in VARIANTS:
             raise SystemExit(f"--variant {variant!r} is a flat baseline: use --algo {preset}")
         given = [f"variant:{variant!r}"]  # HierarchicalSAC reads the whole name, as the command line does
+        named = {"variant", *implied}  # what the name sets: refused in --hyperparams too, before anything runs
         if flags:  # the one --hyperparams: add the variant to it
             i = flags[0]
             name, eq, first = args[i].partition("=")
@@ -339,7 +340,7 @@ def prepare_train_args(args: Sequence[str]) -> list[str]:
             end = next((j for j, t in enumerate(values) if t.startswith("-")), len(values))
             for value in ([first] if eq else []) + values[:end]:
                 key = value.partition(":")[0]
-                if any(g.partition(":")[0] == key for g in given):
+                if key in named:
                     raise SystemExit(f"{key} is given both by --variant {variant} and by --hyperparams")
             args[i : i + 1] = [name, *given] + ([first] if eq else [])
         else:

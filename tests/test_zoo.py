@@ -479,11 +479,11 @@ def test_prepare_train_args_variant_and_default_config():
         conf = str(ROOT / "zoo_configs" / f"{algo}.yml")
         assert prepare_train_args(["--algo", algo, "--env", POINT])[:2] == ["-conf", conf]
     assert prepare_train_args(["--algo", "sac", "--env", "Pendulum-v1"]) == ["--algo", "sac", "--env", "Pendulum-v1"]
-    # the command line's modifiers set their keywords beside the preset
+    # a name with the command line's modifiers is passed whole: HierarchicalSAC reads it as the command line does
     args = prepare_train_args(
         ["--algo", "hsac", "--env", POINT, "--variant", "shiro-bl+low=tqc+code", "-params", "n_timesteps:10"]
     )
-    assert args[-5:] == ["-params", "variant:'shiro-bl'", "low_learner:'tqc'", "reference:'shiro-code'", "n_timesteps:10"]
+    assert args[-3:] == ["-params", "variant:'shiro-bl+low=tqc+code'", "n_timesteps:10"]
     for bad, match in (
         (["--algo", "hsac", "--variant", "nope"], "unknown variant 'nope'"),
         (["--algo", "sac", "--variant", "hiro"], "applies to --algo hsac"),
@@ -491,6 +491,7 @@ def test_prepare_train_args_variant_and_default_config():
         (["--algo", "hsac", "--variant", "hiro+code"], "neither level is SAC"),
         (["--algo", "hsac", "--variant", "sac"], "flat baseline: use --algo sac"),
         (["--algo", "hsac", "--variant", "shiro-hl+code", "--hyperparams", "reference:'paper'"], "reference is given both"),
+        (["--algo", "hsac", "--variant", "hiro+low=tqc", "--hyperparams", "low_learner:'td3'"], "low_learner is given both"),
         (["--algo", "hsac", "-params", "learning_starts:10", "-params", "batch_size:64"], "-params and -params: "),
         (["--algo", "sac", "--hyperparams", "a:1", "-params", "b:2"], "hyperparameters given 2 times; rl_zoo3 keeps only"),
     ):
