@@ -58,6 +58,8 @@ def check_env(env: str) -> None:
 
     try:
         find_env_id(env, train_ids())
+    except ImportError as err:
+        raise BadOptions(f"--env {env}: {err}") from None
     except ValueError as err:
         raise BadOptions(str(err)) from None
 

@@ -294,7 +294,7 @@ def test_checkpoint_size_refuses(capsys, monkeypatch, option, message):
     [
         (["--episodes", "0"], "argument --episodes: must be >= 1, got 0"),
         (["--seed", "-2"], "argument --seed: must be >= 0, got -2"),
-        (["--env", "NoSuchEnv-v0"], "argument --env: 'NoSuchEnv-v0': Environment `NoSuchEnv` doesn't exist"),
+        (["--env", "NoSuchEnv-v0"], "argument --env: unknown env 'NoSuchEnv-v0'; choose a registered Gymnasium id"),
     ],
 )
 def test_subgoal_reach_refuses(tmp_path, capsys, monkeypatch, option, message):
@@ -390,8 +390,8 @@ def test_temperature_decay_refuses_missing_run_folders(tmp_path, capsys, monkeyp
         (["--batches", "0"], "argument --batches: must be >= 1, got 0"),
         (["--collect", "-1"], "argument --collect: must be >= 0, got -1"),
         (["no/such/model.zip"], "argument model: no model file at 'no/such/model.zip'"),
-        (["--env", "NoSuchEnv-v0"], "argument --env: 'NoSuchEnv-v0': Environment `NoSuchEnv` doesn't exist"),
-        (["--env", "nosuchmodule:ShiroPointMaze-v0"], "argument --env: 'nosuchmodule:ShiroPointMaze-v0': No module named"),
+        (["--env", "NoSuchEnv-v0"], "argument --env: unknown env 'NoSuchEnv-v0'; choose a registered Gymnasium id"),
+        (["--env", "nosuchmodule:ShiroPointMaze-v0"], "argument --env: the module 'nosuchmodule' cannot be imported"),
     ],
 )
 def test_correction_agreement_refuses(capsys, monkeypatch, option, message):

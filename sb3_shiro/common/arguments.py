@@ -89,7 +89,7 @@ def env_id(text: str) -> str:
 
     try:
         find_env_id(text)
-    except ValueError as err:
+    except (ImportError, ValueError) as err:
         raise argparse.ArgumentTypeError(str(err)) from None
     return text
 

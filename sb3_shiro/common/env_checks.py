@@ -14,22 +14,24 @@ from stable_baselines3.common.vec_env import VecEnv
 
 
 def find_env_id(env: str, known: Sequence[str] = ()) -> None:
-    """Refuse (``ValueError``, the message saying why) an env id ``gym.make`` would not find: ``module:Id``, gym.make's
-    form for a user's env, imports the module first (it registers the id); ``known`` are ids to list as choices."""
+    """Refuse an env id ``gym.make`` would not find, the message saying why: ``module:Id``, gym.make's form for a
+    user's env, imports the module first (it registers the id: ``ImportError`` where it cannot be imported); an id
+    none registers is a ``ValueError`` that lists ``known`` as choices."""
     module, _, name = env.rpartition(":")
     if module:
         try:
             importlib.import_module(module)
         except Exception as err:  # not there, or failing on import: the user's package either way
-            raise ValueError(
-                f"--env {env}: the module {module!r} cannot be imported ({type(err).__name__}: {err}); a module:Id env "
-                "needs a module on the Python path (PYTHONPATH) that registers Id"
+            raise ImportError(
+                f"the module {module!r} cannot be imported ({type(err).__name__}: {err}); a module:Id env needs a "
+                "module on the Python path (PYTHONPATH) that registers Id"
             ) from None
     if name not in known and name not in gym.registry:
         registers = f" (importing {module!r} registers no {name!r})" if module else ""
+        choices = f"one of {list(known)} or " if known else ""
         raise ValueError(
-            f"unknown env {env!r}{registers}; choose one of {list(known)} or a registered Gymnasium id (e.g. "
-            "gymnasium-robotics' PointMaze_UMaze-v3, AntMaze_UMaze-v5, or module:Id for a module that registers Id)"
+            f"unknown env {env!r}{registers}; choose {choices}a registered Gymnasium id (e.g. gymnasium-robotics' "
+            "PointMaze_UMaze-v3, AntMaze_UMaze-v5, or module:Id for a module that registers Id)"
         )
 
 
