@@ -21,7 +21,8 @@ from sb3_match import (
     step_both,
 )
 
-from sb3_shiro.common.contrib_learners import CrossQLearner, TQCLearner
+from sb3_shiro.learners.crossq import CrossQLearner
+from sb3_shiro.learners.tqc import TQCLearner
 
 th.set_num_threads(1)
 
@@ -40,7 +41,7 @@ def test_crossq_matches_sb3_contrib(learned, steps):
             "crossq",
             [32, 32],
             ent_coef=ent_coef,
-            ent_coef_lr=LR,
+            ent_coef_learning_rate=LR,
             critic_net_arch=[48, 48],
             renorm_warmup_steps=2,
         )
@@ -90,7 +91,7 @@ def test_tqc_matches_sb3_contrib(learned, steps):
             [32, 32],
             tau=0.05,
             ent_coef=ent_coef,
-            ent_coef_lr=LR,
+            ent_coef_learning_rate=LR,
             n_critics=3,
             n_quantiles=7,
             top_quantiles_to_drop_per_net=2,

@@ -26,11 +26,13 @@ from torch import distributions, nn
 from torch.nn import functional as F
 
 import sb3_shiro  # noqa: F401  (registers the env ids)
-from sb3_shiro.common.contrib_learners import TQCLearner
-from sb3_shiro.common.learners import LevelBatch, SACLearner
-from sb3_shiro.common.level_spec import LevelSpec
 from sb3_shiro.hsac import HierarchicalSAC
-from sb3_shiro.hsac.levels import SHIRO_CODE_ACTOR, parse_variant
+from sb3_shiro.hsac.config import parse_variant
+from sb3_shiro.hsac.levels import SHIRO_CODE_ACTOR
+from sb3_shiro.learners.base import LevelBatch
+from sb3_shiro.learners.sac import SACLearner
+from sb3_shiro.learners.spec import LevelSpec
+from sb3_shiro.learners.tqc import TQCLearner
 
 th.set_num_threads(1)
 
@@ -39,7 +41,7 @@ TOL = dict(rtol=1e-5, atol=1e-6)
 
 
 def spec(kind: str = "sac", **kw) -> LevelSpec:
-    return LevelSpec(kind, OBS, ACT, [16, 16], GAMMA, actor_lr=LR, critic_lr=LR, tau=TAU, ent_coef_lr=LR, **kw)
+    return LevelSpec(kind, OBS, ACT, [16, 16], GAMMA, actor_lr=LR, critic_lr=LR, tau=TAU, ent_coef_learning_rate=LR, **kw)
 
 
 def batch(seed: int) -> LevelBatch:

@@ -446,7 +446,7 @@ def test_importing_the_bridge_does_not_import_rl_zoo3():
 def test_prepare_train_args_variant_and_default_config():
     from sb3_shiro.zoo import prepare_train_args
 
-    shipped = str(ROOT / "sb3_shiro" / "zoo_configs" / "hsac.yml")
+    shipped = str(ROOT / "zoo_configs" / "hsac.yml")
     args = prepare_train_args(["--algo", "hsac", "--env", POINT, "--variant", "hiro"])
     assert args == ["-conf", shipped, "--algo", "hsac", "--env", POINT, "--hyperparams", "variant:'hiro'"]
     # merged into the user's (last) --hyperparams, whose other entries stay; an explicit -conf is kept
@@ -476,14 +476,14 @@ def test_prepare_train_args_variant_and_default_config():
         "1",
     ]
     for algo in ("sac", "tqc", "crossq"):
-        conf = str(ROOT / "sb3_shiro" / "zoo_configs" / f"{algo}.yml")
+        conf = str(ROOT / "zoo_configs" / f"{algo}.yml")
         assert prepare_train_args(["--algo", algo, "--env", POINT])[:2] == ["-conf", conf]
     assert prepare_train_args(["--algo", "sac", "--env", "Pendulum-v1"]) == ["--algo", "sac", "--env", "Pendulum-v1"]
-    # the command line's modifiers set their keywords beside the preset
+    # a name with the command line's modifiers is passed whole: HierarchicalSAC reads it as the command line does
     args = prepare_train_args(
         ["--algo", "hsac", "--env", POINT, "--variant", "shiro-bl+low=tqc+code", "-params", "n_timesteps:10"]
     )
-    assert args[-5:] == ["-params", "variant:'shiro-bl'", "low_learner:'tqc'", "reference:'shiro-code'", "n_timesteps:10"]
+    assert args[-3:] == ["-params", "variant:'shiro-bl+low=tqc+code'", "n_timesteps:10"]
     for bad, match in (
         (["--algo", "hsac", "--variant", "nope"], "unknown variant 'nope'"),
         (["--algo", "sac", "--variant", "hiro"], "applies to --algo hsac"),
@@ -491,6 +491,7 @@ def test_prepare_train_args_variant_and_default_config():
         (["--algo", "hsac", "--variant", "hiro+code"], "neither level is SAC"),
         (["--algo", "hsac", "--variant", "sac"], "flat baseline: use --algo sac"),
         (["--algo", "hsac", "--variant", "shiro-hl+code", "--hyperparams", "reference:'paper'"], "reference is given both"),
+        (["--algo", "hsac", "--variant", "hiro+low=tqc", "--hyperparams", "low_learner:'td3'"], "low_learner is given both"),
         (["--algo", "hsac", "-params", "learning_starts:10", "-params", "batch_size:64"], "-params and -params: "),
         (["--algo", "sac", "--hyperparams", "a:1", "-params", "b:2"], "hyperparameters given 2 times; rl_zoo3 keeps only"),
     ):

@@ -3,12 +3,36 @@ the shape its observation space expects, instead of a numpy broadcast error deep
 
 from __future__ import annotations
 
+import importlib
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv
+
+
+def find_env_id(env: str, known: Sequence[str] = ()) -> None:
+    """Refuse an env id ``gym.make`` would not find, the message saying why: ``module:Id``, gym.make's form for a
+    user's env, imports the module first (it registers the id: ``ImportError`` where it cannot be imported); an id
+    none registers is a ``ValueError`` that lists ``known`` as choices."""
+    module, _, name = env.rpartition(":")
+    if module:
+        try:
+            importlib.import_module(module)
+        except Exception as err:  # not there, or failing on import: the user's package either way
+            raise ImportError(
+                f"the module {module!r} cannot be imported ({type(err).__name__}: {err}); a module:Id env needs a "
+                "module on the Python path (PYTHONPATH) that registers Id"
+            ) from None
+    if name not in known and name not in gym.registry:
+        registers = f" (importing {module!r} registers no {name!r})" if module else ""
+        choices = f"one of {list(known)} or " if known else ""
+        raise ValueError(
+            f"unknown env {env!r}{registers}; choose {choices}a registered Gymnasium id (e.g. gymnasium-robotics' "
+            "PointMaze_UMaze-v3, AntMaze_UMaze-v5, or module:Id for a module that registers Id)"
+        )
 
 
 def env_name(env: gym.Env | VecEnv) -> str:
