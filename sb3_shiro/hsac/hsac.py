@@ -176,6 +176,12 @@ class HierarchicalSAC(OffPolicyAlgorithm):
         thread that calls ``learn``, which runs every op with one torch thread
     :param policy_kwargs: ``net_arch``, ``high_net_arch``, ``low_net_arch`` (each a list, or SB3's
         ``dict(pi=[...], qf=[...])``), ``activation_fn``, ``n_critics``
+    :param stats_window_size: SB3's: the number of episodes the rollout statistics (``rollout/ep_rew_mean``) average
+    :param tensorboard_log: SB3's: folder for TensorBoard logs (None: none)
+    :param verbose: SB3's: 0 silent, 1 info, 2 debug
+    :param seed: SB3's: seed of the random generators (Python, numpy, torch, the env's action space)
+    :param device: SB3's: ``"auto"``, ``"cpu"``, ``"cuda"`` or a ``torch.device``
+    :param _init_setup_model: SB3's: build the networks and buffers now (``load`` builds them itself)
 
     The constructor is long in its signature only (SB3's keywords and the hierarchy's, one a line); its body
     stores them and leaves checks and set-up to the methods below, as SB3's ``SAC`` does.
@@ -572,7 +578,7 @@ class HierarchicalSAC(OffPolicyAlgorithm):
 
     def log_state(self) -> dict[str, Any]:
         """What the logs have gathered since their last dump: the logger's pending values (``record_mean``'s
-        running means with their counts, the latest ``record``ed values) and the subgoal statistics. A checkpoint
+        running means with their counts, the latest values given to ``record``) and the subgoal statistics. A checkpoint
         keeps it, so that the first row a resumed run writes is the uninterrupted run's."""
         subgoal_stats = self._subgoal_stats.state()
         if self._restored_log is not None:  # restored, not yet applied: still what the logs hold
