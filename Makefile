@@ -2,11 +2,12 @@
 #   make demo   set up .venv, train the default variant on the point maze for a few minutes, plot it
 #   make test   set up .venv and run the test suite
 #   make lint   ruff check and ruff format --check (CI runs it before the tests)
+#   make docs   build the documentation site (docs/ -> build/docs/html) with warnings as errors, check its links
 VENV ?= .venv
 PYTHON ?= python3
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-# Headless MuJoCo rendering (see README: Rendering)
+# Headless MuJoCo rendering (see docs/envs/index.md: Rendering headless)
 export MUJOCO_GL ?= egl
 DEMO_DIR ?= runs/demo
 DEMO_STEPS ?= 30000
@@ -14,7 +15,9 @@ DEMO_STEPS ?= 30000
 # build where that index serves CUDA builds (PyPI's Linux torch is a CUDA build of several GB)
 TORCH_INDEX ?=
 
-.PHONY: demo test lint setup clean
+DOCS_OUT ?= build/docs/html
+
+.PHONY: demo test lint docs setup clean
 
 setup: $(STAMP)
 
@@ -26,8 +29,9 @@ $(STAMP): pyproject.toml constraints.txt scripts/system-deps.sh
 	# mujoco 4 splits into mujoco-core / mujoco-studio, which share mujoco's folder: remove them before the
 	# pinned mujoco 3 goes in, or their files would shadow it in a venv made before the pin
 	$(PY) -m pip uninstall -q -y mujoco-core mujoco-studio mujoco-studio-wasm 2>/dev/null || true
-	# sweep: Ray, so that the tests of ablate --backend ray run; analysis: rliable for sb3_shiro.stats
-	$(PY) -m pip install -q -c constraints.txt -e ".[dev,zoo,sweep,analysis]"
+	# sweep: Ray, so that the tests of ablate --backend ray run; analysis: rliable for sb3_shiro.stats; docs: Sphinx
+	# for make docs (dev brings Sybil, which runs the docs' code blocks in make test)
+	$(PY) -m pip install -q -c constraints.txt -e ".[dev,zoo,sweep,analysis,docs]"
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -40,8 +44,13 @@ test: $(STAMP)
 
 # what CI checks besides the tests: ruff's lint rules and its formatting (pyproject.toml [tool.ruff])
 lint: $(STAMP)
-	$(VENV)/bin/ruff check sb3_shiro tests benchmarks scripts
-	$(VENV)/bin/ruff format --check sb3_shiro tests benchmarks scripts
+	$(VENV)/bin/ruff check sb3_shiro tests benchmarks scripts docs/conf.py docs/_ext conftest.py
+	$(VENV)/bin/ruff format --check sb3_shiro tests benchmarks scripts docs/conf.py docs/_ext conftest.py
+
+# the site: every warning is an error (-W), all of them reported (--keep-going); then its internal links
+docs: $(STAMP)
+	$(VENV)/bin/sphinx-build -q -W --keep-going -b html docs $(DOCS_OUT)
+	$(PY) scripts/check_links.py $(DOCS_OUT)
 
 clean:
-	rm -rf $(VENV) runs
+	rm -rf $(VENV) runs build
