@@ -214,7 +214,7 @@ def test_level_policies_match_predict_numpy_in_numpy_out():
 
 @pytest.mark.slow  # over 8 s on a loaded 2-core machine
 def test_low_level_alone_walks_to_a_target():
-    """The README's example: drive the low level toward a fixed target, recomputing the relative subgoal."""
+    """The guide's example: drive the low level toward a fixed target, recomputing the relative subgoal."""
     env = OpenPlaneGoalEnv(max_steps=30)
     model = HierarchicalSAC(
         "GoalMlp",
@@ -237,10 +237,10 @@ def test_low_level_alone_walks_to_a_target():
     assert np.linalg.norm(target - model.subgoal_values(obs)) < 0.5 * start
 
 
-def test_readme_level_policy_block_runs_as_written():
-    """The README's block on the level policies, run with the model its first block makes (untrained here)."""
-    readme = open(os.path.join(os.path.dirname(os.path.dirname(__file__)), "README.md")).read()
-    blocks = re.findall(r"```python\n(.*?)```", readme, re.S)
+def test_level_policy_block_runs_as_written():
+    """The guide's block on the level policies (docs/guide/hierarchy.md), run with a model made here (untrained)."""
+    page = open(os.path.join(os.path.dirname(os.path.dirname(__file__)), "docs", "guide", "hierarchy.md")).read()
+    blocks = re.findall(r"```python\n(.*?)```", page, re.S)
     block = next(b for b in blocks if "model.low_policy.predict" in b)
     model = HierarchicalSAC("GoalMlp", POINT, buffer_size=50, policy_kwargs=dict(net_arch=[8]), seed=0)
     namespace = {"model": model}
