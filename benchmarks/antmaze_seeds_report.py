@@ -1,5 +1,5 @@
-"""The five-seed AntMaze study: every measure of its protocol (benchmarks/README.md, "AntMaze, five seeds per
-arm") from the committed logs, as tables and figures.
+"""The five-seed AntMaze study: every measure of its protocol (docs/studies/antmaze_seeds.md, "AntMaze, five seeds
+per arm: the protocol") from the committed logs, as tables and figures.
 
     python -m benchmarks.antmaze_seeds_report [--runs docs/results/antmaze_seeds] [--seed0 docs/results/antmaze_long.csv]
 

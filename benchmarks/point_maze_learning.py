@@ -21,7 +21,7 @@ one per setting, then a Markdown table: steps to 50% and to 80% success (mean an
 reach it, and how many do), final success per seed. ``--csv DIR`` also writes them as ``DIR/runs.csv`` (one row
 per run) and ``DIR/curves.csv`` (every evaluation: run, seed, env steps, success rate).
 
-``--study kl-constraint`` is the low-level KL constraint's study (README, Results): ``shiro-ll-learned``
+``--study kl-constraint`` is the low-level KL constraint's study (docs/studies/kl_study.md): ``shiro-ll-learned``
 and ``shiro-bl-learned`` unconstrained, with the soft coefficient and with the hard target, and ``shiro-bl``
 at the low-level temperature 1.0 with and without the target; one sub-folder of ``--out`` per setting.
 The table's KL columns are means over the last quarter of each run's log rows: ``probe``, the KL across
@@ -46,7 +46,7 @@ from sb3_shiro.common.arguments import at_least, existing_dir, file_to_write, fi
 from sb3_shiro.common.run_files import CONFIG_FILE, DONE_FILE, EVALUATIONS_FILE, PROGRESS_FILE
 from sb3_shiro.hsac.hsac import LOW_NEXT_SUBGOALS
 
-#: the soft coefficient and the hard target of the study: the sweep's picks (benchmarks/README.md)
+#: the soft coefficient and the hard target of the study: the sweep's picks (docs/studies/kl_study.md)
 STUDY_KL_COEF = 1.0
 STUDY_KL_TARGET = 1e-4
 

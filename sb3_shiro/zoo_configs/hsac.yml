@@ -1,4 +1,4 @@
-# rl-zoo3 hyperparameters of HierarchicalSAC (HIRO / SHIRO), algo key `hsac` (see the README's rl-zoo3 section).
+# rl-zoo3 hyperparameters of HierarchicalSAC (HIRO / SHIRO), algo key `hsac` (see docs/guide/zoo.md).
 #
 #   python -m sb3_shiro.zoo train --algo hsac --env ShiroAntMaze-v0            # this file is the default -conf
 #   python -m sb3_shiro.zoo train --algo hsac --env ShiroAntMaze-v0 --variant hiro
@@ -17,8 +17,8 @@
 # log alpha (SHIRO's code). The temperatures are left to the preset on purpose: an explicit high_ent_coef here
 # would be rejected when a variant makes that level TD3. TD3 levels: exploration std 1.0 in the level's own
 # units (HIRO's code), target smoothing 0.2 clipped at 0.5, policy delay 2.
-# `reference` chooses where SHIRO's paper text and its code differ (README: "Choices where the reference codes
-# differ"): `paper` (below) or `shiro-code`, whose SAC levels keep TD3's scaffolding (policy_delay above, the first
+# `reference` chooses where SHIRO's paper text and its code differ (docs/guide/shiro_code.md, the table of
+# choices): `paper` (below) or `shiro-code`, whose SAC levels keep TD3's scaffolding (policy_delay above, the first
 # critic in the actor's loss), pfrl's temperature loss, 256x256 xavier actors, and score the correction by the
 # mode action (`--variant PRESET+code` sets it).
 #
