@@ -1,4 +1,4 @@
-"""Checkpoints, exact resume, numerical guards and bad files (issue 7)."""
+"""Checkpoints, exact resume, numerical guards and bad files."""
 
 from __future__ import annotations
 

@@ -167,7 +167,7 @@ def test_warns_once_when_observation_dims_are_no_position():
 
 
 def test_warns_on_antmaze_with_observation_indices():
-    """The issue's case: AntMaze_UMaze-v5 with subgoal_indices [0, 1] of observation (torso height, a quaternion entry)."""
+    """The reported case: AntMaze_UMaze-v5 with subgoal_indices [0, 1] of observation (torso height, a quaternion entry)."""
     model = HierarchicalSAC(
         "GoalMlp",
         "AntMaze_UMaze-v5",

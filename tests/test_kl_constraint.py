@@ -1,4 +1,4 @@
-"""The low level's KL constraint in HierarchicalSAC (issue 16): off by default and then bit-identical, a target
+"""The low level's KL constraint in HierarchicalSAC: off by default and then bit-identical, a target
 held on a point-maze run, exact resume with the multiplier, logging, the CLI, the zoo's sampler, the plots."""
 
 from __future__ import annotations
@@ -90,7 +90,7 @@ def test_options_off_are_bit_identical_to_the_default():
 
 @pytest.mark.slow  # over 8 s on a loaded 2-core machine
 def test_target_holds_the_mean_kl_of_a_point_maze_run():
-    """The issue's criterion: over the last updates of a short run the mean KL per actor update is within 20%
+    """The criterion: over the last updates of a short run the mean KL per actor update is within 20%
     of epsilon (or below) with the target, above it without; both measured the same way, from outside."""
     target, last = 5e-6, 500
     kls = {}

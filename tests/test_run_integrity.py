@@ -1,4 +1,4 @@
-"""Runs that cannot be corrupted (issue 17): one writer per run folder, finished runs left alone,
+"""Runs that cannot be corrupted: one writer per run folder, finished runs left alone,
 checkpoints verified against their manifest with fallback past corrupt ones, no leftovers, logs that
 never repeat a step, guards naming the bad field, resume options that are refused, not ignored."""
 

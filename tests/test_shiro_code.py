@@ -1,4 +1,4 @@
-"""SHIRO as its own code runs it (issue 28): ``policy_delay`` for the SAC-family learners, the rest of that
+"""SHIRO as its own code runs it: ``policy_delay`` for the SAC-family learners, the rest of that
 code's SAC rule, and ``reference="shiro-code"`` (``+code``) in the hierarchy.
 
 ``ShiroSoftLevel`` below is SHIRO's update rule for a soft level, written from its code (the HIRO group's pfrl
