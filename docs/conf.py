@@ -89,11 +89,11 @@ html_theme_options = {
     "source_repository": "",
     "navigation_with_keys": True,
 }
+# a fence without a language is a program's output (the benchmark pages quote them): shown as plain text
+highlight_language = "text"
 copybutton_prompt_text = r"\$ |>>> |\.\.\. "
 copybutton_prompt_is_regexp = True
 copybutton_only_copy_prompt_lines = False
-pygments_style = "sphinx"
-pygments_dark_style = "monokai"
 
 
 _ATTRIBUTE_TEXT: dict[str, list[str]] = {}

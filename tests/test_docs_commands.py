@@ -159,6 +159,7 @@ def test_benchmark_command_parses(where, argv, monkeypatch):
     module = argv[0] == "-m"
     monkeypatch.setattr(sys, "argv", argv[1:] if module else argv)
     if module:
+        monkeypatch.delitem(sys.modules, argv[1], raising=False)  # run as __main__, not the module imported before
         message = parse(lambda: runpy.run_module(argv[1], run_name="__main__", alter_sys=False))
     else:
         message = parse(lambda: runpy.run_path(os.path.join(ROOT, argv[0]), run_name="__main__"))
