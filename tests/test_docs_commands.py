@@ -220,6 +220,7 @@ def test_help_works(capsys):
 def _quickstart_commands() -> list[list[str]]:
     page = os.path.join(ROOT, "docs", "quickstart.md")
     for _, block in shell_blocks(page):
+        block = re.sub(r"\\\n\s*", " ", block)
         argvs = [shlex.split(line) for line in block.split("\n") if line.startswith("sb3-shiro ")]
         if len(argvs) == 2:
             return argvs
