@@ -3,11 +3,12 @@
 #   make test   set up .venv and run the test suite
 #   make lint   ruff check, ruff format --check and the import layers (CI runs it before the tests)
 #   make mutate MODULE=sb3_shiro/hsac/segments.py   mutation testing of one module (slow; not in CI)
+#   make docs   build the documentation site (docs/ -> build/docs/html) with warnings as errors, check its links
 VENV ?= .venv
 PYTHON ?= python3
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-# Headless MuJoCo rendering (see README: Rendering)
+# Headless MuJoCo rendering (see docs/envs/index.md: Rendering headless)
 export MUJOCO_GL ?= egl
 DEMO_DIR ?= runs/demo
 DEMO_STEPS ?= 30000
@@ -15,7 +16,9 @@ DEMO_STEPS ?= 30000
 # build where that index serves CUDA builds (PyPI's Linux torch is a CUDA build of several GB)
 TORCH_INDEX ?=
 
-.PHONY: demo test lint mutate setup clean
+DOCS_OUT ?= build/docs/html
+
+.PHONY: demo test lint docs mutate setup clean
 
 setup: $(STAMP)
 
@@ -27,8 +30,9 @@ $(STAMP): pyproject.toml constraints.txt scripts/system-deps.sh
 	# mujoco 4 splits into mujoco-core / mujoco-studio, which share mujoco's folder: remove them before the
 	# pinned mujoco 3 goes in, or their files would shadow it in a venv made before the pin
 	$(PY) -m pip uninstall -q -y mujoco-core mujoco-studio mujoco-studio-wasm 2>/dev/null || true
-	# sweep: Ray, so that the tests of ablate --backend ray run; analysis: rliable for sb3_shiro.stats
-	$(PY) -m pip install -q -c constraints.txt -e ".[dev,zoo,sweep,analysis]"
+	# sweep: Ray, so that the tests of ablate --backend ray run; analysis: rliable for sb3_shiro.stats; docs: Sphinx
+	# for make docs (dev brings Sybil, which runs the docs' code blocks in make test)
+	$(PY) -m pip install -q -c constraints.txt -e ".[dev,zoo,sweep,analysis,docs]"
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -42,8 +46,8 @@ test: $(STAMP)
 # what CI checks besides the tests: ruff's lint rules and its formatting (pyproject.toml [tool.ruff]), and the
 # package's layers (pyproject.toml [tool.importlinter]: no import from a lower floor to a higher one, no cycle)
 lint: $(STAMP)
-	$(VENV)/bin/ruff check sb3_shiro tests benchmarks scripts
-	$(VENV)/bin/ruff format --check sb3_shiro tests benchmarks scripts
+	$(VENV)/bin/ruff check sb3_shiro tests benchmarks scripts docs/conf.py docs/_ext conftest.py
+	$(VENV)/bin/ruff format --check sb3_shiro tests benchmarks scripts docs/conf.py docs/_ext conftest.py
 	$(VENV)/bin/lint-imports --no-cache
 
 # mutation testing of one core module against its own tests ([tool.sb3-shiro.mutation-tests] in pyproject.toml):
@@ -54,5 +58,10 @@ mutate: $(STAMP)
 	@test -n "$(MODULE)" || { echo "usage: make mutate MODULE=sb3_shiro/hsac/segments.py"; exit 2; }
 	OMP_NUM_THREADS=1 $(PY) scripts/mutate.py $(MODULE) --max-children $(MUTATE_CHILDREN)
 
+# the site: every warning is an error (-W), all of them reported (--keep-going); then its internal links
+docs: $(STAMP)
+	$(VENV)/bin/sphinx-build -q -W --keep-going -b html docs $(DOCS_OUT)
+	$(PY) scripts/check_links.py $(DOCS_OUT)
+
 clean:
-	rm -rf $(VENV) runs
+	rm -rf $(VENV) runs build

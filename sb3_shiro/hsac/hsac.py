@@ -141,6 +141,12 @@ class HierarchicalSAC(HierarchyRollouts, OffPolicyAlgorithm):
         the CPU supports it: Adam's averages of dead ReLU units decay into the subnormal range, many times slower
     :param policy_kwargs: ``net_arch``, ``high_net_arch``, ``low_net_arch`` (each a list, or SB3's
         ``dict(pi=[...], qf=[...])``), ``activation_fn``, ``n_critics``
+    :param stats_window_size: SB3's: the number of episodes the rollout statistics (``rollout/ep_rew_mean``) average
+    :param tensorboard_log: SB3's: folder for TensorBoard logs (None: none)
+    :param verbose: SB3's: 0 silent, 1 info, 2 debug
+    :param seed: SB3's: seed of the random generators (Python, numpy, torch, the env's action space)
+    :param device: SB3's: ``"auto"``, ``"cpu"``, ``"cuda"`` or a ``torch.device``
+    :param _init_setup_model: SB3's: build the networks and buffers now (``load`` builds them itself)
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"GoalMlp": GoalMlpPolicy, "MultiInputPolicy": GoalMlpPolicy}
