@@ -1,5 +1,6 @@
-"""Callbacks for hierarchical runs: the paper's success evaluation (with final positions and subgoals), the
-KL and temperature records, a one-line training status, and (re-exported) ``HierarchyCheckpointCallback``.
+"""Callbacks for hierarchical runs: the paper's success evaluation on a schedule (its episodes are run and scored
+by ``sb3_shiro.evaluation``; this files them, with final positions and subgoals, and logs them), the KL and
+temperature records, a one-line training status, and (re-exported) ``HierarchyCheckpointCallback``.
 
 Constructors never need the model (rl-zoo builds callbacks before the model exists).
 """
@@ -9,14 +10,11 @@ from __future__ import annotations
 import os
 import sys
 import time
-import warnings
 from collections.abc import Sequence
-from typing import Any, NamedTuple, TextIO
+from typing import Any, TextIO
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
-from numpy.typing import ArrayLike
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
@@ -26,87 +24,20 @@ from sb3_shiro.common.env_checks import ObservationShapeCheck, space_misfit
 from sb3_shiro.common.files import replacing
 from sb3_shiro.common.run_files import BLOCK_KEY, EVALUATIONS_FILE, EVALUATIONS_TMP
 from sb3_shiro.envs.blocks import BLOCK_INFO_KEY
+from sb3_shiro.evaluation import (  # noqa: F401 (re-exported: the evaluation's names, where they lived before)
+    DEFAULT_EVAL_EPISODE_CAP,
+    SUCCESS_KEYS,
+    EpisodeOutcome,
+    check_goal_taken,
+    episode_outcome,
+    final_block,
+    final_xy,
+    goal_label,
+    outcome_arrays,
+    run_episodes,
+    success_key,
+)
 from sb3_shiro.hsac import HierarchicalSAC
-
-#: Info keys an env may report success under: Gymnasium-Robotics' Fetch/Hand envs and ours use ``is_success``,
-#: its mazes (PointMaze, AntMaze) ``success``.
-SUCCESS_KEYS = ("is_success", "success")
-#: Step cap of an evaluation episode where neither ``max_episode_steps`` nor the env's spec gives one.
-DEFAULT_EVAL_EPISODE_CAP = 10_000
-
-
-def success_key(info: dict[str, Any]) -> str | None:
-    """The key of ``info`` holding the success flag (the first of ``SUCCESS_KEYS`` present), or None."""
-    return next((key for key in SUCCESS_KEYS if key in info), None)
-
-
-def episode_outcome(last_info: dict[str, Any]) -> tuple[bool, float]:
-    """The paper's criterion from the info of an episode's **last** step: (success, final distance).
-
-    Success is the env's ``is_success`` (or ``success``) on that step (our envs: distance < 5), not at any
-    earlier step. The distance is the info's ``distance``, else that of the terminal observation's
-    ``achieved_goal`` to its ``desired_goal``, else NaN.
-    """
-    key = success_key(last_info)
-    if key is None:
-        raise KeyError(
-            f"the eval env's info has none of {list(SUCCESS_KEYS)}: the success criterion needs one on the last step"
-        )
-    if "distance" in last_info:
-        distance = float(last_info["distance"])
-    else:
-        final = last_info.get("terminal_observation") or {}
-        has_goals = isinstance(final, dict) and "achieved_goal" in final and "desired_goal" in final
-        distance = float(np.linalg.norm(np.asarray(final["achieved_goal"]) - final["desired_goal"])) if has_goals else np.nan
-    return bool(last_info[key]), distance
-
-
-def goal_label(goal: Sequence[float]) -> str:
-    """A goal as a log-key suffix: (16, 0) -> ``"16_0"``, (0, 27, 4.5) -> ``"0_27_4.5"``."""
-    return "_".join(f"{float(v):g}" for v in goal)
-
-
-def check_goal_taken(desired_goal: ArrayLike, goal: ArrayLike, env_name: str, option: str = "eval_goals") -> None:
-    """``ValueError`` where a reset with ``options={"goal": goal}`` left another ``desired_goal``: the env picks its own
-    goals (gymnasium-robotics' mazes and Fetch envs do), so its episodes would be recorded under a goal they never had."""
-    if not np.allclose(np.asarray(desired_goal, dtype=np.float64), goal, rtol=1e-5, atol=1e-5):
-        raise ValueError(
-            f"{option}: {env_name} does not take a goal from reset(options={{'goal': ...}}) (asked for "
-            f"{np.asarray(goal).tolist()}, its desired_goal is {np.asarray(desired_goal).tolist()}); leave {option} "
-            "unset to evaluate on the env's own goals"
-        )
-
-
-def final_xy(observation: dict[str, np.ndarray]) -> np.ndarray:
-    """x, y of an observation's ``achieved_goal`` (NaN where it has none, or fewer than two dims)."""
-    xy = np.full(2, np.nan)
-    if "achieved_goal" in observation:
-        values = np.asarray(observation["achieved_goal"], dtype=np.float64).reshape(-1)[:2]
-        xy[: len(values)] = values
-    return xy
-
-
-def final_block(last_info: dict[str, Any]) -> np.ndarray | None:
-    """The movable blocks' x, y, z on an episode's last step (the env's ``info["block_xyz"]``), None for an env
-    that reports no block."""
-    if BLOCK_INFO_KEY not in last_info:
-        return None
-    return np.asarray(last_info[BLOCK_INFO_KEY], dtype=np.float64).reshape(-1)
-
-
-class EpisodeOutcome(NamedTuple):
-    """One evaluation episode: the paper's success, the final distance to the goal, the final position (x, y of
-    the achieved goal), the absolute x, y of every subgoal the high level chose ``(n, 2)``, return, length, and
-    the movable blocks' final x, y, z (None for an env without one)."""
-
-    success: bool
-    final_distance: float
-    final_xy: np.ndarray
-    subgoals_xy: np.ndarray
-    ret: float
-    length: int
-    final_block: np.ndarray | None
-
 
 #: What ``HierarchyEvalCallback`` records per evaluation (the keys of ``evaluations.npz`` but ``goals`` and
 #: ``BLOCK_KEY``).
@@ -275,88 +206,24 @@ class HierarchyEvalCallback(BaseCallback):
             self._next_eval = (self.num_timesteps // self._period + 1) * self._period
         return True
 
-    def _run_episode(self, obs: dict[str, np.ndarray]) -> tuple[EpisodeOutcome, Any]:
-        """One deterministic episode from ``obs``, at most the step cap long, and the next episode's first
-        observation (the VecEnv resets by itself at an episode's end, a capped episode is reset here)."""
-        env, model = self.eval_env, self.model
-        hierarchical = isinstance(model, HierarchicalSAC)  # flat SB3 models are evaluated too
-        n_xy = min(2, model.policy.subgoal_box.dim) if hierarchical else 0  # y NaN for a one-dim subgoal
-        state, start, ret, length, subgoals = None, np.ones(1, dtype=bool), 0.0, 0, []
-        for _ in range(self._cap):
-            action, new_state = model.predict(
-                self._model_obs(obs), state=state, episode_start=start, deterministic=self.deterministic
-            )
-            if hierarchical and new_state.decided(model.subgoal_freq)[0]:
-                subgoal = np.full(2, np.nan)
-                subgoal[:n_xy] = model.subgoal_values(obs)[0, :n_xy] + new_state.subgoal[0, :n_xy]
-                subgoals.append(subgoal)
-            state = new_state
-            obs, reward, done, info = env.step(action)
-            ret, length = ret + float(reward[0]), length + 1
-            start = done
-            if done[0]:
-                success, dist = episode_outcome(info[0])
-                xy = final_xy(info[0]["terminal_observation"])
-                subgoals_xy = np.asarray(subgoals).reshape(-1, 2)
-                return EpisodeOutcome(success, dist, xy, subgoals_xy, ret, length, final_block(info[0])), obs
-        warnings.warn(
-            f"an evaluation episode reached the cap of {self._cap} steps without ending: scored on its "
-            "last step (does the eval env end its episodes?)",
-            stacklevel=2,
-        )
-        success, dist = episode_outcome(info[0])
-        xy = final_xy({k: v[0] for k, v in obs.items()})
-        subgoals_xy = np.asarray(subgoals).reshape(-1, 2)
-        return EpisodeOutcome(success, dist, xy, subgoals_xy, ret, length, final_block(info[0])), env.reset()
-
-    def _model_obs(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray] | np.ndarray:
-        """The observation as the model takes it: flattened (as gymnasium's ``FlattenObservation`` does) for a
-        flat model trained on flattened observations (sb3-contrib's CrossQ has no Dict policy)."""
-        space = self.eval_env.observation_space
-        if isinstance(space, spaces.Dict) and isinstance(self.model.observation_space, spaces.Box):
-            return np.stack([spaces.flatten(space, {k: v[i] for k, v in obs.items()}) for i in range(self.eval_env.num_envs)])
-        return obs
-
     def evaluate(self) -> float:
         """Run the evaluation now; returns the success rate."""
         if self.seed is not None:  # applied at the next reset, this evaluation's first
             self.eval_env.seed(checkpoint_seed(self.seed, self.num_timesteps))
-        runs = []
-        if self.eval_goals is None:
-            obs = self.eval_env.reset()
-            for _ in range(self.n_eval_episodes):
-                outcome, obs = self._run_episode(obs)
-                runs.append(outcome)
-        else:
-            for goal in self.eval_goals:
-                for _ in range(self.n_eval_episodes):  # reset options hold for one reset only
-                    self.eval_env.set_options({"goal": goal.tolist()})
-                    obs = self.eval_env.reset()
-                    check_goal_taken(obs["desired_goal"][0], goal, self._env_id)
-                    outcome, _ = self._run_episode(obs)
-                    runs.append(outcome)
-        successes = np.array([r.success for r in runs], dtype=bool)
-        distances = np.array([r.final_distance for r in runs])
-        longest = max(len(r.subgoals_xy) for r in runs)
-        subgoals = np.full((len(runs), longest, 2), np.nan)
-        for i, r in enumerate(runs):
-            subgoals[i, : len(r.subgoals_xy)] = r.subgoals_xy
+        runs = run_episodes(
+            self.model, self.eval_env, self.n_eval_episodes, self._cap, self.eval_goals, self.deterministic, self._env_id
+        )
+        arrays = outcome_arrays(runs)
+        successes, distances = arrays["successes"], arrays["final_distance"]
         rate = float(successes.mean())
         self._record_blocks(runs)
-        for key, value in (
-            ("timesteps", self.num_timesteps),
-            ("successes", successes),
-            ("final_distance", distances),
-            ("final_xy", np.stack([r.final_xy for r in runs])),
-            ("subgoals_xy", subgoals),
-            ("results", np.array([r.ret for r in runs])),
-            ("ep_lengths", np.array([r.length for r in runs])),
-        ):
+        self.results["timesteps"].append(self.num_timesteps)
+        for key, value in arrays.items():
             self.results[key].append(value)
         self.last_success_rate = rate
         self.logger.record("eval/success_rate", rate)
         self.logger.record("eval/mean_final_distance", float(np.nanmean(distances)))
-        self.logger.record("eval/mean_reward", float(np.mean([r.ret for r in runs])))
+        self.logger.record("eval/mean_reward", float(np.mean(arrays["results"])))
         if self.eval_goals is not None:
             n = self.n_eval_episodes
             for i, goal in enumerate(self.eval_goals):

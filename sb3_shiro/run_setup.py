@@ -11,8 +11,8 @@ from typing import Any
 
 import gymnasium as gym
 
-from sb3_shiro.callbacks import DEFAULT_EVAL_EPISODE_CAP, SUCCESS_KEYS, check_goal_taken, success_key
 from sb3_shiro.common.run_files import PROGRESS_FILE
+from sb3_shiro.evaluation import DEFAULT_EVAL_EPISODE_CAP, SUCCESS_KEYS, check_goal_taken, success_key
 from sb3_shiro.hsac import HierarchicalSAC
 from sb3_shiro.hsac.config import SETTING_OF, parse_variant
 from sb3_shiro.hsac.levels import FLAT_BASELINES
