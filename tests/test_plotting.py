@@ -21,6 +21,14 @@ from sb3_shiro.envs import SUCCESS_RADIUS
 from sb3_shiro.plotting import align_seeds, draw_seed_curves, find_runs, plot_all, plot_success, read_progress
 
 ENV = "ShiroPointMaze-v0"
+#: What ``plot_all`` draws for the point-maze grid: success curves, final positions, their stages, subgoals, diagnostics.
+GRID_FIGURES = [
+    "success_rate.png",
+    f"final_xy_{ENV}.png",
+    f"stages_{ENV}.png",
+    f"subgoals_xy_{ENV}.png",
+    f"diagnostics_{ENV}.png",
+]
 PNG = b"\x89PNG\r\n\x1a\n"
 M, D = 4, 5  # episodes per evaluation, decisions per episode
 
@@ -245,13 +253,7 @@ def test_plot_refuses_runs_of_one_seed_or_of_other_grids(tmp_path):
 def test_plot_command_writes_every_figure(grid, tmp_path, capsys):
     out = tmp_path / "figs"
     assert main(["plot", str(grid), "--out", str(out)]) == 0
-    names = [
-        "success_rate.png",
-        f"final_xy_{ENV}.png",
-        f"stages_{ENV}.png",
-        f"subgoals_xy_{ENV}.png",
-        f"diagnostics_{ENV}.png",
-    ]
+    names = GRID_FIGURES
     for name in names:
         assert is_png(out / name), f"{name} missing or empty"
     printed = capsys.readouterr().out.split()
@@ -607,13 +609,7 @@ def test_runs_without_success_records_are_left_out_of_the_success_figures_with_a
     del data["successes"]
     np.savez(os.path.join(folder, "evaluations.npz"), **data)
     paths = plot_all([str(grid)], str(tmp_path))
-    names = [
-        "success_rate.png",
-        f"final_xy_{ENV}.png",
-        f"stages_{ENV}.png",
-        f"subgoals_xy_{ENV}.png",
-        f"diagnostics_{ENV}.png",
-    ]
+    names = GRID_FIGURES
     assert sorted(paths) == sorted(str(tmp_path / n) for n in names), "the other figures are kept"
     assert not any(label.startswith("sac") for label in curves(drawn["success_rate.png"].axes[0])[0])
     err = capsys.readouterr().err
