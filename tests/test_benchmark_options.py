@@ -330,7 +330,7 @@ def test_subgoal_reach_refuses_a_model_of_another_env(tmp_path, capsys, monkeypa
         (["--ids"], "argument --ids: expected at least one argument"),
         (
             ["--ids", "ShiroPointMaze-v0", "NoSuchEnv-v0"],
-            "argument --ids: 'NoSuchEnv-v0': Environment `NoSuchEnv` doesn't exist",
+            "argument --ids: unknown env 'NoSuchEnv-v0'; choose a registered Gymnasium id",
         ),
     ],
 )
