@@ -159,7 +159,7 @@ class GoalMlpPolicy(BasePolicy):
     :param action_space: the env's Box action space (the low level's)
     :param lr_schedule: critic learning-rate schedule (SB3 convention; the rates come in ``learner_settings``)
     :param config: the hierarchy's settings (``config.HierarchyConfig``: each level's kind and settings, whose
-        ``learner_kwargs``' ``n_critics`` overrides the policy's), which make the levels' ``LevelSpec``s
+        ``learner_kwargs``' ``n_critics`` overrides the policy's), which make the levels' specs (``LevelSpec``)
     :param common: what every level takes besides: ``gamma`` and the learning rates' starts (``actor_lr``, ``critic_lr``)
     :param subgoal_indices: dimensions of ``observation[subgoal_key]`` that form the subgoal space
     :param subgoal_low: lower bounds of the (relative) subgoal box

@@ -54,7 +54,7 @@ DIAGNOSTICS_COLUMNS = 3
 
 
 def diagnostics_columns(n_panels: int) -> int:
-    """Panels a row for ``n_panels`` diagnostics panels: up to :data:`DIAGNOSTICS_COLUMNS`, four as 2 x 2."""
+    """Panels a row for ``n_panels`` diagnostics panels: up to ``DIAGNOSTICS_COLUMNS``, four as 2 x 2."""
     return 2 if n_panels == 4 else min(n_panels, DIAGNOSTICS_COLUMNS)
 
 
