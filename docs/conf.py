@@ -7,7 +7,9 @@ import sys
 import warnings
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
-sys.path.insert(0, ROOT)  # the benchmarks package, for the pages that quote it; sb3_shiro is installed
+# the checkout's root: its sb3_shiro (before any installed copy, so autodoc reads the code beside these pages) and
+# the benchmarks package, for the pages that quote it
+sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.dirname(__file__))  # _ext: the directives below
 
 import sb3_shiro  # noqa: E402
@@ -28,6 +30,7 @@ extensions = [
     "sphinx_autodoc_typehints",
     "sphinx_copybutton",
     "_ext.cli_help",
+    "_ext.settings_table",
 ]
 
 source_suffix = {".md": "markdown"}
@@ -69,7 +72,7 @@ typehints_use_signature = False
 nitpicky = True
 nitpick_ignore_regex = [
     (r"py:.*", r"(th|torch|np|numpy|gym|gymnasium|spaces|stable_baselines3|sb3_contrib|rl_zoo3|optuna|ray|mujoco)\..*"),
-    (r"py:.*", r"(numpy\.typing|collections\.abc|typing|argparse|pathlib|os|io|enum|dataclasses)\..*"),
+    (r"py:.*", r"(numpy\.typing|collections\.abc|typing|argparse|pathlib|os|io|enum|dataclasses|contextlib)\..*"),
     (r"py:.*", r"(Tensor|ndarray|ArrayLike|NDArray|Space|Box|Dict|Env|VecEnv|GymEnv|Schedule|MaybeCallback|BaseCallback)"),
     (r"py:.*", r"(BasePolicy|OffPolicyAlgorithm|BaseAlgorithm|EvalCallback|Logger|ReplayBuffer|GoalEnv|Figure|Axes)"),
     (r"py:.*", r"(Self\w*|T|Any|Callable|Sequence|Mapping|Iterable|Iterator|Optional|Union|NamedTuple|ClassVar)"),
@@ -80,6 +83,8 @@ nitpick_ignore_regex = [
     # bases that are internal on purpose: the API pages document the classes built on them
     (r"py:class", r"sb3_shiro\.[\w.]*\._\w+"),
     (r"py:class", r"sb3_shiro\.envs\.goal_utils\.DistanceGoalEnv"),
+    # HierarchicalSAC's base that holds its rollout hooks (internal: the class's own page documents the algorithm)
+    (r"py:class", r"sb3_shiro\.hsac\.rollouts\.HierarchyRollouts"),
 ]
 
 # ------------------------------------------------------------------ HTML
