@@ -17,7 +17,7 @@ What the bridge adds to the zoo's command line:
 * ``train`` without ``-conf`` reads the shipped ``zoo_configs/<algo>.yml`` (``CONFIG_DIR``: ``hsac``; the flat
   baselines ``sac``, ``tqc`` and ``crossq`` on our env ids).
 * ``train --variant NAME`` sets the ``variant`` hyperparameter (same as ``--hyperparams variant:"'NAME'"``): a
-  preset, with the command line's modifiers where it has them (``PRESET+low=KIND``, ``PRESET+code``), which
+  preset, with the command line's modifiers (``PRESET[+high=KIND][+low=KIND][+code]``), which
   ``HierarchicalSAC`` reads as the command line does.
 * ``-optimize`` samples the hierarchy's own hyperparameters (``sample_hsac_params``) and merges the sampled
   network sizes into the config's ``policy_kwargs`` instead of replacing them; reloading a trial with
@@ -65,8 +65,8 @@ _USAGE = __doc__.split("\n\n")[1]
 #: What ``train --help`` shows before rl_zoo3's own help, which does not know the bridge's option.
 _TRAIN_HELP = (
     "the bridge's option (before rl_zoo3's, below):\n"
-    "  --variant NAME   --algo hsac: a HierarchicalSAC preset, with the command line's modifiers (PRESET+low=KIND,\n"
-    "                   PRESET+code); sets the variant hyperparameter\n"
+    "  --variant NAME   --algo hsac: a HierarchicalSAC preset, with the command line's modifiers\n"
+    "                   (PRESET[+high=KIND][+low=KIND][+code]); sets the variant hyperparameter\n"
 )
 _SAMPLER_CONTEXT = threading.local()  # the hyperparameters of the study being optimized (per Optuna thread)
 

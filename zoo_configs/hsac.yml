@@ -18,7 +18,7 @@
 # would be rejected when a variant makes that level TD3. TD3 levels: exploration std 1.0 in the level's own
 # units (HIRO's code), target smoothing 0.2 clipped at 0.5, policy delay 2.
 # `reference` chooses where SHIRO's paper text and its code differ (docs/guide/shiro_code.md, the table of
-# choices): `paper` (below) or `shiro-code`, whose SAC levels keep TD3's scaffolding (policy_delay above, the first
+# choices): `paper` (the default; the commented `reference` line below) or `shiro-code`, whose SAC levels keep TD3's scaffolding (policy_delay above, the first
 # critic in the actor's loss), pfrl's temperature loss, 256x256 xavier actors, and score the correction by the
 # mode action (`--variant PRESET+code` sets it).
 #

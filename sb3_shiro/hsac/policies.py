@@ -157,7 +157,7 @@ class GoalMlpPolicy(BasePolicy):
 
     :param observation_space: Dict space with ``observation`` and ``desired_goal`` Boxes
     :param action_space: the env's Box action space (the low level's)
-    :param lr_schedule: critic learning-rate schedule (SB3 convention; the rates come in ``learner_settings``)
+    :param lr_schedule: critic learning-rate schedule (SB3 convention; the levels' rates come in ``config``)
     :param config: the hierarchy's settings (``config.HierarchyConfig``: each level's kind and settings, whose
         ``learner_kwargs``' ``n_critics`` overrides the policy's), which make the levels' specs (``LevelSpec``)
     :param common: what every level takes besides: ``gamma`` and the learning rates' starts (``actor_lr``, ``critic_lr``)

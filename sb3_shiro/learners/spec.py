@@ -1,7 +1,7 @@
 """``LevelSpec``: everything one level's learner is built from, as one object, checked once where it is made.
 
 A learner's constructor takes its spec and nothing else, so each setting is written once (here) with its
-default and its check. ``sb3_shiro.hsac.levels`` builds the two specs of a ``HierarchicalSAC`` from its
+default and its check. ``sb3_shiro.hsac.config`` builds the two specs of a ``HierarchicalSAC`` from its
 variant, its per-level keywords and its shared settings; tests and scripts build one directly.
 """
 
@@ -137,7 +137,7 @@ class LevelSpec:
     """The settings of one level's learner (the learner's one constructor argument).
 
     Every kind reads the first group; the others belong to some kinds and are left at their defaults by the
-    rest (``sb3_shiro.hsac.levels`` refuses a per-level keyword that the level's kind does not have).
+    rest (``sb3_shiro.hsac.config`` refuses a per-level keyword that the level's kind does not have).
 
     :param kind: ``"sac"``, ``"td3"``, ``"crossq"`` or ``"tqc"`` (the learner class's ``kind``)
     :param obs_dim: size of the level's input
