@@ -454,13 +454,16 @@ def run_folder(root: str, env: str, variant: str, seed: int) -> str:
 def start_or_continue(config: dict[str, Any], reporting: Sequence[str] = ("verbose", "progress_bar", "status_every")) -> str:
     """Train the run of ``config`` in its folder, or continue the run the folder holds (with its config.json) if it
     was started with the same options: resumed if an earlier attempt was interrupted, left alone (it says so) if it
-    is finished, unless ``timesteps`` asks for more; ``RunRefused`` where another process holds the folder or the
-    options differ from the run's (only ``timesteps``, a new total, and the ``reporting`` entries, taken from
-    ``config``, may)."""
+    is finished, unless ``timesteps`` asks for more; ``RunLocked`` where another process holds the folder (before
+    any comparison), ``RunRefused`` where the options differ from the run's (only ``timesteps``, a new total, and
+    the ``reporting`` entries, taken from ``config``, may)."""
     log_dir = config["log_dir"]
     recorded = read_config(log_dir)
     if recorded is None:
         return train_run(config)
+    if os.path.exists(os.path.join(log_dir, LOCK_FILE)):  # a live writer is refused as such, whatever its options
+        with RunLock(log_dir):
+            pass
     differs = config_differences(recorded, config)
     if differs:
         raise RunRefused(

@@ -251,9 +251,10 @@ def test_cli_refuses_a_bad_temperature(capsys):
     with pytest.raises(SystemExit) as exit_info:
         build_parser().parse_args(["train", "--low-ent-coef", "hot"])
     assert exit_info.value.code == 2  # argparse's usage error
-    assert capsys.readouterr().err.splitlines()[-1] == (
-        "sb3-shiro train: error: argument --low-ent-coef: ent_coef 'hot': expected 'auto', 'auto_<float>' or a float"
-    )
+    assert capsys.readouterr().err.splitlines()[-2:] == [  # the error, then one hint line
+        "sb3-shiro train: error: argument --low-ent-coef: expected a number, 'auto' or 'auto_<init>', got 'hot'",
+        "  see: sb3-shiro train --help",
+    ]
     args = build_parser().parse_args(["ablate", "--low-ent-coef", "auto_0.5", "--low-kl-coef", "2"])
     assert (args.low_ent_coef, args.low_kl_coef, args.low_kl_target) == ("auto_0.5", 2.0, None)
 
