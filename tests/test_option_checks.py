@@ -432,3 +432,93 @@ def test_sb3_policy_kwargs_the_levels_do_not_take_are_refused_by_name(key, value
     dropped, so they are refused, naming the keyword."""
     with pytest.raises(TypeError, match=f"unexpected keyword argument '{key}'"):
         model(policy_kwargs={"net_arch": [8], key: value})
+
+
+# ------------------------------------------------------------------------------------------------
+# LevelSpec's own checks: every refusal's whole message, the first and last legal value, the normal forms
+def refused(message: str, **kw) -> None:
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
+        spec(**kw)
+
+
+@pytest.mark.parametrize(
+    "field, bad, choices",
+    [
+        ("ent_coef_loss", "alpha2", ("log_alpha", "alpha")),
+        ("actor_q", "max", ("min", "first")),
+        ("actor_init", "orthogonal", ("default", "xavier")),
+    ],
+)
+def test_level_spec_choices_take_each_rule_and_refuse_others(field, bad, choices):
+    for good in choices:
+        assert getattr(spec(**{field: good}), field) == good
+    refused(f"{field} must be one of {choices}, got {bad!r}", **{field: bad})
+
+
+def test_level_spec_kl_options():
+    assert (spec(kl_coef=0.0, kl_target=1e-3).kl_target, spec(kl_coef=2).kl_coef) == (1e-3, 2.0)
+    refused("kl_target must be a positive finite number or None, got 0.0", kl_target=0.0)
+    refused(
+        "kl_coef (0.5) and kl_target (0.1) are alternatives: a fixed penalty coefficient or a multiplier learned to "
+        "meet the target; set one of them",
+        kl_coef=0.5,
+        kl_target=0.1,
+    )
+    refused("kl_multiplier_lr must be a positive finite number, got 0.0", kl_multiplier_lr=0.0)
+    refused("kl_multiplier_lr must be a positive finite number, got 'fast'", kl_multiplier_lr="fast")
+    from sb3_shiro.learners.spec import check_kl_options
+
+    with pytest.raises(ValueError, match=r"^low_kl_target must be a positive"):
+        check_kl_options(0.0, -1.0, 1e-2, prefix="low_")
+    coefs = check_kl_options(np.float32(0.5), None, 1)
+    assert coefs == (0.5, None, 1.0) and [type(v) for v in coefs] == [float, type(None), float]
+    assert [type(v) for v in check_kl_options(0, 2, 1)] == [float, float, float]
+
+
+def test_level_spec_temperature_forms():
+    s = spec(ent_coef="auto_0.25")
+    assert (s.ent_coef_start, s.learns_ent_coef, s.ent_coef) == (0.25, True, "auto_0.25")
+    s = spec(ent_coef="0.5")
+    assert (s.ent_coef_start, s.learns_ent_coef) == (0.5, False), "a number as text is a constant"
+    assert (spec(ent_coef="auto").ent_coef_start, spec(ent_coef=2).learns_ent_coef) == (1.0, False)
+    refused("ent_coef must be a positive finite number, got 0.0", ent_coef=0.0)
+    refused("ent_coef must be a positive finite number, got 'auto_0'", ent_coef="auto_0")
+    refused("ent_coef must be a positive finite number, got 'inf'", ent_coef="inf")
+    with pytest.raises(TypeError, match=r"^ent_coef must be a number, got True \(bool\)$"):
+        spec(ent_coef=True)
+
+
+def test_level_spec_layers_are_int_tuples():
+    s = spec(critic_net_arch=[np.int64(16), 8])
+    assert s.critic_net_arch == (16, 8) and all(type(w) is int for w in s.critic_net_arch)
+    assert spec(critic_net_arch=None).critic_net_arch is None
+    with pytest.raises(ValueError, match=r"^critic_net_arch must be an integer, got 1\.5"):
+        spec(critic_net_arch=[16, 1.5])
+
+
+def test_level_spec_batch_norm_and_adam_bounds():
+    assert spec(batch_norm_momentum=1.0).batch_norm_momentum == 1.0
+    refused("batch_norm_momentum must lie in (0, 1], got 0.0", batch_norm_momentum=0.0)
+    refused("batch_norm_momentum must lie in (0, 1], got 1.5", batch_norm_momentum=1.5)
+    assert spec(batch_norm_eps=1e-12).batch_norm_eps == 1e-12
+    refused("batch_norm_eps must be a positive finite number, got 0.0", batch_norm_eps=0.0)
+    refused("batch_norm_eps must be a positive finite number, got inf", batch_norm_eps=math.inf)
+    s = spec(adam_betas=[0, 0.999])
+    assert s.adam_betas == (0.0, 0.999) and type(s.adam_betas) is tuple
+    refused("adam_betas must be two numbers in [0, 1), got (0.9, 1.0)", adam_betas=(0.9, 1.0))
+    refused("adam_betas must be two numbers in [0, 1), got (0.9,)", adam_betas=(0.9,))
+    refused("adam_betas must be two numbers in [0, 1), got (0.5, 1.5)", adam_betas=(0.5, 1.5))
+
+
+def test_level_spec_quantiles_and_sequences():
+    assert spec(kind="tqc", n_quantiles=5, top_quantiles_to_drop_per_net=4).top_quantiles_to_drop_per_net == 4
+    assert spec(kind="tqc", top_quantiles_to_drop_per_net=0).top_quantiles_to_drop_per_net == 0
+    refused(
+        "top_quantiles_to_drop_per_net (5) must be below n_quantiles (5): the target needs at least one quantile per critic",
+        kind="tqc",
+        n_quantiles=5,
+        top_quantiles_to_drop_per_net=5,
+    )
+    s = spec(net_arch=[8, 8], actor_net_arch=[4], half_range=[1, 2])
+    assert (s.net_arch, s.actor_net_arch, s.half_range) == ((8, 8), (4,), (1.0, 2.0))
+    assert type(s.half_range[0]) is float and spec(half_range=None).half_range is None
