@@ -1,4 +1,4 @@
-"""A model and a checkpoint written at commit 2e851ea (before issue 39 moved the settings into ``hsac.config``) still
+"""A model and a checkpoint written at commit 2e851ea (before the settings refactor moved them into ``hsac.config``) still
 load and resume: the files and the script that made them are in ``tests/data/base_2e851ea``."""
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
-"""How the files beside this script were made: at commit 2e851ea, before the settings moved into ``hsac.config``
-(issue 39), so that ``tests/test_base_files.py`` checks that a model and a checkpoint of that commit still load and
+"""How the files beside this script were made: at commit 2e851ea, before the settings moved into ``hsac.config``,
+so that ``tests/test_base_files.py`` checks that a model and a checkpoint of that commit still load and
 resume. Run from a checkout of that commit (``git archive 2e851ea | tar -x -C DIR``):
 
     PYTHONPATH=DIR OMP_NUM_THREADS=1 python tests/data/base_2e851ea/make_files.py tests/data/base_2e851ea
