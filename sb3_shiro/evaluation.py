@@ -130,19 +130,22 @@ def run_episode(
         ret, length = ret + float(reward[0]), length + 1
         start = done
         if done[0]:
-            success, dist = episode_outcome(info[0])
-            xy = final_xy(info[0]["terminal_observation"])
-            subgoals_xy = np.asarray(subgoals).reshape(-1, 2)
-            return EpisodeOutcome(success, dist, xy, subgoals_xy, ret, length, final_block(info[0])), obs
+            return _outcome(info[0], info[0]["terminal_observation"], subgoals, ret, length), obs
     warnings.warn(
         f"an evaluation episode reached the cap of {cap} steps without ending: scored on its "
         "last step (does the eval env end its episodes?)",
         stacklevel=3,
     )
-    success, dist = episode_outcome(info[0])
-    xy = final_xy({k: v[0] for k, v in obs.items()})
+    return _outcome(info[0], {k: v[0] for k, v in obs.items()}, subgoals, ret, length), env.reset()
+
+
+def _outcome(
+    last_info: dict[str, Any], last_obs: dict[str, np.ndarray], subgoals: list[np.ndarray], ret: float, length: int
+) -> EpisodeOutcome:
+    """An episode's outcome from its last step's info and observation (the terminal one where the env ended it)."""
+    success, distance = episode_outcome(last_info)
     subgoals_xy = np.asarray(subgoals).reshape(-1, 2)
-    return EpisodeOutcome(success, dist, xy, subgoals_xy, ret, length, final_block(info[0])), env.reset()
+    return EpisodeOutcome(success, distance, final_xy(last_obs), subgoals_xy, ret, length, final_block(last_info))
 
 
 def run_episodes(

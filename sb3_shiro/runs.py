@@ -124,6 +124,13 @@ class RunLock:
             self._fd = None
 
 
+def _refuse_if_in_use(log_dir: str) -> None:
+    """``RunLocked`` where another process holds ``log_dir``'s lock; the folder is left as it is (no lock file made)."""
+    if os.path.exists(os.path.join(log_dir, LOCK_FILE)):
+        with RunLock(log_dir):
+            pass
+
+
 def read_config(log_dir: str) -> dict[str, Any] | None:
     """The config a run folder records (as a resume uses it: its version entry dropped, its ``log_dir`` the
     folder's), or None where the folder holds no run."""
@@ -202,9 +209,7 @@ def train_run(config: dict[str, Any], resume: bool = False, timesteps: int | Non
             return _resume_locked(config, timesteps, lock)
     already = f"{log_dir!r} already holds a run (config.json): continue it with `train --resume {log_dir}`, or choose another --log-dir"
     # a folder in use (a writer holds its lock file), or holding a run, is refused before the run is built
-    if os.path.exists(os.path.join(log_dir, LOCK_FILE)):
-        with RunLock(log_dir):
-            pass
+    _refuse_if_in_use(log_dir)
     if os.path.exists(config_path):
         raise RunRefused(already)
     check_budget(config)
@@ -461,9 +466,7 @@ def start_or_continue(config: dict[str, Any], reporting: Sequence[str] = ("verbo
     recorded = read_config(log_dir)
     if recorded is None:
         return train_run(config)
-    if os.path.exists(os.path.join(log_dir, LOCK_FILE)):  # a live writer is refused as such, whatever its options
-        with RunLock(log_dir):
-            pass
+    _refuse_if_in_use(log_dir)  # a live writer is refused as such, whatever the options asked
     differs = config_differences(recorded, config)
     if differs:
         raise RunRefused(
