@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_shiro.common.checks import check_float, check_int
+from sb3_shiro.common.checks import check_int
 from sb3_shiro.hsac.levels import (
     CODE_MODIFIER,
     DEFAULT_NET_ARCH,
@@ -112,8 +112,7 @@ class LevelSetting:
         """``value`` checked as the ``LevelSpec`` checks its field (``choices``: one of them), naming ``keyword``."""
         if self.choices is not None and value not in self.choices:
             raise ValueError(f"{keyword} {value!r} unknown; choose one of {self.choices}")
-        if self.field in ("kl_coef", "kl_target", "kl_multiplier_lr"):  # checked together, by check_kl_options
-            return value
+        # the KL settings have no check of their own there (returned as given): check_kl_options checks them together
         return check_setting(self.field, value, keyword)
 
     @property
@@ -240,8 +239,10 @@ SETTINGS: tuple[LevelSetting, ...] = (
 )
 #: The setting of each keyword.
 SETTING_OF: dict[str, LevelSetting] = {keyword: s for s in SETTINGS for keyword in s.keywords}
+#: The settings with one keyword per level (a level's options hold them).
+PER_LEVEL_SETTINGS = tuple(s for s in SETTINGS if s.per_level)
 #: The per-level keywords (a kind, its learner's options, its own settings) that override the variant's preset.
-LEVEL_KEYWORDS = (*LEARNER_KEYWORDS, *(k for s in SETTINGS if s.per_level for k in s.keywords))
+LEVEL_KEYWORDS = (*LEARNER_KEYWORDS, *(k for s in PER_LEVEL_SETTINGS for k in s.keywords))
 #: The keywords of the settings shared by both levels, or of the low level only: a model keeps them as attributes.
 SHARED_KEYWORDS = tuple(k for s in SETTINGS if not s.per_level for k in s.keywords)
 #: Each setting's default, by keyword (``HierarchicalSAC``'s signature gives the same: a test holds them equal).
@@ -250,6 +251,10 @@ DEFAULTS: dict[str, Any] = {k: s.default for k, s in SETTING_OF.items()}
 
 # ------------------------------------------------------------------------------------------------
 # the variant grammar
+#: The level modifiers of a variant's name (``high=sac``), each with the level and the learner kind it sets.
+LEVEL_MODIFIERS = {f"{level}={kind}": (level, kind) for level in LEVELS for kind in LEARNER_KINDS}
+
+
 def split_variant(name: str) -> tuple[str, dict[str, str]]:
     """``PRESET[+high=KIND][+low=KIND][+code]`` -> (preset or flat baseline, the keywords its modifiers set:
     ``high_learner`` / ``low_learner`` = KIND, ``reference="shiro-code"`` for ``+code``); the grammar alone is
@@ -269,12 +274,12 @@ def split_variant(name: str) -> tuple[str, dict[str, str]]:
                 raise ValueError(f"variant {name!r} gives +{CODE_MODIFIER} twice")
             keywords["reference"] = "shiro-code"
             continue
-        level, eq, kind = item.partition("=")
-        if level not in LEVELS or not eq or kind not in LEARNER_KINDS:
+        if item not in LEVEL_MODIFIERS:
             raise ValueError(
                 f"variant {name!r}: {item!r} is not high=KIND or low=KIND with KIND one of {LEARNER_KINDS}, "
                 f"nor +{CODE_MODIFIER}"
             )
+        level, kind = LEVEL_MODIFIERS[item]
         if f"{level}_learner" in keywords:
             raise ValueError(f"variant {name!r} sets the {level} level twice")
         keywords[f"{level}_learner"] = kind
@@ -298,9 +303,9 @@ def parse_variant(name: str) -> tuple[str, dict[str, str]]:
 def _different(value: Any, default: Any) -> bool:
     """Whether a given value differs from a setting's default (numbers by value, to float32's precision: a YAML or
     numpy float32 of the default is the default)."""
-    if value is None or default is None or isinstance(value, str) or isinstance(default, str):
+    if any(v is None or isinstance(v, str) for v in (value, default)):
         return value != default
-    return not np.allclose(np.asarray(value, dtype=np.float64), np.asarray(default, dtype=np.float64), rtol=1e-6, atol=0)
+    return not np.allclose(np.float64(value), np.float64(default), rtol=1e-6, atol=0)
 
 
 def _describe(level: str, options: Mapping[str, Any]) -> str:
@@ -351,8 +356,7 @@ class HierarchyConfig:
         reference = implied.get("reference", reference if reference is not None else REFERENCES[0])
         if reference not in REFERENCES:
             raise ValueError(f"reference {reference!r} unknown; choose one of {REFERENCES}")
-        explicit = {k: keywords.get(k) for k in LEVEL_KEYWORDS}
-        explicit.update({k: v for k, v in implied.items() if k != "reference"})
+        explicit = {k: implied.get(k, keywords.get(k)) for k in LEVEL_KEYWORDS}
         shared = {k: SETTING_OF[k].check(k, keywords.get(k, DEFAULTS[k])) for k in SHARED_KEYWORDS}
         config = cls(preset, reference, _resolve_levels(preset, explicit, reference), _checked_kl(shared))
         config.refuse_unread({k: v for k, v in keywords.items() if k in SETTING_OF})
@@ -373,7 +377,7 @@ class HierarchyConfig:
             if setting.per_level or setting.levels != LEVELS:
                 if value is None or (not setting.per_level and not _different(value, setting.default)):
                     continue
-                level = keyword.split("_", 1)[0]
+                level = keyword.partition("_")[0]
                 options = self.levels[level]
                 if not setting.takes(options):  # the kind's family: the message these refusals always had
                     raise ValueError(
@@ -486,10 +490,8 @@ def _resolve_levels(preset: str, explicit: Mapping[str, Any], reference: str) ->
         if kind not in LEARNERS:
             raise ValueError(f"{level}_learner {kind!r} unknown; choose one of {LEARNER_KINDS}")
         options: dict[str, Any] = {"kind": kind}
-        for setting in SETTINGS:
+        for setting in PER_LEVEL_SETTINGS:
             keyword = setting.keyword(level)
-            if not setting.per_level:
-                continue
             if not setting.takes(options):
                 if explicit.get(keyword) is not None:
                     raise ValueError(
@@ -576,7 +578,7 @@ def _same_option(option: str, key: str, given: Any, saved: Any) -> bool:
     """Whether a per-level setting given to ``load`` means the saved one (checked first, naming ``key``)."""
     if option == "ent_coef":
         return parse_ent_coef(given, key) == parse_ent_coef(saved, key)
-    given = SETTING_OF[key].check(key, given)
-    if option == "target_entropy" and "auto" in (given, saved):
+    given = SETTING_OF[key].check(key, given)  # a float, or a target entropy's "auto"
+    if "auto" in (given, saved):
         return given == saved
-    return check_float(key, given) == float(saved)
+    return given == float(saved)
