@@ -259,6 +259,8 @@ def test_the_reference_defaults_to_the_paper_and_an_unknown_one_is_refused():
 def test_an_unknown_learner_is_refused_by_name():
     with refused(f"high_learner 'ppo' unknown; choose one of {KINDS_TEXT}"):
         config("hiro", high_learner="ppo")
+    with refused(f"high_learner ['sac'] unknown; choose one of {KINDS_TEXT}"):
+        config("hiro", high_learner=["sac"])
     with refused(f"low_learner 'SAC' unknown; choose one of {KINDS_TEXT}"):
         config("shiro-hl", low_learner="SAC")
 

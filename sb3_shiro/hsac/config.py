@@ -487,7 +487,7 @@ def _resolve_levels(preset: str, explicit: Mapping[str, Any], reference: str) ->
     levels: dict[str, dict[str, Any]] = {}
     for level in LEVELS:
         kind = merged[f"{level}_learner"]
-        if kind not in LEARNERS:
+        if kind not in LEARNER_KINDS:  # a tuple: an unhashable value is refused by name too
             raise ValueError(f"{level}_learner {kind!r} unknown; choose one of {LEARNER_KINDS}")
         options: dict[str, Any] = {"kind": kind}
         for setting in PER_LEVEL_SETTINGS:
