@@ -39,7 +39,7 @@ def batch_renorm_mlp(
     normalize_output: bool = False,
 ) -> nn.Sequential:
     """sb3-contrib's CrossQ layout: ``create_mlp`` with a BatchRenorm layer before every linear layer
-    (``out_dim`` -1: no output layer), and, with ``normalize_output``, one more after the last hidden layer
+    (``out_dim`` 0: no output layer), and, with ``normalize_output``, one more after the last hidden layer
     (the actor's, before its heads)."""
     layers = create_mlp(in_dim, out_dim, list(net_arch), activation_fn, pre_linear_modules=[norm])
     if normalize_output and net_arch:
@@ -67,8 +67,8 @@ class BatchRenormCritic(nn.Module):
         )
 
     def forward(self, obs: th.Tensor, action: th.Tensor) -> th.Tensor:
-        x = th.cat([obs, action], dim=-1)
-        return th.stack([q(x).squeeze(-1) for q in self.q_networks])
+        x = th.cat([obs, action], dim=1)  # BatchRenorm1d takes (batch, features) only
+        return th.stack([q(x).squeeze(1) for q in self.q_networks])
 
 
 @contextmanager
@@ -109,9 +109,7 @@ class CrossQLearner(SACLearner):
     )
 
     def __init__(self, spec: LevelSpec) -> None:
-        # read by the building blocks that the base classes' __init__ calls
-        if spec.policy_delay is not None:
-            self.policy_delay = spec.policy_delay
+        # read by the building blocks that the base classes' __init__ calls (SACLearner's sets the policy delay)
         self.norm = partial(
             BatchRenorm1d,
             momentum=float(spec.batch_norm_momentum),
@@ -128,8 +126,8 @@ class CrossQLearner(SACLearner):
 
     def _make_actor(self, spec: LevelSpec) -> SquashedGaussianActor:
         arch = spec.actor_layers
-        trunk = batch_renorm_mlp(spec.obs_dim, -1, arch, spec.activation_fn, self.norm, normalize_output=True)
-        return SquashedGaussianActor(spec.obs_dim, spec.action_dim, arch, spec.activation_fn, trunk=trunk)
+        trunk = batch_renorm_mlp(spec.obs_dim, 0, arch, spec.activation_fn, self.norm, normalize_output=True)
+        return SquashedGaussianActor(spec.obs_dim, spec.action_dim, arch, trunk=trunk)  # the trunk has the activation
 
     def _make_optimizer(self, params, lr: float) -> th.optim.Optimizer:
         return make_adam(params, lr, betas=self.spec.adam_betas)
@@ -138,7 +136,7 @@ class CrossQLearner(SACLearner):
     def _set_norm_training(norms: tuple[BatchRenorm, ...], mode: bool) -> None:
         """Batch statistics (and running-statistics updates) on or off, as sb3-contrib's ``set_bn_training_mode``."""
         for m in norms:
-            m.training = mode
+            m.train(mode)  # a BatchRenorm layer has no children: its own flag only
 
     def update(self, batch: LevelBatch) -> dict[str, th.Tensor]:
         self.n_updates += 1

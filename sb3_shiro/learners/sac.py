@@ -82,7 +82,7 @@ class SACLearner(LevelLearner):
             # minimised over log alpha; pfrl's form weighs its gradient by alpha
             weight = self.log_ent_coef if self.spec.ent_coef_loss == "log_alpha" else self.log_ent_coef.exp()
             ent_loss = -(weight * (log_prob.detach() + self.target_entropy)).mean()
-            self.ent_coef_optimizer.zero_grad(set_to_none=True)
+            self.ent_coef_optimizer.zero_grad()  # set_to_none: torch 2 default
             ent_loss.backward()
             self.ent_coef_optimizer.step()
             out["ent_coef_loss"] = ent_loss.detach()

@@ -31,7 +31,7 @@ class TD3Learner(LevelLearner):
         self.actor = DeterministicActor(spec.obs_dim, spec.action_dim, spec.actor_layers, spec.activation_fn)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.actor_optimizer = make_adam(self.actor.parameters(), spec.actor_lr)
-        half_range = th.as_tensor(spec.half_range, dtype=th.float32)
+        half_range = th.tensor(spec.half_range)  # the spec's tuple of floats: torch's default float32
         self.register_buffer("noise_scaled", spec.noise_std / half_range)
         self.register_buffer("target_noise_scaled", spec.target_policy_noise / half_range)
         self.register_buffer("target_clip_scaled", spec.target_noise_clip / half_range)

@@ -43,7 +43,8 @@ class TQCLearner(SACLearner):
     def _critic_loss(self, q: th.Tensor, target: th.Tensor) -> th.Tensor:
         """sb3-contrib's quantile Huber loss of the ``(n_critics, batch, n_quantiles)`` quantiles against the
         ``(batch, n_target_quantiles)`` truncated target, averaged over every pair (``sum_over_quantiles=False``)."""
-        return quantile_huber_loss(q.permute(1, 0, 2), target.unsqueeze(1), sum_over_quantiles=False)
+        quantiles, targets = q.permute(1, 0, 2), target.unsqueeze(1)
+        return quantile_huber_loss(quantiles, targets, sum_over_quantiles=False)  # pragma: no mutate: None is False there
 
     def _soft_target(self, batch: LevelBatch, ent_coef: th.Tensor) -> th.Tensor:
         """sb3-contrib's truncated target: the lowest ``n_target_quantiles`` of all target critics' quantiles at
