@@ -16,10 +16,13 @@ from sb3_shiro.hsac.subgoal_space import (
     SUBGOAL_KEYS,
     SubgoalBox,
     SubgoalDimensionWatch,
+    check_goal_observation_space,
     check_subgoal_key,
     integer_indices,
+    model_subgoal_space,
     real_limits,
     resolve_subgoal_space,
+    subgoal_transition,
 )
 
 
@@ -435,3 +438,101 @@ def test_the_flat_threshold_is_one_percent_in_float64_whatever_the_widths_dtype(
     assert watch.widths.dtype == np.float64
     watch.add(np.array([[0.0], [0.00100000003]]), None)
     assert watch.report() is None
+
+
+# ------------------------------------------------------------------------------------------------
+# the relabelled subgoal, the observation space and a model's subgoal space
+def test_subgoal_transition_keeps_targeting_the_same_point():
+    previous, subgoal, current = np.array([1.0, 2.0]), np.array([0.5, -1.0]), np.array([1.25, 0.0])
+    assert subgoal_transition(previous, subgoal, current).tolist() == [0.25, 1.0]
+    assert (current + subgoal_transition(previous, subgoal, current)).tolist() == (previous + subgoal).tolist()
+    out = subgoal_transition(th.tensor([[1.0, 2.0]]), th.tensor([[0.5, -1.0]]), th.tensor([[1.25, 0.0]]))
+    assert out.tolist() == [[0.25, 1.0]]
+
+
+def goal_space(**extra) -> spaces.Dict:
+    keys = {"observation": box([-1.0] * 3, [1.0] * 3), "desired_goal": box([-1.0] * 2, [1.0] * 2), **extra}
+    return spaces.Dict(keys)
+
+
+def test_a_goal_observation_space_is_a_dict_of_1d_boxes_with_the_keys_read():
+    check_goal_observation_space(goal_space())  # no achieved_goal needed unless it holds the subgoal dims
+    check_goal_observation_space(goal_space(achieved_goal=box([-1.0] * 2, [1.0] * 2)), "achieved_goal")
+    flat = box([-1.0] * 3, [1.0] * 3)
+    message = f"HierarchicalSAC needs a Dict observation space with 'observation' and 'desired_goal' keys, got {flat}"
+    with pytest.raises(ValueError, match=exactly(message)):
+        check_goal_observation_space(flat)
+    no_goal = spaces.Dict({"observation": flat})
+    message = "the observation space has no 'desired_goal' key (keys: ['observation'])"
+    with pytest.raises(ValueError, match=exactly(message)):
+        check_goal_observation_space(no_goal)
+    message = "the observation space has no 'achieved_goal' key (keys: ['desired_goal', 'observation'])"
+    with pytest.raises(ValueError, match=exactly(message)):
+        check_goal_observation_space(goal_space(), "achieved_goal")
+
+
+@pytest.mark.parametrize("key", ["observation", "desired_goal", "achieved_goal"])
+@pytest.mark.parametrize("bad", [spaces.Discrete(3), spaces.Box(-1.0, 1.0, (2, 2))])
+def test_each_key_read_must_be_a_1d_box(key, bad):
+    space = goal_space(achieved_goal=box([-1.0] * 2, [1.0] * 2))
+    space.spaces[key] = bad
+    with pytest.raises(ValueError, match=exactly(f"observation[{key!r}] must be a 1-D Box, got {bad}")):
+        check_goal_observation_space(space, "achieved_goal")
+
+
+class DeclaringEnv:
+    """A vectorised env's ``get_attr`` for the attributes given (the others missing, as SB3's VecEnv says)."""
+
+    def __init__(self, **attrs) -> None:
+        self.attrs = attrs
+
+    def get_attr(self, name, indices):
+        if name not in self.attrs:
+            raise AttributeError(name)
+        return [self.attrs[name]]
+
+
+def missing_limits(key: str, key_space: spaces.Box, indices, source: str) -> str:
+    """The missing-limits refusal of ``resolve_subgoal_space`` for that source."""
+    with pytest.raises(ValueError) as err:
+        resolve_subgoal_space(key, key_space, indices, None, source=source)
+    return str(err.value)
+
+
+def test_a_models_subgoal_space_from_its_keywords():
+    space = goal_space()
+    assert model_subgoal_space(None, space, 10, None, [0, 2], [2.0, 3.0]) == ("observation", [0, 2], [-2.0, -3.0], [2.0, 3.0])
+    assert model_subgoal_space(None, space, 10, None, [1], [1.5], low_zero_xy=True) == ("observation", [1], [-1.5], [1.5])
+    source = "the env declares no subgoal space (no subgoal_indices / subgoal_space) and none is derived for it"
+    with pytest.raises(ValueError, match=exactly(missing_limits("observation", space["observation"], [0], source))):
+        model_subgoal_space(None, space, 10, None, [0], None)
+    with pytest.raises(
+        ValueError, match=exactly("the observation space has no 'achieved_goal' key (keys: ['desired_goal', 'observation'])")
+    ):
+        model_subgoal_space(None, space, 10, "achieved_goal", [0], [1.0])
+
+
+def test_a_models_subgoal_space_from_the_env_declaration():
+    declared_box = box([-4.0, -5.0], [4.0, 5.0])
+    env = DeclaringEnv(subgoal_indices=[2, 0], subgoal_space=declared_box)
+    assert model_subgoal_space(env, goal_space(), 10, None, None, None) == ("observation", [2, 0], [-4.0, -5.0], [4.0, 5.0])
+    # the declaration is for 'observation' dims: another key needs its own limits, and the refusal says why
+    space = goal_space(achieved_goal=box([-1.0] * 2, [1.0] * 2))
+    source = (
+        "the env's subgoal_space is for 'observation' dims, not 'achieved_goal' ones (leave subgoal_key to the env, "
+        "'observation', or give --subgoal-key observation)"
+    )
+    with pytest.raises(ValueError, match=exactly(missing_limits("achieved_goal", space["achieved_goal"], [1], source))):
+        model_subgoal_space(env, space, 10, "achieved_goal", [1], None)
+    assert model_subgoal_space(env, space, 10, "achieved_goal", [1], [2.0]) == ("achieved_goal", [1], [-2.0], [2.0])
+
+
+def test_low_zero_xy_is_refused_where_the_subgoal_is_the_achieved_goal():
+    space = goal_space(achieved_goal=box([-1.0] * 2, [1.0] * 2))
+    message = (
+        "low_zero_xy hides the subgoal's x, y in the low level's observation; with subgoal_key='achieved_goal' they "
+        "are not part of that observation (it sees no x, y already)"
+    )
+    with pytest.raises(ValueError, match=exactly(message)):
+        model_subgoal_space(None, space, 10, "achieved_goal", [0, 1], [1.0, 1.0], low_zero_xy=True)
+    assert model_subgoal_space(None, space, 10, "achieved_goal", [0, 1], [1.0, 1.0])[0] == "achieved_goal"

@@ -216,7 +216,8 @@ def _limits_hint(key_space: spaces.Box, indices: list[int]) -> str:
     """How to give the limits, in Python and on the command line, with a value to start from: the width of the
     key's space on each dim where it is bounded, else 1 (a guess to adjust: about the distance the agent covers
     in one high-level period)."""
-    width = np.asarray(key_space.high, np.float64)[indices] - np.asarray(key_space.low, np.float64)[indices]
+    low, high = np.asarray([key_space.low, key_space.high], np.float64)[:, indices]  # float32's width may overflow
+    width = high - low
     values = [float(f"{w:.3g}") if np.isfinite(w) and w > 0 else 1.0 for w in width]
     guess = "" if all(np.isfinite(width)) else " (about the distance the agent covers in one high-level period of c steps)"
     shown = values if len(values) <= 12 else f"[{values[0]}] * {len(values)}"
