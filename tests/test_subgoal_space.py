@@ -12,6 +12,8 @@ import pytest
 import torch as th
 from gymnasium import spaces
 
+from sb3_shiro.hsac import subgoal_space
+from sb3_shiro.hsac.env_subgoals import SubgoalDeclaration
 from sb3_shiro.hsac.subgoal_space import (
     SUBGOAL_KEYS,
     SubgoalBox,
@@ -536,3 +538,26 @@ def test_low_zero_xy_is_refused_where_the_subgoal_is_the_achieved_goal():
     with pytest.raises(ValueError, match=exactly(message)):
         model_subgoal_space(None, space, 10, "achieved_goal", [0, 1], [1.0, 1.0], low_zero_xy=True)
     assert model_subgoal_space(None, space, 10, "achieved_goal", [0, 1], [1.0, 1.0])[0] == "achieved_goal"
+
+
+def test_a_derived_declaration_names_its_key_and_the_keys_it_covers(monkeypatch):
+    """A declaration derived for the env (a maze's) picks the key when none is given, is asked for the model's c,
+    and where it does not cover the key given, the refusal lists the keys it covers."""
+    asked = []
+    derived = SubgoalDeclaration(
+        "achieved_goal",
+        {"observation": ([0, 1], box([-3.0] * 2, [3.0] * 2)), "achieved_goal": ([0, 1], box([-2.0] * 2, [2.0] * 2))},
+        "the derived space",
+    )
+    monkeypatch.setattr(subgoal_space, "env_subgoal_declaration", lambda env, c: asked.append((env, c)) or derived)
+    space = goal_space(achieved_goal=box([-1.0] * 2, [1.0] * 2))
+    env = object()
+    assert model_subgoal_space(env, space, 7, None, None, None) == ("achieved_goal", [0, 1], [-2.0, -2.0], [2.0, 2.0])
+    assert asked == [(env, 7)]
+    source = (
+        "the derived space is for 'observation' and 'achieved_goal' dims, not 'desired_goal' ones (leave subgoal_key "
+        "to the env, 'achieved_goal', or give --subgoal-key achieved_goal)"
+    )
+    with pytest.raises(ValueError, match=exactly(missing_limits("desired_goal", space["desired_goal"], None, source))):
+        model_subgoal_space(env, space, 7, "desired_goal", None, None)
+    assert "(all dims of 'desired_goal')" in missing_limits("desired_goal", space["desired_goal"], None, source)
