@@ -98,12 +98,38 @@ def test_td3_without_half_range_is_refused_by_name():
 
 def test_td3_networks_use_the_specs_activation_and_frozen_targets():
     learner = _td3(activation_fn=nn.Tanh)
-    for net in (learner.actor, learner.actor_target):
+    for net in (learner.actor, learner.actor_target, learner.critic, learner.critic_target):
         kinds = {type(m) for m in net.modules()}
         assert nn.Tanh in kinds and nn.ReLU not in kinds
     assert all(not p.requires_grad for p in learner.actor_target.parameters())
     assert all(not p.requires_grad for p in learner.critic_target.parameters())
     assert all(p.requires_grad for p in learner.actor.parameters())
+
+
+def test_a_learner_is_built_from_a_spec_of_its_kind():
+    message = "a TD3Learner is built from a spec of kind 'td3', not 'sac'"
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
+        TD3Learner(_spec("sac", half_range=(1.0, 1.0)))
+
+
+def test_the_optimisers_are_named_by_their_attribute_paths():
+    assert set(_td3().optimizers()) == {"actor_optimizer", "critic_optimizer"}
+    assert set(_sac(ent_coef=0.1).optimizers()) == {"actor_optimizer", "critic_optimizer"}
+    learned = _sac(ent_coef="auto", kl_target=1e-3).optimizers()
+    assert set(learned) == {"actor_optimizer", "critic_optimizer", "ent_coef_optimizer", "kl_constraint.optimizer"}
+    learner = _sac(ent_coef="auto")
+    assert learner.optimizers()["critic_optimizer"] is learner.critic_optimizer
+    assert learner.optimizers()["actor_optimizer"] is learner.actor_optimizer
+
+
+def test_scheduled_rates_reach_actor_and_critic_only():
+    learner = _sac(ent_coef="auto", ent_coef_learning_rate=3e-4)
+    learner.set_learning_rates(0.5, 0.25)
+    assert [g["lr"] for g in learner.actor_optimizer.param_groups] == [0.5]
+    assert [g["lr"] for g in learner.critic_optimizer.param_groups] == [0.25]
+    assert [g["lr"] for g in learner.ent_coef_optimizer.param_groups] == [3e-4]
+    obs = _batch().obs
+    th.testing.assert_close(learner(obs), learner.actor(obs))
 
 
 def test_td3_noises_are_float32_for_a_float64_half_range():
@@ -291,6 +317,7 @@ def test_crossq_networks_take_the_specs_activation_sizes_and_norm_settings():
     assert [m.out_features for m in learner.actor.trunk if isinstance(m, nn.Linear)] == [12, 10, 8]
     # the critics: the level's net_arch (no critic_net_arch given), a norm before every linear layer
     assert learner.critic.n_critics == 3 and len(learner.critic.q_networks) == 3
+    assert learner.critic_target is None  # no target network
     linears = [m for m in learner.critic.q_networks[0] if isinstance(m, nn.Linear)]
     assert [(m.in_features, m.out_features) for m in linears] == [(OBS_DIM + ACT_DIM, 16), (16, 16), (16, 1)]
     for m in (*learner._actor_norms, *learner._critic_norms):

@@ -112,7 +112,7 @@ class LevelLearner(nn.Module):
     def _fit_critic(self, q: th.Tensor, target: th.Tensor) -> th.Tensor:
         """One optimiser step on ``_critic_loss(q, target)``; returns the loss."""
         loss = self._critic_loss(q, target)
-        self.critic_optimizer.zero_grad(set_to_none=True)
+        self.critic_optimizer.zero_grad()  # set_to_none: torch 2 default
         loss.backward()
         self.critic_optimizer.step()
         return loss.detach()
@@ -121,8 +121,8 @@ class LevelLearner(nn.Module):
         """Regression of the ``(n_critics, batch)`` Q-values to the ``(batch,)`` target, summed over critics."""
         target = target.unsqueeze(0).expand_as(q)
         if self.critic_loss_kind == "huber":
-            return F.smooth_l1_loss(q, target, reduction="none").mean(-1).sum()
-        return self.mse_factor * F.mse_loss(q, target, reduction="none").mean(-1).sum()
+            return F.smooth_l1_loss(q, target, reduction="none").mean(1).sum()
+        return self.mse_factor * F.mse_loss(q, target, reduction="none").mean(1).sum()
 
     def get_extra_state(self) -> dict[str, int]:
         """The update counter is saved with the weights (TD3's policy delay and the KL schedule use it)."""
@@ -140,7 +140,7 @@ class LevelLearner(nn.Module):
             with th.no_grad():
                 old = self.policy_stats(obs)
                 before = [p.detach().clone() for p in params]
-        self.actor_optimizer.zero_grad(set_to_none=True)
+        self.actor_optimizer.zero_grad()  # set_to_none: torch 2 default
         loss.backward()
         self.actor_optimizer.step()
         if constraint is None:
