@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import torch as th
 from sb3_match import random_batch
+from test_learners import ACT_DIM, OBS_DIM, _params, _sac, _same, _spec, _td3
 from torch import nn
 
 from sb3_shiro.learners.base import LevelBatch
@@ -20,26 +21,10 @@ from sb3_shiro.learners.crossq import CrossQLearner
 from sb3_shiro.learners.kl import MIN_KL_MULTIPLIER, KLConstraint, adam_model_gain
 from sb3_shiro.learners.networks import make_adam
 from sb3_shiro.learners.sac import SACLearner
-from sb3_shiro.learners.spec import LevelSpec
 from sb3_shiro.learners.td3 import TD3Learner
 from sb3_shiro.learners.tqc import TQCLearner
 
 th.set_num_threads(1)  # tiny nets
-
-OBS_DIM, ACT_DIM = 5, 2
-
-
-def _spec(kind: str, **kw) -> LevelSpec:
-    opts = dict(obs_dim=OBS_DIM, action_dim=ACT_DIM, net_arch=[16, 16], gamma=0.99, actor_lr=1e-3, critic_lr=1e-3)
-    return LevelSpec(kind, **{**opts, **kw})
-
-
-def _td3(half_range=(1.0, 1.0), **kw) -> TD3Learner:
-    return TD3Learner(_spec("td3", half_range=half_range, **kw))
-
-
-def _sac(**kw) -> SACLearner:
-    return SACLearner(_spec("sac", **kw))
 
 
 def _batch(n: int = 32, seed: int = 0) -> LevelBatch:
@@ -78,14 +63,6 @@ def _critic_grads_at_its_step(learner) -> list[list[th.Tensor]]:
 
     learner.critic_optimizer.step = recording_step
     return seen
-
-
-def _params(module: nn.Module) -> list[th.Tensor]:
-    return [p.detach().clone() for p in module.parameters()]
-
-
-def _same(a: list[th.Tensor], b: list[th.Tensor]) -> bool:
-    return all(th.equal(x, y) for x, y in zip(a, b))
 
 
 # ------------------------------------------------------------------------------------------------
