@@ -14,6 +14,7 @@ import pytest
 import torch as th
 from sb3_match import random_batch
 from test_learners import ACT_DIM, OBS_DIM, _params, _sac, _same, _spec, _td3
+from test_update_equivalence import capture_grads
 from torch import nn
 
 from sb3_shiro.learners.base import LevelBatch
@@ -54,15 +55,7 @@ def _record_outputs(module: nn.Module) -> list[th.Tensor]:
 
 def _critic_grads_at_its_step(learner) -> list[list[th.Tensor]]:
     """The critics' gradients each time the critic optimiser steps, from now on."""
-    seen: list[list[th.Tensor]] = []
-    step = learner.critic_optimizer.step
-
-    def recording_step(*args, **kwargs):
-        seen.append([p.grad.clone() for p in learner.critic.parameters()])
-        return step(*args, **kwargs)
-
-    learner.critic_optimizer.step = recording_step
-    return seen
+    return capture_grads(learner.critic_optimizer, lambda: [p.grad for p in learner.critic.parameters()])
 
 
 # ------------------------------------------------------------------------------------------------
