@@ -423,3 +423,29 @@ def test_multiplier_start_puts_the_first_step_at_the_target():
     assert start.item() == pytest.approx(0.2 * (1 - t) / (2 * t * 4e-3), rel=1e-6)
     scale = gain / (gain + 2 * start * full_kl)
     assert (scale.item() ** 2) * 4e-3 == pytest.approx(1e-3, rel=1e-5)
+
+
+# ------------------------------------------------------------------------------------------------
+# what the off-policy correction asks of a level
+@pytest.mark.parametrize("make", [_td3, _sac])
+def test_actor_layers_split_off_a_linear_first_layer(make):
+    learner = make(actor_net_arch=[12, 8])
+    trunk = learner.actor.trunk
+    first, rest = learner.actor_layers()
+    assert first is trunk[0] and (first.in_features, first.out_features) == (OBS_DIM, 12)
+    assert list(rest) == list(trunk)[1:]
+    obs = _batch().obs
+    th.testing.assert_close(rest(first(obs)), trunk(obs))
+
+
+@pytest.mark.parametrize("make, net_arch", [(_td3, []), (_sac, []), (_crossq, []), (_crossq, [8])])
+def test_actor_layers_without_a_linear_first_layer_are_all_the_hidden_layers(make, net_arch):
+    learner = make(actor_net_arch=net_arch)
+    first, rest = learner.actor_layers()
+    assert first is None and rest is learner.actor.trunk and (len(rest) == 0) == (not net_arch)
+
+
+def test_log_prob_fitness_of_a_td3_level_is_refused_by_name():
+    learner = _td3()
+    with pytest.raises(ValueError, match=r"^fitness 'log_prob' needs a SAC-family learner; this one is TD3Learner$"):
+        learner.fitness_from_features(th.zeros(2, 16), th.zeros(2, ACT_DIM), "log_prob")

@@ -168,8 +168,9 @@ class LevelLearner(nn.Module):
         layers)`` where it is not (CrossQ's BatchRenorm) or there is none. The correction splits a linear first
         layer to score many subgoals at once."""
         trunk = self.actor.trunk
-        if len(trunk) > 0 and isinstance(trunk[0], nn.Linear):
-            return trunk[0], trunk[1:]
+        first = trunk[0] if len(trunk) else None
+        if isinstance(first, nn.Linear):
+            return first, trunk[1:]
         return None, trunk
 
     def scoring(self) -> contextlib.AbstractContextManager:

@@ -23,19 +23,24 @@ def check_activation_fn(activation_fn: Any, name: str = "activation_fn") -> Call
     """``activation_fn`` if calling it with no arguments makes a module (an ``nn.Module`` class such as ``nn.ReLU``,
     or e.g. a ``functools.partial`` of one), as every layer's activation is made; else refused naming ``name``
     (a string, a function such as ``F.relu``, a module instance), not left to a raw error while the nets are built."""
-    made = None
-    if callable(activation_fn) and not isinstance(activation_fn, nn.Module):
-        try:
-            made = activation_fn()
-        except TypeError:  # a function of a tensor, a class that needs arguments
-            made = None
-    if not isinstance(made, nn.Module):
+    if not _makes_a_module(activation_fn):
         instance = " (a class, not an instance)" if isinstance(activation_fn, nn.Module) else ""
         raise ValueError(
             f"{name} must be a torch.nn.Module class such as torch.nn.ReLU{instance}, called with no arguments to "
             f"make each layer's activation, got {activation_fn!r}"
         )
     return activation_fn
+
+
+def _makes_a_module(activation_fn: Any) -> bool:
+    """Whether calling ``activation_fn`` with no arguments makes a module; never for a module instance, which is
+    one activation to share, not a maker of one per layer."""
+    if isinstance(activation_fn, nn.Module) or not callable(activation_fn):
+        return False
+    try:
+        return isinstance(activation_fn(), nn.Module)
+    except TypeError:  # a function of a tensor, a class that needs arguments
+        return False
 
 
 def mlp(in_dim: int, net_arch: Sequence[int], activation_fn: type[nn.Module] = nn.ReLU) -> nn.Sequential:
@@ -106,8 +111,8 @@ class EnsembleCritic(nn.Module):
         x = th.cat([obs, action], dim=-1)
         for layer in self.layers[:-1]:
             x = self.activation(layer(x, members, detach_params))
-        out = self.layers[-1](x, members, detach_params)
-        return out.squeeze(-1) if self.n_outputs == 1 else out
+        # drops a one-output critic's last dim; several outputs (TQC's quantiles) keep theirs
+        return self.layers[-1](x, members, detach_params).squeeze(-1)
 
 
 class DeterministicActor(nn.Module):
@@ -146,7 +151,6 @@ class SquashedGaussianActor(nn.Module):
         last = net_arch[-1] if net_arch else obs_dim
         # mean and log-std from one layer: one matmul instead of two
         self.head = nn.Linear(last, 2 * action_dim)
-        self.action_dim = action_dim
 
     def dist_params(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """Mean and (clamped) log-std of the pre-tanh Gaussian."""
@@ -206,12 +210,12 @@ def polyak_update_(params: Iterable[th.Tensor], target_params: Iterable[th.Tenso
 
 
 def make_adam(params, lr: float, **kwargs) -> th.optim.Adam:
-    """Adam with the fused kernel where this torch build has it (one kernel for all tensors); ``kwargs``
-    (e.g. ``betas``) go to ``th.optim.Adam``."""
+    """Adam with the fused kernel (one kernel for all tensors), or the foreach one where torch refuses the fused
+    kernel for these parameters' device (CPU before torch 2.4); ``kwargs`` (e.g. ``betas``) go to ``th.optim.Adam``."""
     params = list(params)
     try:
         return th.optim.Adam(params, lr=lr, fused=True, **kwargs)
-    except (RuntimeError, TypeError):  # pragma: no cover - depends on the torch build
+    except RuntimeError:
         return th.optim.Adam(params, lr=lr, foreach=True, **kwargs)
 
 
