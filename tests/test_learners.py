@@ -9,43 +9,21 @@ import re
 import pytest
 import torch as th
 from sb3_match import random_batch
+from small_learners import ACT_DIM, OBS_DIM, same, small_sac, small_spec, small_td3, snapshot
 from torch.distributions import Normal, kl_divergence
 
 from sb3_shiro.learners import make_learner
 from sb3_shiro.learners.base import LevelBatch, pre_tanh_actions
 from sb3_shiro.learners.networks import gaussian_kl
 from sb3_shiro.learners.sac import SACLearner
-from sb3_shiro.learners.spec import LevelSpec, parse_ent_coef
+from sb3_shiro.learners.spec import parse_ent_coef
 from sb3_shiro.learners.td3 import TD3Learner
 
 th.set_num_threads(1)  # tiny nets: threads only add overhead on a 2-core machine
 
-OBS_DIM, ACT_DIM = 5, 2
-
-
-def _spec(kind: str, **kw) -> LevelSpec:
-    opts = dict(obs_dim=OBS_DIM, action_dim=ACT_DIM, net_arch=[16, 16], gamma=0.99, actor_lr=1e-3, critic_lr=1e-3)
-    return LevelSpec(kind, **{**opts, **kw})
-
-
-def _sac(**kw) -> SACLearner:
-    return SACLearner(_spec("sac", **kw))
-
-
-def _td3(half_range=(1.0, 1.0), **kw) -> TD3Learner:
-    return TD3Learner(_spec("td3", half_range=half_range, **kw))
-
 
 def _batch(n: int = 64, seed: int = 0) -> LevelBatch:
     return random_batch(seed, n, OBS_DIM, ACT_DIM)
-
-
-def _params(module: th.nn.Module) -> list[th.Tensor]:
-    return [p.detach().clone() for p in module.parameters()]
-
-
-def _same(a: list[th.Tensor], b: list[th.Tensor]) -> bool:
-    return all(th.equal(x, y) for x, y in zip(a, b))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -97,17 +75,17 @@ def test_parse_ent_coef_invalid(value, message):
 
 
 def test_sac_learner_temperature_options():
-    learned = _sac(ent_coef="auto_0.1")
+    learned = small_sac(ent_coef="auto_0.1")
     assert learned.learn_ent_coef and learned.temperature == pytest.approx(0.1)
     assert "ent_coef_optimizer" in learned.optimizers()
-    const = _sac(ent_coef=0.3)
+    const = small_sac(ent_coef=0.3)
     assert not const.learn_ent_coef and const.temperature == pytest.approx(0.3)
     assert const.ent_coef_optimizer is None and "ent_coef_optimizer" not in const.optimizers()
-    assert _sac().target_entropy == -ACT_DIM  # "auto" = -dim(action)
-    assert _sac(action_dim=3).target_entropy == -3.0
-    assert _sac(target_entropy=1.5).target_entropy == 1.5
+    assert small_sac().target_entropy == -ACT_DIM  # "auto" = -dim(action)
+    assert small_sac(action_dim=3).target_entropy == -3.0
+    assert small_sac(target_entropy=1.5).target_entropy == 1.5
     with pytest.raises(ValueError, match="target_entropy"):
-        _sac(target_entropy=float("nan"))
+        small_sac(target_entropy=float("nan"))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -116,7 +94,7 @@ def test_sac_learner_temperature_options():
 def test_learned_temperature_moves_toward_target(target_entropy, direction):
     """Entropy below the target -> alpha grows; entropy above the target -> alpha shrinks."""
     th.manual_seed(0)
-    learner = _sac(ent_coef="auto_0.5", target_entropy=target_entropy, ent_coef_learning_rate=1e-2)
+    learner = small_sac(ent_coef="auto_0.5", target_entropy=target_entropy, ent_coef_learning_rate=1e-2)
     start = learner.temperature
     temps = [start]
     for i in range(10):
@@ -131,27 +109,27 @@ def test_learned_temperature_moves_toward_target(target_entropy, direction):
 
 def test_constant_temperature_never_changes():
     th.manual_seed(0)
-    learner = _sac(ent_coef=0.2, target_entropy=100.0, ent_coef_learning_rate=1e-1)
+    learner = small_sac(ent_coef=0.2, target_entropy=100.0, ent_coef_learning_rate=1e-1)
     before = learner.log_ent_coef.detach().clone()
-    actor_before = _params(learner.actor)
+    actor_before = snapshot(learner.actor)
     for i in range(5):
         out = learner.update(_batch(seed=i))
         assert "ent_coef_loss" not in out
         assert float(out["ent_coef"]) == pytest.approx(0.2)
     assert th.equal(learner.log_ent_coef.detach(), before)
     assert learner.temperature == pytest.approx(0.2)
-    assert not _same(actor_before, _params(learner.actor)), "the actor itself should still train"
+    assert not same(actor_before, snapshot(learner.actor)), "the actor itself should still train"
 
 
 def test_sac_update_outputs_finite_and_counts():
     th.manual_seed(0)
-    learner = _sac()
-    critic_target = _params(learner.critic_target)
+    learner = small_sac()
+    critic_target = snapshot(learner.critic_target)
     out = learner.update(_batch())
     assert learner.n_updates == 1
     assert {"critic_loss", "actor_loss", "entropy", "ent_coef"} <= set(out)
     assert all(math.isfinite(float(v)) for v in out.values())
-    assert not _same(critic_target, _params(learner.critic_target)), "SAC soft-updates its target every update"
+    assert not same(critic_target, snapshot(learner.critic_target)), "SAC soft-updates its target every update"
 
 
 # ------------------------------------------------------------------------------------------------
@@ -159,23 +137,23 @@ def test_sac_update_outputs_finite_and_counts():
 @pytest.mark.parametrize("delay", [1, 2, 3])
 def test_td3_policy_delay(delay):
     th.manual_seed(0)
-    learner = _td3(policy_delay=delay)
+    learner = small_td3(policy_delay=delay)
     for step in range(1, 2 * delay + 2):
-        actor, actor_t = _params(learner.actor), _params(learner.actor_target)
-        critic, critic_t = _params(learner.critic), _params(learner.critic_target)
+        actor, actor_t = snapshot(learner.actor), snapshot(learner.actor_target)
+        critic, critic_t = snapshot(learner.critic), snapshot(learner.critic_target)
         out = learner.update(_batch(seed=step))
         assert learner.n_updates == step
         delayed = step % delay == 0
-        assert not _same(critic, _params(learner.critic)), "the critic trains on every update"
-        assert (not _same(actor, _params(learner.actor))) == delayed, f"update {step}: actor moved={not delayed}"
-        assert (not _same(actor_t, _params(learner.actor_target))) == delayed, f"update {step}: actor target"
-        assert (not _same(critic_t, _params(learner.critic_target))) == delayed, f"update {step}: critic target"
+        assert not same(critic, snapshot(learner.critic)), "the critic trains on every update"
+        assert (not same(actor, snapshot(learner.actor))) == delayed, f"update {step}: actor moved={not delayed}"
+        assert (not same(actor_t, snapshot(learner.actor_target))) == delayed, f"update {step}: actor target"
+        assert (not same(critic_t, snapshot(learner.critic_target))) == delayed, f"update {step}: critic target"
         assert ("actor_loss" in out) == delayed
 
 
 def test_td3_exploration_noise_clipped_to_box():
     th.manual_seed(0)
-    learner = _td3(half_range=(0.5, 2.0), noise_std=5.0)
+    learner = small_td3(half_range=(0.5, 2.0), noise_std=5.0)
     obs = th.randn(2000, OBS_DIM)
     noisy = learner.act(obs, deterministic=False)
     assert noisy.shape == (2000, ACT_DIM)
@@ -191,7 +169,7 @@ def test_td3_exploration_noise_clipped_to_box():
 
 def test_td3_exploration_noise_scale():
     th.manual_seed(0)
-    learner = _td3(half_range=(1.0, 1.0), noise_std=0.01)
+    learner = small_td3(half_range=(1.0, 1.0), noise_std=0.01)
     obs = th.randn(5000, OBS_DIM)
     with th.no_grad():
         diff = learner.act(obs, deterministic=False) - learner.actor(obs)
@@ -209,22 +187,22 @@ def test_td3_exploration_noise_scale():
 )
 def test_td3_bad_options(kw, match):
     with pytest.raises(ValueError, match=match):
-        _td3(**kw)
+        small_td3(**kw)
 
 
 def test_make_learner_and_critic_loss_errors():
     with pytest.raises(ValueError, match="unknown"):
-        make_learner(_spec("ppo"))
+        make_learner(small_spec("ppo"))
     with pytest.raises(ValueError, match="critic_loss"):
-        _sac(critic_loss="l1")
-    assert isinstance(make_learner(_spec("td3", half_range=th.ones(ACT_DIM))), TD3Learner)
+        small_sac(critic_loss="l1")
+    assert isinstance(make_learner(small_spec("td3", half_range=th.ones(ACT_DIM))), TD3Learner)
     with pytest.raises(ValueError, match="spec of kind 'sac', not 'td3'"):
-        SACLearner(_spec("td3"))
+        SACLearner(small_spec("td3"))
     with pytest.raises(ValueError, match="half_range"):
-        TD3Learner(_spec("td3"))
-    assert (_td3().policy_delay, _td3(policy_delay=3).policy_delay) == (2, 3)
+        TD3Learner(small_spec("td3"))
+    assert (small_td3().policy_delay, small_td3(policy_delay=3).policy_delay) == (2, 3)
     assert isinstance(
-        make_learner(_spec("sac")),
+        make_learner(small_spec("sac")),
         SACLearner,
     )
 
@@ -234,7 +212,7 @@ def test_critic_loss_value(critic_loss):
     """The returned critic loss is the (huber | mse) TD error at the pre-update critic, summed over critics
     (TD3's MSE without the 0.5 of SAC's, as in SB3's TD3.train)."""
     th.manual_seed(0)
-    learner = _td3(critic_loss=critic_loss, target_policy_noise=0.0, policy_delay=1)
+    learner = small_td3(critic_loss=critic_loss, target_policy_noise=0.0, policy_delay=1)
     batch = _batch()
     with th.no_grad():
         next_q = learner.critic_target(batch.next_obs, learner.actor_target(batch.next_obs)).min(0).values
@@ -268,7 +246,7 @@ def test_gaussian_kl_closed_form():
 
 def test_sac_kl_zero_for_identical_and_matches_closed_form():
     th.manual_seed(0)
-    learner = _sac()
+    learner = small_sac()
     probe = th.randn(32, OBS_DIM)
     with th.no_grad():
         stats = learner.policy_stats(probe)
@@ -283,7 +261,7 @@ def test_td3_kl_closed_form():
     th.manual_seed(0)
     half_range = (0.5, 4.0)
     noise_std = 0.8
-    learner = _td3(half_range=half_range, noise_std=noise_std)
+    learner = small_td3(half_range=half_range, noise_std=noise_std)
     probe = th.randn(16, OBS_DIM)
     with th.no_grad():
         (mu,) = learner.policy_stats(probe)
@@ -301,7 +279,7 @@ def test_td3_kl_closed_form():
 @pytest.mark.parametrize("kind", ["sac", "td3"])
 def test_kl_nonzero_after_real_update(kind):
     th.manual_seed(0)
-    learner = _sac() if kind == "sac" else _td3(policy_delay=2)
+    learner = small_sac() if kind == "sac" else small_td3(policy_delay=2)
     probe = th.randn(64, OBS_DIM)
     with th.no_grad():
         before = learner.policy_stats(probe)
@@ -318,7 +296,7 @@ def test_kl_nonzero_after_real_update(kind):
 
 def test_log_likelihood_matches_normal_and_is_finite_at_edges():
     th.manual_seed(0)
-    learner = _sac()
+    learner = small_sac()
     obs = th.randn(6, OBS_DIM)
     actions = th.tensor([[1.0, -1.0], [0.0, 0.5], [-1.0, -1.0], [1.0, 1.0], [0.3, -0.99], [-0.2, 0.1]])
     with th.no_grad():
@@ -335,7 +313,7 @@ def test_log_likelihood_matches_normal_and_is_finite_at_edges():
 # KL constraint on the actor step
 def _twins(kind: str, seed: int = 0, **kw):
     """Two learners with the same initial weights: a plain one and one with ``kw`` (the KL options)."""
-    make = _sac if kind == "sac" else (lambda **o: _td3(policy_delay=1, **o))
+    make = small_sac if kind == "sac" else (lambda **o: small_td3(policy_delay=1, **o))
     th.manual_seed(seed)
     plain = make()
     th.manual_seed(seed)
@@ -356,7 +334,7 @@ def test_kl_penalty_in_the_loss_would_have_no_gradient():
     """Why the constraint shortens the step: KL(pi_theta || pi_old) and its gradient vanish at theta_old, where
     the update's single gradient step is taken, so a penalty term in the loss would not change the step."""
     th.manual_seed(0)
-    learner = _sac()
+    learner = small_sac()
     obs = th.randn(64, OBS_DIM)
     with th.no_grad():
         for p in learner.actor.parameters():  # weights away from their initialisation
@@ -379,7 +357,7 @@ def test_kl_options_off_leave_the_learner_as_it_was(kind):
         th.manual_seed(i)
         out_explicit = explicit.update(_batch(seed=i))
         assert set(out_plain) == set(out_explicit) and not {"kl", "kl_multiplier"} & set(out_plain)
-    assert _same(_params(plain), _params(explicit))
+    assert same(snapshot(plain), snapshot(explicit))
 
 
 @pytest.mark.parametrize("kind", ["sac", "td3"])
@@ -395,19 +373,19 @@ def test_soft_constraint_shortens_the_step_by_the_penalised_minimiser(kind, coef
     plain.load_state_dict(constrained.state_dict())  # the plain twin continues from the same state
     for name, opt in plain.optimizers().items():  # a copy: load_state_dict would share the moment tensors
         opt.load_state_dict(copy.deepcopy(constrained.optimizers()[name].state_dict()))
-    before = _params(constrained.actor)
+    before = snapshot(constrained.actor)
     kl_full, _ = _one_update_kl(plain, batch)
     kl_short, out = _one_update_kl(constrained, batch)
     assert float(out["kl"]) == pytest.approx(kl_short, rel=1e-5)
     assert float(out["kl_multiplier"]) == pytest.approx(coef)
     # the gain of Adam's model for the full step, from the plain twin's optimiser state
-    full_steps = [a - b for a, b in zip(_params(plain.actor), before)]
+    full_steps = [a - b for a, b in zip(snapshot(plain.actor), before)]
     from sb3_shiro.learners.kl import adam_model_gain
 
     gain = float(adam_model_gain(plain.actor_optimizer, list(plain.actor.parameters()), full_steps))
     t = gain / (gain + 2 * coef * kl_full)
     assert float(out["kl_step_scale"]) == pytest.approx(t, rel=1e-4)
-    for full, b, p in zip(full_steps, before, _params(constrained.actor)):
+    for full, b, p in zip(full_steps, before, snapshot(constrained.actor)):
         assert th.allclose(p - b, t * full, rtol=1e-3, atol=1e-7)  # float32 rounding of p - b
     assert kl_short < kl_full
     assert kl_short == pytest.approx(t * t * kl_full, rel=0.05)  # the KL grows as t^2 at these step sizes
@@ -446,7 +424,7 @@ def test_kl_multiplier_moves_toward_the_target(factor, direction):
     """KL above the target raises the multiplier, KL below lowers it, by about its learning rate per update
     in log space (Adam)."""
     th.manual_seed(0)
-    learner = _sac(kl_target=1e-4, kl_multiplier_lr=1e-2)
+    learner = small_sac(kl_target=1e-4, kl_multiplier_lr=1e-2)
     learner.update(_batch(seed=0))  # sets the multiplier's start
     learner.kl_constraint.target *= factor
     seen = [learner.kl_constraint.multiplier]
@@ -462,7 +440,7 @@ def test_kl_multiplier_has_a_floor():
     from sb3_shiro.learners.kl import MIN_KL_MULTIPLIER
 
     th.manual_seed(0)
-    learner = _sac(kl_target=1e-4, kl_multiplier_lr=1.0)
+    learner = small_sac(kl_target=1e-4, kl_multiplier_lr=1.0)
     learner.update(_batch(seed=0))
     learner.kl_constraint.target = 1e3
     for i in range(1, 30):
@@ -492,7 +470,7 @@ def test_hard_target_caps_every_single_step(kind):
 
 def test_td3_constraint_acts_on_the_delayed_actor_updates_only():
     th.manual_seed(0)
-    learner = _td3(policy_delay=2, kl_target=1e-9)
+    learner = small_td3(policy_delay=2, kl_target=1e-9)
     for step in range(1, 7):
         if step == 3:  # after the multiplier's start
             learner.kl_constraint.target = 1e-12
@@ -504,7 +482,7 @@ def test_td3_constraint_acts_on_the_delayed_actor_updates_only():
 
 
 def test_kl_constraint_state_and_optimisers():
-    soft, hard = _sac(kl_coef=2.0), _sac(kl_target=1e-3, kl_multiplier_lr=1e-2)
+    soft, hard = small_sac(kl_coef=2.0), small_sac(kl_target=1e-3, kl_multiplier_lr=1e-2)
     assert soft.kl_constraint.multiplier == 2.0 and soft.kl_constraint.log_multiplier is None
     assert "kl_constraint.optimizer" not in soft.optimizers()
     assert not [k for k in soft.state_dict() if k.startswith("kl_constraint")]
@@ -526,7 +504,7 @@ def test_kl_constraint_state_and_optimisers():
     ],
 )
 def test_kl_options_errors(kw, match):
-    for make in (_sac, _td3):
+    for make in (small_sac, small_td3):
         with pytest.raises(ValueError, match=match):
             make(**kw)
 

@@ -9,6 +9,7 @@ import math
 import pytest
 import torch as th
 from sb3_match import plain_critics, random_batch
+from small_learners import capture_grads
 from torch.nn import functional as F
 
 from sb3_shiro.learners.base import LevelBatch
@@ -36,19 +37,6 @@ def ensemble_grads(ens) -> list[th.Tensor]:
         for layer in ens.layers:
             out += [layer.weight.grad[i].T, layer.bias.grad[i, 0]]
     return out
-
-
-def capture_grads(optimizer: th.optim.Optimizer, params_fn) -> list[list[th.Tensor]]:
-    """Record the gradients each time ``optimizer.step`` runs."""
-    seen: list[list[th.Tensor]] = []
-    step = optimizer.step
-
-    def recording_step(*args, **kwargs):
-        seen.append([g.clone() for g in params_fn()])
-        return step(*args, **kwargs)
-
-    optimizer.step = recording_step
-    return seen
 
 
 def plain_sample(actor, obs, noise):

@@ -13,8 +13,7 @@ import numpy as np
 import pytest
 import torch as th
 from sb3_match import random_batch
-from test_learners import ACT_DIM, OBS_DIM, _params, _sac, _same, _spec, _td3
-from test_update_equivalence import capture_grads
+from small_learners import ACT_DIM, OBS_DIM, capture_grads, same, small_sac, small_spec, small_td3, snapshot
 from torch import nn
 
 from sb3_shiro.learners.base import LevelBatch
@@ -63,11 +62,11 @@ def _critic_grads_at_its_step(learner) -> list[list[th.Tensor]]:
 def test_td3_without_half_range_is_refused_by_name():
     message = "a TD3 level needs its output box's half_range (its noises are in the level's own units)"
     with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
-        TD3Learner(_spec("td3"))
+        TD3Learner(small_spec("td3"))
 
 
 def test_td3_networks_use_the_specs_activation_and_frozen_targets():
-    learner = _td3(activation_fn=nn.Tanh)
+    learner = small_td3(activation_fn=nn.Tanh)
     for net in (learner.actor, learner.actor_target, learner.critic, learner.critic_target):
         kinds = {type(m) for m in net.modules()}
         assert nn.Tanh in kinds and nn.ReLU not in kinds
@@ -79,21 +78,21 @@ def test_td3_networks_use_the_specs_activation_and_frozen_targets():
 def test_a_learner_is_built_from_a_spec_of_its_kind():
     message = "a TD3Learner is built from a spec of kind 'td3', not 'sac'"
     with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
-        TD3Learner(_spec("sac", half_range=(1.0, 1.0)))
+        TD3Learner(small_spec("sac", half_range=(1.0, 1.0)))
 
 
 def test_the_optimisers_are_named_by_their_attribute_paths():
-    assert set(_td3().optimizers()) == {"actor_optimizer", "critic_optimizer"}
-    assert set(_sac(ent_coef=0.1).optimizers()) == {"actor_optimizer", "critic_optimizer"}
-    learned = _sac(ent_coef="auto", kl_target=1e-3).optimizers()
+    assert set(small_td3().optimizers()) == {"actor_optimizer", "critic_optimizer"}
+    assert set(small_sac(ent_coef=0.1).optimizers()) == {"actor_optimizer", "critic_optimizer"}
+    learned = small_sac(ent_coef="auto", kl_target=1e-3).optimizers()
     assert set(learned) == {"actor_optimizer", "critic_optimizer", "ent_coef_optimizer", "kl_constraint.optimizer"}
-    learner = _sac(ent_coef="auto")
+    learner = small_sac(ent_coef="auto")
     assert learner.optimizers()["critic_optimizer"] is learner.critic_optimizer
     assert learner.optimizers()["actor_optimizer"] is learner.actor_optimizer
 
 
 def test_scheduled_rates_reach_actor_and_critic_only():
-    learner = _sac(ent_coef="auto", ent_coef_learning_rate=3e-4)
+    learner = small_sac(ent_coef="auto", ent_coef_learning_rate=3e-4)
     learner.set_learning_rates(0.5, 0.25)
     assert [g["lr"] for g in learner.actor_optimizer.param_groups] == [0.5]
     assert [g["lr"] for g in learner.critic_optimizer.param_groups] == [0.25]
@@ -103,7 +102,7 @@ def test_scheduled_rates_reach_actor_and_critic_only():
 
 
 def test_td3_noises_are_float32_for_a_float64_half_range():
-    learner = _td3(half_range=np.array([2.0, 4.0]), noise_std=1.0)
+    learner = small_td3(half_range=np.array([2.0, 4.0]), noise_std=1.0)
     for name in ("noise_scaled", "target_noise_scaled", "target_clip_scaled"):
         assert getattr(learner, name).dtype == th.float32
     th.testing.assert_close(learner.noise_scaled, th.tensor([0.5, 0.25]))
@@ -111,7 +110,7 @@ def test_td3_noises_are_float32_for_a_float64_half_range():
 
 
 def test_td3_exploration_adds_the_drawn_noise():
-    learner = _td3(half_range=(2.0, 2.0), noise_std=0.2)
+    learner = small_td3(half_range=(2.0, 2.0), noise_std=0.2)
     obs = th.randn(64, OBS_DIM)
     th.manual_seed(3)
     acted = learner.act(obs, deterministic=False)
@@ -124,7 +123,7 @@ def test_td3_exploration_adds_the_drawn_noise():
 def test_td3_target_actions_are_smoothed_and_kept_in_the_box(edge):
     """At a target actor saturated at an edge, half the smoothing noise points out of the box: the target's
     actions are ``clamp(mu' + clip(noise), -1, 1)``, so exactly that edge or inside it."""
-    learner = _td3(half_range=(1.0, 1.0), target_policy_noise=0.4, target_noise_clip=0.5)
+    learner = small_td3(half_range=(1.0, 1.0), target_policy_noise=0.4, target_noise_clip=0.5)
     _saturate(learner.actor_target, th.full((ACT_DIM,), edge))
     calls = _record_inputs(learner.critic_target)
     batch = _batch()
@@ -141,7 +140,7 @@ def test_td3_target_actions_are_smoothed_and_kept_in_the_box(edge):
 def test_td3_actor_step_evaluates_q1_only_and_leaves_the_critics_gradients():
     """The actor's loss is ``-Q1(s, pi(s))`` with no gradient to the critics' weights: after the update, the
     critics' gradients are those of their own step, and the actor's pass evaluates one critic."""
-    learner = _td3(policy_delay=1)
+    learner = small_td3(policy_delay=1)
     outputs = _record_outputs(learner.critic)
     seen = _critic_grads_at_its_step(learner)
     out = learner.update(_batch())
@@ -152,7 +151,7 @@ def test_td3_actor_step_evaluates_q1_only_and_leaves_the_critics_gradients():
 
 
 def test_td3_kl_treats_leading_dims_as_batch():
-    learner = _td3(half_range=(2.0, 2.0), noise_std=1.0)
+    learner = small_td3(half_range=(2.0, 2.0), noise_std=1.0)
     old, new = th.randn(3, 4, ACT_DIM), th.randn(3, 4, ACT_DIM)
     flat = learner.kl((old.reshape(12, ACT_DIM),), (new.reshape(12, ACT_DIM),))
     th.testing.assert_close(learner.kl((old,), (new,)), flat)
@@ -162,14 +161,14 @@ def test_td3_kl_treats_leading_dims_as_batch():
 # ------------------------------------------------------------------------------------------------
 # SAC
 def test_sac_actor_uses_the_specs_activation():
-    learner = _sac(activation_fn=nn.Tanh)
+    learner = small_sac(activation_fn=nn.Tanh)
     kinds = {type(m) for m in learner.actor.modules()}
     assert nn.Tanh in kinds and nn.ReLU not in kinds
 
 
 @pytest.mark.parametrize("ent_coef, learned", [(0.2, False), ("auto_0.2", True)])
 def test_sac_log_temperature_has_a_gradient_only_when_learned(ent_coef, learned):
-    learner = _sac(ent_coef=ent_coef)
+    learner = small_sac(ent_coef=ent_coef)
     assert learner.log_ent_coef.requires_grad is learned
     assert learner.temperature == pytest.approx(0.2)
 
@@ -179,11 +178,11 @@ def test_sac_xavier_actor_init_only_where_asked():
     (kaiming_uniform_ with a = sqrt(5)) from U(-1/sqrt(fan_in), 1/sqrt(fan_in)), a narrower range for the
     16 x 16 layer (0.25 against 0.43), which 256 draws fill."""
     th.manual_seed(0)
-    hidden = [m for m in _sac(actor_init="xavier").actor.modules() if isinstance(m, nn.Linear)][1]
+    hidden = [m for m in small_sac(actor_init="xavier").actor.modules() if isinstance(m, nn.Linear)][1]
     assert hidden.weight.shape == (16, 16)
     assert 0.3 < hidden.weight.abs().max() <= math.sqrt(6 / 32)
     th.manual_seed(0)
-    hidden = [m for m in _sac().actor.modules() if isinstance(m, nn.Linear)][1]
+    hidden = [m for m in small_sac().actor.modules() if isinstance(m, nn.Linear)][1]
     assert hidden.weight.abs().max() <= 0.25
 
 
@@ -204,7 +203,7 @@ def _expected_actor_step(learner: SACLearner, batch: LevelBatch, seed: int, acto
 
 @pytest.mark.parametrize("actor_q", ["min", "first"])
 def test_sac_actor_loss_takes_the_critics_as_actor_q_says(actor_q):
-    learner = _sac(actor_q=actor_q, ent_coef=0.3)
+    learner = small_sac(actor_q=actor_q, ent_coef=0.3)
     outputs = _record_outputs(learner.critic)
     seen = _critic_grads_at_its_step(learner)
     out, actor_loss, log_prob, _ = _expected_actor_step(learner, _batch(), 7, actor_q)
@@ -220,7 +219,7 @@ def test_sac_actor_loss_takes_the_critics_as_actor_q_says(actor_q):
 @pytest.mark.parametrize("form", ["log_alpha", "alpha"])
 def test_sac_temperature_loss_of_each_form(form):
     """SB3's loss is -(log alpha (log pi + target)).mean(); pfrl's weighs by alpha itself."""
-    learner = _sac(ent_coef="auto_0.5", ent_coef_loss=form)
+    learner = small_sac(ent_coef="auto_0.5", ent_coef_loss=form)
     out, _, log_prob, before = _expected_actor_step(learner, _batch(), 11, "min")
     weight = before.log_ent_coef.detach() if form == "log_alpha" else before.log_ent_coef.detach().exp()
     expected = -(weight * (log_prob.detach() + before.target_entropy)).mean()
@@ -229,17 +228,17 @@ def test_sac_temperature_loss_of_each_form(form):
 
 
 def test_sac_policy_delay_moves_actor_temperature_and_targets_every_dth_update():
-    learner = _sac(ent_coef="auto_0.5", policy_delay=3)
+    learner = small_sac(ent_coef="auto_0.5", policy_delay=3)
     assert learner.policy_delay == 3
     batch = _batch()
     for n in (1, 2, 3):
-        actor, log_alpha = _params(learner.actor), learner.log_ent_coef.detach().clone()
-        critic, target = _params(learner.critic), _params(learner.critic_target)
+        actor, log_alpha = snapshot(learner.actor), learner.log_ent_coef.detach().clone()
+        critic, target = snapshot(learner.critic), snapshot(learner.critic_target)
         out = learner.update(batch)
         moved = n == 3
-        assert not _same(critic, _params(learner.critic))
-        assert _same(actor, _params(learner.actor)) is not moved
-        assert _same(target, _params(learner.critic_target)) is not moved
+        assert not same(critic, snapshot(learner.critic))
+        assert same(actor, snapshot(learner.actor)) is not moved
+        assert same(target, snapshot(learner.critic_target)) is not moved
         assert th.equal(log_alpha, learner.log_ent_coef.detach()) is not moved
         assert ("actor_loss" in out) is moved
         th.testing.assert_close(out["ent_coef"], log_alpha.exp())
@@ -249,14 +248,14 @@ def test_sac_policy_delay_moves_actor_temperature_and_targets_every_dth_update()
 # ------------------------------------------------------------------------------------------------
 # TQC
 def test_tqc_critics_use_the_specs_activation():
-    learner = TQCLearner(_spec("tqc", activation_fn=nn.Tanh, n_quantiles=5))
+    learner = TQCLearner(small_spec("tqc", activation_fn=nn.Tanh, n_quantiles=5))
     for net in (learner.critic, learner.critic_target, learner.actor):
         kinds = {type(m) for m in net.modules()}
         assert nn.Tanh in kinds and nn.ReLU not in kinds
 
 
 def test_tqc_actor_value_is_each_states_mean_quantile_without_gradient_to_the_critics():
-    learner = TQCLearner(_spec("tqc", n_quantiles=5, top_quantiles_to_drop_per_net=1))
+    learner = TQCLearner(small_spec("tqc", n_quantiles=5, top_quantiles_to_drop_per_net=1))
     batch = _batch()
     with th.no_grad():
         q = learner.critic(batch.obs, batch.actions)
@@ -272,7 +271,7 @@ def test_tqc_actor_value_is_each_states_mean_quantile_without_gradient_to_the_cr
 # ------------------------------------------------------------------------------------------------
 # CrossQ
 def _crossq(**kw) -> CrossQLearner:
-    return CrossQLearner(_spec("crossq", **kw))
+    return CrossQLearner(small_spec("crossq", **kw))
 
 
 def test_crossq_networks_take_the_specs_activation_sizes_and_norm_settings():
@@ -307,9 +306,9 @@ def test_crossq_policy_delay_and_the_norms_left_on_running_statistics():
     assert learner.policy_delay == 2
     batch = _batch()
     for n in (1, 2):
-        actor = _params(learner.actor)
+        actor = snapshot(learner.actor)
         out = learner.update(batch)
-        assert _same(actor, _params(learner.actor)) is (n == 1)
+        assert same(actor, snapshot(learner.actor)) is (n == 1)
         assert ("actor_loss" in out) is (n == 2)
         assert not any(m.training for m in (*learner._actor_norms, *learner._critic_norms))
 
@@ -341,7 +340,7 @@ def test_crossq_kl_constraint_is_measured_on_the_batch_states():
 def test_sac_family_acts_with_the_actors_mode_or_a_seeded_draw(kind, mode):
     """``act``: the mode action ``tanh(mean)``, or a reparameterised draw; CrossQ's on the norms' running
     statistics whatever mode the actor is in, which it leaves as it found them, statistics untouched."""
-    learner = _crossq() if kind == "crossq" else _sac()
+    learner = _crossq() if kind == "crossq" else small_sac()
     learner.update(_batch())  # running statistics away from their start
     learner.actor.train(mode)
     stats = [s.clone() for s in learner.actor.buffers()]
@@ -427,7 +426,7 @@ def test_multiplier_start_puts_the_first_step_at_the_target():
 
 # ------------------------------------------------------------------------------------------------
 # what the off-policy correction asks of a level
-@pytest.mark.parametrize("make", [_td3, _sac])
+@pytest.mark.parametrize("make", [small_td3, small_sac])
 def test_actor_layers_split_off_a_linear_first_layer(make):
     learner = make(actor_net_arch=[12, 8])
     trunk = learner.actor.trunk
@@ -438,7 +437,7 @@ def test_actor_layers_split_off_a_linear_first_layer(make):
     th.testing.assert_close(rest(first(obs)), trunk(obs))
 
 
-@pytest.mark.parametrize("make, net_arch", [(_td3, []), (_sac, []), (_crossq, []), (_crossq, [8])])
+@pytest.mark.parametrize("make, net_arch", [(small_td3, []), (small_sac, []), (_crossq, []), (_crossq, [8])])
 def test_actor_layers_without_a_linear_first_layer_are_all_the_hidden_layers(make, net_arch):
     learner = make(actor_net_arch=net_arch)
     first, rest = learner.actor_layers()
@@ -446,6 +445,6 @@ def test_actor_layers_without_a_linear_first_layer_are_all_the_hidden_layers(mak
 
 
 def test_log_prob_fitness_of_a_td3_level_is_refused_by_name():
-    learner = _td3()
+    learner = small_td3()
     with pytest.raises(ValueError, match=r"^fitness 'log_prob' needs a SAC-family learner; this one is TD3Learner$"):
         learner.fitness_from_features(th.zeros(2, 16), th.zeros(2, ACT_DIM), "log_prob")
