@@ -862,6 +862,14 @@ def test_which_levels_a_setting_applies_to_in_words():
     assert SETTING_OF["low_target_entropy"].kinds_text == SAC_TEXT
 
 
+@pytest.mark.parametrize(
+    "kinds, text",
+    [(("crossq",), "a CrossQ level"), (("tqc", "crossq"), "a TQC or CrossQ level"), (("td3",), "a TD3 level")],
+)
+def test_a_setting_of_one_or_two_kinds_names_them(kinds, text):
+    assert LevelSetting("tau", kinds, None, "").kinds_text == text
+
+
 # ------------------------------------------------------------------------------------------------
 # hierarchy_fields and learner_kwargs
 COMMON_FIELDS = ("obs_dim", "action_dim", "net_arch", "actor_net_arch", "gamma", "actor_lr", "critic_lr", "activation_fn")

@@ -130,8 +130,8 @@ class LevelSetting:
         elif tuple(self.kinds) == TD3_FAMILY:
             text = "a TD3 level"
         else:
-            titles = [LEARNERS[kind].title for kind in self.kinds]
-            text = f"a {', '.join(titles[:-1])} or {titles[-1]} level"
+            *others, last = [LEARNERS[kind].title for kind in self.kinds]
+            text = f"a {', '.join(others)} or {last} level" if others else f"a {last} level"
         if self.shiro_code_sac:
             text += ", or a SAC level with reference='shiro-code' (+code)"
         return text
