@@ -329,6 +329,21 @@ def test_sb3_check_env(env_id, capsys):
         assert all("symmetric and normalized Box action space" in m for m in messages), messages
 
 
+@pytest.mark.parametrize("env_id", ANT_IDS)
+def test_goal_marker_is_at_each_episode_goal(env_id):
+    # a site compiled at the origin is flagged by MuJoCo as sharing the world's frame and never moved: the marker
+    # must follow site_pos from the reset on (a render before the first step reads site_xpos too)
+    u = make(env_id).unwrapped
+    site = u.model.site("goal").id
+    dim = len(u.goal_indices)
+    for goal in ([8.0, 8.0, 4.0], [16.0, 0.0, 2.0]):
+        u.reset(seed=0, options={"goal": goal[:dim]})
+        z = goal[2] if dim == 3 else 0.5
+        np.testing.assert_allclose(u.data.site_xpos[site], [goal[0], goal[1], z])
+        u.step(np.zeros(8, dtype=np.float32))
+        np.testing.assert_allclose(u.data.site_xpos[site], [goal[0], goal[1], z])
+
+
 # ---------------------------------------------------------------------------------------------- dynamics
 
 
@@ -556,6 +571,21 @@ def test_ant_rgb_array_rendering():
     env.close()
     assert isinstance(img, np.ndarray) and img.shape == (64, 96, 3) and img.dtype == np.uint8
     assert img.std() > 0  # not a blank frame
+
+
+@pytest.mark.skipif(not _gl_available(), reason=f"GL library for MUJOCO_GL={os.environ.get('MUJOCO_GL')} is not installed")
+def test_ant_render_draws_the_goal_marker_at_the_goal():
+    env = make("ShiroAntMaze-v0", render_mode="rgb_array", width=100, height=100)
+    centres = []
+    for goal in ([0.0, 16.0], [16.0, 0.0]):
+        env.reset(seed=0, options={"goal": goal})
+        img = env.render().astype(int)  # before any step
+        red = (img[..., 0] > 150) & (img[..., 1] < 100) & (img[..., 2] < 100)
+        assert red.sum() > 0
+        centres.append(np.argwhere(red).mean(axis=0))
+    env.close()
+    # the maze spans about 80 of the 100 pixels; the two goals are 16 units apart on each axis
+    assert np.all(np.abs(centres[0] - centres[1]) > 20)
 
 
 def test_point_maze_rgb_array_rendering():

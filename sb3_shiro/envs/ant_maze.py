@@ -242,6 +242,10 @@ class ShiroAntMazeBaseEnv(DistanceGoalEnv):
         self.init_qpos = self.data.qpos.copy()
         self.init_qvel = self.data.qvel.copy()
         self._goal_site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, "goal")
+        if self._goal_site >= 0:
+            # compiled at the origin, the marker is flagged as sharing its body's frame, and MuJoCo's kinematics
+            # then never read site_pos (google-deepmind/mujoco#3029): without this, it never leaves (0, 0, 0)
+            self.model.site_sameframe[self._goal_site] = mujoco.mjtSameFrame.mjSAMEFRAME_NONE
         names = (mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_BODY, b) or "" for b in range(self.model.nbody))
         self._block_bodies = [b for b, name in enumerate(names) if name.startswith("movable_")]
         mujoco.mj_forward(self.model, self.data)
@@ -301,16 +305,16 @@ class ShiroAntMazeBaseEnv(DistanceGoalEnv):
         # block joints (qpos[15:], qvel[14:]) keep their initial values
         d.qpos[:] = qpos
         d.qvel[:] = qvel
-        mujoco.mj_forward(m, d)
         self._t = 0
 
         self.goal = self._episode_goal(episode_goal)
-        if self._goal_site >= 0:
+        if self._goal_site >= 0:  # before mj_forward, so that a render before the first step shows it there
             site = m.site_pos[self._goal_site]
             site[:] = 0.0
             site[: len(self.goal)] = self.goal
             if len(self.goal) == 2:
                 site[2] = (self.maze_height * self.cell_size if self.elevated else 0.0) + 0.5
+        mujoco.mj_forward(m, d)
 
         obs = self._get_obs()
         info = self._get_info(obs)
