@@ -6,11 +6,6 @@ what the env renders (MuJoCo's top-down camera for the Ant mazes, the raster of 
 The map: fixed walls grey, AntFall's chasm hatched, the movable block in red at its start, the start (the
 origin) as a dot, the evaluation goals as stars with the success circle of radius 5, and the box training goals
 are drawn from (AntMaze, point maze) dashed. The render is taken after one zero-action step from ``reset(seed=0)``, with the (first) evaluation goal.
-
-The Ant envs place their goal marker (a visual-only site of the world body) by writing the site's ``site_pos``;
-MuJoCo 3 does not recompute the world body's site positions in ``mj_forward``/``mj_step``, so the envs' own
-renders draw the marker at the origin. This script copies the marker's position into ``data.site_xpos`` before
-it renders, so the pictures show it at the goal.
 """
 
 from __future__ import annotations
@@ -73,9 +68,6 @@ def main(argv: list[str] | None = None) -> None:
         env = gym.make(env_id, render_mode="rgb_array", eval_mode=True)
         env.reset(seed=0)
         env.step(np.zeros(env.action_space.shape, dtype=np.float32))
-        u = env.unwrapped
-        if getattr(u, "_goal_site", -1) >= 0:
-            u.data.site_xpos[u._goal_site] = u.model.site_pos[u._goal_site]
         image = env.render()
         fig, (left, right) = plt.subplots(1, 2, figsize=(8.5, 4.4))
         draw_map(left, env)
