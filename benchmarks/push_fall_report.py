@@ -36,6 +36,8 @@ ABLATION_STEPS = (500_000, 1_000_000, 1_500_000)
 EVAL_EVERY = 50_000
 #: The ablation's primary goal (the five-seed study's): (0, 16), the third of HIRO's evaluation goals.
 ABLATION_GOAL = (0.0, 16.0)
+#: Where the episodes ended is summed up per window of this many steps of evaluations.
+WINDOW = 500_000
 LOGGED = (("train/high_ent_coef", "high temperature"), ("train/low_ent_coef", "low temperature"), ("train/low_kl", "low KL"))
 
 #: The published figures these runs are set beside, with their sources.
@@ -59,6 +61,7 @@ class RunLog:
     run: Run
     progress: dict[str, np.ndarray]
     done: bool
+    final_distance: np.ndarray  # (n_evals, episodes): each episode's last distance to the goal
 
     @property
     def budget(self) -> int:
@@ -77,7 +80,11 @@ def load_runs(folder: str) -> list[RunLog]:
     for run in find_runs(folder):
         path = progress_path(run.path)
         progress = read_progress(path) if path else {}
-        logs.append(RunLog(run, progress, os.path.exists(os.path.join(run.path, DONE_FILE))))
+        with np.load(os.path.join(run.path, EVALUATIONS_FILE)) as evaluations:
+            if "final_distance" not in evaluations:
+                raise SystemExit(f"{run.path}: its {EVALUATIONS_FILE} has no final_distance")
+            distance = np.asarray(evaluations["final_distance"], dtype=float)
+        logs.append(RunLog(run, progress, os.path.exists(os.path.join(run.path, DONE_FILE)), distance))
     return logs
 
 
@@ -126,6 +133,52 @@ def table(header: list[str], rows: list[list[str]]) -> list[str]:
 
 def state_text(log: RunLog) -> str:
     return "finished" if log.done else f"running, {log.steps_reached:,} of {log.budget:,} (provisional)"
+
+
+def ending_rows(log: RunLog) -> list[list[str]]:
+    """Per window of ``WINDOW`` steps of evaluations: the lowest and highest of the evaluations' mean final distance
+    to the goal, the closest episode, the range of the ant's mean final x and y, and the block's largest moves
+    from its start (the largest absolute dx, the largest dy, the lowest dz) where the env has one."""
+    run = log.run
+    steps = run.timesteps
+    geometry = maze_geometry(run.env_id)
+    rows = []
+    for low in range(0, int(steps.max()), WINDOW):
+        window = (steps > low) & (steps <= low + WINDOW)
+        if not window.any():
+            continue
+        span = steps[window]
+        distance = log.final_distance[window]
+        mean = distance.mean(axis=1)
+        x, y = (run.final_xy[window][..., axis].mean(axis=1) for axis in (0, 1))
+        row = [
+            run.variant,
+            str(run.seed),
+            f"{short(span[0])}-{short(span[-1])} ({window.sum()})",
+            f"{mean.min():.2f}-{mean.max():.2f}",
+            f"{distance.min():.2f}",
+            f"{x.min():.1f} to {x.max():.1f}",
+            f"{y.min():.1f} to {y.max():.1f}",
+        ]
+        if run.final_block_xyz is not None and geometry.block_starts:
+            moved = run.final_block_xyz[window][..., :3] - np.asarray(geometry.block_starts[0])
+            row += [f"{np.abs(moved[..., 0]).max():.2f}", f"{moved[..., 1].max():.2f}", f"{moved[..., 2].min():.2f}"]
+        rows.append(row)
+    return rows
+
+
+def ending_lines(logs: list[RunLog]) -> list[str]:
+    """The table of where the evaluation episodes ended, per run and window (``ending_rows``)."""
+    header = ["arm", "seed", "evaluations (count)", "mean final distance", "closest episode", "ant's mean final x"]
+    header.append("ant's mean final y")
+    if any(log.run.final_block_xyz is not None for log in logs):
+        header += ["block: max abs dx", "block: max dy", "block: min dz"]
+    intro = (
+        f"Where the evaluation episodes ended, per {short(WINDOW)} steps: the lowest and highest of the evaluations' "
+        "mean final distance to the goal, the closest single episode, the range of the evaluations' mean final x and "
+        "y of the ant, and the block's largest moves from its start, over all the window's episodes:"
+    )
+    return ["", intro, "", *table(header, [row for log in logs for row in ending_rows(log)])]
 
 
 def first_times(log: RunLog, goal: tuple[float, ...] | None = None) -> tuple[TimeToEvent, TimeToEvent]:
@@ -177,6 +230,7 @@ def task_lines(env_id: str, logs: list[RunLog]) -> list[str]:
             last = f"{values[-1]:.2f} at {short(log.run.timesteps[-1])}"
             rows.append([log.run.variant, str(log.run.seed), rule.name, first, f"{np.nanmax(values):.2f}", *marks, last])
     lines += ["", *table(["arm", "seed", "measure", "first > 0", "highest", *at_steps, "latest evaluation"], rows)]
+    lines += ending_lines(logs)
     rows = [
         [
             log.run.variant,

@@ -61,6 +61,43 @@ def test_report_of_two_push_runs(tmp_path, capsys):
     assert "| HIRO paper (Nachum et al. 2018), Fig. 3 / Table 1 |" in out
 
 
+def test_where_the_episodes_ended_per_window(tmp_path):
+    top = tmp_path / "push_fall"
+    folder = push_run(top, "hiro", 10, 12)  # 24 evaluations, 50k to 1.2M; the block at x 5 in 5 episodes from the 13th
+    path = os.path.join(folder, "evaluations.npz")
+    data = dict(np.load(path))
+    distance = np.full((24, 10), 9.0)
+    distance[3, 2] = 4.5  # 200k: one close episode
+    distance[15] = 12.0  # 800k: a far evaluation
+    xy = np.zeros((24, 10, 2))
+    xy[..., 0] = np.arange(24)[:, None]
+    xy[..., 1] = 10.0
+    blocks = data["final_block_xyz"]
+    blocks[21, 0] = [0.0, 11.5, 1.0]  # 1.1M: pushed 3.5 forward and sunk 1
+    np.savez(path, **{**data, "final_distance": distance, "final_xy": xy, "final_block_xyz": blocks})
+    (log,) = report.load_runs(str(top))
+    assert report.ending_rows(log) == [
+        ["hiro", "0", "50k-500k (10)", "8.55-9.00", "4.50", "0.0 to 9.0", "10.0 to 10.0", "0.00", "0.00", "0.00"],
+        ["hiro", "0", "550k-1M (10)", "9.00-12.00", "9.00", "10.0 to 19.0", "10.0 to 10.0", "5.00", "0.00", "0.00"],
+        ["hiro", "0", "1.05M-1.2M (4)", "9.00-9.00", "9.00", "20.0 to 23.0", "10.0 to 10.0", "5.00", "3.50", "-1.00"],
+    ]
+    lines = report.ending_lines([log])
+    assert lines[3].startswith("| arm | seed | evaluations (count) | mean final distance | closest episode |")
+    assert lines[3].endswith("| block: max abs dx | block: max dy | block: min dz |")
+    assert lines[5] == "| hiro | 0 | 50k-500k (10) | 8.55-9.00 | 4.50 | 0.0 to 9.0 | 10.0 to 10.0 | 0.00 | 0.00 | 0.00 |"
+
+
+def test_report_refuses_evaluations_without_final_distance(tmp_path):
+    top = tmp_path / "push_fall"
+    folder = push_run(top, "hiro", 10, 12)
+    path = os.path.join(folder, "evaluations.npz")
+    data = dict(np.load(path))
+    del data["final_distance"]
+    np.savez(path, **data)
+    with pytest.raises(SystemExit, match="evaluations.npz has no final_distance"):
+        report.load_runs(str(top))
+
+
 @pytest.mark.parametrize(
     "hiro, shiro, finished, expected",
     [
