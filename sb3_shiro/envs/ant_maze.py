@@ -245,7 +245,7 @@ class ShiroAntMazeBaseEnv(DistanceGoalEnv):
         if self._goal_site >= 0:
             # compiled at the origin, the marker is flagged as sharing its body's frame, and MuJoCo's kinematics
             # then never read site_pos (google-deepmind/mujoco#3029): without this, it never leaves (0, 0, 0)
-            self.model.site_sameframe[self._goal_site] = mujoco.mjtSameFrame.mjSAMEFRAME_NONE
+            self.model.site_sameframe[self._goal_site] = 0  # mjSAMEFRAME_NONE (mujoco 3.1's bindings lack the enum)
         names = (mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_BODY, b) or "" for b in range(self.model.nbody))
         self._block_bodies = [b for b, name in enumerate(names) if name.startswith("movable_")]
         mujoco.mj_forward(self.model, self.data)
