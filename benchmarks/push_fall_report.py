@@ -154,7 +154,7 @@ def ending_rows(log: RunLog) -> list[list[str]]:
         row = [
             run.variant,
             str(run.seed),
-            f"{short(span[0])}-{short(span[-1])} ({window.sum()})",
+            f"{short(span[0])}{'' if span[0] == span[-1] else '-' + short(span[-1])} ({window.sum()})",
             f"{mean.min():.2f}-{mean.max():.2f}",
             f"{distance.min():.2f}",
             f"{x.min():.1f} to {x.max():.1f}",
