@@ -228,8 +228,12 @@ def task_lines(env_id: str, logs: list[RunLog]) -> list[str]:
             first = short(log.run.timesteps[seen[0]]) if seen.size else f"not by {short(log.run.timesteps[-1])}"
             marks = [fmt(at(log.run.timesteps, values, step)) for step in checks]
             last = f"{values[-1]:.2f} at {short(log.run.timesteps[-1])}"
-            rows.append([log.run.variant, str(log.run.seed), rule.name, first, f"{np.nanmax(values):.2f}", *marks, last])
-    lines += ["", *table(["arm", "seed", "measure", "first > 0", "highest", *at_steps, "latest evaluation"], rows)]
+            count = f"{seen.size} of {values.size}"
+            rows.append(
+                [log.run.variant, str(log.run.seed), rule.name, first, count, f"{np.nanmax(values):.2f}", *marks, last]
+            )
+    header = ["arm", "seed", "measure", "first > 0", "evaluations > 0", "highest", *at_steps, "latest evaluation"]
+    lines += ["", *table(header, rows)]
     lines += ending_lines(logs)
     rows = [
         [

@@ -50,8 +50,8 @@ def test_report_of_two_push_runs(tmp_path, capsys):
         "| hiro | 0 | running, 1,200,000 of 3,000,000 (provisional) | 500k | 550k | 0.60 | - | - | 0.60 at 1.2M |"
     )
     assert first_table[1].startswith("| shiro-hl-learned | 0 | running, 1,200,000 of 3,000,000 (provisional) | 300k | 350k |")
-    assert "| hiro | 0 | aside | 650k | 0.50 | 0.50 | - | - | 0.50 at 1.2M |" in out
-    assert "| hiro | 0 | forward | not by 1.2M | 0.00 | 0.00 | - | - | 0.00 at 1.2M |" in out
+    assert "| hiro | 0 | aside | 650k | 12 of 24 | 0.50 | 0.50 | - | - | 0.50 at 1.2M |" in out
+    assert "| hiro | 0 | forward | not by 1.2M | 0 of 24 | 0.00 | 0.00 | - | - | 0.00 at 1.2M |" in out
     # the last logged value at or before 1M: the 20th row (1 / 20, 0.1 * 20); none logged for the low temperature
     assert "| hiro | 0 | high temperature (`train/high_ent_coef`) | 0.05 | - | - |" in out
     assert "| hiro | 0 | low temperature (`train/low_ent_coef`) | - | - | - |" in out
