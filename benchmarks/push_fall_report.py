@@ -38,6 +38,16 @@ EVAL_EVERY = 50_000
 ABLATION_GOAL = (0.0, 16.0)
 #: Where the episodes ended is summed up per window of this many steps of evaluations.
 WINDOW = 500_000
+#: A task's own region of the aim table (where the high level put its subgoals): its name, its rectangle
+#: (x_min, y_min, x_max, y_max) and what it means. AntPush's: the free cells left of the block's start, the way
+#: around the block from which it is pushed aside (+x) rather than forward into the goal corridor.
+AIM_REGIONS = {
+    "ShiroAntPush-v0": (
+        "left of the block",
+        (-12.0, -4.0, -4.0, 12.0),
+        "x in [-12, -4], y in [-4, 12]: the way around the block",
+    )
+}
 LOGGED = (("train/high_ent_coef", "high temperature"), ("train/low_ent_coef", "low temperature"), ("train/low_kl", "low KL"))
 
 #: The published figures these runs are set beside, with their sources.
@@ -135,26 +145,33 @@ def state_text(log: RunLog) -> str:
     return "finished" if log.done else f"running, {log.steps_reached:,} of {log.budget:,} (provisional)"
 
 
+def windows(steps: np.ndarray) -> list[tuple[np.ndarray, str]]:
+    """The evaluations per window of ``WINDOW`` steps that holds any: (their mask, the window's label, as
+    ``550k-1M (10)``: its first and last evaluation and their count)."""
+    out = []
+    for low in range(0, int(steps.max()), WINDOW):
+        window = (steps > low) & (steps <= low + WINDOW)
+        if window.any():
+            span = steps[window]
+            out.append((window, f"{short(span[0])}{'' if span[0] == span[-1] else '-' + short(span[-1])} ({window.sum()})"))
+    return out
+
+
 def ending_rows(log: RunLog) -> list[list[str]]:
     """Per window of ``WINDOW`` steps of evaluations: the lowest and highest of the evaluations' mean final distance
     to the goal, the closest episode, the range of the ant's mean final x and y, and the block's largest moves
     from its start (the largest absolute dx, the largest dy, the lowest dz) where the env has one."""
     run = log.run
-    steps = run.timesteps
     geometry = maze_geometry(run.env_id)
     rows = []
-    for low in range(0, int(steps.max()), WINDOW):
-        window = (steps > low) & (steps <= low + WINDOW)
-        if not window.any():
-            continue
-        span = steps[window]
+    for window, label in windows(run.timesteps):
         distance = log.final_distance[window]
         mean = distance.mean(axis=1)
         x, y = (run.final_xy[window][..., axis].mean(axis=1) for axis in (0, 1))
         row = [
             run.variant,
             str(run.seed),
-            f"{short(span[0])}{'' if span[0] == span[-1] else '-' + short(span[-1])} ({window.sum()})",
+            label,
             f"{mean.min():.2f}-{mean.max():.2f}",
             f"{distance.min():.2f}",
             f"{x.min():.1f} to {x.max():.1f}",
@@ -179,6 +196,65 @@ def ending_lines(logs: list[RunLog]) -> list[str]:
         "y of the ant, and the block's largest moves from its start, over all the window's episodes:"
     )
     return ["", intro, "", *table(header, [row for log in logs for row in ending_rows(log)])]
+
+
+def _inside(points: np.ndarray, rects: tuple) -> np.ndarray:
+    """Which of ``points`` (n, 2) lie in any of ``rects`` ((x_min, y_min, x_max, y_max), edges included)."""
+    hit = np.zeros(len(points), dtype=bool)
+    for x0, y0, x1, y1 in rects:
+        hit |= (points[:, 0] >= x0) & (points[:, 0] <= x1) & (points[:, 1] >= y0) & (points[:, 1] <= y1)
+    return hit
+
+
+def aim_rows(log: RunLog) -> list[list[str]]:
+    """Per window of ``WINDOW`` steps of evaluations, where the high level put its subgoals (their absolute x, y
+    over all the window's episodes and decisions): how many, the share within the success radius of the goal's
+    x, y, inside a wall (out of the ant's reach), on a movable block's start footprint, and in the task's own region
+    (``AIM_REGIONS``), and their median distance to the goal's x, y."""
+    run = log.run
+    geometry = maze_geometry(run.env_id)
+    region = AIM_REGIONS.get(run.env_id)
+    rows = []
+    for window, label in windows(run.timesteps):
+        points = run.subgoals_xy[window].reshape(-1, 2)
+        points = points[np.isfinite(points).all(axis=1)]
+        if not points.size:
+            continue
+        distance = np.linalg.norm(points - np.asarray(geometry.goal[:2]), axis=1)
+        shares = [distance < geometry.success_radius, _inside(points, geometry.walls)]
+        if geometry.blocks:
+            shares.append(_inside(points, geometry.blocks))
+        if region:
+            shares.append(_inside(points, (region[1],)))
+        rows.append([run.variant, str(run.seed), label, f"{len(points):,}", *(f"{s.mean():.2f}" for s in shares)])
+        rows[-1].append(f"{np.median(distance):.1f}")
+    return rows
+
+
+def aim_lines(env_id: str, logs: list[RunLog]) -> list[str]:
+    """The table of where the high level aimed, per run and window (``aim_rows``); none where no run logged
+    subgoals."""
+    rows = [row for log in logs for row in aim_rows(log)]
+    if not rows:
+        return []
+    geometry = maze_geometry(env_id)
+    region = AIM_REGIONS.get(env_id)
+    header = ["arm", "seed", "evaluations (count)", "subgoals", f"within {geometry.success_radius:g} of the goal"]
+    header.append("in a wall")
+    if geometry.blocks:
+        header.append("on the block's start")
+    if region:
+        header.append(region[0])
+    header.append("median distance to the goal")
+    intro = (
+        f"Where the high level aimed, per {short(WINDOW)} steps: the x, y of every subgoal of the window's evaluation "
+        "episodes, as shares of them (within the success radius of the goal's x, y; inside a wall, out of the ant's "
+        "reach"
+        + ("; on the block's start footprint" if geometry.blocks else "")
+        + (f"; {region[0]}, {region[2]}" if region else "")
+        + ") and their median distance to the goal's x, y:"
+    )
+    return ["", intro, "", *table(header, rows)]
 
 
 def first_times(log: RunLog, goal: tuple[float, ...] | None = None) -> tuple[TimeToEvent, TimeToEvent]:
@@ -235,6 +311,7 @@ def task_lines(env_id: str, logs: list[RunLog]) -> list[str]:
     header = ["arm", "seed", "measure", "first > 0", "evaluations > 0", "highest", *at_steps, "latest evaluation"]
     lines += ["", *table(header, rows)]
     lines += ending_lines(logs)
+    lines += aim_lines(env_id, logs)
     rows = [
         [
             log.run.variant,

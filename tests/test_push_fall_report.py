@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from benchmarks import push_fall_report as report
+from sb3_shiro.plotting import maze_geometry
 from sb3_shiro.stats import TimeToEvent
 from tests.test_plotting import PUSH, write_block_run
 
@@ -85,6 +86,43 @@ def test_where_the_episodes_ended_per_window(tmp_path):
     assert lines[3].startswith("| arm | seed | evaluations (count) | mean final distance | closest episode |")
     assert lines[3].endswith("| block: max abs dx | block: max dy | block: min dz |")
     assert lines[5] == "| hiro | 0 | 50k-500k (10) | 8.55-9.00 | 4.50 | 0.0 to 9.0 | 10.0 to 10.0 | 0.00 | 0.00 | 0.00 |"
+
+
+def test_where_the_high_level_aimed_per_window(tmp_path):
+    top = tmp_path / "push_fall"
+    folder = push_run(top, "hiro", 10, 12)  # 24 evaluations of 10 episodes, 3 subgoals an episode
+    path = os.path.join(folder, "evaluations.npz")
+    data = dict(np.load(path))
+    subgoals = np.zeros((24, 10, 3, 2))
+    subgoals[:10] = [0.0, 19.0]  # 50k-500k: on the goal
+    subgoals[10:20, :5] = [-8.0, 0.0]  # 550k-1M: half left of the block (20.62 from the goal) ...
+    subgoals[10:20, 5:] = [0.0, 8.0]  # ... half on its start (11 from the goal)
+    subgoals[20:] = [-16.0, 0.0]  # 1.05M-1.2M: in the wall left of the start cell (24.84 from the goal) ...
+    subgoals[20:, :, 2] = np.nan  # ... where the episodes' third decisions are padding
+    np.savez(path, **{**data, "subgoals_xy": subgoals})
+    (log,) = report.load_runs(str(top))
+    assert report.aim_rows(log) == [
+        ["hiro", "0", "50k-500k (10)", "300", "1.00", "0.00", "0.00", "0.00", "0.0"],
+        ["hiro", "0", "550k-1M (10)", "300", "0.00", "0.00", "0.50", "0.50", "15.8"],
+        ["hiro", "0", "1.05M-1.2M (4)", "80", "0.00", "1.00", "0.00", "0.00", "24.8"],
+    ]
+    lines = report.aim_lines(PUSH, [log])
+    assert lines[3] == (
+        "| arm | seed | evaluations (count) | subgoals | within 5 of the goal | in a wall | on the block's start "
+        "| left of the block | median distance to the goal |"
+    )
+    assert report.aim_lines(PUSH, []) == []
+
+
+def test_antpush_aim_region_is_the_free_way_left_of_the_block():
+    geometry = maze_geometry(PUSH)
+    x0, y0, x1, y1 = report.AIM_REGIONS[PUSH][1]
+    (block,) = geometry.blocks
+    assert x1 == block[0] and y1 == block[3]  # it ends at the block's left edge and the corridor row's floor
+    grid = np.stack(np.meshgrid(np.linspace(x0 + 0.1, x1 - 0.1, 9), np.linspace(y0 + 0.1, y1 - 0.1, 9)), -1)
+    assert not report._inside(grid.reshape(-1, 2), geometry.walls).any()  # free floor throughout
+    outside = np.array([[x0 - 0.5, (y0 + y1) / 2], [(x0 + x1) / 2, y0 - 0.5], [(x0 + x1) / 2, y1 + 0.5]])
+    assert report._inside(outside, geometry.walls).all()  # walled on the left, below and above
 
 
 def test_report_refuses_evaluations_without_final_distance(tmp_path):
