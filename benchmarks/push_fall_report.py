@@ -71,7 +71,6 @@ class RunLog:
     run: Run
     progress: dict[str, np.ndarray]
     done: bool
-    final_distance: np.ndarray  # (n_evals, episodes): each episode's last distance to the goal
 
     @property
     def budget(self) -> int:
@@ -90,11 +89,9 @@ def load_runs(folder: str) -> list[RunLog]:
     for run in find_runs(folder):
         path = progress_path(run.path)
         progress = read_progress(path) if path else {}
-        with np.load(os.path.join(run.path, EVALUATIONS_FILE)) as evaluations:
-            if "final_distance" not in evaluations:
-                raise SystemExit(f"{run.path}: its {EVALUATIONS_FILE} has no final_distance")
-            distance = np.asarray(evaluations["final_distance"], dtype=float)
-        logs.append(RunLog(run, progress, os.path.exists(os.path.join(run.path, DONE_FILE)), distance))
+        if run.final_distance is None:
+            raise SystemExit(f"{run.path}: its {EVALUATIONS_FILE} has no final_distance")
+        logs.append(RunLog(run, progress, os.path.exists(os.path.join(run.path, DONE_FILE))))
     return logs
 
 
@@ -165,7 +162,7 @@ def ending_rows(log: RunLog) -> list[list[str]]:
     geometry = maze_geometry(run.env_id)
     rows = []
     for window, label in windows(run.timesteps):
-        distance = log.final_distance[window]
+        distance = run.final_distance[window]
         mean = distance.mean(axis=1)
         x, y = (run.final_xy[window][..., axis].mean(axis=1) for axis in (0, 1))
         row = [

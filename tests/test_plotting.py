@@ -109,7 +109,17 @@ def test_find_runs_reads_what_was_written(grid):
         assert np.allclose(r.success_rate, succ.mean(1))
         assert r.timesteps.tolist() == [100 * (i + 1) for i in range(len(succ))]
         assert r.final_xy.shape == (len(succ), M, 2) and r.subgoals_xy.shape == (len(succ), M, D, 2)
+        assert np.allclose(r.final_distance, np.linalg.norm(r.final_xy - [0, 16], axis=-1))  # as write_run wrote it
         assert r.path == str(grid / ENV / r.variant / f"seed_{r.seed}")
+
+
+def test_find_runs_without_final_distance_leaves_it_none(grid):
+    path = grid / ENV / "hiro" / "seed_0" / "evaluations.npz"
+    data = dict(np.load(path))
+    del data["final_distance"]
+    np.savez(path, **data)
+    run = next(r for r in find_runs([str(grid)]) if (r.variant, r.seed) == ("hiro", 0))
+    assert run.final_distance is None
 
 
 def test_read_progress_empty_cells_are_nan(grid):

@@ -27,6 +27,7 @@ class Run:
     successes: np.ndarray | None = None  # (n_evals, episodes), goal-major when ``goals`` is set
     goals: np.ndarray | None = None  # (n_goals, goal_dim): the evaluation goals, None: the env's own
     final_block_xyz: np.ndarray | None = None  # (n_evals, episodes, 3 * n_blocks): None for an env without a block
+    final_distance: np.ndarray | None = None  # (n_evals, episodes): each episode's last distance to its goal
 
     def success_by_goal(self) -> np.ndarray:
         """``(n_evals, n_goals)`` success rates, one column per evaluation goal."""
@@ -133,6 +134,7 @@ def _read_run(root: str, env_id: str, variant: str, seed: int) -> Run:
         successes,
         data["goals"] if "goals" in data else None,
         data[BLOCK_KEY] if BLOCK_KEY in data else None,
+        np.asarray(data["final_distance"], dtype=float) if "final_distance" in data else None,
     )
 
 
