@@ -138,6 +138,17 @@ def table(header: list[str], rows: list[list[str]]) -> list[str]:
     return ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header), *("| " + " | ".join(r) + " |" for r in rows)]
 
 
+def running_text(log: RunLog) -> str:
+    """The run's time running, from ``progress.csv``'s ``time/time_elapsed``: each process of the run (it restarts
+    at 0 when a run resumes) counts to its last row; with the steps reached per second. "-" where none is logged."""
+    elapsed = log.progress.get("time/time_elapsed", np.zeros(0))
+    elapsed = elapsed[np.isfinite(elapsed)]
+    if not elapsed.size:
+        return "-"
+    seconds = float(elapsed[np.r_[np.flatnonzero(np.diff(elapsed) < 0), elapsed.size - 1]].sum())
+    return f"{seconds / 3600:.1f} h ({log.steps_reached / seconds:.0f} steps/s)" if seconds > 0 else "-"
+
+
 def state_text(log: RunLog) -> str:
     return "finished" if log.done else f"running, {log.steps_reached:,} of {log.budget:,} (provisional)"
 
@@ -279,15 +290,26 @@ def task_lines(env_id: str, logs: list[RunLog]) -> list[str]:
     rules = maze_geometry(env_id).block_rules
     lines = [f"## {env_id}", ""]
     if not logs:
-        return [*lines, "No run yet.", ""]
+        return [*lines, "No evaluation yet (no run has reached its first).", ""]
     at_steps = [f"at {short(step)}" for step in checks]
     rows = []
     for log in logs:
         first, half = first_times(log)
         rates = [fmt(at(log.run.timesteps, log.run.success_rate, step)) for step in checks]
         last = f"{log.run.success_rate[-1]:.2f} at {short(log.run.timesteps[-1])}"
-        rows.append([log.run.variant, str(log.run.seed), state_text(log), time_text(first), time_text(half), *rates, last])
-    header = ["arm", "seed", "state", "first success > 0", "first success >= 0.5"]
+        rows.append(
+            [
+                log.run.variant,
+                str(log.run.seed),
+                state_text(log),
+                running_text(log),
+                time_text(first),
+                time_text(half),
+                *rates,
+                last,
+            ]
+        )
+    header = ["arm", "seed", "state", "time running", "first success > 0", "first success >= 0.5"]
     lines += table([*header, *[f"success {a}" for a in at_steps], "latest evaluation"], rows)
     lines += ["", f"The block (share of the 10 episodes; rules: `{env_id}`'s `block_rules`):", ""]
     for rule in rules:
@@ -333,7 +355,7 @@ def ablation_lines(logs: list[RunLog], seeds_runs: str | None, seed0_csv: str | 
     """The AntMaze ablation's runs on (0, 16), beside the five-seed study's ten runs where their logs are given."""
     lines = ["## ShiroAntMaze-v0: the ablation's seed 0 (goal (0, 16), the five-seed study's primary goal)", ""]
     if not logs:
-        return [*lines, "No run yet.", ""]
+        return [*lines, "No evaluation yet (no run has reached its first).", ""]
     rows = []
     for log in logs:
         first, half = first_times(log, ABLATION_GOAL)

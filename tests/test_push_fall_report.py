@@ -18,7 +18,7 @@ from tests.test_plotting import PUSH, write_block_run
 
 
 def write_progress(folder, rows):
-    keys = ["time/total_timesteps", "train/high_ent_coef", "train/low_kl"]
+    keys = ["time/total_timesteps", "train/high_ent_coef", "train/low_kl", "time/time_elapsed"]
     with gzip.open(os.path.join(folder, "progress.csv.gz"), "wt", newline="") as f:
         w = csv.writer(f)
         w.writerow(keys)
@@ -34,7 +34,9 @@ def push_run(top, variant, first_success_eval, aside_from, evals=24):
     blocks = np.tile([0.0, 8.0, 2.0], (evals, 10, 1))
     blocks[aside_from:, :5, 0] = 5.0
     folder = write_block_run(str(top / PUSH / variant / "seed_0"), PUSH, variant, blocks, succ)
-    write_progress(folder, [[50_000 * k, 1.0 / k, 0.1 * k] for k in range(1, evals + 1)])
+    # 1000 s per 50k steps, the clock back at 0 where the run resumed (after the 12th row): 2 x 12000 s at 24 rows
+    elapsed = [1000 * (k if k <= 12 else k - 12) for k in range(1, evals + 1)]
+    write_progress(folder, [[50_000 * k, 1.0 / k, 0.1 * k, elapsed[k - 1]] for k in range(1, evals + 1)])
     return folder
 
 
@@ -48,9 +50,12 @@ def test_report_of_two_push_runs(tmp_path, capsys):
     # hiro: first success (0.1) at the 10th evaluation, 500k; >= 0.5 at the 11th, 550k; success 0.6 at 1M
     first_table = [line for line in out.splitlines() if "running, 1,200,000 of 3,000,000" in line]
     assert first_table[0] == (
-        "| hiro | 0 | running, 1,200,000 of 3,000,000 (provisional) | 500k | 550k | 0.60 | - | - | 0.60 at 1.2M |"
+        "| hiro | 0 | running, 1,200,000 of 3,000,000 (provisional) | 6.7 h (50 steps/s) | 500k | 550k | 0.60 | - | - "
+        "| 0.60 at 1.2M |"
     )
-    assert first_table[1].startswith("| shiro-hl-learned | 0 | running, 1,200,000 of 3,000,000 (provisional) | 300k | 350k |")
+    assert first_table[1].startswith(
+        "| shiro-hl-learned | 0 | running, 1,200,000 of 3,000,000 (provisional) | 6.7 h (50 steps/s) | 300k | 350k |"
+    )
     assert "| hiro | 0 | aside | 650k | 12 of 24 | 0.50 | 0.50 | - | - | 0.50 at 1.2M |" in out
     assert "| hiro | 0 | forward | not by 1.2M | 0 of 24 | 0.00 | 0.00 | - | - | 0.00 at 1.2M |" in out
     # the last logged value at or before 1M: the 20th row (1 / 20, 0.1 * 20); none logged for the low temperature
@@ -58,7 +63,7 @@ def test_report_of_two_push_runs(tmp_path, capsys):
     assert "| hiro | 0 | low temperature (`train/low_ent_coef`) | - | - | - |" in out
     assert "| hiro | 0 | low KL (`train/low_kl`) | 2 | - | - |" in out
     assert "**SHIRO first so far (provisional: a run is short of its budget)** (hiro 550k, shiro-hl-learned 350k)" in out
-    assert "## ShiroAntFall-v0\n\nNo run yet." in out
+    assert "## ShiroAntFall-v0\n\nNo evaluation yet (no run has reached its first)." in out
     assert "| HIRO paper (Nachum et al. 2018), Fig. 3 / Table 1 |" in out
 
 
@@ -157,6 +162,16 @@ def test_last_logged_is_none_before_the_run_gets_there():
     assert report.last_logged(progress, "k", 200) == 1.0, "the last finite value at or before the step"
     assert report.last_logged(progress, "k", 300) is None, "the run has not reached the step"
     assert report.last_logged(progress, "other", 100) is None
+
+
+def test_time_running_sums_each_process_of_the_run(tmp_path):
+    push_run(tmp_path / "push_fall", "hiro", 10, 12)
+    (log,) = report.load_runs(str(tmp_path / "push_fall"))
+    steps = np.array([100_000.0, 200_000.0, np.nan, 300_000.0])
+    elapsed = np.array([900.0, 1800.0, np.nan, 600.0])  # 1800 s, then 600 s after the resume: 300k steps in 2400 s
+    resumed = report.RunLog(log.run, {"time/total_timesteps": steps, "time/time_elapsed": elapsed}, False)
+    assert report.running_text(resumed) == "0.7 h (125 steps/s)"
+    assert report.running_text(report.RunLog(log.run, {"time/total_timesteps": steps}, False)) == "-"
 
 
 def test_report_refuses_a_folder_of_another_env(tmp_path):
