@@ -758,9 +758,10 @@ def test_subgoal_space_from_env_declaration():
         (
             OpenPlaneGoalEnv,
             dict(TOY_KW, variant="shiro"),
-            "unknown variant 'shiro'; choose one of ['hiro', 'shiro-bl', 'shiro-bl-learned', 'shiro-hl', "
-            "'shiro-hl-learned', 'shiro-ll', 'shiro-ll-learned', 'sac', 'tqc', 'crossq'], a preset optionally followed "
-            "by +high=KIND and/or +low=KIND (KIND: sac, td3, crossq, tqc) and/or +code (SHIRO's code)",
+            "unknown variant 'shiro'; a hierarchy is one of the presets ['hiro', 'shiro-bl', 'shiro-bl-learned', "
+            "'shiro-hl', 'shiro-hl-learned', 'shiro-ll', 'shiro-ll-learned'], optionally followed by +high=KIND and/or "
+            "+low=KIND (KIND: sac, td3, crossq, tqc) and/or +code (SHIRO's code); the command line and ablate also "
+            "train the flat baselines ['sac', 'tqc', 'crossq'], with no modifier",
         ),
         (
             OpenPlaneGoalEnv,

@@ -33,7 +33,6 @@ from sb3_shiro.hsac.levels import (
     SHIRO_CODE_ACTOR,
     SHIRO_CODE_SAC,
     VARIANTS,
-    all_variants,
 )
 from sb3_shiro.learners import LEARNER_KINDS, LEARNERS, SAC_FAMILY, TD3_FAMILY, LevelSpec, TD3Learner
 from sb3_shiro.learners.base import CRITIC_LOSSES
@@ -264,8 +263,9 @@ def split_variant(name: str) -> tuple[str, dict[str, str]]:
     preset, *modifiers = name.split("+")
     if preset not in VARIANTS and not (preset in FLAT_BASELINES and not modifiers):
         raise ValueError(
-            f"unknown variant {name!r}; choose one of {all_variants()}, a preset optionally followed by "
-            f"+high=KIND and/or +low=KIND (KIND: {', '.join(LEARNER_KINDS)}) and/or +{CODE_MODIFIER} (SHIRO's code)"
+            f"unknown variant {name!r}; a hierarchy is one of the presets {sorted(VARIANTS)}, optionally followed by "
+            f"+high=KIND and/or +low=KIND (KIND: {', '.join(LEARNER_KINDS)}) and/or +{CODE_MODIFIER} (SHIRO's code); "
+            f"the command line and ablate also train the flat baselines {list(FLAT_BASELINES)}, with no modifier"
         )
     keywords: dict[str, str] = {}
     for item in modifiers:
