@@ -139,8 +139,9 @@ def table(header: list[str], rows: list[list[str]]) -> list[str]:
 
 
 def running_text(log: RunLog) -> str:
-    """The run's time running, from ``progress.csv``'s ``time/time_elapsed``: each process of the run (it restarts
-    at 0 when a run resumes) counts to its last row; with the steps reached per second. "-" where none is logged."""
+    """The run's time running, wall clock, from ``progress.csv``'s ``time/time_elapsed``: each process of the run (it
+    restarts at 0 when a run resumes) counts to its last row; with the steps reached per second. "-" where none is
+    logged."""
     elapsed = log.progress.get("time/time_elapsed", np.zeros(0))
     elapsed = elapsed[np.isfinite(elapsed)]
     if not elapsed.size:
@@ -217,8 +218,8 @@ def _inside(points: np.ndarray, rects: tuple) -> np.ndarray:
 def aim_rows(log: RunLog) -> list[list[str]]:
     """Per window of ``WINDOW`` steps of evaluations, where the high level put its subgoals (their absolute x, y
     over all the window's episodes and decisions): how many, the share within the success radius of the goal's
-    x, y, inside a wall (out of the ant's reach), on a movable block's start footprint, and in the task's own region
-    (``AIM_REGIONS``), and their median distance to the goal's x, y."""
+    x, y, inside a wall (out of the ant's reach), in a chasm, on a movable block's start footprint, and in the
+    task's own region (``AIM_REGIONS``), and their median distance to the goal's x, y."""
     run = log.run
     geometry = maze_geometry(run.env_id)
     region = AIM_REGIONS.get(run.env_id)
@@ -230,6 +231,8 @@ def aim_rows(log: RunLog) -> list[list[str]]:
             continue
         distance = np.linalg.norm(points - np.asarray(geometry.goal[:2]), axis=1)
         shares = [distance < geometry.success_radius, _inside(points, geometry.walls)]
+        if geometry.chasms:
+            shares.append(_inside(points, geometry.chasms))
         if geometry.blocks:
             shares.append(_inside(points, geometry.blocks))
         if region:
@@ -247,8 +250,10 @@ def aim_lines(env_id: str, logs: list[RunLog]) -> list[str]:
         return []
     geometry = maze_geometry(env_id)
     region = AIM_REGIONS.get(env_id)
-    header = ["arm", "seed", "evaluations (count)", "subgoals", f"within {geometry.success_radius:g} of the goal"]
+    header = ["arm", "seed", "evaluations (count)", "subgoals", f"within {geometry.success_radius:g} of the goal (x, y)"]
     header.append("in a wall")
+    if geometry.chasms:
+        header.append("in the chasm")
     if geometry.blocks:
         header.append("on the block's start")
     if region:
@@ -258,6 +263,7 @@ def aim_lines(env_id: str, logs: list[RunLog]) -> list[str]:
         f"Where the high level aimed, per {short(WINDOW)} steps: the x, y of every subgoal of the window's evaluation "
         "episodes, as shares of them (within the success radius of the goal's x, y; inside a wall, out of the ant's "
         "reach"
+        + ("; in the chasm, which the ant crosses only on the fallen block" if geometry.chasms else "")
         + ("; on the block's start footprint" if geometry.blocks else "")
         + (f"; {region[0]}, {region[2]}" if region else "")
         + ") and their median distance to the goal's x, y:"

@@ -14,7 +14,7 @@ import pytest
 from benchmarks import push_fall_report as report
 from sb3_shiro.plotting import maze_geometry
 from sb3_shiro.stats import TimeToEvent
-from tests.test_plotting import PUSH, write_block_run
+from tests.test_plotting import FALL, PUSH, write_block_run
 
 
 def write_progress(folder, rows):
@@ -113,10 +113,27 @@ def test_where_the_high_level_aimed_per_window(tmp_path):
     ]
     lines = report.aim_lines(PUSH, [log])
     assert lines[3] == (
-        "| arm | seed | evaluations (count) | subgoals | within 5 of the goal | in a wall | on the block's start "
+        "| arm | seed | evaluations (count) | subgoals | within 5 of the goal (x, y) | in a wall | on the block's start "
         "| left of the block | median distance to the goal |"
     )
     assert report.aim_lines(PUSH, []) == []
+
+
+def test_where_the_high_level_aimed_on_antfall_counts_the_chasm(tmp_path):
+    blocks = np.tile([8.0, 8.0, 6.0], (2, 10, 1))
+    folder = write_block_run(str(tmp_path / "push_fall" / FALL / "hiro" / "seed_0"), FALL, "hiro", blocks, np.zeros((2, 10)))
+    path = os.path.join(folder, "evaluations.npz")
+    data = dict(np.load(path))
+    subgoals = np.zeros((2, 10, 3, 2))
+    subgoals[:, :, :2] = [0.0, 16.0]  # in the chasm's left cell, 11 from the goal's x, y (0, 27) ...
+    subgoals[:, :, 2] = [8.0, 8.0]  # ... and on the block's start, 20.62 from it
+    np.savez(path, **{**data, "subgoals_xy": subgoals})
+    (log,) = report.load_runs(str(tmp_path / "push_fall"))
+    assert report.aim_rows(log) == [["hiro", "0", "50k-100k (2)", "60", "0.00", "0.00", "0.67", "0.33", "11.0"]]
+    assert report.aim_lines(FALL, [log])[3] == (
+        "| arm | seed | evaluations (count) | subgoals | within 5 of the goal (x, y) | in a wall | in the chasm "
+        "| on the block's start | median distance to the goal |"
+    )
 
 
 def test_antpush_aim_region_is_the_free_way_left_of_the_block():
