@@ -209,6 +209,11 @@ def test_seed_curves_from_arrays():
     fig, ax = plt.subplots()
     draw_seed_curves(ax, [[10, 20]], [[0.0, 1.0]], [0], "arm")
     assert [ln.get_label() for ln in ax.lines] == ["arm (1 seed)"] and not ax.collections
+    assert ax.lines[0].get_marker() in ("None", None, "", " "), "a curve of several evaluations is a line"
+    # one evaluation: a point, drawn with a marker (a line of one point is invisible)
+    fig, ax = plt.subplots()
+    draw_seed_curves(ax, [[50]], [[0.0]], [0], "arm")
+    assert ax.lines[0].get_marker() == "o"
     plt.close("all")
 
 

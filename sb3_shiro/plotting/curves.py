@@ -134,7 +134,9 @@ def draw_seed_curves(
     text = f"{label} ({n} seed{'s' if n > 1 else ''}"
     if n > 1 and len(set(band.ends)) > 1:
         text += f"; mean to {short_steps(band.steps[-1])}"
-    (line,) = ax.plot(band.steps, band.mean, color=color, lw=2.0 if n > 1 else 1.5, label=text + ")", zorder=3)
+    # a single evaluation is a point, which a line alone does not draw
+    marker = "o" if len(band.steps) == 1 else None
+    (line,) = ax.plot(band.steps, band.mean, color=color, lw=2.0 if n > 1 else 1.5, marker=marker, label=text + ")", zorder=3)
     if n > 1:
         color = line.get_color()
         ax.fill_between(band.steps, band.low, band.high, color=color, alpha=0.18, lw=0, zorder=1)
@@ -256,7 +258,8 @@ def plot_block_story(runs: list[Run], out: str) -> list[str]:
             )  # fmt: skip
             for rule, line_style in zip(rules[1:], RULE_STYLES):
                 band = align_seeds([r.timesteps for r in group], [m[rule.name] for m in measures], [r.seed for r in group])
-                ax_block.plot(band.steps, band.mean, color=color, ls=line_style, lw=1.1)
+                marker = "o" if len(band.steps) == 1 else None
+                ax_block.plot(band.steps, band.mean, color=color, ls=line_style, lw=1.1, marker=marker, mfc="none")
         _success_axes(ax, _success_title(env_id, members))
         ax.set_xlabel("")
         ax.grid(alpha=0.3)
