@@ -215,14 +215,29 @@ def _inside(points: np.ndarray, rects: tuple) -> np.ndarray:
     return hit
 
 
+def aim_regions(env_id: str) -> list[tuple[str, tuple, str]]:
+    """The regions the aim table counts subgoals in, as (column, rectangles, what the intro says of it): the walls,
+    the env's chasms and movable blocks' start footprints where it has them, and the task's own region
+    (``AIM_REGIONS``)."""
+    geometry = maze_geometry(env_id)
+    regions = [("in a wall", geometry.walls, "inside a wall, out of the ant's reach")]
+    if geometry.chasms:
+        regions.append(("in the chasm", geometry.chasms, "in the chasm, which the ant crosses only on the fallen block"))
+    if geometry.blocks:
+        regions.append(("on the block's start", geometry.blocks, "on the block's start footprint"))
+    if env_id in AIM_REGIONS:
+        name, rect, meaning = AIM_REGIONS[env_id]
+        regions.append((name, (rect,), f"{name}, {meaning}"))
+    return regions
+
+
 def aim_rows(log: RunLog) -> list[list[str]]:
     """Per window of ``WINDOW`` steps of evaluations, where the high level put its subgoals (their absolute x, y
     over all the window's episodes and decisions): how many, the share within the success radius of the goal's
-    x, y, inside a wall (out of the ant's reach), in a chasm, on a movable block's start footprint, and in the
-    task's own region (``AIM_REGIONS``), and their median distance to the goal's x, y."""
+    x, y and in each of ``aim_regions``, and their median distance to the goal's x, y."""
     run = log.run
     geometry = maze_geometry(run.env_id)
-    region = AIM_REGIONS.get(run.env_id)
+    regions = aim_regions(run.env_id)
     rows = []
     for window, label in windows(run.timesteps):
         points = run.subgoals_xy[window].reshape(-1, 2)
@@ -230,15 +245,11 @@ def aim_rows(log: RunLog) -> list[list[str]]:
         if not points.size:
             continue
         distance = np.linalg.norm(points - np.asarray(geometry.goal[:2]), axis=1)
-        shares = [distance < geometry.success_radius, _inside(points, geometry.walls)]
-        if geometry.chasms:
-            shares.append(_inside(points, geometry.chasms))
-        if geometry.blocks:
-            shares.append(_inside(points, geometry.blocks))
-        if region:
-            shares.append(_inside(points, (region[1],)))
-        rows.append([run.variant, str(run.seed), label, f"{len(points):,}", *(f"{s.mean():.2f}" for s in shares)])
-        rows[-1].append(f"{np.median(distance):.1f}")
+        shares = [distance < geometry.success_radius, *(_inside(points, rects) for _, rects, _ in regions)]
+        rows.append(
+            [run.variant, str(run.seed), label, f"{len(points):,}", *(f"{s.mean():.2f}" for s in shares)]
+            + [f"{np.median(distance):.1f}"]
+        )
     return rows
 
 
@@ -248,24 +259,19 @@ def aim_lines(env_id: str, logs: list[RunLog]) -> list[str]:
     rows = [row for log in logs for row in aim_rows(log)]
     if not rows:
         return []
-    geometry = maze_geometry(env_id)
-    region = AIM_REGIONS.get(env_id)
-    header = ["arm", "seed", "evaluations (count)", "subgoals", f"within {geometry.success_radius:g} of the goal (x, y)"]
-    header.append("in a wall")
-    if geometry.chasms:
-        header.append("in the chasm")
-    if geometry.blocks:
-        header.append("on the block's start")
-    if region:
-        header.append(region[0])
-    header.append("median distance to the goal")
+    regions = aim_regions(env_id)
+    header = [
+        "arm",
+        "seed",
+        "evaluations (count)",
+        "subgoals",
+        f"within {maze_geometry(env_id).success_radius:g} of the goal (x, y)",
+    ]
+    header += [name for name, _, _ in regions] + ["median distance to the goal"]
     intro = (
         f"Where the high level aimed, per {short(WINDOW)} steps: the x, y of every subgoal of the window's evaluation "
-        "episodes, as shares of them (within the success radius of the goal's x, y; inside a wall, out of the ant's "
-        "reach"
-        + ("; in the chasm, which the ant crosses only on the fallen block" if geometry.chasms else "")
-        + ("; on the block's start footprint" if geometry.blocks else "")
-        + (f"; {region[0]}, {region[2]}" if region else "")
+        "episodes, as shares of them (within the success radius of the goal's x, y; "
+        + "; ".join(meaning for _, _, meaning in regions)
         + ") and their median distance to the goal's x, y:"
     )
     return ["", intro, "", *table(header, rows)]
