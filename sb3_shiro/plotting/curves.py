@@ -104,6 +104,11 @@ def align_seeds(
     )
 
 
+def point_marker(steps: np.ndarray) -> str | None:
+    """A curve's marker: a dot where it has a single evaluation, which a line alone does not draw; none otherwise."""
+    return "o" if len(steps) == 1 else None
+
+
 def draw_seed_curves(
     ax: Axes,
     steps_per_run: Sequence[ArrayLike],
@@ -134,8 +139,7 @@ def draw_seed_curves(
     text = f"{label} ({n} seed{'s' if n > 1 else ''}"
     if n > 1 and len(set(band.ends)) > 1:
         text += f"; mean to {short_steps(band.steps[-1])}"
-    # a single evaluation is a point, which a line alone does not draw
-    marker = "o" if len(band.steps) == 1 else None
+    marker = point_marker(band.steps)
     (line,) = ax.plot(band.steps, band.mean, color=color, lw=2.0 if n > 1 else 1.5, marker=marker, label=text + ")", zorder=3)
     if n > 1:
         color = line.get_color()
@@ -258,8 +262,9 @@ def plot_block_story(runs: list[Run], out: str) -> list[str]:
             )  # fmt: skip
             for rule, line_style in zip(rules[1:], RULE_STYLES):
                 band = align_seeds([r.timesteps for r in group], [m[rule.name] for m in measures], [r.seed for r in group])
-                marker = "o" if len(band.steps) == 1 else None
-                ax_block.plot(band.steps, band.mean, color=color, ls=line_style, lw=1.1, marker=marker, mfc="none")
+                ax_block.plot(
+                    band.steps, band.mean, color=color, ls=line_style, lw=1.1, marker=point_marker(band.steps), mfc="none"
+                )
         _success_axes(ax, _success_title(env_id, members))
         ax.set_xlabel("")
         ax.grid(alpha=0.3)
