@@ -13,8 +13,10 @@
 #   grid           ENV (default ShiroAntMaze-v0), one lane per arm of ARMS, its SEEDS in order, STEPS each, under STUDY
 # LANES="RUN RUN ...;RUN ..." gives the lanes of any plan by hand (one ';' between lanes).
 #
-# A lane skips finished runs (done.json), resumes an interrupted one from its latest complete checkpoint, and
-# restarts from step 0 a run that died before its first checkpoint (its folder set aside as .lost_TIME).
+# A lane skips runs finished at their STEPS (done.json), resumes an interrupted one from its latest complete
+# checkpoint, continues a finished one whose STEPS is now larger (its final checkpoint, --timesteps STEPS: a longer
+# budget for the same runs), and restarts from step 0 a run that died before its first checkpoint (its folder set
+# aside as .lost_TIME).
 # BENCH (default: bench/ beside this checkout, outside its work tree) holds the worktree (CODE, default
 # BENCH/PLAN_code, venv in CODE/.venv; antmaze_seeds: BENCH/seeds_code), a copy of this script that the lanes run
 # (so edits to the checkout never reach a running lane), the lanes' log (BENCH/lanes.log) and the runs
@@ -60,18 +62,28 @@ run_dir() { local study env variant seed steps; IFS=: read -r study env variant 
 
 has_checkpoint() { ls -1 "$1/checkpoints" 2>/dev/null | grep -q '^step_'; }
 
+done_steps() {  # the steps a finished run's done.json records (nothing for a run not finished)
+    [ -e "$1/done.json" ] || return 0
+    python3 -c 'import json, sys; print(int(json.load(open(sys.argv[1]))["timesteps"]))' "$1/done.json"
+}
+
 all_runs() { local lane run; for lane in "${LANES_OF[@]}"; do for run in $lane; do echo "$run"; done; done; }
 
 lane() {  # the runs of lane $1, one after the other, in the foreground
-    local run study env variant seed steps dir
+    local run study env variant seed steps dir finished
     for run in ${LANES_OF[$1]}; do
         IFS=: read -r study env variant seed steps <<<"$run"
         dir=$(run_dir "$run")
-        if [ -e "$dir/done.json" ]; then continue; fi
+        finished=$(done_steps "$dir")
+        if [ -n "$finished" ] && [ "$finished" -ge "$steps" ]; then continue; fi
         export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
         if [ -e "$dir/config.json" ] && has_checkpoint "$dir"; then
-            echo "$(date -u +%FT%TZ) $study $env $variant seed $seed: resume" >>"$BENCH/lanes.log"
-            "$CODE/.venv/bin/sb3-shiro" train --resume "$dir" >>"$dir/stdout.log" 2>&1 || true
+            if [ -n "$finished" ]; then
+                echo "$(date -u +%FT%TZ) $study $env $variant seed $seed: continue from $finished to $steps steps" >>"$BENCH/lanes.log"
+            else
+                echo "$(date -u +%FT%TZ) $study $env $variant seed $seed: resume" >>"$BENCH/lanes.log"
+            fi
+            "$CODE/.venv/bin/sb3-shiro" train --resume "$dir" --timesteps "$steps" >>"$dir/stdout.log" 2>&1 || true
         else
             if [ -e "$dir" ]; then  # died before its first checkpoint: nothing to resume, start clean
                 mv "$dir" "$dir.lost_$(date -u +%Y%m%dT%H%M%SZ)"
@@ -83,8 +95,9 @@ lane() {  # the runs of lane $1, one after the other, in the foreground
                 --timesteps "$steps" --threads 1 --checkpoint-every 25000 --eval-freq 50000 --eval-episodes 10 \
                 --log-dir "$dir" >>"$dir/stdout.log" 2>&1 || true
         fi
-        if [ ! -e "$dir/done.json" ]; then
-            echo "$(date -u +%FT%TZ) $study $env $variant seed $seed: stopped without done.json, lane ends" >>"$BENCH/lanes.log"
+        finished=$(done_steps "$dir")
+        if [ -z "$finished" ] || [ "$finished" -lt "$steps" ]; then
+            echo "$(date -u +%FT%TZ) $study $env $variant seed $seed: stopped short of $steps steps, lane ends" >>"$BENCH/lanes.log"
             return 1
         fi
         echo "$(date -u +%FT%TZ) $study $env $variant seed $seed: done" >>"$BENCH/lanes.log"
@@ -131,10 +144,13 @@ lane)
     ;;
 status)
     while read -r run; do
+        IFS=: read -r study env variant seed budget <<<"$run"
         dir=$(run_dir "$run")
         [ -e "$dir/config.json" ] || { echo "$run: not started"; continue; }
-        if [ -e "$dir/done.json" ]; then state=finished
+        finished=$(done_steps "$dir")
+        if [ -n "$finished" ] && [ "$finished" -ge "$budget" ]; then state=finished
         elif pgrep -f -- "$dir\$" >/dev/null; then state=running
+        elif [ -n "$finished" ]; then state="finished at $finished, short of $budget (its lane continues it)"
         else state=stopped; fi
         ckpt=$(ls -1 "$dir/checkpoints" 2>/dev/null | grep '^step_' | sort -t_ -k2 -n | tail -1 || true)
         steps=$(python3 - "$dir/progress.csv" <<'PY' 2>/dev/null || true
