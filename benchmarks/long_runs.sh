@@ -15,8 +15,9 @@
 #
 # A lane skips runs finished at their STEPS (done.json), resumes an interrupted one from its latest complete
 # checkpoint, continues a finished one whose STEPS is now larger (its final checkpoint, --timesteps STEPS: a longer
-# budget for the same runs), and restarts from step 0 a run that died before its first checkpoint (its folder set
-# aside as .lost_TIME).
+# budget for the same runs; a pin from cbfbc76 on, whose `train --resume` takes --timesteps, where an older one
+# leaves the run short and the lane stops), and restarts from step 0 a run that died before its first checkpoint
+# (its folder set aside as .lost_TIME).
 # BENCH (default: bench/ beside this checkout, outside its work tree) holds the worktree (CODE, default
 # BENCH/PLAN_code, venv in CODE/.venv; antmaze_seeds: BENCH/seeds_code), a copy of this script that the lanes run
 # (so edits to the checkout never reach a running lane), the lanes' log (BENCH/lanes.log) and the runs
@@ -26,6 +27,8 @@ REPO=$(cd "$(dirname "$0")/.." && pwd)
 BENCH=${BENCH:-$(dirname "$REPO")/bench}
 PLAN=${1:-}
 ACTION=${2:-}
+
+usage() { sed -n '2,/^[^#]/{/^#/p}' "$0"; exit 2; }  # the header above, whatever its length
 
 grid_lanes() {  # STUDY ENV STEPS "ARMS" "SEEDS": one lane per arm, its seeds in order
     local arm seed lane
@@ -51,7 +54,7 @@ plan_lanes() {  # fills LANES_OF (one string of runs per lane) and PIN (the plan
     grid)
         grid_lanes "${STUDY:?grid needs STUDY}" "${ENV:-ShiroAntMaze-v0}" "${STEPS:?grid needs STEPS}" "${ARMS:?grid needs ARMS}" "${SEEDS:-0}" ;;
     *)
-        sed -n 2,22p "$0"; exit 2 ;;
+        usage ;;
     esac
 }
 plan_lanes
@@ -178,6 +181,6 @@ collect)
     done < <(all_runs)
     ;;
 *)
-    sed -n 2,22p "$0"; exit 2
+    usage
     ;;
 esac

@@ -155,3 +155,17 @@ def test_status_tells_a_run_to_continue_from_a_finished_one(bench: Path) -> None
         "not started",
     ]
     assert calls(bench) == []
+
+
+@pytest.mark.parametrize("args", [(), ("push_fall", "bogus"), ("no_such_plan", "status")])
+def test_usage_prints_the_whole_header(args: tuple[str, ...]) -> None:
+    """A call the script cannot read prints its header, every line of it, and exits 2."""
+    result = subprocess.run(["bash", str(SCRIPT), *args], capture_output=True, text=True, timeout=60)
+    header = []
+    for line in SCRIPT.read_text().splitlines()[1:]:
+        if not line.startswith("#"):
+            break
+        header.append(line)
+    assert result.returncode == 2
+    assert result.stdout.splitlines() == header
+    assert "grid" in result.stdout and "seed_N" in header[-1]
