@@ -16,8 +16,8 @@
 # A lane skips runs finished at their STEPS (done.json), resumes an interrupted one from its latest complete
 # checkpoint, continues a finished one whose STEPS is now larger (its final checkpoint, --timesteps STEPS: a longer
 # budget for the same runs; a pin from cbfbc76 on, whose `train --resume` takes --timesteps, where an older one
-# leaves the run short and the lane stops), and restarts from step 0 a run that died before its first checkpoint
-# (its folder set aside as .lost_TIME).
+# leaves the run short and the lane stops; one with no checkpoint stops the lane, never redone), and restarts
+# from step 0 a run that died before its first checkpoint (its folder set aside as .lost_TIME).
 # BENCH (default: bench/ beside this checkout, outside its work tree) holds the worktree (CODE, default
 # BENCH/PLAN_code, venv in CODE/.venv; antmaze_seeds: BENCH/seeds_code), a copy of this script that the lanes run
 # (so edits to the checkout never reach a running lane), the lanes' log (BENCH/lanes.log) and the runs
@@ -79,6 +79,10 @@ lane() {  # the runs of lane $1, one after the other, in the foreground
         dir=$(run_dir "$run")
         finished=$(done_steps "$dir")
         if [ -n "$finished" ] && [ "$finished" -ge "$steps" ]; then continue; fi
+        if [ -n "$finished" ] && ! has_checkpoint "$dir"; then  # finished, nothing to continue from: never redo it
+            echo "$(date -u +%FT%TZ) $study $env $variant seed $seed: finished at $finished steps without a checkpoint, cannot continue to $steps, lane ends" >>"$BENCH/lanes.log"
+            return 1
+        fi
         export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
         if [ -e "$dir/config.json" ] && has_checkpoint "$dir"; then
             if [ -n "$finished" ]; then

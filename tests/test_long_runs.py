@@ -169,3 +169,15 @@ def test_usage_prints_the_whole_header(args: tuple[str, ...]) -> None:
     assert result.returncode == 2
     assert result.stdout.splitlines() == header
     assert "grid" in result.stdout and "seed_N" in header[-1]
+
+
+def test_finished_run_without_a_checkpoint_is_not_redone_when_its_budget_is_raised(bench: Path) -> None:
+    a = make_run(bench, "a", 0, done=100)  # finished, no checkpoint to continue from
+    result = long_runs(bench, "study:Env-v0:a:0:300 study:Env-v0:b:0:300", "lane", "0")
+    assert result.returncode == 1
+    assert calls(bench) == []  # neither restarted from step 0 nor the next run started
+    assert json.loads((a / "done.json").read_text()) == {"timesteps": 100}
+    assert [p.name for p in a.parent.iterdir()] == ["seed_0"]  # not set aside
+    assert log_lines(bench) == [
+        "study Env-v0 a seed 0: finished at 100 steps without a checkpoint, cannot continue to 300, lane ends"
+    ]
