@@ -6,7 +6,9 @@
 ``--runs`` and ``--ablation`` hold ``ENV/VARIANT/seed_N/`` folders with ``config.json``, ``evaluations.npz`` and
 ``progress.csv.gz``, as ``benchmarks/long_runs.sh push_fall collect docs/results`` copies them. A run still going
 counts with the evaluations it has: a threshold it has not reached is "not by" its last evaluation, a step it has
-not reached is "-", and every reading is marked provisional until its run reaches its budget. Writes
+not reached is "-", and every reading is marked provisional until its run reaches its budget. ``--ablation``,
+``--seeds-runs`` and ``--seed0`` default to the committed folders where those exist; one given must exist, and a
+run of another env (or an ablation run not evaluated on (0, 16)) is refused, not left out. Writes
 ``--runs/report.md`` (what it prints). The figures are ``sb3-shiro plot``'s (``block_ENV.png``, ``stages_ENV.png``,
 ...): ``sb3-shiro plot docs/results/push_fall --out docs/results/push_fall/figures``.
 """
@@ -21,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from benchmarks.antmaze_seeds_report import load_study
-from sb3_shiro.common.arguments import existing_dir
+from sb3_shiro.common.arguments import existing_dir, existing_file
 from sb3_shiro.common.run_files import CONFIG_FILE, DONE_FILE, EVALUATIONS_FILE
 from sb3_shiro.plotting import block_measures, find_runs, maze_geometry, progress_path, read_progress
 from sb3_shiro.plotting.run_logs import Run
@@ -402,28 +404,60 @@ def _order(log: RunLog) -> tuple:
     return (ARMS.index(log.run.variant) if log.run.variant in ARMS else len(ARMS), log.run.variant, log.run.seed)
 
 
-def _check_folder(path: str, what: str) -> None:
-    """``SystemExit`` naming a run folder whose files are not the study's (each needs config.json and evaluations)."""
+def _check_folder(path: str, what: str, envs: tuple[str, ...]) -> None:
+    """``SystemExit`` naming a run folder whose env is not one of ``envs`` (its runs would be left out of every table)."""
     for root, _, files in os.walk(path):
         if EVALUATIONS_FILE in files and CONFIG_FILE in files:
             with open(os.path.join(root, CONFIG_FILE)) as f:
                 env = json.load(f).get("env")
-            if env not in BUDGET:
-                raise SystemExit(f"{what}: {root} is a run of {env!r}, not of the study's envs {sorted(BUDGET)}")
+            if env not in envs:
+                raise SystemExit(f"{what}: {root} is a run of {env!r}, not of {', '.join(envs)}")
+
+
+def _check_ablation(logs: list[RunLog]) -> None:
+    """``SystemExit`` naming an ablation run not evaluated on the study's goal (0, 16), which its table reads."""
+    for log in logs:
+        goals = [] if log.run.goals is None else [tuple(float(v) for v in g[:2]) for g in log.run.goals]
+        if ABLATION_GOAL not in goals:
+            raise SystemExit(f"--ablation: {log.run.path} was not evaluated on {ABLATION_GOAL} (its goals: {goals})")
+
+
+#: The defaults of the folders that need not exist (``--ablation`` before its runs start); one given on the command
+#: line must exist, so that a mistyped one is not read as "no runs".
+DEFAULT_ABLATION = "docs/results/antmaze_ablation"
+DEFAULT_SEEDS_RUNS = "docs/results/antmaze_seeds"
+DEFAULT_SEED0 = "docs/results/antmaze_long.csv"
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--runs", type=existing_dir, default="docs/results/push_fall", help="AntPush / AntFall run folders")
-    parser.add_argument("--ablation", default="docs/results/antmaze_ablation", help="the AntMaze ablation's run folders")
-    parser.add_argument("--seeds-runs", default="docs/results/antmaze_seeds", help="the five-seed study's seeds 1-4")
-    parser.add_argument("--seed0", default="docs/results/antmaze_long.csv", help="the five-seed study's seed 0 (CSV)")
+    parser.add_argument(
+        "--ablation", type=existing_dir, help=f"the AntMaze ablation's run folders (default: {DEFAULT_ABLATION}, if it exists)"
+    )
+    parser.add_argument(
+        "--seeds-runs",
+        type=existing_dir,
+        help=f"the five-seed study's seeds 1-4 (default: {DEFAULT_SEEDS_RUNS}, if it exists)",
+    )
+    parser.add_argument(
+        "--seed0", type=existing_file, help=f"the five-seed study's seed 0 (CSV; default: {DEFAULT_SEED0}, if it exists)"
+    )
     args = parser.parse_args(argv)
-    _check_folder(args.runs, "--runs")
+    if (args.seeds_runs is None) != (args.seed0 is None):
+        parser.error("--seeds-runs and --seed0 go together (the five-seed study's seeds 1-4 and its seed 0)")
+    ablation_dir = args.ablation or (DEFAULT_ABLATION if os.path.isdir(DEFAULT_ABLATION) else None)
+    seeds_runs, seed0 = args.seeds_runs, args.seed0
+    if seeds_runs is None and os.path.isdir(DEFAULT_SEEDS_RUNS) and os.path.isfile(DEFAULT_SEED0):
+        seeds_runs, seed0 = DEFAULT_SEEDS_RUNS, DEFAULT_SEED0
+    _check_folder(args.runs, "--runs", TASKS)
     runs = load_runs(args.runs)
-    ablation = load_runs(args.ablation) if os.path.isdir(args.ablation) and _has_runs(args.ablation) else []
-    have_study = os.path.isdir(args.seeds_runs) and os.path.isfile(args.seed0)
-    lines = report_lines(runs, ablation, args.seeds_runs if have_study else None, args.seed0 if have_study else None)
+    ablation: list[RunLog] = []
+    if ablation_dir is not None:
+        _check_folder(ablation_dir, "--ablation", ("ShiroAntMaze-v0",))
+        ablation = load_runs(ablation_dir) if _has_runs(ablation_dir) else []  # runs before their first evaluation
+        _check_ablation(ablation)
+    lines = report_lines(runs, ablation, seeds_runs, seed0)
     with open(os.path.join(args.runs, "report.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
     print("\n".join(lines))

@@ -14,6 +14,7 @@ import pytest
 from benchmarks import push_fall_report as report
 from sb3_shiro.plotting import maze_geometry
 from sb3_shiro.stats import TimeToEvent
+from tests.test_antmaze_seeds_report import write_run, write_seed0
 from tests.test_plotting import FALL, PUSH, write_block_run
 
 
@@ -40,11 +41,12 @@ def push_run(top, variant, first_success_eval, aside_from, evals=24):
     return folder
 
 
-def test_report_of_two_push_runs(tmp_path, capsys):
+def test_report_of_two_push_runs(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # no default folder (the ablation's, the five-seed study's) exists here
     top = tmp_path / "push_fall"
     push_run(top, "hiro", 10, 12)
     push_run(top, "shiro-hl-learned", 6, 8)
-    report.main(["--runs", str(top), "--ablation", str(tmp_path / "none")])
+    report.main(["--runs", str(top)])
     out = capsys.readouterr().out
     assert out == (top / "report.md").read_text()
     # hiro: first success (0.1) at the 10th evaluation, 500k; >= 0.5 at the 11th, 550k; success 0.6 at 1M
@@ -196,5 +198,89 @@ def test_report_refuses_a_folder_of_another_env(tmp_path):
     os.makedirs(folder)
     (folder / "config.json").write_text(json.dumps({"env": "Pendulum-v1", "variant": "sac", "seed": 0}))
     np.savez(folder / "evaluations.npz", timesteps=np.array([1]))
-    with pytest.raises(SystemExit, match="is a run of 'Pendulum-v1', not of the study's envs"):
+    with pytest.raises(SystemExit, match="is a run of 'Pendulum-v1', not of ShiroAntPush-v0, ShiroAntFall-v0"):
         report.main(["--runs", str(tmp_path / "runs")])
+
+
+def ablation_study(tmp_path):
+    """The ablation's two runs (shiro-bl-learned finished, success 1 on (0, 16) from 450k; shiro-hl running at
+    700k, never) and a five-seed study (hiro at 1M on every seed, shiro-hl-learned at 400k): the arguments."""
+    maze = tmp_path / "antmaze_ablation" / "ShiroAntMaze-v0"
+    finished = write_run(maze, "shiro-bl-learned", 0, [None, None, 450_000])
+    open(os.path.join(finished, "done.json"), "w").write("{}")
+    write_run(maze, "shiro-hl", 0, [None, None, None], last_step=700_000)
+    for seed in (1, 2, 3, 4):
+        write_run(tmp_path / "seeds", "hiro", seed, [1_000_000] * 3)
+        write_run(tmp_path / "seeds", "shiro-hl-learned", seed, [400_000] * 3)
+    seed0 = write_seed0(tmp_path / "seed0.csv", {"hiro": 1_000_000, "shiro-hl-learned": 400_000})
+    push_run(tmp_path / "push_fall", "hiro", 10, 12)
+    return ["--runs", str(tmp_path / "push_fall"), "--ablation", str(tmp_path / "antmaze_ablation"),
+            "--seeds-runs", str(tmp_path / "seeds"), "--seed0", str(seed0)]  # fmt: skip
+
+
+def test_ablation_table_on_the_primary_goal_beside_the_five_seed_study(tmp_path, capsys):
+    report.main(ablation_study(tmp_path))
+    out = capsys.readouterr().out
+    section = out[out.index("## ShiroAntMaze-v0: the ablation's seed 0") :].splitlines()
+    assert section[2] == (
+        "| arm | seed | state | first success > 0 | first success >= 0.5 | success at 500k | success at 1M | success at 1.5M |"
+    )
+    # only (0, 16), the third goal, counts: the other two are never reached
+    assert section[4] == "| shiro-bl-learned | 0 | finished | 450k | 450k | 1.00 | 1.00 | 1.00 |"
+    assert section[5] == (
+        "| shiro-hl | 0 | running, 700,000 of 1,500,000 (provisional) | not by 700k | not by 700k | 0.00 | - | - |"
+    )
+    assert section[9:11] == ["- hiro: 1M, 1M, 1M, 1M, 1M", "- shiro-hl-learned: 400k, 400k, 400k, 400k, 400k"]
+
+
+def test_ablation_folder_before_its_first_evaluation(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    push_run(tmp_path / "push_fall", "hiro", 10, 12)
+    started = tmp_path / "antmaze_ablation" / "ShiroAntMaze-v0" / "shiro-hl" / "seed_0"
+    os.makedirs(started)
+    (started / "config.json").write_text(json.dumps({"env": "ShiroAntMaze-v0", "variant": "shiro-hl", "seed": 0}))
+    report.main(["--runs", str(tmp_path / "push_fall"), "--ablation", str(tmp_path / "antmaze_ablation")])
+    out = capsys.readouterr().out
+    assert "the five-seed study's primary goal)\n\nNo evaluation yet (no run has reached its first)." in out
+    assert "Beside the five-seed study" not in out  # no study given, and none at the default paths here
+
+
+def test_ablation_runs_are_antmaze_runs_on_the_primary_goal(tmp_path):
+    argv = ablation_study(tmp_path)
+    maze = tmp_path / "antmaze_ablation" / "ShiroAntMaze-v0"
+    other = write_run(maze, "shiro-bl", 0, [None, None], goals=((16.0, 0.0), (16.0, 16.0)))
+    with pytest.raises(SystemExit, match=r"shiro-bl/seed_0 was not evaluated on \(0.0, 16.0\)"):
+        report.main(argv)
+    os.remove(os.path.join(other, "evaluations.npz"))
+    write_block_run(str(maze / "push"), PUSH, "hiro", np.zeros((2, 10, 3)), np.zeros((2, 10)))
+    with pytest.raises(SystemExit, match="--ablation: .*push is a run of 'ShiroAntPush-v0', not of ShiroAntMaze-v0"):
+        report.main(argv)
+
+
+def test_an_antmaze_run_among_the_task_runs_is_refused(tmp_path):
+    argv = ablation_study(tmp_path)
+    write_run(tmp_path / "push_fall", "shiro-hl", 1, [None, None, None])
+    with pytest.raises(SystemExit, match="--runs: .*is a run of 'ShiroAntMaze-v0', not of ShiroAntPush-v0"):
+        report.main(argv)
+
+
+@pytest.mark.parametrize(
+    "drop, replace, message",
+    [
+        ((), ("--ablation", "no/such"), "argument --ablation: 'no/such' is not a folder"),
+        ((), ("--seeds-runs", "no/such"), "argument --seeds-runs: 'no/such' is not a folder"),
+        ((), ("--seed0", "no/such.csv"), "argument --seed0: 'no/such.csv' is not a file"),
+        (("--seed0",), (), "--seeds-runs and --seed0 go together"),
+        (("--seeds-runs",), (), "--seeds-runs and --seed0 go together"),
+    ],
+)
+def test_report_options_given_must_exist_and_the_study_needs_both(tmp_path, capsys, drop, replace, message):
+    argv = ablation_study(tmp_path)
+    for flag in drop:
+        i = argv.index(flag)
+        del argv[i : i + 2]
+    if replace:
+        argv[argv.index(replace[0]) + 1] = replace[1]
+    with pytest.raises(SystemExit):
+        report.main(argv)
+    assert message in capsys.readouterr().err
