@@ -63,6 +63,11 @@ case $PLAN in antmaze_seeds) CODE=${CODE:-$BENCH/seeds_code} ;; *) CODE=${CODE:-
 
 run_dir() { local study env variant seed steps; IFS=: read -r study env variant seed steps <<<"$1"; echo "$BENCH/runs/$study/$env/$variant/seed_$seed"; }
 
+# a process on the run folder: the folder ends its command line (a start's --log-dir DIR) or is followed by more
+# arguments (a resume's --resume DIR --timesteps STEPS); seed_1 does not match seed_10, and the folder's name is
+# matched as it is written (a variant's + or . is not a pattern)
+run_alive() { pgrep -f -- "$(printf '%s' "$1" | sed 's/[][\\.*^$+?(){}|]/\\&/g')( |\$)" >/dev/null; }
+
 has_checkpoint() { ls -1 "$1/checkpoints" 2>/dev/null | grep -q '^step_'; }
 
 done_steps() {  # the steps a finished run's done.json records (nothing for a run not finished)
@@ -119,7 +124,7 @@ start_lanes() {
         busy=""
         # a lane of this plan, or any process on one of its run folders (one writer per run)
         pgrep -f -- "long_runs.sh $PLAN lane $i\$" >/dev/null && busy="lane running"
-        for run in ${LANES_OF[$i]}; do pgrep -f -- "$(run_dir "$run")\$" >/dev/null && busy="a process on $(run_dir "$run")"; done
+        for run in ${LANES_OF[$i]}; do run_alive "$(run_dir "$run")" && busy="a process on $(run_dir "$run")"; done
         if [ -n "$busy" ]; then echo "lane $i: already running ($busy)"; continue; fi
         # setsid: the lane is its own session, so the scheduler's autogroups share the cores between it and other work
         BENCH=$BENCH CODE=$CODE LANES="$(IFS=';'; echo "${LANES_OF[*]}")" \
@@ -156,7 +161,7 @@ status)
         [ -e "$dir/config.json" ] || { echo "$run: not started"; continue; }
         finished=$(done_steps "$dir")
         if [ -n "$finished" ] && [ "$finished" -ge "$budget" ]; then state=finished
-        elif pgrep -f -- "$dir\$" >/dev/null; then state=running
+        elif run_alive "$dir"; then state=running
         elif [ -n "$finished" ]; then state="finished at $finished, short of $budget (its lane continues it)"
         else state=stopped; fi
         ckpt=$(ls -1 "$dir/checkpoints" 2>/dev/null | grep '^step_' | sort -t_ -k2 -n | tail -1 || true)

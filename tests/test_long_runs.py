@@ -181,3 +181,37 @@ def test_finished_run_without_a_checkpoint_is_not_redone_when_its_budget_is_rais
     assert log_lines(bench) == [
         "study Env-v0 a seed 0: finished at 100 steps without a checkpoint, cannot continue to 300, lane ends"
     ]
+
+
+def test_status_and_resume_see_a_run_alive_in_either_command_line(bench: Path) -> None:
+    """A run is alive whether its folder ends the command line (a start's ``--log-dir DIR``) or is followed by more
+    (a resume's ``--resume DIR --timesteps N``); a process on seed_10 is not one on seed_1, and a variant's + is
+    matched as written."""
+    resumed = make_run(bench, "a+low=crossq", 1, checkpoint=50)
+    started = make_run(bench, "b", 1, checkpoint=50)
+    make_run(bench, "c", 1, checkpoint=50)  # nothing on it: stopped
+    decoy = make_run(bench, "c", 10, checkpoint=50)
+    sleep = [sys.executable, "-c", "import time; time.sleep(60)", "train"]
+    procs = [
+        subprocess.Popen([*sleep, "--resume", str(resumed), "--timesteps", "300"]),
+        subprocess.Popen([*sleep, "--timesteps", "300", "--log-dir", str(started)]),
+        subprocess.Popen([*sleep, "--resume", str(decoy), "--timesteps", "300"]),
+    ]
+    try:
+        lanes = "study:Env-v0:a+low=crossq:1:300;study:Env-v0:b:1:300;study:Env-v0:c:1:300"
+        result = long_runs(bench, lanes, "status")
+        assert result.returncode == 0, result.stderr
+        states = [line.split(": ", 1)[1].split(", no log yet")[0] for line in result.stdout.splitlines()]
+        assert states == ["running", "running", "stopped"]
+        # resume starts no second writer on a live run (the third lane, c seed 1, is free and is started)
+        (bench / "code" / ".venv" / "bin" / "sb3-shiro").write_text("#!/usr/bin/env bash\nexit 0\n")
+        result = long_runs(bench, lanes, "resume")
+        assert result.returncode == 0, result.stderr
+        out = result.stdout.splitlines()
+        assert out[0] == f"lane 0: already running (a process on {resumed})"
+        assert out[1] == f"lane 1: already running (a process on {started})"
+        assert out[2].startswith("lane 2: pid ")
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
