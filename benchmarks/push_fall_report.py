@@ -297,6 +297,21 @@ def order_text(hiro: TimeToEvent, shiro: TimeToEvent, finished: bool) -> str:
     return verdict if finished else f"{verdict} so far (provisional: a run is short of its budget)"
 
 
+def logged_table(logs: list[RunLog], checks: tuple[int, ...]) -> list[str]:
+    """The temperatures and the low level's KL per run: the last value logged at or before each check step."""
+    rows = [
+        [
+            log.run.variant,
+            str(log.run.seed),
+            f"{name} (`{key}`)",
+            *[fmt(last_logged(log.progress, key, step), ".3g") for step in checks],
+        ]
+        for log in logs
+        for key, name in LOGGED
+    ]
+    return table(["arm", "seed", "logged (last value at or before)", *[f"at {short(step)}" for step in checks]], rows)
+
+
 def task_lines(env_id: str, logs: list[RunLog]) -> list[str]:
     """The tables of one task: first success, success and block measures at the check steps, temperatures and KL,
     and the protocol's reading of the order."""
@@ -345,17 +360,7 @@ def task_lines(env_id: str, logs: list[RunLog]) -> list[str]:
     lines += ["", *table(header, rows)]
     lines += ending_lines(logs)
     lines += aim_lines(env_id, logs)
-    rows = [
-        [
-            log.run.variant,
-            str(log.run.seed),
-            f"{name} (`{key}`)",
-            *[fmt(last_logged(log.progress, key, step), ".3g") for step in checks],
-        ]
-        for log in logs
-        for key, name in LOGGED
-    ]
-    lines += ["", *table(["arm", "seed", "logged (last value at or before)", *at_steps], rows)]
+    lines += ["", *logged_table(logs, checks)]
     by_arm = {log.run.variant: log for log in logs if log.run.seed == 0}
     if all(arm in by_arm for arm in ARMS):
         hiro, shiro = (first_times(by_arm[arm])[1] for arm in ARMS)
@@ -374,9 +379,12 @@ def ablation_lines(logs: list[RunLog], seeds_runs: str | None, seed0_csv: str | 
     for log in logs:
         first, half = first_times(log, ABLATION_GOAL)
         rates = [fmt(at(log.run.timesteps, success_of(log.run, ABLATION_GOAL), step)) for step in ABLATION_STEPS]
-        rows.append([log.run.variant, str(log.run.seed), state_text(log), time_text(first), time_text(half), *rates])
-    header = ["arm", "seed", "state", "first success > 0", "first success >= 0.5"]
+        rows.append(
+            [log.run.variant, str(log.run.seed), state_text(log), running_text(log), time_text(first), time_text(half), *rates]
+        )
+    header = ["arm", "seed", "state", "time running", "first success > 0", "first success >= 0.5"]
     lines += table([*header, *[f"success at {short(step)}" for step in ABLATION_STEPS]], rows)
+    lines += ["", *logged_table(logs, ABLATION_STEPS)]
     if seeds_runs and seed0_csv:
         study = load_study(seeds_runs, seed0_csv)
         lines += ["", "Beside the five-seed study (first success >= 0.5 on (0, 16), per seed 0-4):", ""]

@@ -18,8 +18,7 @@ from tests.test_antmaze_seeds_report import write_run, write_seed0
 from tests.test_plotting import FALL, PUSH, write_block_run
 
 
-def write_progress(folder, rows):
-    keys = ["time/total_timesteps", "train/high_ent_coef", "train/low_kl", "time/time_elapsed"]
+def write_progress(folder, rows, keys=("time/total_timesteps", "train/high_ent_coef", "train/low_kl", "time/time_elapsed")):
     with gzip.open(os.path.join(folder, "progress.csv.gz"), "wt", newline="") as f:
         w = csv.writer(f)
         w.writerow(keys)
@@ -208,6 +207,9 @@ def ablation_study(tmp_path):
     maze = tmp_path / "antmaze_ablation" / "ShiroAntMaze-v0"
     finished = write_run(maze, "shiro-bl-learned", 0, [None, None, 450_000])
     open(os.path.join(finished, "done.json"), "w").write("{}")
+    # 30 rows, 50k to 1.5M, 300 s each: the low temperature 0.1 / k, the high one 1 / k
+    keys = ("time/total_timesteps", "train/high_ent_coef", "train/low_ent_coef", "time/time_elapsed")
+    write_progress(finished, [[50_000 * k, 1.0 / k, 0.1 / k, 300 * k] for k in range(1, 31)], keys)
     write_run(maze, "shiro-hl", 0, [None, None, None], last_step=700_000)
     for seed in (1, 2, 3, 4):
         write_run(tmp_path / "seeds", "hiro", seed, [1_000_000] * 3)
@@ -223,14 +225,23 @@ def test_ablation_table_on_the_primary_goal_beside_the_five_seed_study(tmp_path,
     out = capsys.readouterr().out
     section = out[out.index("## ShiroAntMaze-v0: the ablation's seed 0") :].splitlines()
     assert section[2] == (
-        "| arm | seed | state | first success > 0 | first success >= 0.5 | success at 500k | success at 1M | success at 1.5M |"
+        "| arm | seed | state | time running | first success > 0 | first success >= 0.5 | success at 500k "
+        "| success at 1M | success at 1.5M |"
     )
-    # only (0, 16), the third goal, counts: the other two are never reached
-    assert section[4] == "| shiro-bl-learned | 0 | finished | 450k | 450k | 1.00 | 1.00 | 1.00 |"
+    # only (0, 16), the third goal, counts: the other two are never reached; 1.5M steps in 9000 s
+    assert section[4] == "| shiro-bl-learned | 0 | finished | 2.5 h (167 steps/s) | 450k | 450k | 1.00 | 1.00 | 1.00 |"
     assert section[5] == (
-        "| shiro-hl | 0 | running, 700,000 of 1,500,000 (provisional) | not by 700k | not by 700k | 0.00 | - | - |"
+        "| shiro-hl | 0 | running, 700,000 of 1,500,000 (provisional) | - | not by 700k | not by 700k | 0.00 | - | - |"
     )
-    assert section[9:11] == ["- hiro: 1M, 1M, 1M, 1M, 1M", "- shiro-hl-learned: 400k, 400k, 400k, 400k, 400k"]
+    # the last logged value at or before 500k (the 10th row), 1M (20th) and 1.5M (30th); shiro-hl logged none
+    assert "| shiro-bl-learned | 0 | high temperature (`train/high_ent_coef`) | 0.1 | 0.05 | 0.0333 |" in section
+    assert "| shiro-bl-learned | 0 | low temperature (`train/low_ent_coef`) | 0.01 | 0.005 | 0.00333 |" in section
+    assert "| shiro-hl | 0 | low KL (`train/low_kl`) | - | - | - |" in section
+    beside = section.index("Beside the five-seed study (first success >= 0.5 on (0, 16), per seed 0-4):")
+    assert section[beside + 2 : beside + 4] == [
+        "- hiro: 1M, 1M, 1M, 1M, 1M",
+        "- shiro-hl-learned: 400k, 400k, 400k, 400k, 400k",
+    ]
 
 
 def test_ablation_folder_before_its_first_evaluation(tmp_path, capsys, monkeypatch):
