@@ -12,7 +12,9 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+import small_models
 import torch as th
+from small_models import POINT, TOY_KW
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 from toy_env import OpenPlaneGoalEnv
 
@@ -23,23 +25,10 @@ from sb3_shiro.hsac import HierarchicalSAC
 
 th.set_num_threads(1)
 
-POINT = "ShiroPointMaze-v0"
-TOY_KW = dict(subgoal_indices=[0, 1], subgoal_limits=[5, 5])
-
 
 def toy_model(**kw) -> HierarchicalSAC:
-    opts = dict(
-        TOY_KW,
-        learning_starts=20,
-        batch_size=16,
-        buffer_size=500,
-        subgoal_freq=4,
-        kl_probe_size=16,
-        policy_kwargs=dict(net_arch=[8]),
-        seed=0,
-    )
-    opts.update(kw)
-    return HierarchicalSAC("GoalMlp", DummyVecEnv([lambda: OpenPlaneGoalEnv(max_steps=20)]), **opts)
+    """``small_models.toy_model`` on the open plane in a DummyVecEnv of its own (no Monitor)."""
+    return small_models.toy_model(DummyVecEnv([lambda: OpenPlaneGoalEnv(max_steps=20)]), **kw)
 
 
 # ------------------------------------------------------------------------------------------------

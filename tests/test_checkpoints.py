@@ -13,6 +13,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from small_models import POINT, point_env, small_point_model
 from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
@@ -30,29 +31,9 @@ from sb3_shiro.checkpoints import (
 from sb3_shiro.hsac import HierarchicalSAC
 
 th.set_num_threads(1)
-POINT = "ShiroPointMaze-v0"
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: ``sb3-shiro`` that SIGKILLs itself at a given checkpoint (``kill_switch.py STEP after|during ARGS...``)
 KILL_SWITCH = [sys.executable, os.path.join(ROOT, "tests", "kill_switch.py")]
-
-
-def point_env(seed=0):
-    return make_vec_env(POINT, n_envs=1, seed=seed)
-
-
-def model_for(env, variant="shiro-bl-learned", **kw):
-    opts = dict(
-        variant=variant,
-        learning_starts=100,
-        batch_size=32,
-        buffer_size=5000,
-        kl_interval=3,
-        kl_probe_size=16,
-        policy_kwargs=dict(net_arch=[16, 16]),
-        seed=0,
-    )
-    opts.update(kw)
-    return HierarchicalSAC("GoalMlp", env, **opts)
 
 
 class StopAt(BaseCallback):
@@ -100,10 +81,10 @@ def assert_same_run(resumed, whole, total: int) -> None:
 def test_resumed_run_equals_uninterrupted(tmp_path, variant, kw):
     """Parameters, optimiser states, counters and (CrossQ) BatchRenorm running statistics included."""
     total = 900
-    a = model_for(point_env(), variant, **kw)
+    a = small_point_model(variant, **kw)
     a.learn(total, callback=HierarchyCheckpointCallback(300, str(tmp_path / "a")))
 
-    b = model_for(point_env(), variant, **kw)
+    b = small_point_model(variant, **kw)
     b.learn(total, callback=[HierarchyCheckpointCallback(300, str(tmp_path / "b")), StopAt(450)])
     assert b.num_timesteps == 450
     ckpt = complete_checkpoints(str(tmp_path / "b"))[-1][1]
@@ -140,11 +121,11 @@ def test_resume_with_two_envs_equals_uninterrupted(tmp_path, monkeypatch, low_ne
 
     monkeypatch.setattr(HierarchicalSAC, "flush_open_segments", recording_flush)
     total = 900
-    a = model_for(two_envs_out_of_step(), low_next_subgoal=low_next_subgoal)
+    a = small_point_model(env=two_envs_out_of_step(), low_next_subgoal=low_next_subgoal)
     a.learn(total, callback=HierarchyCheckpointCallback(300, str(tmp_path / "a")))
     # at each checkpoint (400, 600: the 100-step env's episode ends) the 73-step env is mid-segment
     assert flushed == [(400, 1), (600, 1)]
-    b = model_for(two_envs_out_of_step(), low_next_subgoal=low_next_subgoal)
+    b = small_point_model(env=two_envs_out_of_step(), low_next_subgoal=low_next_subgoal)
     b.learn(total, callback=[HierarchyCheckpointCallback(300, str(tmp_path / "b")), StopAt(500)])
     step, ckpt = complete_checkpoints(str(tmp_path / "b"))[-1]
     assert step == 400
@@ -155,7 +136,7 @@ def test_resume_with_two_envs_equals_uninterrupted(tmp_path, monkeypatch, low_ne
 
 
 def test_checkpoints_are_atomic_and_pruned(tmp_path):
-    model = model_for(point_env())
+    model = small_point_model()
     cb = HierarchyCheckpointCallback(200, str(tmp_path), keep_last=2)
     model.learn(1000, callback=cb)
     steps = [s for s, _ in complete_checkpoints(str(tmp_path))]
@@ -316,7 +297,7 @@ class NaNRewardAt(gym.Wrapper):
 
 def test_nan_reward_stops_training_and_keeps_the_last_checkpoint(tmp_path):
     env = make_vec_env(POINT, n_envs=1, seed=0, wrapper_class=NaNRewardAt, wrapper_kwargs=dict(step=655))
-    model = model_for(env)
+    model = small_point_model(env=env)
     with pytest.raises(ValueError, match=r"non-finite reward \(NaN or inf\) at step 655"):
         model.learn(1000, callback=HierarchyCheckpointCallback(200, str(tmp_path)))
     last = complete_checkpoints(str(tmp_path))[-1][1]
@@ -326,7 +307,7 @@ def test_nan_reward_stops_training_and_keeps_the_last_checkpoint(tmp_path):
 
 
 def test_nan_in_an_update_names_level_and_quantity():
-    model = model_for(point_env(), "hiro").learn(200)
+    model = small_point_model("hiro").learn(200)
     with th.no_grad():
         model.policy.low.critic.layers[0].weight.fill_(float("nan"))
     with pytest.raises(FloatingPointError, match=r"non-finite critic_loss \(nan\) in the low level's update"):
@@ -336,7 +317,7 @@ def test_nan_in_an_update_names_level_and_quantity():
 @pytest.fixture(scope="module")
 def saved(tmp_path_factory):
     root = tmp_path_factory.mktemp("saved")
-    model = model_for(point_env(), "shiro-hl-learned").learn(150)
+    model = small_point_model("shiro-hl-learned").learn(150)
     model.save(root / "model.zip")
     return root
 
@@ -366,7 +347,7 @@ def test_foreign_zips(saved, tmp_path):
 def test_other_variant_is_refused(saved, tmp_path):
     with pytest.raises(ValueError, match="holds variant 'shiro-hl-learned', not the requested 'hiro'"):
         HierarchicalSAC.load(saved / "model.zip", variant="hiro")
-    model = model_for(point_env(), "shiro-hl-learned")
+    model = small_point_model("shiro-hl-learned")
     model.learn(300, callback=HierarchyCheckpointCallback(100, str(tmp_path)))
     with pytest.raises(ValueError, match="checkpoint of variant 'shiro-hl-learned', not 'hiro'"):
         load_checkpoint(complete_checkpoints(str(tmp_path))[-1][1], point_env(), variant="hiro")
@@ -384,7 +365,7 @@ def test_kl_callback_keeps_a_restored_probe(tmp_path):
     torch's generator would change every later minibatch)."""
     from sb3_shiro.callbacks import KLDivergenceCallback
 
-    model = model_for(point_env(), kl_probe_size=16)
+    model = small_point_model(kl_probe_size=16)
     model.learn(300, callback=HierarchyCheckpointCallback(200, str(tmp_path)))
     resumed = load_checkpoint(complete_checkpoints(str(tmp_path))[-1][1], point_env())
     probe = resumed.kl_probe.clone()
@@ -398,7 +379,7 @@ def test_kl_callback_keeps_a_restored_probe(tmp_path):
 
 def test_save_checkpoint_refuses_a_keep_last_below_one(tmp_path):
     """keep_last=0 kept every checkpoint (``[:-0]`` selects none to prune), a negative one pruned the oldest."""
-    model = model_for(point_env(0))
+    model = small_point_model()
     for keep in (0, -1, 1.5):
         with pytest.raises(ValueError, match="keep_last must be"):
             save_checkpoint(model, str(tmp_path / "c"), keep_last=keep)

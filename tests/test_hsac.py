@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
+from small_models import POINT, TOY_KW, toy_model
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
@@ -21,8 +22,6 @@ from sb3_shiro.hsac import DEFAULT_VARIANT, VARIANTS, HierarchicalSAC
 
 th.set_num_threads(1)  # tiny nets on a 2-core machine: extra threads only cost time
 
-POINT = "ShiroPointMaze-v0"
-TOY_KW = dict(subgoal_indices=[0, 1], subgoal_limits=[5, 5])
 TINY = dict(net_arch=[16, 16])
 
 
@@ -104,21 +103,6 @@ def point_model(variant: str = DEFAULT_VARIANT, env=None, **kw) -> HierarchicalS
     )
     opts.update(kw)
     return HierarchicalSAC("GoalMlp", env if env is not None else point_vec(), **opts)
-
-
-def toy_model(env=None, **kw) -> HierarchicalSAC:
-    opts = dict(
-        TOY_KW,
-        learning_starts=20,
-        batch_size=16,
-        buffer_size=500,
-        subgoal_freq=4,
-        kl_probe_size=16,
-        policy_kwargs=dict(net_arch=[8]),
-        seed=0,
-    )
-    opts.update(kw)
-    return HierarchicalSAC("GoalMlp", env if env is not None else OpenPlaneGoalEnv(max_steps=20), **opts)
 
 
 def _np(t: th.Tensor) -> np.ndarray:

@@ -8,34 +8,14 @@ import json
 import numpy as np
 import pytest
 import torch as th
+from small_models import POINT, point_env, small_point_model
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_shiro  # noqa: F401  (registers the env ids)
 from sb3_shiro.checkpoints import HierarchyCheckpointCallback, complete_checkpoints, load_checkpoint
 from sb3_shiro.hsac import HierarchicalSAC
 
 th.set_num_threads(1)
-POINT = "ShiroPointMaze-v0"
-
-
-def point_env(seed: int = 0):
-    return make_vec_env(POINT, n_envs=1, seed=seed)
-
-
-def model_for(variant: str = "shiro-bl-learned", env=None, **kw) -> HierarchicalSAC:
-    opts = dict(
-        variant=variant,
-        learning_starts=100,
-        batch_size=32,
-        buffer_size=5000,
-        kl_interval=3,
-        kl_probe_size=16,
-        policy_kwargs=dict(net_arch=[16, 16]),
-        seed=0,
-    )
-    opts.update(kw)
-    return HierarchicalSAC("GoalMlp", env if env is not None else point_env(), **opts)
 
 
 def params(model) -> dict[str, th.Tensor]:
@@ -80,8 +60,8 @@ class LoggedKL(BaseCallback):
 
 # ------------------------------------------------------------------------------------------------
 def test_options_off_are_bit_identical_to_the_default():
-    a = model_for().learn(400)
-    b = model_for(low_kl_coef=0.0, low_kl_target=None).learn(400)
+    a = small_point_model().learn(400)
+    b = small_point_model(low_kl_coef=0.0, low_kl_target=None).learn(400)
     assert b.policy.low.kl_constraint is None and b.policy.low.spec == a.policy.low.spec
     pa, pb = params(a), params(b)
     assert set(pa) == set(pb) and all(th.equal(pa[k], pb[k]) for k in pa)
@@ -95,7 +75,9 @@ def test_target_holds_the_mean_kl_of_a_point_maze_run():
     target, last = 5e-6, 500
     kls = {}
     for name, kw in (("free", {}), ("target", dict(low_kl_target=target))):
-        model = model_for(learning_starts=500, batch_size=64, kl_probe_size=64, policy_kwargs=dict(net_arch=[32, 32]), **kw)
+        model = small_point_model(
+            learning_starts=500, batch_size=64, kl_probe_size=64, policy_kwargs=dict(net_arch=[32, 32]), **kw
+        )
         measured, logged = BatchKL(model), LoggedKL()
         model.learn(2000, callback=logged)
         kls[name] = np.mean(measured.kls[-last:])
@@ -107,7 +89,7 @@ def test_target_holds_the_mean_kl_of_a_point_maze_run():
 
 
 def test_td3_low_level_logs_every_delayed_actor_update():
-    model = model_for("hiro", low_kl_coef=50.0)
+    model = small_point_model("hiro", low_kl_coef=50.0)
     logged = LoggedKL()
     model.learn(400, callback=logged)
     low = model.policy.low
@@ -122,14 +104,14 @@ def test_resume_with_a_constraint_is_exact(tmp_path, variant, kw):
     """tests/test_checkpoints.py's pattern: a run stopped after its checkpoint at 200 steps and resumed from it
     ends with the uninterrupted run's parameters, multiplier and multiplier optimiser included."""
     total = 600
-    a = model_for(variant, **kw)
+    a = small_point_model(variant, **kw)
     a.learn(total, callback=HierarchyCheckpointCallback(200, str(tmp_path / "a")))
 
     class StopAt(BaseCallback):
         def _on_step(self) -> bool:
             return self.num_timesteps < 300
 
-    b = model_for(variant, **kw)
+    b = small_point_model(variant, **kw)
     b.learn(total, callback=[HierarchyCheckpointCallback(200, str(tmp_path / "b")), StopAt()])
     resumed = load_checkpoint(complete_checkpoints(str(tmp_path / "b"))[-1][1], point_env(seed=123), variant=variant)
     assert resumed.num_timesteps == 200 and (resumed.low_kl_coef, resumed.low_kl_target) == (
@@ -150,7 +132,7 @@ def test_resume_with_a_constraint_is_exact(tmp_path, variant, kw):
 
 
 def test_save_load_keeps_the_multiplier_and_its_optimiser(tmp_path):
-    model = model_for(low_kl_target=1e-4, low_kl_multiplier_lr=3e-2).learn(300)
+    model = small_point_model(low_kl_target=1e-4, low_kl_multiplier_lr=3e-2).learn(300)
     model.save(tmp_path / "m.zip")
     loaded = HierarchicalSAC.load(tmp_path / "m.zip", device="cpu")
     c0, c1 = model.policy.low.kl_constraint, loaded.policy.low.kl_constraint
@@ -178,7 +160,7 @@ def test_save_load_keeps_the_multiplier_and_its_optimiser(tmp_path):
 )
 def test_bad_constraint_options(kw, match):
     with pytest.raises(ValueError, match=match):
-        model_for(**kw)
+        small_point_model(**kw)
 
 
 # ------------------------------------------------------------------------------------------------
