@@ -30,9 +30,10 @@ from sb3_shiro.plotting.run_logs import Run
 from sb3_shiro.stats import TimeToEvent, first_reach
 
 TASKS = ("ShiroAntPush-v0", "ShiroAntFall-v0")
+ABLATION_ENV = "ShiroAntMaze-v0"
 ARMS = ("hiro", "shiro-hl-learned")
 #: The protocol's budgets: 3M steps on AntPush and AntFall, 1.5M for the AntMaze ablation.
-BUDGET = {"ShiroAntPush-v0": 3_000_000, "ShiroAntFall-v0": 3_000_000, "ShiroAntMaze-v0": 1_500_000}
+BUDGET = {"ShiroAntPush-v0": 3_000_000, "ShiroAntFall-v0": 3_000_000, ABLATION_ENV: 1_500_000}
 CHECK_STEPS = {"ShiroAntPush-v0": (1_000_000, 2_000_000, 3_000_000), "ShiroAntFall-v0": (1_000_000, 2_000_000, 3_000_000)}
 ABLATION_STEPS = (500_000, 1_000_000, 1_500_000)
 EVAL_EVERY = 50_000
@@ -372,7 +373,7 @@ def task_lines(env_id: str, logs: list[RunLog]) -> list[str]:
 
 def ablation_lines(logs: list[RunLog], seeds_runs: str | None, seed0_csv: str | None) -> list[str]:
     """The AntMaze ablation's runs on (0, 16), beside the five-seed study's ten runs where their logs are given."""
-    lines = ["## ShiroAntMaze-v0: the ablation's seed 0 (goal (0, 16), the five-seed study's primary goal)", ""]
+    lines = [f"## {ABLATION_ENV}: the ablation's seed 0 (goal (0, 16), the five-seed study's primary goal)", ""]
     if not logs:
         return [*lines, "No evaluation yet (no run has reached its first).", ""]
     rows = []
@@ -462,7 +463,7 @@ def main(argv: list[str] | None = None) -> None:
     runs = load_runs(args.runs)
     ablation: list[RunLog] = []
     if ablation_dir is not None:
-        _check_folder(ablation_dir, "--ablation", ("ShiroAntMaze-v0",))
+        _check_folder(ablation_dir, "--ablation", (ABLATION_ENV,))
         ablation = load_runs(ablation_dir) if _has_runs(ablation_dir) else []  # runs before their first evaluation
         _check_ablation(ablation)
     lines = report_lines(runs, ablation, seeds_runs, seed0)
