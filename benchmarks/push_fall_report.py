@@ -192,8 +192,26 @@ def ending_rows(log: RunLog) -> list[list[str]]:
         if run.final_block_xyz is not None and geometry.block_starts:
             moved = run.final_block_xyz[window][..., :3] - np.asarray(geometry.block_starts[0])
             row += [f"{np.abs(moved[..., 0]).max():.2f}", f"{moved[..., 1].max():.2f}", f"{moved[..., 2].min():.2f}"]
+        if geometry.chasms:
+            row.append(f"{in_chasm(run)[window].mean():.2f}")
         rows.append(row)
     return rows
+
+
+#: An ant over the chasm whose z is this far below the goal's has fallen in (it stands about 0.1 from the goal's
+#: z of 4.5 on the raised floor and on the fallen block, about 3.9 below it on the chasm's floor).
+FALLEN_DZ = 2.0
+
+
+def in_chasm(run: Run) -> np.ndarray:
+    """(evals, episodes): whether the episode ended with the ant in the chasm: its x, y over it and its z more than
+    ``FALLEN_DZ`` below the goal's. The z is not logged; the 3-D final distance and the x, y give its distance
+    from the goal's z."""
+    (goal,) = run.goals  # AntFall evaluates its one goal (x, y, z)
+    xy = run.final_xy
+    over = _inside(xy.reshape(-1, 2), maze_geometry(run.env_id).chasms).reshape(xy.shape[:2])
+    dz2 = run.final_distance**2 - ((xy - np.asarray(goal[:2])) ** 2).sum(axis=-1)
+    return over & (dz2 > FALLEN_DZ**2)
 
 
 def ending_lines(logs: list[RunLog]) -> list[str]:
@@ -202,11 +220,20 @@ def ending_lines(logs: list[RunLog]) -> list[str]:
     header.append("ant's mean final y")
     if any(log.run.final_block_xyz is not None for log in logs):
         header += ["block: max abs dx", "block: max dy", "block: min dz"]
+    chasm = any(maze_geometry(log.run.env_id).chasms for log in logs)
+    if chasm:
+        header.append("ant in the chasm")
     intro = (
         f"Where the evaluation episodes ended, per {short(WINDOW)} steps: the lowest and highest of the evaluations' "
         "mean final distance to the goal, the closest single episode, the range of the evaluations' mean final x and "
-        "y of the ant, and the block's largest moves from its start, over all the window's episodes:"
+        "y of the ant, and the block's largest moves from its start, over all the window's episodes"
     )
+    if chasm:
+        intro += (
+            f"; the share of them that ended with the ant in the chasm (its x, y over it, its z more than {FALLEN_DZ:g} "
+            "below the goal's, from the 3-D final distance)"
+        )
+    intro += ":"
     return ["", intro, "", *table(header, [row for log in logs for row in ending_rows(log)])]
 
 

@@ -295,3 +295,27 @@ def test_report_options_given_must_exist_and_the_study_needs_both(tmp_path, caps
     with pytest.raises(SystemExit):
         report.main(argv)
     assert message in capsys.readouterr().err
+
+
+def test_ant_in_the_chasm_from_its_xy_and_the_3d_distance(tmp_path):
+    """AntFall logs no z: an ant over the chasm is in it where the 3-D distance leaves more than 2 of z below the
+    goal's 4.5 (on the chasm's floor, z 0.6), not where it stands on the fallen block (z 4.6), nor off the chasm."""
+    blocks = np.tile([8.0, 8.0, 6.0], (2, 10, 1))
+    folder = write_block_run(str(tmp_path / "push_fall" / FALL / "hiro" / "seed_0"), FALL, "hiro", blocks, np.zeros((2, 10)))
+    path = os.path.join(folder, "evaluations.npz")
+    data = dict(np.load(path))
+    xy = np.tile([0.0, 8.0], (2, 10, 1))  # on the raised floor before the chasm, z 4.6
+    z = np.full((2, 10), 4.6)
+    xy[0, :4], z[0, :4] = [0.0, 15.0], 0.6  # the first evaluation: 4 episodes in the chasm ...
+    xy[0, 4], z[0, 4] = [8.0, 16.0], 4.6  # ... one on the fallen block (over the chasm, at floor height)
+    xy[1, :1], z[1, :1] = [2.0, 14.0], 0.6  # the second: 1 in the chasm
+    distance = np.sqrt(((xy - [0.0, 27.0]) ** 2).sum(-1) + (z - 4.5) ** 2)
+    np.savez(path, **{**data, "final_xy": xy, "final_distance": distance})
+    (log,) = report.load_runs(str(tmp_path / "push_fall"))
+    expected = np.zeros((2, 10), dtype=bool)
+    expected[0, :4] = expected[1, 0] = True
+    assert (report.in_chasm(log.run) == expected).all()
+    assert report.ending_rows(log)[0][-1] == "0.25"  # 5 of the window's 20 episodes
+    lines = report.ending_lines([log])
+    assert lines[3].endswith("| block: min dz | ant in the chasm |")
+    assert "the share of them that ended with the ant in the chasm" in lines[1]
