@@ -26,7 +26,7 @@ from benchmarks.antmaze_seeds_report import load_study
 from sb3_shiro.common.arguments import existing_dir, existing_file
 from sb3_shiro.common.run_files import CONFIG_FILE, DONE_FILE, EVALUATIONS_FILE
 from sb3_shiro.plotting import block_measures, find_runs, maze_geometry, progress_path, read_progress
-from sb3_shiro.plotting.run_logs import Run
+from sb3_shiro.plotting.run_logs import Run, episodes_per_goal
 from sb3_shiro.stats import TimeToEvent, first_reach
 
 TASKS = ("ShiroAntPush-v0", "ShiroAntFall-v0")
@@ -175,6 +175,7 @@ def ending_rows(log: RunLog) -> list[list[str]]:
     from its start (the largest absolute dx, the largest dy, the lowest dz) where the env has one."""
     run = log.run
     geometry = maze_geometry(run.env_id)
+    fallen = in_chasm(run) if geometry.chasms else None
     rows = []
     for window, label in windows(run.timesteps):
         distance = run.final_distance[window]
@@ -192,8 +193,8 @@ def ending_rows(log: RunLog) -> list[list[str]]:
         if run.final_block_xyz is not None and geometry.block_starts:
             moved = run.final_block_xyz[window][..., :3] - np.asarray(geometry.block_starts[0])
             row += [f"{np.abs(moved[..., 0]).max():.2f}", f"{moved[..., 1].max():.2f}", f"{moved[..., 2].min():.2f}"]
-        if geometry.chasms:
-            row.append(f"{in_chasm(run)[window].mean():.2f}")
+        if fallen is not None:
+            row.append(f"{fallen[window].mean():.2f}")
         rows.append(row)
     return rows
 
@@ -207,10 +208,13 @@ def in_chasm(run: Run) -> np.ndarray:
     """(evals, episodes): whether the episode ended with the ant in the chasm: its x, y over it and its z more than
     ``FALLEN_DZ`` below the goal's. The z is not logged; the 3-D final distance and the x, y give its distance
     from the goal's z."""
-    (goal,) = run.goals  # AntFall evaluates its one goal (x, y, z)
+    if run.goals is None:
+        raise SystemExit(f"{run.path}: its {EVALUATIONS_FILE} records no goals, which the chasm's count needs")
     xy = run.final_xy
+    per_goal = episodes_per_goal(run.path, "final_xy", xy.shape[1], len(run.goals))
+    goal_xy = np.repeat(np.asarray(run.goals, dtype=float)[:, :2], per_goal, axis=0)  # episodes are goal-major
     over = _inside(xy.reshape(-1, 2), maze_geometry(run.env_id).chasms).reshape(xy.shape[:2])
-    dz2 = run.final_distance**2 - ((xy - np.asarray(goal[:2])) ** 2).sum(axis=-1)
+    dz2 = run.final_distance**2 - ((xy - goal_xy) ** 2).sum(axis=-1)
     return over & (dz2 > FALLEN_DZ**2)
 
 

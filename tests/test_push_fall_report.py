@@ -319,3 +319,25 @@ def test_ant_in_the_chasm_from_its_xy_and_the_3d_distance(tmp_path):
     lines = report.ending_lines([log])
     assert lines[3].endswith("| block: min dz | ant in the chasm |")
     assert "the share of them that ended with the ant in the chasm" in lines[1]
+
+
+def test_ant_in_the_chasm_reads_each_episodes_own_goal(tmp_path):
+    """Episodes are goal-major: with two goals of 5 episodes each, the second five are measured from the second goal
+    (an ant on the chasm's floor at z 0.6 counts against either; one at z 4.6 against neither)."""
+    blocks = np.tile([8.0, 8.0, 6.0], (1, 10, 1))
+    folder = write_block_run(str(tmp_path / "push_fall" / FALL / "hiro" / "seed_0"), FALL, "hiro", blocks, np.zeros((1, 10)))
+    path = os.path.join(folder, "evaluations.npz")
+    data = dict(np.load(path))
+    goals = np.array([[0.0, 27.0, 4.5], [8.0, 24.0, 4.5]])
+    xy = np.tile([2.0, 15.0], (1, 10, 1))  # all over the chasm
+    z = np.array([[0.6, 4.6, 0.6, 4.6, 4.6, 0.6, 0.6, 4.6, 4.6, 4.6]])
+    goal_xy = np.repeat(goals[:, :2], 5, axis=0)
+    distance = np.sqrt(((xy - goal_xy) ** 2).sum(-1) + (z - 4.5) ** 2)
+    np.savez(path, **{**data, "goals": goals, "final_xy": xy, "final_distance": distance})
+    (log,) = report.load_runs(str(tmp_path / "push_fall"))
+    assert report.in_chasm(log.run).tolist() == [(z < 2.0)[0].tolist()]
+    del data["goals"]
+    np.savez(path, **{**data, "final_xy": xy, "final_distance": distance})
+    (log,) = report.load_runs(str(tmp_path / "push_fall"))
+    with pytest.raises(SystemExit, match="records no goals, which the chasm's count needs"):
+        report.in_chasm(log.run)
